@@ -1,0 +1,1 @@
+//! aifnav-env

@@ -1,0 +1,581 @@
+//! Worlds as data: the serde schema of a world file, its validation, and the
+//! built-in thesis worlds.
+//!
+//! A world file is TOML (or JSON, chosen by the `.json` extension):
+//!
+//! ```toml
+//! name = "squares"
+//! class_index = 0            # optional: the context class of this world
+//! class_name = "squares"     # optional, defaults to `name`
+//! ground_rgb = [243, 243, 243]
+//! background_rgb = [178, 178, 178]
+//! start_yaw = 1.5707963      # radians; the heading of every reset
+//!
+//! [area]                     # where the robot origin may be
+//! x = [-8.0, 8.0]
+//! y = [-8.0, 8.0]
+//!
+//! [robot]                    # optional, TurtleBot3 Waffle Pi by default
+//! size = [0.281, 0.306, 0.141]
+//!
+//! [camera]                   # optional, the thesis camera by default
+//! offset = [0.076, 0.0, 0.102]   # (forward, left, up) from the robot origin
+//! pitch = 0.0
+//! sensor_px = [640, 480]
+//! hfov = 1.085595
+//! crop_rows = 256
+//! output_px = [80, 80]
+//!
+//! [[objects]]
+//! name = "red bar"
+//! shape = "box"              # or "cylinder" with `radius` and `length`
+//! center = [-4.3, 17.8, 2.3]
+//! rpy = [0.0, -1.57, 0.0]    # applied as Rz(yaw) * Ry(pitch) * Rx(roll)
+//! size = [1.0, 1.0, 4.7]     # full extents along the local axes
+//! rgb = [255, 0, 0]
+//! ```
+//!
+//! Axes: x right, y forward (towards the thesis wall), z up; metres and
+//! radians. A cylinder's axis is its local z. Unknown keys are errors.
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+use crate::error::WorldError;
+use crate::pose::Area;
+
+/// Most objects a world may hold (a guard against absurd files).
+pub const MAX_OBJECTS: usize = 4096;
+/// Largest coordinate magnitude accepted, in metres.
+pub const MAX_COORD: f64 = 1.0e5;
+/// Largest output image side, in pixels.
+pub const MAX_OUTPUT_PX: u32 = 1024;
+
+/// An RGB colour, 0-255 per channel.
+pub type Rgb = [u8; 3];
+
+/// The robot body: a box footprint centred on the robot origin.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// Full extents `(length along heading, width, height)` in metres.
+    pub size: [f64; 3],
+}
+
+impl Default for RobotSpec {
+    /// TurtleBot3 Waffle Pi: 281 x 306 x 141 mm.
+    fn default() -> Self {
+        Self {
+            size: [0.281, 0.306, 0.141],
+        }
+    }
+}
+
+/// A pinhole camera mounted on the robot, followed by the thesis' crop and
+/// resize to the observation size.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    /// `(forward, left, up)` offset of the optical centre from the robot origin, metres.
+    pub offset: [f64; 3],
+    /// Pitch in radians (positive looks up).
+    pub pitch: f64,
+    /// Sensor size `(width, height)` in pixels.
+    pub sensor_px: [u32; 2],
+    /// Horizontal field of view in radians.
+    pub hfov: f64,
+    /// Number of sensor rows kept, from the top.
+    pub crop_rows: u32,
+    /// Observation size `(width, height)` the crop is resized to.
+    pub output_px: [u32; 2],
+}
+
+impl Default for CameraSpec {
+    /// The thesis camera: 0.076 m ahead, 0.102 m up, 640x480, hfov 1.085595,
+    /// top 256 rows resized to 80x80.
+    fn default() -> Self {
+        Self {
+            offset: [0.076, 0.0, 0.102],
+            pitch: 0.0,
+            sensor_px: [640, 480],
+            hfov: 1.085595,
+            crop_rows: 256,
+            output_px: [80, 80],
+        }
+    }
+}
+
+/// The geometric shape of an object.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    /// A box with full extents `size` along its local x, y, z axes.
+    Box {
+        /// Full extents in metres.
+        size: [f64; 3],
+    },
+    /// A cylinder whose axis is its local z.
+    Cylinder {
+        /// Radius in metres.
+        radius: f64,
+        /// Length along the axis in metres.
+        length: f64,
+    },
+}
+
+/// A static, flat-coloured object of the scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RawObject", into = "RawObject")]
+pub struct ObjectSpec {
+    /// Human-readable name (used in error messages).
+    pub name: String,
+    /// Shape and size.
+    pub shape: Shape,
+    /// Centre in world coordinates, metres.
+    pub center: [f64; 3],
+    /// Roll, pitch, yaw in radians, applied as `Rz(yaw) * Ry(pitch) * Rx(roll)`.
+    pub rpy: [f64; 3],
+    /// Surface colour (lighting is flat: every surface shows this colour).
+    pub rgb: Rgb,
+}
+
+/// Shape names of the file format.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum ShapeKind {
+    Box,
+    Cylinder,
+}
+
+/// The object table as written in a file (flat, so unknown keys are caught).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawObject {
+    #[serde(default)]
+    name: String,
+    shape: ShapeKind,
+    center: [f64; 3],
+    #[serde(default)]
+    rpy: [f64; 3],
+    rgb: Rgb,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    size: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    radius: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    length: Option<f64>,
+}
+
+impl TryFrom<RawObject> for ObjectSpec {
+    type Error = String;
+    fn try_from(r: RawObject) -> Result<Self, String> {
+        let shape = match (r.shape, r.size, r.radius, r.length) {
+            (ShapeKind::Box, Some(size), None, None) => Shape::Box { size },
+            (ShapeKind::Box, ..) => {
+                return Err("a box takes `size` (and no `radius`/`length`)".into());
+            }
+            (ShapeKind::Cylinder, None, Some(radius), Some(length)) => {
+                Shape::Cylinder { radius, length }
+            }
+            (ShapeKind::Cylinder, ..) => {
+                return Err("a cylinder takes `radius` and `length` (and no `size`)".into());
+            }
+        };
+        Ok(ObjectSpec {
+            name: r.name,
+            shape,
+            center: r.center,
+            rpy: r.rpy,
+            rgb: r.rgb,
+        })
+    }
+}
+
+impl From<ObjectSpec> for RawObject {
+    fn from(o: ObjectSpec) -> Self {
+        let (shape, size, radius, length) = match o.shape {
+            Shape::Box { size } => (ShapeKind::Box, Some(size), None, None),
+            Shape::Cylinder { radius, length } => {
+                (ShapeKind::Cylinder, None, Some(radius), Some(length))
+            }
+        };
+        RawObject {
+            name: o.name,
+            shape,
+            center: o.center,
+            rpy: o.rpy,
+            rgb: o.rgb,
+            size,
+            radius,
+            length,
+        }
+    }
+}
+
+/// A world file: everything the env needs to build a scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldSpec {
+    /// World name.
+    pub name: String,
+    /// Context class of the world, if it has a single one.
+    #[serde(default)]
+    pub class_index: Option<usize>,
+    /// Name of the class (defaults to `name`).
+    #[serde(default)]
+    pub class_name: Option<String>,
+    /// Colour of the (infinite) ground plane.
+    pub ground_rgb: Rgb,
+    /// Colour seen where no object and no ground is hit.
+    pub background_rgb: Rgb,
+    /// Heading of the robot at every reset, radians.
+    pub start_yaw: f64,
+    /// The robot's allowed area.
+    pub area: Area,
+    /// The robot body.
+    #[serde(default)]
+    pub robot: RobotSpec,
+    /// The camera.
+    #[serde(default)]
+    pub camera: CameraSpec,
+    /// The objects of the scene.
+    pub objects: Vec<ObjectSpec>,
+}
+
+/// A validated world. Construct it with [`World::builtin`], [`World::from_file`]
+/// or [`World::from_str`]; every constructor validates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct World {
+    spec: WorldSpec,
+    origin: String,
+}
+
+/// File format of a world description.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WorldFormat {
+    /// TOML (the default, and the format of the built-in worlds).
+    Toml,
+    /// JSON.
+    Json,
+}
+
+/// Names of the built-in worlds, in class order.
+pub const BUILTIN_WORLDS: [&str; 3] = ["squares", "circles", "two_walls"];
+
+const SQUARES: &str = include_str!("../worlds/squares.toml");
+const CIRCLES: &str = include_str!("../worlds/circles.toml");
+const TWO_WALLS: &str = include_str!("../worlds/two_walls.toml");
+
+impl World {
+    /// A built-in world: `squares` (class 0), `circles` (class 1) or
+    /// `two_walls` (the context-switch world of thesis fig. 14).
+    pub fn builtin(name: &str) -> Result<World, WorldError> {
+        let text = match name {
+            "squares" => SQUARES,
+            "circles" => CIRCLES,
+            "two_walls" => TWO_WALLS,
+            other => return Err(WorldError::UnknownBuiltin(other.to_string())),
+        };
+        World::from_str(text, WorldFormat::Toml, &format!("builtin:{name}"))
+    }
+
+    /// A built-in world by name, or else a world file at that path.
+    pub fn builtin_or_file(name_or_path: &str) -> Result<World, WorldError> {
+        if BUILTIN_WORLDS.contains(&name_or_path) {
+            World::builtin(name_or_path)
+        } else {
+            World::from_file(name_or_path)
+        }
+    }
+
+    /// Reads a world file; `.json` files are JSON, anything else TOML.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<World, WorldError> {
+        let path = path.as_ref();
+        let origin = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|source| WorldError::Io {
+            origin: origin.clone(),
+            source,
+        })?;
+        let text = String::from_utf8(bytes).map_err(|e| WorldError::NotUtf8 {
+            origin: origin.clone(),
+            valid_up_to: e.utf8_error().valid_up_to(),
+        })?;
+        let format = match path.extension().and_then(|e| e.to_str()) {
+            Some(e) if e.eq_ignore_ascii_case("json") => WorldFormat::Json,
+            _ => WorldFormat::Toml,
+        };
+        World::from_str(&text, format, &origin)
+    }
+
+    /// Parses and validates a world description; `origin` names it in errors.
+    pub fn from_str(text: &str, format: WorldFormat, origin: &str) -> Result<World, WorldError> {
+        let spec: WorldSpec = match format {
+            WorldFormat::Toml => parse_toml(text, origin)?,
+            WorldFormat::Json => parse_json(text, origin)?,
+        };
+        World::from_spec(spec, origin)
+    }
+
+    /// Validates a spec built in code.
+    pub fn from_spec(spec: WorldSpec, origin: &str) -> Result<World, WorldError> {
+        validate(&spec, origin)?;
+        Ok(World {
+            spec,
+            origin: origin.to_string(),
+        })
+    }
+
+    /// The validated spec.
+    pub fn spec(&self) -> &WorldSpec {
+        &self.spec
+    }
+
+    /// Where the world came from (file path or `builtin:<name>`).
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
+    /// World name.
+    pub fn name(&self) -> &str {
+        &self.spec.name
+    }
+
+    /// Context class index, if the world has one.
+    pub fn class_index(&self) -> Option<usize> {
+        self.spec.class_index
+    }
+
+    /// Class name (defaults to the world name).
+    pub fn class_name(&self) -> &str {
+        self.spec.class_name.as_deref().unwrap_or(&self.spec.name)
+    }
+
+    /// The robot's allowed area.
+    pub fn area(&self) -> &Area {
+        &self.spec.area
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &CameraSpec {
+        &self.spec.camera
+    }
+
+    /// Serialises the spec as TOML (round-trips through [`World::from_str`]).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(&self.spec).expect("a validated WorldSpec always serialises")
+    }
+}
+
+fn parse_toml<T: DeserializeOwned>(text: &str, origin: &str) -> Result<T, WorldError> {
+    let de = toml::Deserializer::parse(text).map_err(|e| WorldError::Parse {
+        origin: origin.to_string(),
+        field: ".".to_string(),
+        message: e.to_string().trim().to_string(),
+    })?;
+    serde_path_to_error::deserialize(de).map_err(|e| WorldError::Parse {
+        origin: origin.to_string(),
+        field: e.path().to_string(),
+        message: e.inner().to_string().trim().to_string(),
+    })
+}
+
+fn parse_json<T: DeserializeOwned>(text: &str, origin: &str) -> Result<T, WorldError> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(de).map_err(|e| WorldError::Parse {
+        origin: origin.to_string(),
+        field: e.path().to_string(),
+        message: e.inner().to_string(),
+    })
+}
+
+/// Checks every value a parsed spec may still get wrong.
+fn validate(spec: &WorldSpec, origin: &str) -> Result<(), WorldError> {
+    let bad = |field: String, message: String| WorldError::Invalid {
+        origin: origin.to_string(),
+        field,
+        message,
+    };
+    let finite = |field: &str, v: &[f64]| -> Result<(), WorldError> {
+        match v.iter().find(|x| !x.is_finite() || x.abs() > MAX_COORD) {
+            Some(x) => Err(bad(
+                field.to_string(),
+                format!("{x} is not a finite value within +-{MAX_COORD}"),
+            )),
+            None => Ok(()),
+        }
+    };
+    let positive = |field: &str, v: &[f64]| -> Result<(), WorldError> {
+        finite(field, v)?;
+        match v.iter().find(|x| **x <= 0.0) {
+            Some(x) => Err(bad(field.to_string(), format!("{x} must be > 0"))),
+            None => Ok(()),
+        }
+    };
+
+    if spec.name.trim().is_empty() {
+        return Err(bad("name".into(), "must not be empty".into()));
+    }
+    finite("start_yaw", &[spec.start_yaw])?;
+    for (axis, r) in [("area.x", spec.area.x), ("area.y", spec.area.y)] {
+        finite(axis, &r)?;
+        if r[0] >= r[1] {
+            return Err(bad(
+                axis.into(),
+                format!("minimum {} must be below maximum {}", r[0], r[1]),
+            ));
+        }
+    }
+    positive("robot.size", &spec.robot.size)?;
+    let (w, h) = spec.area.extent();
+    if spec.robot.size[0].max(spec.robot.size[1]) > w.min(h) {
+        return Err(bad(
+            "robot.size".into(),
+            "the robot does not fit in the area".into(),
+        ));
+    }
+
+    let cam = &spec.camera;
+    finite("camera.offset", &cam.offset)?;
+    finite("camera.pitch", &[cam.pitch])?;
+    if cam.pitch.abs() >= std::f64::consts::FRAC_PI_2 {
+        return Err(bad(
+            "camera.pitch".into(),
+            "must be within (-pi/2, pi/2)".into(),
+        ));
+    }
+    if !(cam.hfov.is_finite() && cam.hfov > 0.0 && cam.hfov < std::f64::consts::PI - 1e-3) {
+        return Err(bad(
+            "camera.hfov".into(),
+            format!("{} must be within (0, pi)", cam.hfov),
+        ));
+    }
+    if cam.sensor_px.iter().any(|&p| p == 0 || p > 16384) {
+        return Err(bad(
+            "camera.sensor_px".into(),
+            "each side must be within 1..=16384".into(),
+        ));
+    }
+    if cam.crop_rows == 0 || cam.crop_rows > cam.sensor_px[1] {
+        return Err(bad(
+            "camera.crop_rows".into(),
+            format!("must be within 1..={}", cam.sensor_px[1]),
+        ));
+    }
+    if cam.output_px.iter().any(|&p| p == 0 || p > MAX_OUTPUT_PX) {
+        return Err(bad(
+            "camera.output_px".into(),
+            format!("each side must be within 1..={MAX_OUTPUT_PX}"),
+        ));
+    }
+
+    if spec.objects.is_empty() {
+        return Err(bad(
+            "objects".into(),
+            "a world needs at least one object (the camera would see a blank image)".into(),
+        ));
+    }
+    if spec.objects.len() > MAX_OBJECTS {
+        return Err(bad(
+            "objects".into(),
+            format!(
+                "{} objects exceed the limit of {MAX_OBJECTS}",
+                spec.objects.len()
+            ),
+        ));
+    }
+    for (i, o) in spec.objects.iter().enumerate() {
+        let f = |k: &str| format!("objects[{i}].{k}");
+        finite(&f("center"), &o.center)?;
+        finite(&f("rpy"), &o.rpy)?;
+        match o.shape {
+            Shape::Box { size } => positive(&f("size"), &size)?,
+            Shape::Cylinder { radius, length } => {
+                positive(&f("radius"), &[radius])?;
+                positive(&f("length"), &[length])?;
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_worlds_load_and_match_the_thesis() {
+        let sq = World::builtin("squares").unwrap();
+        assert_eq!(sq.class_index(), Some(0));
+        assert_eq!(sq.spec().objects.len(), 8);
+        assert_eq!(sq.spec().ground_rgb, [243, 243, 243]);
+        let ci = World::builtin("circles").unwrap();
+        assert_eq!(ci.class_index(), Some(1));
+        assert_eq!(ci.spec().objects.len(), 8);
+        let tw = World::builtin("two_walls").unwrap();
+        assert_eq!(tw.class_index(), None);
+        assert_eq!(tw.spec().objects.len(), 16);
+        assert_eq!(*sq.camera(), CameraSpec::default());
+        assert_eq!(sq.area().x, [-8.0, 8.0]);
+    }
+
+    #[test]
+    fn two_walls_is_circles_rotated_by_pi() {
+        let ci = World::builtin("circles").unwrap();
+        let tw = World::builtin("two_walls").unwrap();
+        for (a, b) in ci.spec().objects.iter().zip(&tw.spec().objects[8..]) {
+            assert!((a.center[0] + b.center[0]).abs() < 1e-5);
+            assert!((a.center[1] + b.center[1]).abs() < 1e-5);
+            assert!((b.rpy[2] - a.rpy[2] - std::f64::consts::PI).abs() < 1e-5);
+            assert_eq!(a.rgb, b.rgb);
+        }
+    }
+
+    #[test]
+    fn toml_round_trip() {
+        let sq = World::builtin("squares").unwrap();
+        let again = World::from_str(&sq.to_toml(), WorldFormat::Toml, "rt").unwrap();
+        assert_eq!(sq.spec(), again.spec());
+    }
+
+    fn err(text: &str) -> String {
+        World::from_str(text, WorldFormat::Toml, "t.toml")
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_name_the_field() {
+        let base = World::builtin("squares").unwrap().to_toml();
+        let e = err(&format!("colour = 3\n{base}"));
+        assert!(e.contains("t.toml") && e.contains("colour"), "{e}");
+        let e = err(&base.replacen(
+            "size = [1.0, 1.0, 21.4855]",
+            "size = [1.0, -1.0, 21.4855]",
+            1,
+        ));
+        assert!(e.contains("objects[0].size") && e.contains("> 0"), "{e}");
+        let e = err(&base.replacen("x = [-8.0, 8.0]", "x = [8.0, -8.0]", 1));
+        assert!(e.contains("area.x"), "{e}");
+        let e = err(&base.replacen("hfov = 1.085595", "hfov = nan", 1));
+        assert!(e.contains("camera.hfov"), "{e}");
+        let e = err("");
+        assert!(e.contains("t.toml") && e.contains("missing field"), "{e}");
+    }
+
+    #[test]
+    fn unknown_object_key_is_an_error() {
+        let base = World::builtin("circles").unwrap().to_toml();
+        let e = err(&base.replacen("radius = 2.71021", "radius = 2.71021\nwobble = 1", 1));
+        assert!(e.contains("wobble"), "{e}");
+    }
+
+    #[test]
+    fn json_worlds_parse() {
+        let sq = World::builtin("squares").unwrap();
+        let json = serde_json::to_string(sq.spec()).unwrap();
+        let w = World::from_str(&json, WorldFormat::Json, "w.json").unwrap();
+        assert_eq!(w.spec(), sq.spec());
+        let e = World::from_str("{\"name\": 3}", WorldFormat::Json, "w.json").unwrap_err();
+        assert!(e.to_string().contains("w.json"), "{e}");
+    }
+}

@@ -1,0 +1,77 @@
+//! `aifnav render`: one frame, exactly what the env observes at a pose.
+
+use std::path::PathBuf;
+
+use aifnav_env::{RenderQuality, Renderer, Scene};
+use anyhow::Context;
+use clap::Args;
+
+use super::args::{load_world, parse_xy_yaw, pose_in};
+
+/// Render one observation frame to a PNG file.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Built-in world (squares, circles, two_walls) or a world file (.toml/.json).
+    #[arg(long, default_value = "squares")]
+    world: String,
+    /// Robot pose `X,Y[,YAW]` in metres and radians (yaw defaults to the world's start yaw).
+    #[arg(long, value_parser = parse_xy_yaw, allow_hyphen_values = true)]
+    pose: (f64, f64, Option<f64>),
+    /// Output PNG path.
+    #[arg(long, default_value = "frame.png")]
+    out: PathBuf,
+    /// Render quality.
+    #[arg(long, value_enum, default_value = "default")]
+    quality: Quality,
+}
+
+/// Render quality as a CLI value.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum Quality {
+    /// One sample per pixel.
+    Fast,
+    /// Anti-aliased (what the env observes by default).
+    Default,
+    /// Brute-force supersampled ray casting through rapier.
+    Reference,
+}
+
+impl From<Quality> for RenderQuality {
+    fn from(q: Quality) -> Self {
+        match q {
+            Quality::Fast => RenderQuality::Fast,
+            Quality::Default => RenderQuality::Default,
+            Quality::Reference => RenderQuality::Reference,
+        }
+    }
+}
+
+/// Runs `aifnav render`.
+pub fn run(a: RenderArgs) -> anyhow::Result<()> {
+    let world = load_world(&a.world)?;
+    let mut scene = Scene::new(&world);
+    let pose = pose_in(&world, a.pose);
+    scene.teleport(pose)?;
+    let mut renderer = Renderer::new(&scene, a.quality.into());
+    let mut frame = renderer.new_frame();
+    renderer.render(&scene, &pose, &mut frame);
+    let img = image::RgbImage::from_raw(
+        frame.width() as u32,
+        frame.height() as u32,
+        frame.into_vec(),
+    )
+    .context("frame size")?;
+    img.save(&a.out)
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    println!(
+        "wrote {} ({}x{}) of `{}` at ({:.3}, {:.3}, yaw {:.3})",
+        a.out.display(),
+        img.width(),
+        img.height(),
+        world.name(),
+        pose.x,
+        pose.y,
+        pose.yaw
+    );
+    Ok(())
+}

@@ -7,16 +7,24 @@
 //! Data flow: world file ([`world`]) -> rapier scene ([`scene`]) -> camera
 //! ([`camera`]) -> observation ([`frame`]).
 
+pub mod action;
 pub mod camera;
+pub mod env;
 pub mod error;
 pub mod frame;
 pub mod pose;
 pub mod scene;
+pub mod vector;
 pub mod world;
 
+pub use action::{Action, ActionMode};
 pub use camera::{RenderQuality, Renderer};
+pub use env::{
+    Env, EnvBuilder, EnvConfig, Info, Observation, ResetOptions, Step, Task, Transition,
+};
 pub use error::{EnvError, PoseError, WorldError};
 pub use frame::Frame;
 pub use pose::{Area, Pose};
 pub use scene::{Move, Scene, SceneObject};
+pub use vector::VectorEnv;
 pub use world::{CameraSpec, ObjectSpec, Shape, World, WorldFormat, WorldSpec};

@@ -1,0 +1,685 @@
+//! The Gymnasium-style environment: `reset` / `step` over a rapier scene and
+//! its camera.
+//!
+//! ## Description
+//! A TurtleBot3-sized robot stands in a flat arena (16 x 16 m in the thesis
+//! worlds) facing a painted wall. Its only sensor is an 80x80 RGB camera.
+//! The robot is moved by teleporting it (as in the thesis), stopped at the
+//! area boundary and in front of objects. Two tasks: **localization** (no
+//! goal: the observer has to infer the pose from the images) and
+//! **navigation** (reach the pose whose camera image is given as the goal).
+//!
+//! ## Action Space
+//! [`Action::Delta`] moves by `(dx, dy)` metres (world axes) and turns by
+//! `dyaw`, each clipped to `max_step` / `max_turn`; [`Action::Goto`] moves to
+//! an absolute position. The normalised `[-1, 1]` vectors of the Python
+//! interface are mapped by [`crate::action::action_from_normalized`]:
+//! `delta` mode scales by `max_step` (default 0.5 m), `pose` mode (the
+//! thesis' action) maps `[-1, 1]^2` linearly onto the area.
+//!
+//! ## Observation Space
+//! The camera frame, `(80, 80, 3)` uint8 HWC, plus in navigation the goal
+//! frame rendered at the goal pose (same shape, fixed for the episode).
+//!
+//! ## Rewards
+//! Navigation: the decrease in distance to the goal in metres this step
+//! (`d_{t-1} - d_t`; summed over an episode it is the distance gained).
+//! Localization: always 0 (the task is the observer's, not the policy's).
+//!
+//! ## Starting State
+//! Position uniform in the area among poses where the robot overlaps no
+//! object, heading = the world's `start_yaw`. The navigation goal is drawn
+//! the same way, at least `success_radius` from the start. Both can be given
+//! explicitly in [`ResetOptions`].
+//!
+//! ## Episode End
+//! Terminated: navigation only, when the robot is within `success_radius`
+//! (default 0.25 m) of the goal. Truncated: after `max_episode_steps`
+//! (default 100, the thesis' run length).
+//!
+//! ## Arguments
+//! See [`EnvBuilder`]: world, task, action mode, `max_step`, `max_turn`,
+//! `turn`, `success_radius`, `max_episode_steps`, render quality.
+//!
+//! ## Randomness
+//! `reset(Some(seed))` reseeds a ChaCha8 generator (`rand_chacha`) with
+//! `seed`; `reset(None)` continues the current stream (seeded from the OS on
+//! first use). The same seed gives bit-identical frames and trajectories.
+//!
+//! ## Version History
+//! - v0: initial version.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::action::{Action, ActionMode, action_dim, action_from_normalized};
+use crate::camera::{RenderQuality, Renderer};
+use crate::error::EnvError;
+use crate::frame::Frame;
+use crate::pose::Pose;
+use crate::scene::Scene;
+use crate::world::World;
+
+/// How many rejected samples [`Env::reset`] tolerates before giving up.
+pub const MAX_SAMPLE_TRIES: usize = 10_000;
+
+/// What the episode asks of the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Task {
+    /// No goal; reward 0; episodes only truncate.
+    #[default]
+    Localization,
+    /// Reach the goal pose shown by the goal image.
+    Navigation,
+}
+
+/// Every tunable of an [`Env`], with the thesis' values as defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    /// Localization or navigation.
+    pub task: Task,
+    /// Interpretation of normalised actions.
+    pub action_mode: ActionMode,
+    /// Largest move per step along each axis in `Delta` mode, metres.
+    pub max_step: f64,
+    /// Largest turn per step in `Delta` mode, radians.
+    pub max_turn: f64,
+    /// Whether normalised `Delta` actions carry a third (turn) component.
+    pub turn: bool,
+    /// Navigation success radius, metres.
+    pub success_radius: f64,
+    /// Steps after which an episode is truncated.
+    pub max_episode_steps: usize,
+    /// Renderer quality.
+    pub quality: RenderQuality,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            task: Task::Localization,
+            action_mode: ActionMode::Delta,
+            max_step: 0.5,
+            max_turn: std::f64::consts::FRAC_PI_4,
+            turn: false,
+            success_radius: 0.25,
+            max_episode_steps: 100,
+            quality: RenderQuality::Default,
+        }
+    }
+}
+
+impl EnvConfig {
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(EnvError::Config(format!(
+                    "{name} = {v} must be finite and > 0"
+                )))
+            }
+        };
+        pos("max_step", self.max_step)?;
+        pos("max_turn", self.max_turn)?;
+        pos("success_radius", self.success_radius)?;
+        if self.max_episode_steps == 0 {
+            return Err(EnvError::Config("max_episode_steps must be >= 1".into()));
+        }
+        if self.turn && self.action_mode == ActionMode::Pose {
+            return Err(EnvError::Config(
+                "turn = true needs action_mode = delta (pose actions carry no heading)".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Builder of an [`Env`] (and of a [`crate::VectorEnv`]'s sub-envs).
+#[derive(Debug, Clone)]
+pub struct EnvBuilder {
+    world: World,
+    config: EnvConfig,
+}
+
+impl EnvBuilder {
+    /// A builder for `world` with the default configuration.
+    pub fn new(world: World) -> Self {
+        Self {
+            world,
+            config: EnvConfig::default(),
+        }
+    }
+
+    /// Replaces the whole configuration.
+    pub fn config(mut self, config: EnvConfig) -> Self {
+        self.config = config;
+        self
+    }
+
+    /// Sets the task.
+    pub fn task(mut self, task: Task) -> Self {
+        self.config.task = task;
+        self
+    }
+
+    /// Sets the action mode.
+    pub fn action_mode(mut self, mode: ActionMode) -> Self {
+        self.config.action_mode = mode;
+        self
+    }
+
+    /// Sets the largest move per step (metres).
+    pub fn max_step(mut self, metres: f64) -> Self {
+        self.config.max_step = metres;
+        self
+    }
+
+    /// Sets the largest turn per step (radians).
+    pub fn max_turn(mut self, radians: f64) -> Self {
+        self.config.max_turn = radians;
+        self
+    }
+
+    /// Adds a turn component to normalised `Delta` actions.
+    pub fn turn(mut self, turn: bool) -> Self {
+        self.config.turn = turn;
+        self
+    }
+
+    /// Sets the navigation success radius (metres).
+    pub fn success_radius(mut self, metres: f64) -> Self {
+        self.config.success_radius = metres;
+        self
+    }
+
+    /// Sets the truncation length.
+    pub fn max_episode_steps(mut self, steps: usize) -> Self {
+        self.config.max_episode_steps = steps;
+        self
+    }
+
+    /// Sets the render quality.
+    pub fn quality(mut self, quality: RenderQuality) -> Self {
+        self.config.quality = quality;
+        self
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The configuration so far.
+    pub fn env_config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// Validates and builds the env.
+    pub fn build(&self) -> Result<Env, EnvError> {
+        self.config.validate()?;
+        Ok(Env::from_parts(self.world.clone(), self.config.clone()))
+    }
+}
+
+/// Options of [`Env::reset`].
+#[derive(Debug, Clone, Default)]
+pub struct ResetOptions {
+    /// Start pose (else sampled).
+    pub pose: Option<Pose>,
+    /// Goal pose for navigation (else sampled; ignored for localization).
+    pub goal: Option<Pose>,
+    /// Switch to another world before resetting.
+    pub world: Option<World>,
+}
+
+/// What the env tells besides the observation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Info {
+    /// True robot pose.
+    pub pose: Pose,
+    /// Goal pose (navigation).
+    pub goal: Option<Pose>,
+    /// Distance to the goal in metres (navigation).
+    pub distance: Option<f64>,
+    /// Context class of the world, if it has one.
+    pub world_class: Option<usize>,
+    /// World name.
+    pub world: String,
+    /// Steps taken this episode.
+    pub step: usize,
+    /// Whether the last move was shortened by the boundary or an object.
+    pub blocked: bool,
+}
+
+/// An observation: the camera frame and, in navigation, the goal frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation {
+    /// What the camera sees.
+    pub image: Frame,
+    /// The camera frame at the goal pose (navigation).
+    pub goal: Option<Frame>,
+}
+
+/// The scalar outcome of a step; the frames stay in the env
+/// ([`Env::frame`], [`Env::goal_frame`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transition {
+    /// Reward of this step.
+    pub reward: f64,
+    /// The episode reached a terminal state (navigation success).
+    pub terminated: bool,
+    /// The episode was cut at `max_episode_steps`.
+    pub truncated: bool,
+    /// Side information.
+    pub info: Info,
+}
+
+/// The full result of [`Env::step`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// The new observation.
+    pub obs: Observation,
+    /// Reward of this step.
+    pub reward: f64,
+    /// The episode reached a terminal state.
+    pub terminated: bool,
+    /// The episode was cut at `max_episode_steps`.
+    pub truncated: bool,
+    /// Side information.
+    pub info: Info,
+}
+
+/// The environment (see the module docs for the Gymnasium-style description).
+pub struct Env {
+    world: World,
+    config: EnvConfig,
+    scene: Scene,
+    renderer: Renderer,
+    frame: Frame,
+    goal_frame: Option<Frame>,
+    goal: Option<Pose>,
+    rng: Option<ChaCha8Rng>,
+    steps: usize,
+    /// `None` before the first reset; `Some(true)` once the episode ended.
+    done: Option<bool>,
+    blocked: bool,
+}
+
+impl std::fmt::Debug for Env {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Env")
+            .field("world", &self.world.name())
+            .field("config", &self.config)
+            .field("pose", &self.scene.pose())
+            .field("steps", &self.steps)
+            .finish()
+    }
+}
+
+impl Env {
+    fn from_parts(world: World, config: EnvConfig) -> Env {
+        let scene = Scene::new(&world);
+        let renderer = Renderer::new(&scene, config.quality);
+        let frame = renderer.new_frame();
+        Env {
+            world,
+            config,
+            scene,
+            renderer,
+            frame,
+            goal_frame: None,
+            goal: None,
+            rng: None,
+            steps: 0,
+            done: None,
+            blocked: false,
+        }
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// The rapier scene (true robot pose, colliders).
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// Number of components of a normalised action.
+    pub fn action_dim(&self) -> usize {
+        action_dim(self.config.action_mode, self.config.turn)
+    }
+
+    /// `(height, width, 3)` of the observation frames.
+    pub fn frame_shape(&self) -> [usize; 3] {
+        self.frame.shape()
+    }
+
+    /// The latest camera frame.
+    pub fn frame(&self) -> &Frame {
+        &self.frame
+    }
+
+    /// The goal frame of this episode (navigation).
+    pub fn goal_frame(&self) -> Option<&Frame> {
+        self.goal_frame.as_ref()
+    }
+
+    /// The goal pose of this episode (navigation).
+    pub fn goal(&self) -> Option<Pose> {
+        self.goal
+    }
+
+    /// Renders the camera view at any pose without moving the robot (e.g. to
+    /// show what the agent's belief would see).
+    pub fn render_at(&mut self, pose: &Pose, out: &mut Frame) {
+        self.renderer.render(&self.scene, pose, out);
+    }
+
+    fn sample_free_pose(&mut self, avoid: Option<(Pose, f64)>) -> Result<Pose, EnvError> {
+        let area = *self.world.area();
+        let yaw = self.world.spec().start_yaw;
+        let rng = self.rng.get_or_insert_with(ChaCha8Rng::from_os_rng);
+        for _ in 0..MAX_SAMPLE_TRIES {
+            let x = rng.random_range(area.x[0]..=area.x[1]);
+            let y = rng.random_range(area.y[0]..=area.y[1]);
+            let p = Pose::new(x, y, yaw);
+            if avoid.is_some_and(|(q, r)| p.distance(&q) <= r) {
+                continue;
+            }
+            if self.scene.check_pose(p).is_ok() {
+                return Ok(p);
+            }
+        }
+        Err(EnvError::NoFreePose {
+            tries: MAX_SAMPLE_TRIES,
+        })
+    }
+
+    /// Starts an episode. `seed` reseeds the generator; options may fix the
+    /// start and goal poses or switch the world. On error the env keeps its
+    /// previous world but needs a successful reset before `step`.
+    pub fn reset(
+        &mut self,
+        seed: Option<u64>,
+        options: ResetOptions,
+    ) -> Result<(Observation, Info), EnvError> {
+        self.reset_in_place(seed, options)?;
+        Ok((self.observation(), self.info()))
+    }
+
+    /// [`Env::reset`] without copying the frames out (read them with
+    /// [`Env::frame`] / [`Env::goal_frame`]).
+    pub fn reset_in_place(
+        &mut self,
+        seed: Option<u64>,
+        options: ResetOptions,
+    ) -> Result<(), EnvError> {
+        self.done = None;
+        if let Some(world) = options.world {
+            let rng = self.rng.take();
+            *self = Env::from_parts(world, self.config.clone());
+            self.rng = rng;
+        }
+        if let Some(seed) = seed {
+            self.rng = Some(ChaCha8Rng::seed_from_u64(seed));
+        }
+        let start = match options.pose {
+            Some(p) => {
+                self.scene.check_pose(p)?;
+                p
+            }
+            None => self.sample_free_pose(None)?,
+        };
+        self.goal = match self.config.task {
+            Task::Localization => None,
+            Task::Navigation => Some(match options.goal {
+                Some(g) => {
+                    self.scene.check_pose(g)?;
+                    g
+                }
+                None => self.sample_free_pose(Some((start, self.config.success_radius)))?,
+            }),
+        };
+        self.scene.teleport(start)?;
+        self.goal_frame = match self.goal {
+            Some(g) => {
+                let mut f = self.renderer.new_frame();
+                self.renderer.render(&self.scene, &g, &mut f);
+                Some(f)
+            }
+            None => None,
+        };
+        self.renderer
+            .render(&self.scene, &self.scene.pose(), &mut self.frame);
+        self.steps = 0;
+        self.blocked = false;
+        self.done = Some(self.goal_reached());
+        Ok(())
+    }
+
+    fn goal_reached(&self) -> bool {
+        self.goal
+            .is_some_and(|g| self.scene.pose().distance(&g) <= self.config.success_radius)
+    }
+
+    fn observation(&self) -> Observation {
+        Observation {
+            image: self.frame.clone(),
+            goal: self.goal_frame.clone(),
+        }
+    }
+
+    /// The current side information.
+    pub fn info(&self) -> Info {
+        let pose = self.scene.pose();
+        Info {
+            pose,
+            goal: self.goal,
+            distance: self.goal.map(|g| pose.distance(&g)),
+            world_class: self.world.class_index(),
+            world: self.world.name().to_string(),
+            step: self.steps,
+            blocked: self.blocked,
+        }
+    }
+
+    /// Maps a normalised `[-1, 1]` action vector of the configured mode.
+    pub fn action_from_normalized(&self, a: &[f64]) -> Result<Action, EnvError> {
+        action_from_normalized(
+            a,
+            self.config.action_mode,
+            self.config.turn,
+            self.world.area(),
+            self.config.max_step,
+            self.config.max_turn,
+        )
+    }
+
+    /// Applies an action and returns the new observation.
+    pub fn step(&mut self, action: Action) -> Result<Step, EnvError> {
+        let t = self.step_in_place(action)?;
+        Ok(Step {
+            obs: self.observation(),
+            reward: t.reward,
+            terminated: t.terminated,
+            truncated: t.truncated,
+            info: t.info,
+        })
+    }
+
+    /// [`Env::step`] without copying the frames out.
+    ///
+    /// Errors (and leaves the env unchanged) on a non-finite action, before
+    /// the first reset, and after the episode ended (call `reset`).
+    pub fn step_in_place(&mut self, action: Action) -> Result<Transition, EnvError> {
+        match self.done {
+            None => return Err(EnvError::State("call reset before step".into())),
+            Some(true) => {
+                return Err(EnvError::State(
+                    "the episode has ended (terminated or truncated): call reset".into(),
+                ));
+            }
+            Some(false) => {}
+        }
+        action.validate()?;
+        let before = self.goal.map(|g| self.scene.pose().distance(&g));
+        let target = action.target(
+            self.scene.pose(),
+            self.config.max_step,
+            self.config.max_turn,
+        );
+        let moved = self.scene.move_towards(target)?;
+        self.blocked = moved.blocked;
+        self.steps += 1;
+        self.renderer
+            .render(&self.scene, &self.scene.pose(), &mut self.frame);
+        let info = self.info();
+        let reward = match (before, info.distance) {
+            (Some(b), Some(a)) => b - a,
+            _ => 0.0,
+        };
+        let terminated = self.goal_reached();
+        let truncated = !terminated && self.steps >= self.config.max_episode_steps;
+        self.done = Some(terminated || truncated);
+        Ok(Transition {
+            reward,
+            terminated,
+            truncated,
+            info,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn nav() -> Env {
+        EnvBuilder::new(World::builtin("squares").unwrap())
+            .task(Task::Navigation)
+            .build()
+            .unwrap()
+    }
+
+    #[test]
+    fn same_seed_same_episode() {
+        let run = |seed| {
+            let mut env = nav();
+            let (obs, info) = env.reset(Some(seed), ResetOptions::default()).unwrap();
+            let mut poses = vec![info.pose];
+            for i in 0..10 {
+                let a = env
+                    .action_from_normalized(&[((i as f64) * 0.37).sin(), 0.3])
+                    .unwrap();
+                poses.push(env.step(a).unwrap().info.pose);
+            }
+            (obs, poses)
+        };
+        assert_eq!(run(7), run(7));
+        assert_ne!(run(7).1, run(8).1);
+    }
+
+    #[test]
+    fn step_before_reset_and_after_end_is_an_error() {
+        let mut env = nav();
+        let a = Action::Delta {
+            dx: 0.1,
+            dy: 0.0,
+            dyaw: 0.0,
+        };
+        assert!(matches!(env.step(a), Err(EnvError::State(_))));
+        let opts = ResetOptions {
+            pose: Some(Pose::new(0.0, 0.0, 1.0)),
+            goal: Some(Pose::new(0.3, 0.0, 1.0)),
+            world: None,
+        };
+        env.reset(Some(1), opts).unwrap();
+        let s = env.step(a).unwrap();
+        assert!(s.terminated && !s.truncated);
+        assert!((s.reward - 0.1).abs() < 1e-9, "{}", s.reward);
+        assert!(matches!(env.step(a), Err(EnvError::State(_))));
+    }
+
+    #[test]
+    fn nan_actions_are_refused_and_leave_the_env_usable() {
+        let mut env = nav();
+        env.reset(Some(3), ResetOptions::default()).unwrap();
+        let before = env.info();
+        let e = env.step(Action::Goto {
+            x: f64::NAN,
+            y: 0.0,
+        });
+        assert!(matches!(e, Err(EnvError::Action(_))));
+        assert_eq!(env.info(), before);
+        env.step(Action::Goto { x: 1.0, y: 1.0 }).unwrap();
+    }
+
+    #[test]
+    fn truncates_at_max_steps() {
+        let mut env = EnvBuilder::new(World::builtin("circles").unwrap())
+            .max_episode_steps(3)
+            .build()
+            .unwrap();
+        env.reset(Some(0), ResetOptions::default()).unwrap();
+        let a = Action::Delta {
+            dx: 0.0,
+            dy: 0.0,
+            dyaw: 0.0,
+        };
+        let flags: Vec<_> = (0..3)
+            .map(|_| {
+                let s = env.step(a).unwrap();
+                (s.terminated, s.truncated, s.reward)
+            })
+            .collect();
+        assert_eq!(
+            flags,
+            vec![(false, false, 0.0), (false, false, 0.0), (false, true, 0.0)]
+        );
+    }
+
+    #[test]
+    fn bad_config_and_bad_reset_poses_are_errors() {
+        let b = EnvBuilder::new(World::builtin("squares").unwrap());
+        assert!(matches!(
+            b.clone().max_step(-1.0).build(),
+            Err(EnvError::Config(_))
+        ));
+        assert!(matches!(
+            b.clone().max_episode_steps(0).build(),
+            Err(EnvError::Config(_))
+        ));
+        let mut env = b.build().unwrap();
+        let opts = ResetOptions {
+            pose: Some(Pose::new(50.0, 0.0, 0.0)),
+            ..Default::default()
+        };
+        assert!(matches!(env.reset(Some(0), opts), Err(EnvError::Pose(_))));
+        env.reset(Some(0), ResetOptions::default()).unwrap();
+    }
+
+    #[test]
+    fn reset_can_switch_worlds() {
+        let mut env = nav();
+        let opts = ResetOptions {
+            world: Some(World::builtin("circles").unwrap()),
+            ..Default::default()
+        };
+        let (_, info) = env.reset(Some(0), opts).unwrap();
+        assert_eq!(info.world, "circles");
+        assert_eq!(info.world_class, Some(1));
+        assert!(info.goal.is_some());
+    }
+}

@@ -1,0 +1,292 @@
+//! N environments stepped in parallel (rayon) into contiguous batch buffers,
+//! with Gymnasium's next-step autoreset.
+//!
+//! Autoreset (Gymnasium `AutoresetMode.NEXT_STEP`): when sub-env `i` ends
+//! (terminated or truncated) at step `t`, its observation at `t` is the final
+//! one; at step `t + 1` its action is ignored and it is reset instead
+//! (continuing its own random stream), returning the first observation of
+//! the new episode with reward 0 and both flags false.
+
+use rayon::prelude::*;
+
+use crate::env::{Env, EnvBuilder, Info, ResetOptions, Transition};
+use crate::error::EnvError;
+
+/// A batch of identical envs with one contiguous buffer per output.
+pub struct VectorEnv {
+    envs: Vec<Env>,
+    frame_len: usize,
+    obs: Vec<u8>,
+    goals: Option<Vec<u8>>,
+    rewards: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    infos: Vec<Info>,
+    autoreset: Vec<bool>,
+    started: bool,
+}
+
+impl std::fmt::Debug for VectorEnv {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VectorEnv")
+            .field("num_envs", &self.envs.len())
+            .finish()
+    }
+}
+
+impl VectorEnv {
+    /// `num_envs` envs built by `builder`.
+    pub fn new(builder: &EnvBuilder, num_envs: usize) -> Result<VectorEnv, EnvError> {
+        if num_envs == 0 {
+            return Err(EnvError::Config("num_envs must be >= 1".into()));
+        }
+        let envs = (0..num_envs)
+            .map(|_| builder.build())
+            .collect::<Result<Vec<_>, _>>()?;
+        let [h, w, c] = envs[0].frame_shape();
+        let frame_len = h * w * c;
+        let nav = builder.env_config().task == crate::env::Task::Navigation;
+        let infos = envs.iter().map(Env::info).collect();
+        Ok(VectorEnv {
+            frame_len,
+            obs: vec![0; num_envs * frame_len],
+            goals: nav.then(|| vec![0; num_envs * frame_len]),
+            rewards: vec![0.0; num_envs],
+            terminated: vec![false; num_envs],
+            truncated: vec![false; num_envs],
+            autoreset: vec![false; num_envs],
+            infos,
+            envs,
+            started: false,
+        })
+    }
+
+    /// Number of sub-envs.
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// The sub-envs (read-only).
+    pub fn envs(&self) -> &[Env] {
+        &self.envs
+    }
+
+    /// Number of components of one normalised action.
+    pub fn action_dim(&self) -> usize {
+        self.envs[0].action_dim()
+    }
+
+    /// `(height, width, 3)` of one frame.
+    pub fn frame_shape(&self) -> [usize; 3] {
+        self.envs[0].frame_shape()
+    }
+
+    /// Resets every sub-env; sub-env `i` gets seed `seed + i` (Gymnasium's
+    /// convention), or continues its stream when `seed` is `None`.
+    pub fn reset(&mut self, seed: Option<u64>) -> Result<(), EnvError> {
+        let n = self.envs.len();
+        let frame_len = self.frame_len;
+        let goals = self.goals.as_deref_mut();
+        let results: Vec<Result<Info, EnvError>> = self
+            .envs
+            .par_iter_mut()
+            .zip(self.obs.par_chunks_mut(frame_len))
+            .zip(goal_chunks(goals, frame_len, n))
+            .enumerate()
+            .map(|(i, ((env, obs), goal))| {
+                env.reset_in_place(
+                    seed.map(|s| s.wrapping_add(i as u64)),
+                    ResetOptions::default(),
+                )?;
+                copy_frames(env, obs, goal);
+                Ok(env.info())
+            })
+            .collect();
+        for (i, r) in results.into_iter().enumerate() {
+            self.infos[i] = r?;
+        }
+        self.rewards.fill(0.0);
+        self.terminated.fill(false);
+        self.truncated.fill(false);
+        self.autoreset.fill(false);
+        self.started = true;
+        Ok(())
+    }
+
+    /// Steps every sub-env with its row of `actions` (`num_envs x action_dim`
+    /// normalised values, row-major). All actions are validated before any
+    /// env moves, so a bad batch changes nothing.
+    pub fn step(&mut self, actions: &[f64]) -> Result<(), EnvError> {
+        if !self.started {
+            return Err(EnvError::State("call reset before step".into()));
+        }
+        let n = self.envs.len();
+        let dim = self.action_dim();
+        if actions.len() != n * dim {
+            return Err(EnvError::Action(format!(
+                "expected {n} x {dim} = {} action values, got {}",
+                n * dim,
+                actions.len()
+            )));
+        }
+        let parsed = self
+            .envs
+            .iter()
+            .zip(actions.chunks_exact(dim))
+            .enumerate()
+            .map(|(i, (env, a))| {
+                env.action_from_normalized(a)
+                    .map_err(|e| EnvError::Action(format!("env {i}: {e}")))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let frame_len = self.frame_len;
+        let goals = self.goals.as_deref_mut();
+        let results: Vec<Result<Transition, EnvError>> = self
+            .envs
+            .par_iter_mut()
+            .zip(parsed.into_par_iter())
+            .zip(self.autoreset.par_iter())
+            .zip(self.obs.par_chunks_mut(frame_len))
+            .zip(goal_chunks(goals, frame_len, n))
+            .map(|((((env, action), &reset), obs), goal)| {
+                let t = if reset {
+                    env.reset_in_place(None, ResetOptions::default())?;
+                    Transition {
+                        reward: 0.0,
+                        terminated: false,
+                        truncated: false,
+                        info: env.info(),
+                    }
+                } else {
+                    env.step_in_place(action)?
+                };
+                copy_frames(env, obs, goal);
+                Ok(t)
+            })
+            .collect();
+        for (i, r) in results.into_iter().enumerate() {
+            let t = r?;
+            self.rewards[i] = t.reward;
+            self.terminated[i] = t.terminated;
+            self.truncated[i] = t.truncated;
+            self.autoreset[i] = t.terminated || t.truncated;
+            self.infos[i] = t.info;
+        }
+        Ok(())
+    }
+
+    /// All camera frames, `num_envs x H x W x 3` bytes.
+    pub fn observations(&self) -> &[u8] {
+        &self.obs
+    }
+
+    /// All goal frames (navigation), same layout.
+    pub fn goal_observations(&self) -> Option<&[u8]> {
+        self.goals.as_deref()
+    }
+
+    /// Rewards of the last step.
+    pub fn rewards(&self) -> &[f64] {
+        &self.rewards
+    }
+
+    /// Terminated flags of the last step.
+    pub fn terminated(&self) -> &[bool] {
+        &self.terminated
+    }
+
+    /// Truncated flags of the last step.
+    pub fn truncated(&self) -> &[bool] {
+        &self.truncated
+    }
+
+    /// Infos of the last step.
+    pub fn infos(&self) -> &[Info] {
+        &self.infos
+    }
+}
+
+/// Per-env goal slices, or `None` for every env when there are no goals.
+fn goal_chunks(
+    goals: Option<&mut [u8]>,
+    frame_len: usize,
+    n: usize,
+) -> rayon::vec::IntoIter<Option<&mut [u8]>> {
+    match goals {
+        Some(g) => g.chunks_mut(frame_len).map(Some).collect::<Vec<_>>(),
+        None => (0..n).map(|_| None).collect(),
+    }
+    .into_par_iter()
+}
+
+fn copy_frames(env: &Env, obs: &mut [u8], goal: Option<&mut [u8]>) {
+    obs.copy_from_slice(env.frame().as_bytes());
+    if let (Some(dst), Some(src)) = (goal, env.goal_frame()) {
+        dst.copy_from_slice(src.as_bytes());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::Task;
+    use crate::world::World;
+
+    fn builder() -> EnvBuilder {
+        EnvBuilder::new(World::builtin("squares").unwrap())
+            .task(Task::Navigation)
+            .max_episode_steps(4)
+    }
+
+    #[test]
+    fn equals_single_envs_stepped_in_turn_with_next_step_autoreset() {
+        let n = 3;
+        let mut venv = VectorEnv::new(&builder(), n).unwrap();
+        let mut singles: Vec<Env> = (0..n).map(|_| builder().build().unwrap()).collect();
+        venv.reset(Some(10)).unwrap();
+        for (i, e) in singles.iter_mut().enumerate() {
+            e.reset_in_place(Some(10 + i as u64), ResetOptions::default())
+                .unwrap();
+        }
+        let mut pending = vec![false; n];
+        for t in 0..10 {
+            let actions: Vec<f64> = (0..n * 2)
+                .map(|k| ((t * 7 + k) as f64 * 0.61).sin())
+                .collect();
+            venv.step(&actions).unwrap();
+            for (i, e) in singles.iter_mut().enumerate() {
+                let (r, term, trunc) = if pending[i] {
+                    e.reset_in_place(None, ResetOptions::default()).unwrap();
+                    (0.0, false, false)
+                } else {
+                    let a = e
+                        .action_from_normalized(&actions[i * 2..i * 2 + 2])
+                        .unwrap();
+                    let s = e.step_in_place(a).unwrap();
+                    (s.reward, s.terminated, s.truncated)
+                };
+                pending[i] = term || trunc;
+                let fl = venv.frame_len;
+                assert_eq!(
+                    &venv.observations()[i * fl..(i + 1) * fl],
+                    e.frame().as_bytes()
+                );
+                assert_eq!(venv.rewards()[i], r);
+                assert_eq!((venv.terminated()[i], venv.truncated()[i]), (term, trunc));
+                assert_eq!(venv.infos()[i], e.info());
+            }
+        }
+    }
+
+    #[test]
+    fn a_bad_action_batch_changes_nothing() {
+        let mut venv = VectorEnv::new(&builder(), 2).unwrap();
+        assert!(matches!(venv.step(&[0.0; 4]), Err(EnvError::State(_))));
+        venv.reset(Some(0)).unwrap();
+        let before = venv.infos().to_vec();
+        assert!(venv.step(&[0.0, 0.0, f64::NAN, 0.0]).is_err());
+        assert!(venv.step(&[0.0; 3]).is_err());
+        assert_eq!(venv.infos(), &before[..]);
+        venv.step(&[0.1; 4]).unwrap();
+    }
+}

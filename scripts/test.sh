@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Runs every test of aifnav, on a fresh machine too: formatting and lints,
+# the Rust tests (unit, integration, doc) of the whole workspace, then the
+# Python extension build and its pytest suite.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+# shellcheck source=python_env.sh
+source scripts/python_env.sh
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy"
+cargo clippy --release --workspace --all-targets -- -D warnings
+echo "== cargo test"
+cargo test --release --workspace
+echo "== python extension"
+maturin develop --release --quiet -m python_bindings/Cargo.toml
+echo "== pytest"
+python -m pytest -q python_bindings/tests

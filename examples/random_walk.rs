@@ -26,7 +26,10 @@ fn main() -> anyhow::Result<()> {
     let mut total = 0.0;
     println!("{:>4} {:>8} {:>10}", "step", "reward", "distance");
     loop {
-        let a = [policy.random_range(-1.0..=1.0), policy.random_range(-1.0..=1.0)];
+        let a = [
+            policy.random_range(-1.0..=1.0),
+            policy.random_range(-1.0..=1.0),
+        ];
         let step = env.step(env.action_from_normalized(&a)?)?;
         total += step.reward;
         println!(
@@ -38,7 +41,11 @@ fn main() -> anyhow::Result<()> {
         if step.terminated || step.truncated {
             println!(
                 "{} after {} steps, return {total:.3}",
-                if step.terminated { "reached the goal" } else { "truncated" },
+                if step.terminated {
+                    "reached the goal"
+                } else {
+                    "truncated"
+                },
                 step.info.step
             );
             break;

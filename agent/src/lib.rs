@@ -8,6 +8,7 @@
 
 pub mod error;
 pub mod models;
+pub mod ops;
 
 pub use error::{AgentError, Result};
 pub use models::{ContextModel, GenerativeModel};

@@ -1,0 +1,391 @@
+//! 2-D transposed convolution (square kernel, stride, zero padding, no
+//! output padding) with fused bias and ReLU: one GEMM per sample into
+//! columns, then col2im.
+
+use candle_core::{CpuStorage, CustomOp3, Layout, Shape, Tensor};
+use rayon::prelude::*;
+
+use super::bias_relu::{add_bias_grad, add_into, bias_act, masked_grad};
+use super::conv2d::{ApplyOp3, Grads, Need};
+use super::gemm::{MatRef, matmul};
+use super::im2col::{Patch, col2im_add, im2col};
+use super::{chunk_len, cpu_slice, storage_slice, threads};
+
+/// Shape of a transposed convolution: input `(batch, c_in, h, w)`, weight
+/// `(c_in, c_out, k, k)` (PyTorch's and candle's layout), output
+/// `(batch, c_out, (h - 1) stride - 2 pad + k, ...)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConvTSpec {
+    /// Batch size.
+    pub batch: usize,
+    /// Input channels.
+    pub c_in: usize,
+    /// Input height.
+    pub h: usize,
+    /// Input width.
+    pub w: usize,
+    /// Output channels.
+    pub c_out: usize,
+    /// Kernel size.
+    pub k: usize,
+    /// Stride.
+    pub stride: usize,
+    /// Zero padding.
+    pub pad: usize,
+}
+
+impl ConvTSpec {
+    /// Output height.
+    pub fn oh(&self) -> usize {
+        (self.h - 1) * self.stride + self.k - 2 * self.pad
+    }
+
+    /// Output width.
+    pub fn ow(&self) -> usize {
+        (self.w - 1) * self.stride + self.k - 2 * self.pad
+    }
+
+    /// The im2col geometry over the output image; its columns are the input pixels.
+    fn patch(&self) -> Patch {
+        Patch {
+            c: self.c_out,
+            h: self.oh(),
+            w: self.ow(),
+            k: self.k,
+            stride: self.stride,
+            pad: self.pad,
+        }
+    }
+
+    /// Elements of one input sample.
+    pub fn in_len(&self) -> usize {
+        self.c_in * self.h * self.w
+    }
+
+    /// Elements of one output sample.
+    pub fn out_len(&self) -> usize {
+        self.c_out * self.oh() * self.ow()
+    }
+
+    /// Elements of the weight.
+    pub fn w_len(&self) -> usize {
+        self.c_in * self.c_out * self.k * self.k
+    }
+
+    /// The same layer on another batch size.
+    pub fn with_batch(mut self, batch: usize) -> Self {
+        self.batch = batch;
+        self
+    }
+}
+
+/// `relu?(conv_transpose(x, w) + bias)`, `(batch, c_out, oh, ow)` row-major.
+pub fn forward(s: &ConvTSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: bool) -> Vec<f32> {
+    let p = s.patch();
+    let (rows, hw) = (p.col_rows(), s.h * s.w);
+    debug_assert_eq!(p.col_cols(), hw);
+    let (il, ol, oplane) = (s.in_len(), s.out_len(), s.oh() * s.ow());
+    assert!(x.len() == s.batch * il && w.len() == s.w_len());
+    let mut out = vec![0.0f32; s.batch * ol];
+    let cl = chunk_len(s.batch);
+    let gt = if s.batch >= threads() { 1 } else { threads() };
+    out.par_chunks_mut(cl * ol)
+        .zip(x.par_chunks(cl * il))
+        .for_each(|(oc, xc)| {
+            let mut col = vec![0.0f32; rows * hw];
+            for (o, xs) in oc.chunks_mut(ol).zip(xc.chunks(il)) {
+                // col (rows x hw) = W^T (rows x c_in) * x (c_in x hw)
+                matmul(
+                    &mut col,
+                    rows,
+                    hw,
+                    s.c_in,
+                    MatRef::rows_t(w, rows),
+                    MatRef::rows(xs, hw),
+                    false,
+                    gt,
+                );
+                col2im_add(&p, &col, o);
+                bias_act(o, bias, oplane, relu);
+            }
+        });
+    out
+}
+
+/// Backward of [`forward`] given its output `res` and the output gradient.
+pub fn backward(
+    s: &ConvTSpec,
+    x: &[f32],
+    w: &[f32],
+    res: &[f32],
+    grad: &[f32],
+    relu: bool,
+    need: Need,
+) -> Grads {
+    let p = s.patch();
+    let (rows, hw) = (p.col_rows(), s.h * s.w);
+    let (il, ol, oplane) = (s.in_len(), s.out_len(), s.oh() * s.ow());
+    assert!(res.len() == s.batch * ol && grad.len() == s.batch * ol);
+    let cl = chunk_len(s.batch);
+    let nchunks = s.batch.div_ceil(cl);
+    let gt = if s.batch >= threads() { 1 } else { threads() };
+    let mut dx = if need.x {
+        vec![0.0f32; s.batch * il]
+    } else {
+        Vec::new()
+    };
+    let dx_chunks: Vec<Option<&mut [f32]>> = if need.x {
+        dx.chunks_mut(cl * il).map(Some).collect()
+    } else {
+        (0..nchunks).map(|_| None).collect()
+    };
+    let partial: Vec<(Vec<f32>, Vec<f32>)> = dx_chunks
+        .into_par_iter()
+        .enumerate()
+        .map(|(ci, mut dxc)| {
+            let mut dw = if need.w {
+                vec![0.0f32; s.w_len()]
+            } else {
+                Vec::new()
+            };
+            let mut db = if need.b {
+                vec![0.0f32; s.c_out]
+            } else {
+                Vec::new()
+            };
+            let mut g = vec![0.0f32; ol];
+            let mut col = vec![0.0f32; rows * hw];
+            let n0 = ci * cl;
+            let n1 = (n0 + cl).min(s.batch);
+            for n in n0..n1 {
+                masked_grad(
+                    &grad[n * ol..(n + 1) * ol],
+                    &res[n * ol..(n + 1) * ol],
+                    relu,
+                    &mut g,
+                );
+                if need.b {
+                    add_bias_grad(&g, oplane, &mut db);
+                }
+                if !(need.w || need.x) {
+                    continue;
+                }
+                // dcol (rows x hw) = im2col(g)
+                im2col(&p, &g, &mut col);
+                if need.w {
+                    // dW (c_in x rows) += x (c_in x hw) * dcol^T
+                    matmul(
+                        &mut dw,
+                        s.c_in,
+                        rows,
+                        hw,
+                        MatRef::rows(&x[n * il..(n + 1) * il], hw),
+                        MatRef::rows_t(&col, hw),
+                        true,
+                        gt,
+                    );
+                }
+                if let Some(dxc) = dxc.as_deref_mut() {
+                    // dx (c_in x hw) = W (c_in x rows) * dcol
+                    let off = (n - n0) * il;
+                    matmul(
+                        &mut dxc[off..off + il],
+                        s.c_in,
+                        hw,
+                        rows,
+                        MatRef::rows(w, rows),
+                        MatRef::rows(&col, hw),
+                        false,
+                        gt,
+                    );
+                }
+            }
+            (dw, db)
+        })
+        .collect();
+    let mut grads = Grads::default();
+    if need.x {
+        grads.dx = Some(dx);
+    }
+    let mut it = partial.into_iter();
+    if let Some((mut dw, mut db)) = it.next() {
+        for (w2, b2) in it {
+            add_into(&mut dw, &w2);
+            add_into(&mut db, &b2);
+        }
+        if need.w {
+            grads.dw = Some(dw);
+        }
+        if need.b {
+            grads.db = Some(db);
+        }
+    }
+    grads
+}
+
+/// The candle op: `(x, w, b) -> relu?(conv_transpose2d(x, w) + b)`.
+#[derive(Debug, Clone, Copy)]
+pub struct ConvTranspose2dOp {
+    /// Stride.
+    pub stride: usize,
+    /// Zero padding.
+    pub pad: usize,
+    /// Apply ReLU to the output.
+    pub relu: bool,
+}
+
+fn spec_of(op: &ConvTranspose2dOp, x: &[usize], w: &[usize]) -> candle_core::Result<ConvTSpec> {
+    if x.len() != 4 || w.len() != 4 || w[0] != x[1] || w[2] != w[3] {
+        candle_core::bail!("conv_transpose2d: bad shapes x {x:?}, w {w:?}");
+    }
+    if x[2] == 0 || x[3] == 0 || (x[2] - 1) * op.stride + w[2] < 2 * op.pad + 1 {
+        candle_core::bail!("conv_transpose2d: empty output for x {x:?}, w {w:?}");
+    }
+    Ok(ConvTSpec {
+        batch: x[0],
+        c_in: x[1],
+        h: x[2],
+        w: x[3],
+        c_out: w[1],
+        k: w[2],
+        stride: op.stride,
+        pad: op.pad,
+    })
+}
+
+impl CustomOp3 for ConvTranspose2dOp {
+    fn name(&self) -> &'static str {
+        "aifnav-conv-transpose2d"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let s = spec_of(self, l1.dims(), l2.dims())?;
+        let b = cpu_slice(s3, l3)?;
+        if b.len() != s.c_out {
+            candle_core::bail!(
+                "conv_transpose2d: bias has {} elements, expected {}",
+                b.len(),
+                s.c_out
+            );
+        }
+        let out = forward(
+            &s,
+            cpu_slice(s1, l1)?,
+            cpu_slice(s2, l2)?,
+            Some(b),
+            self.relu,
+        );
+        let shape = Shape::from((s.batch, s.c_out, s.oh(), s.ow()));
+        Ok((CpuStorage::F32(out), shape))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        b: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let need = Need {
+            x: x.track_op(),
+            w: w.track_op(),
+            b: b.track_op(),
+        };
+        let s = spec_of(self, x.dims(), w.dims())?;
+        let (x, w, res, grad) = (
+            x.contiguous()?,
+            w.contiguous()?,
+            res.contiguous()?,
+            grad.contiguous()?,
+        );
+        let g = {
+            let (xs, xl) = x.storage_and_layout();
+            let (ws, wl) = w.storage_and_layout();
+            let (rs, rl) = res.storage_and_layout();
+            let (gs, gl) = grad.storage_and_layout();
+            backward(
+                &s,
+                storage_slice(&xs, xl)?,
+                storage_slice(&ws, wl)?,
+                storage_slice(&rs, rl)?,
+                storage_slice(&gs, gl)?,
+                self.relu,
+                need,
+            )
+        };
+        let dev = x.device();
+        let dx =
+            g.dx.map(|v| Tensor::from_vec(v, x.shape(), dev))
+                .transpose()?;
+        let dw =
+            g.dw.map(|v| Tensor::from_vec(v, w.shape(), dev))
+                .transpose()?;
+        let db =
+            g.db.map(|v| Tensor::from_vec(v, s.c_out, dev))
+                .transpose()?;
+        Ok((dx, dw, db))
+    }
+}
+
+/// `relu?(conv_transpose2d(x, w, stride, pad) + b)` on candle tensors, differentiable.
+pub fn conv_transpose2d(
+    x: &Tensor,
+    w: &Tensor,
+    b: &Tensor,
+    stride: usize,
+    pad: usize,
+    relu: bool,
+) -> candle_core::Result<Tensor> {
+    x.contiguous()?
+        .apply_op3_no_bwd_or(w, b, ConvTranspose2dOp { stride, pad, relu })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::tests_util::{assert_close, rand_tensor};
+    use candle_core::Var;
+
+    fn check(batch: usize, c_in: usize, hw: usize, c_out: usize, relu: bool) {
+        let x = Var::from_tensor(&rand_tensor(&[batch, c_in, hw, hw], 11)).unwrap();
+        let w = Var::from_tensor(&rand_tensor(&[c_in, c_out, 4, 4], 12)).unwrap();
+        let b = Var::from_tensor(&rand_tensor(&[c_out], 13)).unwrap();
+        let up = rand_tensor(&[batch, c_out, 2 * hw, 2 * hw], 14);
+        let ours = conv_transpose2d(&x, &w, &b, 2, 1, relu).unwrap();
+        let mut stock = x
+            .conv_transpose2d(&w, 1, 0, 2, 1)
+            .unwrap()
+            .broadcast_add(&b.reshape((1, c_out, 1, 1)).unwrap())
+            .unwrap();
+        if relu {
+            stock = stock.relu().unwrap();
+        }
+        assert_close(&ours, &stock, 1e-5, "forward");
+        let g1 = (ours * &up).unwrap().sum_all().unwrap().backward().unwrap();
+        let g2 = (stock * &up)
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .backward()
+            .unwrap();
+        for (name, v) in [("x", &x), ("w", &w), ("b", &b)] {
+            assert_close(g1.get(v).unwrap(), g2.get(v).unwrap(), 1e-5, name);
+        }
+    }
+
+    #[test]
+    fn matches_stock_conv_transpose2d() {
+        check(3, 4, 5, 6, true);
+        check(2, 6, 8, 3, true);
+        check(1, 3, 4, 2, false);
+    }
+}

@@ -1,0 +1,197 @@
+//! im2col and its adjoint col2im for square kernels with stride and zero
+//! padding, on one `(C, H, W)` image.
+//!
+//! `col` has `C * k * k` rows (channel-major, then kernel row, kernel column)
+//! and `oh * ow` columns, where `oh = (h + 2 pad - k) / stride + 1`:
+//! `col[(c, ki, kj), (i, j)] = img[c, i * stride + ki - pad, j * stride + kj - pad]`
+//! (zero outside the image).
+
+/// Geometry of one im2col lowering.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Patch {
+    /// Channels of the image.
+    pub c: usize,
+    /// Image height.
+    pub h: usize,
+    /// Image width.
+    pub w: usize,
+    /// Kernel size (square).
+    pub k: usize,
+    /// Stride.
+    pub stride: usize,
+    /// Zero padding on every side.
+    pub pad: usize,
+}
+
+impl Patch {
+    /// Output rows of the sliding window.
+    pub fn oh(&self) -> usize {
+        (self.h + 2 * self.pad - self.k) / self.stride + 1
+    }
+
+    /// Output columns of the sliding window.
+    pub fn ow(&self) -> usize {
+        (self.w + 2 * self.pad - self.k) / self.stride + 1
+    }
+
+    /// Rows of `col`: `c * k * k`.
+    pub fn col_rows(&self) -> usize {
+        self.c * self.k * self.k
+    }
+
+    /// Columns of `col`: `oh * ow`.
+    pub fn col_cols(&self) -> usize {
+        self.oh() * self.ow()
+    }
+
+    /// For kernel offset `kk` (row or column), the range of output positions
+    /// `o` whose input `o * stride + kk - pad` lies in `[0, n)`.
+    fn valid(&self, kk: usize, n: usize, on: usize) -> (usize, usize) {
+        let s = self.stride;
+        // first o with o*s + kk >= pad
+        let lo = if kk >= self.pad {
+            0
+        } else {
+            (self.pad - kk).div_ceil(s)
+        };
+        // last o with o*s + kk - pad <= n - 1
+        let hi = if n + self.pad > kk {
+            ((n + self.pad - kk - 1) / s + 1).min(on)
+        } else {
+            0
+        };
+        (lo.min(hi), hi)
+    }
+}
+
+/// Fills `col` (`col_rows x col_cols`) from `img` (`c x h x w`).
+pub fn im2col(p: &Patch, img: &[f32], col: &mut [f32]) {
+    let (oh, ow, s) = (p.oh(), p.ow(), p.stride);
+    let ncol = oh * ow;
+    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * ncol);
+    for c in 0..p.c {
+        let plane = &img[c * p.h * p.w..(c + 1) * p.h * p.w];
+        for ki in 0..p.k {
+            let (ilo, ihi) = p.valid(ki, p.h, oh);
+            for kj in 0..p.k {
+                let (jlo, jhi) = p.valid(kj, p.w, ow);
+                let row = (c * p.k + ki) * p.k + kj;
+                let dst = &mut col[row * ncol..(row + 1) * ncol];
+                for i in 0..oh {
+                    let d = &mut dst[i * ow..(i + 1) * ow];
+                    if i < ilo || i >= ihi || jlo >= jhi {
+                        d.fill(0.0);
+                        continue;
+                    }
+                    d[..jlo].fill(0.0);
+                    d[jhi..].fill(0.0);
+                    let src = &plane[(i * s + ki - p.pad) * p.w..];
+                    let j0 = jlo * s + kj - p.pad;
+                    if s == 1 {
+                        d[jlo..jhi].copy_from_slice(&src[j0..j0 + (jhi - jlo)]);
+                    } else {
+                        for (t, v) in d[jlo..jhi].iter_mut().enumerate() {
+                            *v = src[j0 + t * s];
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Adds the adjoint of [`im2col`] of `col` into `img` (`img += col2im(col)`).
+pub fn col2im_add(p: &Patch, col: &[f32], img: &mut [f32]) {
+    let (oh, ow, s) = (p.oh(), p.ow(), p.stride);
+    let ncol = oh * ow;
+    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * ncol);
+    for c in 0..p.c {
+        let plane = &mut img[c * p.h * p.w..(c + 1) * p.h * p.w];
+        for ki in 0..p.k {
+            let (ilo, ihi) = p.valid(ki, p.h, oh);
+            for kj in 0..p.k {
+                let (jlo, jhi) = p.valid(kj, p.w, ow);
+                if jlo >= jhi {
+                    continue;
+                }
+                let row = (c * p.k + ki) * p.k + kj;
+                let srcrow = &col[row * ncol..(row + 1) * ncol];
+                for i in ilo..ihi {
+                    let d = &mut plane[(i * s + ki - p.pad) * p.w..];
+                    let src = &srcrow[i * ow + jlo..i * ow + jhi];
+                    let j0 = jlo * s + kj - p.pad;
+                    if s == 1 {
+                        for (dv, v) in d[j0..j0 + src.len()].iter_mut().zip(src) {
+                            *dv += v;
+                        }
+                    } else {
+                        for (t, v) in src.iter().enumerate() {
+                            d[j0 + t * s] += v;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn naive_im2col(p: &Patch, img: &[f32]) -> Vec<f32> {
+        let (oh, ow) = (p.oh(), p.ow());
+        let mut col = vec![0.0; p.col_rows() * oh * ow];
+        for c in 0..p.c {
+            for ki in 0..p.k {
+                for kj in 0..p.k {
+                    let row = (c * p.k + ki) * p.k + kj;
+                    for i in 0..oh {
+                        for j in 0..ow {
+                            let y = (i * p.stride + ki) as isize - p.pad as isize;
+                            let x = (j * p.stride + kj) as isize - p.pad as isize;
+                            if y >= 0 && x >= 0 && (y as usize) < p.h && (x as usize) < p.w {
+                                col[row * oh * ow + i * ow + j] =
+                                    img[(c * p.h + y as usize) * p.w + x as usize];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        col
+    }
+
+    #[test]
+    fn im2col_matches_naive_and_col2im_is_adjoint() {
+        for &(h, w, k, stride, pad) in &[
+            (7, 6, 3, 1, 1),
+            (10, 10, 4, 2, 1),
+            (9, 8, 5, 1, 0),
+            (5, 5, 4, 2, 1),
+        ] {
+            let p = Patch {
+                c: 2,
+                h,
+                w,
+                k,
+                stride,
+                pad,
+            };
+            let img: Vec<f32> = (0..2 * h * w).map(|i| (i as f32 * 0.37).sin()).collect();
+            let mut col = vec![f32::NAN; p.col_rows() * p.col_cols()];
+            im2col(&p, &img, &mut col);
+            assert_eq!(col, naive_im2col(&p, &img), "{p:?}");
+            // <im2col(x), y> == <x, col2im(y)>
+            let y: Vec<f32> = (0..col.len()).map(|i| (i as f32 * 0.11).cos()).collect();
+            let lhs: f64 = col.iter().zip(&y).map(|(a, b)| (a * b) as f64).sum();
+            let mut back = vec![0.0; img.len()];
+            col2im_add(&p, &y, &mut back);
+            let rhs: f64 = img.iter().zip(&back).map(|(a, b)| (a * b) as f64).sum();
+            assert!(
+                (lhs - rhs).abs() < 1e-3 * lhs.abs().max(1.0),
+                "{p:?}: {lhs} vs {rhs}"
+            );
+        }
+    }
+}

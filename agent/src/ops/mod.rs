@@ -1,0 +1,98 @@
+//! Fast CPU kernels for the two networks, as candle custom ops.
+//!
+//! candle 0.11's CPU convolution kernels are direct loops (conv-transpose is
+//! parallel only over output channels, weight gradients run as a conv whose
+//! kernel is a whole activation map) and its max-pool backward is wrong. The
+//! ops here lower every convolution to im2col/col2im plus one `gemm` call per
+//! sample, fuse bias and ReLU into the output pass, skip gradients of inputs
+//! that are not tracked, and parallelise over the batch on the current rayon
+//! pool. Each op is checked against the stock candle op in the tests.
+//!
+//! The raw slice kernels ([`conv2d`], [`conv_transpose2d`]) are also used
+//! directly by the decoder's inference paths, which need no autograd graph.
+
+pub mod bias_relu;
+pub mod conv2d;
+pub mod conv_transpose2d;
+pub mod gemm;
+pub mod im2col;
+pub mod maxpool;
+
+use candle_core::{CpuStorage, Layout, Storage, Tensor};
+
+/// The contiguous f32 data of a CPU storage under `layout`, or an error.
+pub(crate) fn cpu_slice<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32]> {
+    let data = match s {
+        CpuStorage::F32(v) => v.as_slice(),
+        _ => candle_core::bail!("aifnav ops: only f32 tensors are supported"),
+    };
+    match l.contiguous_offsets() {
+        Some((a, b)) => Ok(&data[a..b]),
+        None => candle_core::bail!("aifnav ops: input must be contiguous"),
+    }
+}
+
+/// The contiguous f32 data of a storage under `layout`, or an error.
+pub(crate) fn storage_slice<'a>(s: &'a Storage, l: &Layout) -> candle_core::Result<&'a [f32]> {
+    match s {
+        Storage::Cpu(s) => cpu_slice(s, l),
+        _ => candle_core::bail!("aifnav ops: only CPU tensors are supported"),
+    }
+}
+
+/// Runs `f` on the contiguous f32 data of a CPU tensor (copying only when
+/// the tensor is not contiguous).
+pub(crate) fn with_slice<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> candle_core::Result<R> {
+    let t = t.contiguous()?;
+    let (st, l) = t.storage_and_layout();
+    match &*st {
+        Storage::Cpu(s) => Ok(f(cpu_slice(s, l)?)),
+        _ => candle_core::bail!("aifnav ops: only CPU tensors are supported"),
+    }
+}
+
+/// Copies a CPU tensor's data out as a `Vec<f32>` in row-major order.
+pub(crate) fn to_vec(t: &Tensor) -> candle_core::Result<Vec<f32>> {
+    with_slice(t, <[f32]>::to_vec)
+}
+
+/// Number of threads of the current rayon pool (what the kernels may use).
+pub(crate) fn threads() -> usize {
+    rayon::current_num_threads().max(1)
+}
+
+/// Samples per parallel chunk so that `batch` spreads over the pool.
+pub(crate) fn chunk_len(batch: usize) -> usize {
+    batch.div_ceil(threads()).max(1)
+}
+
+#[cfg(test)]
+pub(crate) mod tests_util {
+    use candle_core::{Device, Tensor};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A tensor of uniform values in [-1, 1) from a fixed seed.
+    pub fn rand_tensor(dims: &[usize], seed: u64) -> Tensor {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let n: usize = dims.iter().product();
+        let v: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        Tensor::from_vec(v, dims, &Device::Cpu).unwrap()
+    }
+
+    /// Asserts `max |a - b| <= tol * max(1, max |b|)`.
+    pub fn assert_close(a: &Tensor, b: &Tensor, tol: f32, what: &str) {
+        assert_eq!(a.dims(), b.dims(), "{what}: shapes");
+        let a = a.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let b = b.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let scale = b.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+        let err = a
+            .iter()
+            .zip(&b)
+            .fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
+        assert!(
+            err <= tol * scale,
+            "{what}: max error {err} > {tol} * {scale}"
+        );
+    }
+}

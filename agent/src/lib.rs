@@ -6,9 +6,19 @@
 //! perceptual and active inference by gradient descent on free energy
 //! (thesis eqs. 3-7) and context switching (eqs. 8-9).
 
+pub mod agent;
+pub mod analytic;
+pub mod context;
 pub mod error;
+pub mod free_energy;
 pub mod models;
 pub mod ops;
 
+pub use agent::{
+    ActionMode, Agent, AgentAction, AgentConfig, AgentModels, ContextRecord, Goal, Health,
+    HypothesisRecord, Observation, StepRecord,
+};
+pub use context::ContextMemory;
 pub use error::{AgentError, Result};
+pub use free_energy::{FreeEnergy, FreeEnergyParams};
 pub use models::{ContextModel, GenerativeModel};

@@ -1,0 +1,544 @@
+//! Free energy under the Laplace approximation and the thesis' gradient
+//! update rules (eqs. 3-7), batched over `K` belief hypotheses.
+//!
+//! # The free energy we compute
+//!
+//! With a Gaussian likelihood `p(o | mu) = N(o; g(mu), Sigma_o I)` over the
+//! `N = C * H * W` pixels, a Gaussian attractor (the goal image, thesis
+//! eq. 5) `N(o_goal; g(mu), (Sigma_mu / beta) I)` acting as the prior, and the
+//! Laplace approximation (thesis ref. [7]) with fixed variances, the
+//! variational free energy of eq. 2 is, up to the Laplace entropy term (a
+//! constant when the variances are fixed and the curvature term is ignored,
+//! as in the thesis):
+//!
+//! ```text
+//! F(mu) = 1/2 e_o^T e_o / Sigma_o               (sensory term)
+//!       + 1/2 beta e_g^T e_g / Sigma_mu         (goal term, active inference only)
+//!       + 1/2 N ln(2 pi Sigma_o)                (log normaliser of the likelihood)
+//!       + 1/2 N ln(2 pi Sigma_mu / beta)        (of the attractor; only with a goal, beta > 0)
+//! e_o = o - g(mu),  e_g = o_goal - g(mu)
+//! ```
+//!
+//! Its negative gradient is exactly the thesis' belief dynamics:
+//! `-dF/dmu = J^T e_o / Sigma_o + beta J^T e_g / Sigma_mu` (eq. 5; eq. 3
+//! without a goal), with `J = dg/dmu`. The action enters `F` through the
+//! observation `o(a)`; approximating `do/da` by `J` (as the original code
+//! did) gives `-dF/da = -J^T e_o / Sigma_o` (eq. 6). Both are integrated
+//! by an Euler step (eqs. 4 and 7). Sigmas are variances, used as
+//! `1 / Sigma` (thesis-facts).
+//!
+//! The log normalisers do not depend on `mu` and dwarf the error terms for
+//! 80x80x3 images (about 1e5 against 1e-2), so [`FreeEnergy`] reports every
+//! term separately as well as the total.
+
+use candle_core::{DType, Device, Tensor};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{AgentError, Result};
+use crate::models::GenerativeModel;
+
+/// The scalars of the update rules (thesis appendix A).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FreeEnergyParams {
+    /// Sensory variance `Sigma_o` (eqs. 3, 5, 6).
+    pub sigma_o: f64,
+    /// Attractor variance `Sigma_mu` (eq. 5).
+    pub sigma_mu: f64,
+    /// Attractor weight `beta` (eq. 5).
+    pub beta: f64,
+    /// Euler step `Delta_t` (eqs. 4, 7).
+    pub dt: f64,
+}
+
+impl Default for FreeEnergyParams {
+    /// The thesis appendix: `Sigma_o = 5000, Sigma_mu = 1000, beta = 1, dt = 0.02`.
+    fn default() -> Self {
+        Self {
+            sigma_o: 5000.0,
+            sigma_mu: 1000.0,
+            beta: 1.0,
+            dt: 0.02,
+        }
+    }
+}
+
+impl FreeEnergyParams {
+    /// Checks that the variances and `dt` are finite and `> 0` and `beta` is
+    /// finite and `>= 0`.
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("sigma_o", self.sigma_o),
+            ("sigma_mu", self.sigma_mu),
+            ("dt", self.dt),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(AgentError::Invalid(format!(
+                    "{name} must be finite and > 0, got {v}"
+                )));
+            }
+        }
+        if !(self.beta.is_finite() && self.beta >= 0.0) {
+            return Err(AgentError::Invalid(format!(
+                "beta must be finite and >= 0, got {}",
+                self.beta
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The terms of the free energy of one hypothesis (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FreeEnergy {
+    /// `1/2 e_o^T e_o / Sigma_o`.
+    pub sensory: f64,
+    /// `1/2 beta e_g^T e_g / Sigma_mu`; 0 without a goal.
+    pub goal: f64,
+    /// The `mu`-independent log normalisers.
+    pub log_normaliser: f64,
+    /// `sensory + goal + log_normaliser`.
+    pub total: f64,
+}
+
+impl FreeEnergy {
+    /// The free energy from the squared error norms `|e_o|^2` and (with a
+    /// goal) `|e_g|^2` over `n` pixels.
+    pub fn from_squared_errors(
+        sq_o: f64,
+        sq_g: Option<f64>,
+        n: usize,
+        p: &FreeEnergyParams,
+    ) -> Self {
+        let tau = std::f64::consts::TAU;
+        let n = n as f64;
+        let sensory = 0.5 * sq_o / p.sigma_o;
+        let mut log_normaliser = 0.5 * n * (tau * p.sigma_o).ln();
+        let goal = match sq_g {
+            Some(sq) if p.beta > 0.0 => {
+                log_normaliser += 0.5 * n * (tau * p.sigma_mu / p.beta).ln();
+                0.5 * p.beta * sq / p.sigma_mu
+            }
+            _ => 0.0,
+        };
+        Self {
+            sensory,
+            goal,
+            log_normaliser,
+            total: sensory + goal + log_normaliser,
+        }
+    }
+
+    /// The `mu`-dependent part, `sensory + goal`.
+    pub fn energy(&self) -> f64 {
+        self.sensory + self.goal
+    }
+}
+
+/// Everything one evaluation of the generative model at `K` beliefs yields.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    /// `g(mu)`, `(K, C, H, W)`.
+    pub prediction: Tensor,
+    /// `J^T e_o` per hypothesis (summed over all pixels).
+    pub jt_sensory: Vec<[f64; 2]>,
+    /// `J^T e_g` per hypothesis, with a goal.
+    pub jt_goal: Option<Vec<[f64; 2]>>,
+    /// Free energy per hypothesis.
+    pub free_energy: Vec<FreeEnergy>,
+    /// Mean squared sensory error `|e_o|^2 / N` per hypothesis.
+    pub mse: Vec<f64>,
+    /// Mean squared goal error `|e_g|^2 / N` per hypothesis, with a goal.
+    pub goal_mse: Option<Vec<f64>>,
+}
+
+/// The `(K, 2)` f32 belief tensor the [`GenerativeModel`] takes.
+pub fn belief_tensor(mu: &[[f64; 2]]) -> Result<Tensor> {
+    let data: Vec<f32> = mu.iter().flat_map(|m| [m[0] as f32, m[1] as f32]).collect();
+    Ok(Tensor::from_vec(data, (mu.len(), 2), &Device::Cpu)?)
+}
+
+fn rows2(t: &Tensor) -> Result<Vec<[f64; 2]>> {
+    Ok(t.to_dtype(DType::F64)?
+        .to_vec2::<f64>()?
+        .into_iter()
+        .map(|r| [r[0], r[1]])
+        .collect())
+}
+
+/// Row-wise `|e|^2` in f64 of a `(K, ...)` tensor.
+fn squared_norms(e: &Tensor) -> Result<Vec<f64>> {
+    Ok(e.to_dtype(DType::F64)?
+        .sqr()?
+        .flatten_from(1)?
+        .sum(1)?
+        .to_vec1::<f64>()?)
+}
+
+/// Checks that an image batch has `1` or `k` rows of `shape`.
+fn check_images(what: &str, t: &Tensor, k: usize, shape: [usize; 3]) -> Result<()> {
+    let d = t.dims();
+    if d.len() != 4 || d[1..] != shape || (d[0] != 1 && d[0] != k) {
+        return Err(AgentError::Invalid(format!(
+            "{what} must be (1 or {k}, {}, {}, {}), got {d:?}",
+            shape[0], shape[1], shape[2]
+        )));
+    }
+    Ok(())
+}
+
+/// Evaluates `g` at the beliefs `mu` (normalised, one row per hypothesis)
+/// against the observation `obs` and optional goal image: the prediction,
+/// errors, `J^T e` products and free energies.
+///
+/// `obs` and `goal` are f32 `(1, C, H, W)` (shared by all hypotheses) or
+/// `(K, C, H, W)` (one per hypothesis, e.g. independent runs batched
+/// together). With a goal, the two products are one model call on a `2K`
+/// batch.
+pub fn evaluate(
+    model: &dyn GenerativeModel,
+    mu: &[[f64; 2]],
+    obs: &Tensor,
+    goal: Option<&Tensor>,
+    params: &FreeEnergyParams,
+) -> Result<Evaluation> {
+    let k = mu.len();
+    if k == 0 {
+        return Err(AgentError::Invalid("no belief hypotheses".into()));
+    }
+    let shape = model.image_shape();
+    let n: usize = shape.iter().product();
+    check_images("observation", obs, k, shape)?;
+    if let Some(g) = goal {
+        check_images("goal", g, k, shape)?;
+    }
+    let mu_t = belief_tensor(mu)?;
+    let prediction = model.predict(&mu_t)?;
+    let pd = prediction.dims();
+    if pd.len() != 4 || pd[0] != k || pd[1..] != shape {
+        return Err(AgentError::Invalid(format!(
+            "model predicted {pd:?} for {k} beliefs, expected ({k}, {}, {}, {})",
+            shape[0], shape[1], shape[2]
+        )));
+    }
+    let prediction_f32 = prediction.to_dtype(DType::F32)?;
+    let e_o = obs.to_dtype(DType::F32)?.broadcast_sub(&prediction_f32)?;
+    let sq_o = squared_norms(&e_o)?;
+    let (jt_sensory, jt_goal, sq_g) = match goal {
+        None => (rows2(&model.vjp(&mu_t, &e_o)?)?, None, None),
+        Some(g) => {
+            let e_g = g.to_dtype(DType::F32)?.broadcast_sub(&prediction_f32)?;
+            let sq_g = squared_norms(&e_g)?;
+            // vjp is linear in e and per-row: one 2K call gives J^T e_o and J^T e_g.
+            let both = model.vjp(
+                &Tensor::cat(&[&mu_t, &mu_t], 0)?,
+                &Tensor::cat(&[&e_o, &e_g], 0)?,
+            )?;
+            let rows = rows2(&both)?;
+            (rows[..k].to_vec(), Some(rows[k..].to_vec()), Some(sq_g))
+        }
+    };
+    if jt_sensory.len() != k || jt_goal.as_ref().is_some_and(|g| g.len() != k) {
+        return Err(AgentError::Invalid(
+            "model vjp returned the wrong number of rows".into(),
+        ));
+    }
+    let free_energy = (0..k)
+        .map(|i| FreeEnergy::from_squared_errors(sq_o[i], sq_g.as_ref().map(|s| s[i]), n, params))
+        .collect();
+    Ok(Evaluation {
+        prediction,
+        jt_sensory,
+        jt_goal,
+        free_energy,
+        mse: sq_o.iter().map(|s| s / n as f64).collect(),
+        goal_mse: sq_g.map(|s| s.iter().map(|v| v / n as f64).collect()),
+    })
+}
+
+/// The belief rate `mu_dot = J^T e_o / Sigma_o + beta J^T e_g / Sigma_mu`
+/// (eq. 5; eq. 3 when the evaluation had no goal): `-dF/dmu`.
+pub fn belief_rate(eval: &Evaluation, p: &FreeEnergyParams) -> Vec<[f64; 2]> {
+    let mut rate: Vec<[f64; 2]> = eval
+        .jt_sensory
+        .iter()
+        .map(|j| [j[0] / p.sigma_o, j[1] / p.sigma_o])
+        .collect();
+    if let Some(goal) = &eval.jt_goal {
+        let w = p.beta / p.sigma_mu;
+        for (r, j) in rate.iter_mut().zip(goal) {
+            r[0] += w * j[0];
+            r[1] += w * j[1];
+        }
+    }
+    rate
+}
+
+/// The action rate `a_dot = -J^T e_o / Sigma_o` (eq. 6): `-dF/da` with
+/// `do/da` approximated by the decoder Jacobian `J`.
+pub fn action_rate(eval: &Evaluation, p: &FreeEnergyParams) -> Vec<[f64; 2]> {
+    eval.jt_sensory
+        .iter()
+        .map(|j| [-j[0] / p.sigma_o, -j[1] / p.sigma_o])
+        .collect()
+}
+
+/// One Euler step `x + dt * rate` (eqs. 4 and 7).
+pub fn euler(x: [f64; 2], rate: [f64; 2], dt: f64) -> [f64; 2] {
+    [x[0] + dt * rate[0], x[1] + dt * rate[1]]
+}
+
+/// One perceptual-inference step (eqs. 3-4) for every hypothesis:
+/// `mu + dt * J^T (o - g(mu)) / Sigma_o`, with the evaluation it used.
+/// Non-finite results are returned as they are; callers guard them.
+pub fn perceptual_step(
+    model: &dyn GenerativeModel,
+    mu: &[[f64; 2]],
+    obs: &Tensor,
+    params: &FreeEnergyParams,
+) -> Result<(Vec<[f64; 2]>, Evaluation)> {
+    let eval = evaluate(model, mu, obs, None, params)?;
+    let next = mu
+        .iter()
+        .zip(belief_rate(&eval, params))
+        .map(|(&m, r)| euler(m, r, params.dt))
+        .collect();
+    Ok((next, eval))
+}
+
+/// `true` when both components are finite.
+pub fn is_finite2(v: [f64; 2]) -> bool {
+    v[0].is_finite() && v[1].is_finite()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analytic::{GaussianBlobModel, LinearImageModel};
+
+    const SHAPE: [usize; 3] = [3, 6, 5];
+    const N: usize = 90;
+
+    fn image_tensor(v: &[f64]) -> Tensor {
+        let data: Vec<f32> = v.iter().map(|&x| x as f32).collect();
+        Tensor::from_vec(data, (1, SHAPE[0], SHAPE[1], SHAPE[2]), &Device::Cpu).unwrap()
+    }
+
+    /// The beliefs as the model sees them (rounded to f32).
+    fn f32_round(p: [f64; 2]) -> [f64; 2] {
+        [p[0] as f32 as f64, p[1] as f32 as f64]
+    }
+
+    fn params() -> FreeEnergyParams {
+        FreeEnergyParams {
+            sigma_o: 2.0,
+            sigma_mu: 3.0,
+            beta: 0.5,
+            dt: 0.1,
+        }
+    }
+
+    /// |x - y| within `rel` of the larger magnitude (at least 1).
+    fn close(x: f64, y: f64, rel: f64) -> bool {
+        (x - y).abs() <= rel * x.abs().max(y.abs()).max(1.0)
+    }
+
+    #[test]
+    fn one_step_equals_the_hand_computed_update() {
+        let m = LinearImageModel::random(SHAPE, 3);
+        let p = params();
+        let mu0 = [0.3, 0.55];
+        let o = m.image([0.6, 0.4]);
+        let og = m.image([0.8, 0.9]);
+        let (obs, goal) = (image_tensor(&o), image_tensor(&og));
+        // Hand computation in f64 from the observation as the code sees it
+        // (f32-rounded): J^T e over all pixels, eqs. 3-7.
+        let o32: Vec<f64> = o.iter().map(|&v| v as f32 as f64).collect();
+        let og32: Vec<f64> = og.iter().map(|&v| v as f32 as f64).collect();
+        let g = m.image(f32_round(mu0));
+        let (mut jo, mut jg, mut sq_o, mut sq_g) = ([0.0; 2], [0.0; 2], 0.0, 0.0);
+        for i in 0..N {
+            let w = m.jacobian_rows()[i];
+            let (eo, eg) = (o32[i] - g[i], og32[i] - g[i]);
+            jo = [jo[0] + w[0] * eo, jo[1] + w[1] * eo];
+            jg = [jg[0] + w[0] * eg, jg[1] + w[1] * eg];
+            sq_o += eo * eo;
+            sq_g += eg * eg;
+        }
+        // Eqs. 3-4.
+        let (next, eval) = perceptual_step(&m, &[mu0], &obs, &p).unwrap();
+        for d in 0..2 {
+            let want = mu0[d] + p.dt * jo[d] / p.sigma_o;
+            assert!(close(next[0][d], want, 1e-6), "{} vs {want}", next[0][d]);
+        }
+        assert!(close(eval.mse[0], sq_o / N as f64, 1e-5));
+        assert!(eval.jt_goal.is_none() && eval.free_energy[0].goal == 0.0);
+        // Eqs. 5-7.
+        let eval = evaluate(&m, &[mu0], &obs, Some(&goal), &p).unwrap();
+        let mu_dot = belief_rate(&eval, &p)[0];
+        let a_dot = action_rate(&eval, &p)[0];
+        for d in 0..2 {
+            let want_mu = jo[d] / p.sigma_o + p.beta * jg[d] / p.sigma_mu;
+            assert!(
+                close(mu_dot[d], want_mu, 1e-5),
+                "{} vs {want_mu}",
+                mu_dot[d]
+            );
+            assert!(close(a_dot[d], -jo[d] / p.sigma_o, 1e-5));
+        }
+        let f = eval.free_energy[0];
+        let tau = std::f64::consts::TAU;
+        let n = N as f64;
+        assert!(close(f.sensory, 0.5 * sq_o / p.sigma_o, 1e-5));
+        assert!(close(f.goal, 0.5 * p.beta * sq_g / p.sigma_mu, 1e-5));
+        let log_z = 0.5 * n * (tau * p.sigma_o).ln() + 0.5 * n * (tau * p.sigma_mu / p.beta).ln();
+        assert!(close(f.log_normaliser, log_z, 1e-12));
+        assert_eq!(f.total, f.sensory + f.goal + f.log_normaliser);
+        assert_eq!(euler([1.0, 2.0], [3.0, -4.0], 0.5), [2.5, 0.0]);
+    }
+
+    #[test]
+    fn belief_rate_is_the_negative_free_energy_gradient() {
+        // Finite differences of F (computed in f64 from the exact blob) against
+        // the rate the code computes.
+        let m =
+            GaussianBlobModel::new(SHAPE, 0.3, vec![0.6, 0.2, -0.4], vec![0.2, 0.3, 0.5]).unwrap();
+        let p = params();
+        let mu0 = [0.4375, 0.5625]; // exact in f32
+        let o = m.image([0.5, 0.5]);
+        let og = m.image([0.7, 0.3]);
+        let o32: Vec<f64> = o.iter().map(|&v| v as f32 as f64).collect();
+        let og32: Vec<f64> = og.iter().map(|&v| v as f32 as f64).collect();
+        let f = |mu: [f64; 2]| {
+            let g = m.image(mu);
+            let sq = |t: &[f64]| {
+                t.iter()
+                    .zip(&g)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>()
+            };
+            FreeEnergy::from_squared_errors(sq(&o32), Some(sq(&og32)), N, &p).energy()
+        };
+        let h = 1e-5;
+        let grad = [
+            (f([mu0[0] + h, mu0[1]]) - f([mu0[0] - h, mu0[1]])) / (2.0 * h),
+            (f([mu0[0], mu0[1] + h]) - f([mu0[0], mu0[1] - h])) / (2.0 * h),
+        ];
+        let eval = evaluate(&m, &[mu0], &image_tensor(&o), Some(&image_tensor(&og)), &p).unwrap();
+        let rate = belief_rate(&eval, &p)[0];
+        let scale = grad[0].abs().max(grad[1].abs());
+        for d in 0..2 {
+            // f32 predictions inside `evaluate`: ~1e-6 relative to the gradient scale.
+            assert!(
+                (rate[d] + grad[d]).abs() < 1e-5 * scale,
+                "{rate:?} vs -{grad:?}"
+            );
+        }
+        assert!(
+            scale > 1e-3,
+            "the test point must have a non-trivial gradient"
+        );
+    }
+
+    #[test]
+    fn batched_hypotheses_equal_single_runs() {
+        let m =
+            GaussianBlobModel::new(SHAPE, 0.25, vec![0.9, 0.0, 0.5], vec![0.1, 0.1, 0.1]).unwrap();
+        let p = params();
+        let obs = image_tensor(&m.image([0.5, 0.45]));
+        let goal = image_tensor(&m.image([0.2, 0.8]));
+        let mus = [[0.3, 0.3], [0.6, 0.5], [0.55, 0.7], [0.1, 0.9]];
+        let batch = evaluate(&m, &mus, &obs, Some(&goal), &p).unwrap();
+        for (k, &mu) in mus.iter().enumerate() {
+            let single = evaluate(&m, &[mu], &obs, Some(&goal), &p).unwrap();
+            assert_eq!(batch.jt_sensory[k], single.jt_sensory[0]);
+            assert_eq!(
+                batch.jt_goal.as_ref().unwrap()[k],
+                single.jt_goal.as_ref().unwrap()[0]
+            );
+            assert_eq!(batch.free_energy[k], single.free_energy[0]);
+            assert_eq!(batch.mse[k], single.mse[0]);
+        }
+        // Many 20-step runs batched give the same trajectories as run alone.
+        let mut batched = mus.to_vec();
+        let mut alone = mus.to_vec();
+        for _ in 0..20 {
+            batched = perceptual_step(&m, &batched, &obs, &p).unwrap().0;
+            for a in alone.iter_mut() {
+                *a = perceptual_step(&m, &[*a], &obs, &p).unwrap().0[0];
+            }
+        }
+        assert_eq!(batched, alone);
+        // One observation per hypothesis (independent runs in one batch).
+        let per_row = Tensor::cat(&[&obs, &goal, &obs, &goal], 0).unwrap();
+        let rows = evaluate(&m, &mus, &per_row, None, &p).unwrap();
+        let second = evaluate(&m, &mus[1..2], &goal, None, &p).unwrap();
+        assert_eq!(rows.jt_sensory[1], second.jt_sensory[0]);
+    }
+
+    #[test]
+    fn perception_converges_to_the_true_belief() {
+        // Linear model: F is quadratic, gradient descent converges to the
+        // least-squares optimum (here the truth).
+        let m = LinearImageModel::random(SHAPE, 11);
+        let truth = [0.62, 0.27];
+        let obs = image_tensor(&m.image(truth));
+        let target = m.least_squares(&m.image(truth)).unwrap();
+        let p = FreeEnergyParams {
+            sigma_o: 1.0,
+            dt: 0.05,
+            ..params()
+        };
+        let mut mu = vec![[0.1, 0.9]];
+        for _ in 0..400 {
+            mu = perceptual_step(&m, &mu, &obs, &p).unwrap().0;
+        }
+        // Limited by the f32 observation and prediction (~1e-7).
+        assert!(
+            (mu[0][0] - target[0]).abs() < 1e-4 && (mu[0][1] - target[1]).abs() < 1e-4,
+            "{mu:?}"
+        );
+        // Blob: a non-linear model with a basin around the true centre.
+        let blob =
+            GaussianBlobModel::new(SHAPE, 0.3, vec![0.8, 0.5, 0.3], vec![0.1, 0.1, 0.1]).unwrap();
+        let truth = [0.45, 0.6];
+        let obs = image_tensor(&blob.image(truth));
+        let mut mu = vec![[0.25, 0.35], [0.7, 0.8]];
+        for _ in 0..400 {
+            mu = perceptual_step(&blob, &mu, &obs, &p).unwrap().0;
+        }
+        for m in mu {
+            assert!((m[0] - truth[0]).hypot(m[1] - truth[1]) < 1e-3, "{m:?}");
+        }
+    }
+
+    #[test]
+    fn invalid_params_and_shapes_are_errors() {
+        let ok = params();
+        assert!(ok.validate().is_ok() && FreeEnergyParams::default().validate().is_ok());
+        for bad in [
+            FreeEnergyParams { sigma_o: 0.0, ..ok },
+            FreeEnergyParams {
+                sigma_mu: -1.0,
+                ..ok
+            },
+            FreeEnergyParams { dt: f64::NAN, ..ok },
+            FreeEnergyParams {
+                sigma_o: f64::INFINITY,
+                ..ok
+            },
+            FreeEnergyParams { beta: -0.1, ..ok },
+        ] {
+            assert!(
+                matches!(bad.validate(), Err(AgentError::Invalid(_))),
+                "{bad:?}"
+            );
+        }
+        let m = LinearImageModel::random(SHAPE, 1);
+        let obs = image_tensor(&m.image([0.5, 0.5]));
+        assert!(evaluate(&m, &[], &obs, None, &ok).is_err());
+        let wrong = Tensor::zeros((1, 3, 5, 6), DType::F32, &Device::Cpu).unwrap();
+        assert!(evaluate(&m, &[[0.5, 0.5]], &wrong, None, &ok).is_err());
+        let two = Tensor::cat(&[&obs, &obs], 0).unwrap();
+        assert!(evaluate(&m, &[[0.5, 0.5]; 3], &two, None, &ok).is_err());
+    }
+}

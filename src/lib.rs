@@ -1,3 +1,5 @@
 //! aifnav: context-aware active inference for robot navigation.
 pub use aifnav_agent as agent;
 pub use aifnav_env as env;
+
+pub mod report;

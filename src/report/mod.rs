@@ -1,0 +1,3 @@
+//! Figures and the markdown report of the thesis reproduction.
+
+pub mod plots;

@@ -1,0 +1,434 @@
+//! The figures of the thesis' Results section (figs. 5-14), drawn with
+//! plotters into PNG files.
+
+use std::path::Path;
+use std::sync::Once;
+
+use anyhow::{Context, Result, anyhow};
+use plotters::prelude::*;
+
+const FONT: &str = "sans-serif";
+const SIZE: (u32, u32) = (800, 560);
+
+/// plotters' pure-Rust text backend needs a font: ship DejaVu Sans.
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The bytes are a valid TTF shipped in the repository.
+        let _ = plotters::style::register_font(
+            FONT,
+            FontStyle::Normal,
+            include_bytes!("../../assets/fonts/DejaVuSans.ttf"),
+        );
+    });
+}
+
+fn plot_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow!("plotting failed: {e:?}")
+}
+
+/// Mean and (population) standard deviation of each column of `runs`
+/// (runs x steps; all runs the same length).
+pub fn mean_sd_per_step(runs: &[Vec<f64>]) -> Vec<(f64, f64)> {
+    let steps = runs.first().map_or(0, Vec::len);
+    (0..steps)
+        .map(|t| {
+            let n = runs.len() as f64;
+            let mean = runs.iter().map(|r| r[t]).sum::<f64>() / n;
+            let var = runs.iter().map(|r| (r[t] - mean).powi(2)).sum::<f64>() / n;
+            (mean, var.sqrt())
+        })
+        .collect()
+}
+
+/// Least-squares line `y = a + b x`.
+pub fn trend_line(x: &[f64], y: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let mx = x.iter().sum::<f64>() / n;
+    let my = y.iter().sum::<f64>() / n;
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
+    let b = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    (my - b * mx, b)
+}
+
+/// Figs. 6 and 10: error per step, mean +- 1 SD over runs, one band per
+/// series (e.g. `lim = 4` and `lim = 8`).
+pub fn error_per_step(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    series: &[(&str, &[Vec<f64>])],
+) -> Result<()> {
+    register_font();
+    let stats: Vec<(&str, Vec<(f64, f64)>)> = series
+        .iter()
+        .map(|(name, runs)| (*name, mean_sd_per_step(runs)))
+        .collect();
+    let steps = stats.iter().map(|(_, s)| s.len()).max().unwrap_or(1).max(2);
+    let y_max = stats
+        .iter()
+        .flat_map(|(_, s)| s.iter().map(|(m, sd)| m + sd))
+        .fold(0.0f64, f64::max)
+        .max(1e-3)
+        * 1.05;
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(1f64..steps as f64, 0f64..y_max)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("step")
+        .y_desc(y_label)
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(plot_err)?;
+    for (i, (name, s)) in stats.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        let upper: Vec<(f64, f64)> = s
+            .iter()
+            .enumerate()
+            .map(|(t, (m, sd))| ((t + 1) as f64, m + sd))
+            .collect();
+        let lower: Vec<(f64, f64)> = s
+            .iter()
+            .enumerate()
+            .rev()
+            .map(|(t, (m, sd))| ((t + 1) as f64, (m - sd).max(0.0)))
+            .collect();
+        let band: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(band, color.mix(0.2).filled())))
+            .map_err(plot_err)?;
+        chart
+            .draw_series(LineSeries::new(
+                s.iter().enumerate().map(|(t, (m, _))| ((t + 1) as f64, *m)),
+                color.stroke_width(2),
+            ))
+            .map_err(plot_err)?
+            .label(format!("{name} (mean +- 1 SD)"))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(plot_err)?;
+    root.present()
+        .map_err(plot_err)
+        .with_context(|| path.display().to_string())
+}
+
+/// Figs. 7 and 11: error at the start against error at the end of each
+/// run, with a least-squares trend line.
+pub fn start_vs_end(path: &Path, title: &str, start: &[f64], end: &[f64]) -> Result<()> {
+    register_font();
+    let max = start
+        .iter()
+        .chain(end)
+        .fold(0.0f64, |a, &b| a.max(b))
+        .max(1e-3)
+        * 1.05;
+    let (a, b) = trend_line(start, end);
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0f64..max, 0f64..max)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("error at start (m)")
+        .y_desc("error at end (m)")
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(plot_err)?;
+    chart
+        .draw_series(
+            start
+                .iter()
+                .zip(end)
+                .map(|(&x, &y)| Circle::new((x, y), 4, BLUE.mix(0.7).filled())),
+        )
+        .map_err(plot_err)?
+        .label("run")
+        .legend(|(x, y)| Circle::new((x + 10, y), 4, BLUE.filled()));
+    chart
+        .draw_series(LineSeries::new(
+            [(0.0, a), (max, a + b * max)],
+            RED.stroke_width(2),
+        ))
+        .map_err(plot_err)?
+        .label(format!("trend: end = {a:.2} + {b:.2} start"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(plot_err)?;
+    root.present()
+        .map_err(plot_err)
+        .with_context(|| path.display().to_string())
+}
+
+/// Figs. 8-9 and 12-13: one coordinate at the start against the same
+/// coordinate at the end of each run, coloured by the final error.
+pub fn coordinate_start_end(
+    path: &Path,
+    title: &str,
+    axis: &str,
+    range: (f64, f64),
+    start: &[f64],
+    end: &[f64],
+    error: &[f64],
+) -> Result<()> {
+    register_font();
+    let lo = start.iter().chain(end).fold(range.0, |a, &b| a.min(b));
+    let hi = start.iter().chain(end).fold(range.1, |a, &b| a.max(b));
+    let e_max = error.iter().fold(1e-9f64, |a, &b| a.max(b));
+    let root = BitMapBackend::new(path, (SIZE.0 + 130, SIZE.1)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let (main, bar) = root.split_horizontally(SIZE.0);
+    let mut chart = ChartBuilder::on(&main)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(lo..hi, lo..hi)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(format!("{axis} at end (m)"))
+        .y_desc(format!("{axis} at start (m)"))
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(plot_err)?;
+    let cmap = |e: f64| ViridisRGB::get_color_normalized(e, 0.0, e_max);
+    chart
+        .draw_series(
+            end.iter()
+                .zip(start)
+                .zip(error)
+                .map(|((&x, &y), &e)| Circle::new((x, y), 5, cmap(e).filled())),
+        )
+        .map_err(plot_err)?;
+    // Colour bar of the final error.
+    let mut cb = ChartBuilder::on(&bar)
+        .margin_top(50)
+        .margin_bottom(52)
+        .margin_right(20)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0f64..1f64, 0f64..e_max)
+        .map_err(plot_err)?;
+    cb.configure_mesh()
+        .disable_x_mesh()
+        .disable_x_axis()
+        .y_desc("error (m)")
+        .label_style((FONT, 12))
+        .draw()
+        .map_err(plot_err)?;
+    let n = 64;
+    cb.draw_series((0..n).map(|i| {
+        let e0 = e_max * i as f64 / n as f64;
+        let e1 = e_max * (i + 1) as f64 / n as f64;
+        Rectangle::new([(0.0, e0), (1.0, e1)], cmap(e0).filled())
+    }))
+    .map_err(plot_err)?;
+    root.present()
+        .map_err(plot_err)
+        .with_context(|| path.display().to_string())
+}
+
+/// Fig. 14: the share of each class in the context memory per step, with
+/// the step where the active decoder switched.
+pub fn memory_ratio(
+    path: &Path,
+    title: &str,
+    class_names: &[&str],
+    ratios: &[Vec<f64>],
+    switch_step: Option<usize>,
+) -> Result<()> {
+    register_font();
+    let steps = ratios.len().max(2);
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(1f64..steps as f64, 0f64..1.05f64)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("step")
+        .y_desc("share of the memory")
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(plot_err)?;
+    for (c, name) in class_names.iter().enumerate() {
+        let color = Palette99::pick(c).to_rgba();
+        chart
+            .draw_series(LineSeries::new(
+                ratios
+                    .iter()
+                    .enumerate()
+                    .map(|(t, r)| ((t + 1) as f64, r.get(c).copied().unwrap_or(0.0))),
+                color.stroke_width(2),
+            ))
+            .map_err(plot_err)?
+            .label(name.to_string())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+    }
+    if let Some(s) = switch_step {
+        chart
+            .draw_series(LineSeries::new(
+                [(s as f64, 0.0), (s as f64, 1.05)],
+                BLACK.mix(0.6).stroke_width(1),
+            ))
+            .map_err(plot_err)?
+            .label(format!("decoder switched at step {s}"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::MiddleRight)
+        .draw()
+        .map_err(plot_err)?;
+    root.present()
+        .map_err(plot_err)
+        .with_context(|| path.display().to_string())
+}
+
+/// Fig. 5: a grid of equally sized RGB images (HWC bytes), scaled up by
+/// `scale` with nearest-neighbour sampling, with a 4-pixel white gutter.
+pub fn image_grid(path: &Path, rows: &[Vec<(usize, usize, Vec<u8>)>], scale: u32) -> Result<()> {
+    let (w, h) = rows
+        .first()
+        .and_then(|r| r.first())
+        .map(|(w, h, _)| (*w as u32, *h as u32))
+        .context("image grid needs at least one image")?;
+    let cols = rows.iter().map(Vec::len).max().unwrap_or(0) as u32;
+    let gutter = 4;
+    let (cw, ch) = (w * scale + gutter, h * scale + gutter);
+    let mut sheet = image::RgbImage::from_pixel(
+        cols * cw + gutter,
+        rows.len() as u32 * ch + gutter,
+        image::Rgb([255, 255, 255]),
+    );
+    for (r, row) in rows.iter().enumerate() {
+        for (c, (iw, ih, data)) in row.iter().enumerate() {
+            let img = image::RgbImage::from_raw(*iw as u32, *ih as u32, data.clone())
+                .context("image bytes do not match its size")?;
+            let big = image::imageops::resize(
+                &img,
+                w * scale,
+                h * scale,
+                image::imageops::FilterType::Nearest,
+            );
+            image::imageops::replace(
+                &mut sheet,
+                &big,
+                (gutter + c as u32 * cw) as i64,
+                (gutter + r as u32 * ch) as i64,
+            );
+        }
+    }
+    sheet.save(path).with_context(|| path.display().to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn statistics() {
+        let runs = vec![vec![1.0, 2.0], vec![3.0, 2.0]];
+        assert_eq!(mean_sd_per_step(&runs), vec![(2.0, 1.0), (2.0, 0.0)]);
+        let (a, b) = trend_line(&[0.0, 1.0, 2.0], &[1.0, 3.0, 5.0]);
+        assert!((a - 1.0).abs() < 1e-12 && (b - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn every_figure_renders_to_png() {
+        let dir = std::env::temp_dir().join(format!("aifnav-plots-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let runs: Vec<Vec<f64>> = (0..5)
+            .map(|r| {
+                (0..20)
+                    .map(|t| (5.0 - t as f64 * 0.2 + r as f64 * 0.1).max(0.0))
+                    .collect()
+            })
+            .collect();
+        let start: Vec<f64> = runs.iter().map(|r| r[0]).collect();
+        let end: Vec<f64> = runs.iter().map(|r| r[19]).collect();
+        error_per_step(
+            &dir.join("a.png"),
+            "error",
+            "m",
+            &[("lim 4", &runs), ("lim 8", &runs)],
+        )
+        .unwrap();
+        start_vs_end(&dir.join("b.png"), "scatter", &start, &end).unwrap();
+        coordinate_start_end(
+            &dir.join("c.png"),
+            "x",
+            "x",
+            (-8.0, 8.0),
+            &start,
+            &end,
+            &end,
+        )
+        .unwrap();
+        let ratios: Vec<Vec<f64>> = (0..30)
+            .map(|t| {
+                if t < 18 {
+                    vec![1.0, 0.0]
+                } else {
+                    vec![0.4, 0.6]
+                }
+            })
+            .collect();
+        memory_ratio(
+            &dir.join("d.png"),
+            "memory",
+            &["env 0", "env 1"],
+            &ratios,
+            Some(18),
+        )
+        .unwrap();
+        image_grid(
+            &dir.join("e.png"),
+            &[vec![(2, 2, vec![255; 12]), (2, 2, vec![0; 12])]],
+            4,
+        )
+        .unwrap();
+        for f in ["a", "b", "c", "d", "e"] {
+            let img = image::open(dir.join(format!("{f}.png"))).unwrap();
+            assert!(img.width() > 10 && img.height() > 10);
+        }
+        if std::env::var_os("AIFNAV_KEEP_PLOTS").is_none() {
+            std::fs::remove_dir_all(&dir).unwrap();
+        }
+    }
+}

@@ -1,5 +1,10 @@
 //! aifnav: context-aware active inference for robot navigation.
+//!
+//! A facade over the workspace crates ([`env`], [`agent`]) plus the thesis
+//! reproduction ([`reproduce`]) and its figures and report ([`report`]).
+
 pub use aifnav_agent as agent;
 pub use aifnav_env as env;
 
 pub mod report;
+pub mod reproduce;

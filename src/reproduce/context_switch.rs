@@ -1,0 +1,88 @@
+//! Experiment 5 (thesis fig. 14): context switching in `two_walls`.
+//!
+//! The robot stands still; for the first `turn_step` steps it faces the
+//! squares wall (+y), then it is turned by pi to face the circles wall. The
+//! agent labels every frame with the classifier (eq. 9) and uses the mode
+//! of its last n labels (eq. 8); we record the memory's class shares per
+//! step and the step at which the active decoder changed.
+
+use std::time::Instant;
+
+use aifnav_agent::{Agent, AgentConfig, AgentModels};
+use aifnav_env::{Pose, RenderQuality, Renderer, Scene, World};
+use anyhow::{Result, bail};
+use serde::Serialize;
+
+/// The context-switch run.
+#[derive(Debug, Clone, Serialize)]
+pub struct ContextSwitchSpec {
+    /// Total steps (thesis: 30).
+    pub steps: usize,
+    /// Steps facing the first wall before the turn (thesis: 14).
+    pub turn_step: usize,
+    /// Where the robot stands, metres.
+    pub position: [f64; 2],
+    /// Agent parameters (memory n = 10 in the thesis).
+    pub config: AgentConfig,
+}
+
+/// What the run measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct ContextSwitchResult {
+    /// The spec it ran.
+    pub spec: ContextSwitchSpec,
+    /// Classifier label per step.
+    pub labels: Vec<usize>,
+    /// Class shares of the memory per step (after the step's label).
+    pub ratios: Vec<Vec<f64>>,
+    /// Active decoder per step.
+    pub active: Vec<usize>,
+    /// First step (1-based) whose active decoder differs from the first one.
+    pub switch_step: Option<usize>,
+    /// Wall time, seconds.
+    pub seconds: f64,
+}
+
+/// Runs the fig. 14 experiment; `models` needs a classifier.
+pub fn run(world: &World, models: &AgentModels, spec: &ContextSwitchSpec) -> Result<ContextSwitchResult> {
+    if models.classifier.is_none() {
+        bail!("the context-switch experiment needs a classifier");
+    }
+    let t0 = Instant::now();
+    let mut scene = Scene::new(world);
+    let mut renderer = Renderer::new(&scene, RenderQuality::Default);
+    let mut agent = Agent::new(models.clone(), spec.config.clone())?;
+    agent.reset(spec.position)?;
+    let mut frame = renderer.new_frame();
+    let facing = world.spec().start_yaw;
+    let mut out = ContextSwitchResult {
+        spec: spec.clone(),
+        labels: Vec::new(),
+        ratios: Vec::new(),
+        active: Vec::new(),
+        switch_step: None,
+        seconds: 0.0,
+    };
+    for step in 1..=spec.steps {
+        let yaw = if step <= spec.turn_step {
+            facing
+        } else {
+            facing + std::f64::consts::PI
+        };
+        let pose = Pose::new(spec.position[0], spec.position[1], yaw);
+        scene.teleport(pose)?;
+        renderer.render(&scene, &pose, &mut frame);
+        let rec = agent.step(&frame, None)?;
+        let Some(label) = rec.context.label else {
+            bail!("step {step}: the classifier gave no label");
+        };
+        out.labels.push(label);
+        out.ratios.push(rec.context.ratios.clone());
+        out.active.push(rec.context.active);
+        if out.switch_step.is_none() && rec.context.active != out.active[0] {
+            out.switch_step = Some(step);
+        }
+    }
+    out.seconds = t0.elapsed().as_secs_f64();
+    Ok(out)
+}

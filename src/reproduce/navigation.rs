@@ -1,0 +1,144 @@
+//! Experiment 3 (thesis figs. 10-13): navigation by active inference.
+//!
+//! Each run: the robot starts uniform in `[-lim, lim]^2` with belief and
+//! action at its true start (thesis-facts), the goal is the rendered frame
+//! at a position uniform over the area, and every step the agent sees the
+//! camera frame at the robot's pose, updates belief and action (eqs. 5-7)
+//! and the robot is teleported to the action's target (stopped at contacts).
+//! Runs are independent and run in parallel (rayon), each with its own
+//! [`Agent`], scene and renderer.
+
+use std::time::Instant;
+
+use aifnav_agent::{Agent, AgentConfig, AgentModels, Goal};
+use aifnav_env::{Pose, RenderQuality, Renderer, Scene, World};
+use anyhow::Result;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::sampling::free_position;
+
+/// One navigation experiment.
+#[derive(Debug, Clone, Serialize)]
+pub struct NavigationSpec {
+    /// Starts are uniform in `[-lim, lim]^2`.
+    pub lim: f64,
+    /// Number of runs.
+    pub runs: usize,
+    /// Steps per run.
+    pub steps: usize,
+    /// Agent parameters.
+    pub config: AgentConfig,
+    /// Seed of starts and goals.
+    pub seed: u64,
+}
+
+/// What a navigation experiment measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct NavigationResult {
+    /// The spec it ran.
+    pub spec: NavigationSpec,
+    /// Start positions, metres.
+    pub start: Vec<[f64; 2]>,
+    /// Goal positions, metres.
+    pub goal: Vec<[f64; 2]>,
+    /// Robot positions per run and step (`steps + 1`, from the start).
+    pub positions: Vec<Vec<[f64; 2]>>,
+    /// Beliefs per run and step (`steps + 1`), metres.
+    pub beliefs: Vec<Vec<[f64; 2]>>,
+    /// Distance robot-goal per run and step, metres.
+    pub errors: Vec<Vec<f64>>,
+    /// Steps in which the agent refused a non-finite update (all runs).
+    pub nonfinite_steps: usize,
+    /// Wall time, seconds.
+    pub seconds: f64,
+}
+
+struct Run {
+    positions: Vec<[f64; 2]>,
+    beliefs: Vec<[f64; 2]>,
+    nonfinite: usize,
+}
+
+fn one_run(
+    world: &World,
+    models: &AgentModels,
+    config: &AgentConfig,
+    start: [f64; 2],
+    goal: [f64; 2],
+    steps: usize,
+) -> Result<Run> {
+    let mut scene = Scene::new(world);
+    let mut renderer = Renderer::new(&scene, RenderQuality::Default);
+    let yaw = world.spec().start_yaw;
+    let goal_pose = Pose::new(goal[0], goal[1], yaw);
+    let mut goal_frame = renderer.new_frame();
+    renderer.render(&scene, &goal_pose, &mut goal_frame);
+    let goal_image = Goal::new(&goal_frame)?;
+    scene.teleport(Pose::new(start[0], start[1], yaw))?;
+    let mut agent = Agent::new(models.clone(), config.clone())?;
+    agent.reset(start)?;
+    let mut frame = renderer.new_frame();
+    let mut run = Run {
+        positions: vec![start],
+        beliefs: vec![start],
+        nonfinite: 0,
+    };
+    for _ in 0..steps {
+        let pose = scene.pose();
+        renderer.render(&scene, &pose, &mut frame);
+        let rec = agent.step(&frame, Some(&goal_image))?;
+        if !rec.health.is_ok() {
+            run.nonfinite += 1;
+        }
+        if let Some(action) = rec.action {
+            let t = action.target_m([pose.x, pose.y]);
+            scene.move_towards(Pose::new(t[0], t[1], yaw))?;
+        }
+        let p = scene.pose();
+        run.positions.push([p.x, p.y]);
+        run.beliefs.push(rec.belief_m);
+    }
+    Ok(run)
+}
+
+/// Runs one navigation experiment in `world` (the models' decoder of the
+/// world's class is used; without a classifier, `config.initial_context`).
+pub fn run(world: &World, models: &AgentModels, spec: &NavigationSpec) -> Result<NavigationResult> {
+    let t0 = Instant::now();
+    let scene = Scene::new(world);
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let mut start = Vec::with_capacity(spec.runs);
+    let mut goal = Vec::with_capacity(spec.runs);
+    for _ in 0..spec.runs {
+        start.push(free_position(&scene, spec.lim, &mut rng)?);
+        goal.push(free_position(&scene, f64::INFINITY, &mut rng)?);
+    }
+    let runs = start
+        .par_iter()
+        .zip(&goal)
+        .map(|(&s, &g)| one_run(world, models, &spec.config, s, g, spec.steps))
+        .collect::<Result<Vec<_>>>()?;
+    let errors = runs
+        .iter()
+        .zip(&goal)
+        .map(|(r, g)| {
+            r.positions
+                .iter()
+                .map(|p| (p[0] - g[0]).hypot(p[1] - g[1]))
+                .collect()
+        })
+        .collect();
+    Ok(NavigationResult {
+        spec: spec.clone(),
+        nonfinite_steps: runs.iter().map(|r| r.nonfinite).sum(),
+        positions: runs.iter().map(|r| r.positions.clone()).collect(),
+        beliefs: runs.into_iter().map(|r| r.beliefs).collect(),
+        errors,
+        start,
+        goal,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}

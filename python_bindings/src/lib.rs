@@ -1,1 +1,43 @@
-//! python
+//! # aifnav-python
+//!
+//! The compiled half (`aifnav._core`) of the `aifnav` Python package: thin
+//! pyo3 classes over the Rust env ([`CoreEnv`]), the rayon vector env
+//! ([`CoreVectorEnv`]) and a benchmark helper. The Gymnasium classes
+//! (`aifnav.AifnavEnv`, `aifnav.AifnavVectorEnv`) are pure Python on top of
+//! these (`python_bindings/aifnav/`).
+//!
+//! Conventions of every binding:
+//! - every bad input is a Python exception (`ValueError`, `TypeError`,
+//!   `FileNotFoundError`, `RuntimeError`) naming the problem, never a panic;
+//! - every returned array is freshly allocated (Gymnasium's checker rejects
+//!   shared buffers);
+//! - the GIL is released (`Python::detach`) while the Rust side steps or
+//!   renders, and the Rust state sits behind a mutex that is only ever
+//!   locked while detached, so concurrent calls from several Python threads
+//!   serialise instead of deadlocking.
+
+use pyo3::prelude::*;
+
+pub mod action;
+pub mod bench;
+pub mod config;
+pub mod env;
+pub mod errors;
+pub mod info;
+pub mod vector;
+
+pub use env::CoreEnv;
+pub use vector::CoreVectorEnv;
+
+/// The compiled module `aifnav._core`.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<CoreEnv>()?;
+    m.add_class::<CoreVectorEnv>()?;
+    m.add_function(wrap_pyfunction!(bench::bench_rust_steps, m)?)?;
+    m.add_function(wrap_pyfunction!(config::builtin_worlds, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_NUM_ENVS", vector::MAX_NUM_ENVS)?;
+    m.add("MAX_RENDER_SCALE", env::MAX_RENDER_SCALE)?;
+    Ok(())
+}

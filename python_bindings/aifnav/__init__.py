@@ -1,0 +1,72 @@
+"""aifnav: context-aware active inference for robot navigation, in Gymnasium.
+
+Importing the package registers the environments (Gymnasium 1.x has no
+plugin entry points)::
+
+    import gymnasium
+    import aifnav  # noqa: F401  (registers the ids)
+
+    env = gymnasium.make("aifnav/Squares-v0")
+    env = gymnasium.make("aifnav:aifnav/SquaresNav-v0")  # imports aifnav itself
+    envs = gymnasium.make_vec("aifnav/Squares-v0", num_envs=8,
+                              vectorization_mode="vector_entry_point")
+
+Registered ids (all with ``max_episode_steps=100``):
+
+- ``aifnav/Squares-v0``, ``aifnav/Circles-v0``, ``aifnav/TwoWalls-v0``:
+  localization in the thesis worlds, image observation;
+- ``aifnav/SquaresNav-v0``, ``aifnav/CirclesNav-v0``: navigation, dict
+  observation ``{"image", "goal"}``;
+- ``aifnav/World-v0``: any world file, ``world="my.toml"`` (and
+  ``task=...``).
+
+See :class:`aifnav.AifnavEnv` for spaces, rewards and arguments.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from aifnav import _core
+from aifnav.envs import RESET_OPTIONS, AifnavEnv, AifnavVectorEnv
+
+__version__: str = _core.__version__
+
+#: The registered ids and their default keyword arguments.
+ENV_IDS: dict[str, dict[str, object]] = {
+    "aifnav/Squares-v0": {"world": "squares", "task": "localization"},
+    "aifnav/Circles-v0": {"world": "circles", "task": "localization"},
+    "aifnav/TwoWalls-v0": {"world": "two_walls", "task": "localization"},
+    "aifnav/SquaresNav-v0": {"world": "squares", "task": "navigation"},
+    "aifnav/CirclesNav-v0": {"world": "circles", "task": "navigation"},
+    "aifnav/World-v0": {"world": None, "task": "localization"},
+}
+
+#: Episode length of every registered id (the thesis' run length).
+MAX_EPISODE_STEPS = 100
+
+
+def register_envs() -> None:
+    """Registers :data:`ENV_IDS` with Gymnasium (done on import; idempotent)."""
+    for env_id, kwargs in ENV_IDS.items():
+        if env_id in gymnasium.registry:
+            continue
+        gymnasium.register(
+            id=env_id,
+            entry_point="aifnav.envs:AifnavEnv",
+            vector_entry_point="aifnav.envs:AifnavVectorEnv",
+            max_episode_steps=MAX_EPISODE_STEPS,
+            kwargs=dict(kwargs),
+        )
+
+
+register_envs()
+
+__all__ = [
+    "ENV_IDS",
+    "MAX_EPISODE_STEPS",
+    "RESET_OPTIONS",
+    "AifnavEnv",
+    "AifnavVectorEnv",
+    "register_envs",
+]

@@ -1,0 +1,436 @@
+"""Gymnasium environments over the Rust simulator (``aifnav._core``).
+
+:class:`AifnavEnv` is the single environment behind every registered id
+(``aifnav/Squares-v0`` ...), :class:`AifnavVectorEnv` the native (Rust,
+rayon) vector environment that ``gymnasium.make_vec(...,
+vectorization_mode="vector_entry_point")`` builds.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any, SupportsFloat, Union
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import NDArray
+
+from aifnav import _core
+
+__all__ = ["AifnavEnv", "AifnavVectorEnv", "RESET_OPTIONS"]
+
+#: Keys accepted in ``reset(options=...)``.
+RESET_OPTIONS = ("pose", "goal")
+
+_TASKS = ("localization", "navigation")
+_ACTION_MODES = ("delta", "pose")
+_QUALITIES = ("fast", "default", "reference")
+_RENDER_MODES = ("rgb_array",)
+_U64 = (1 << 64) - 1
+
+Obs = Union[NDArray[np.uint8], dict[str, NDArray[np.uint8]]]
+WorldArg = Union[str, "os.PathLike[str]"]
+
+
+def _real(name: str, value: Any, *, positive: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v) or (positive and v <= 0):
+        raise ValueError(f"{name} = {v} must be finite and > 0")
+    return v
+
+
+def _choice(name: str, value: Any, options: tuple[str, ...]) -> str:
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be a str (one of {', '.join(options)}), got {type(value).__name__}")
+    if value not in options:
+        raise ValueError(f"{name} = {value!r}: expected one of {', '.join(repr(o) for o in options)}")
+    return value
+
+
+def _int_or_none(name: str, value: Any, minimum: int) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an int or None, got {type(value).__name__}")
+    if int(value) < minimum:
+        raise ValueError(f"{name} = {value} must be >= {minimum}")
+    return int(value)
+
+
+def _core_kwargs(
+    world: Any,
+    task: Any,
+    action_mode: Any,
+    max_step: Any,
+    max_turn: Any,
+    turn: Any,
+    success_radius: Any,
+    max_episode_steps: Any,
+    quality: Any,
+) -> dict[str, Any]:
+    """Validates the constructor arguments shared by both env classes."""
+    if world is None:
+        raise TypeError(
+            "world is required: a built-in world name "
+            f"({', '.join(_core.builtin_worlds())}) or the path of a world file (TOML or JSON)"
+        )
+    if not isinstance(world, (str, os.PathLike)):
+        raise TypeError(f"world must be a str or a path, got {type(world).__name__}")
+    world_str = os.fspath(world)
+    if not isinstance(world_str, str):
+        raise TypeError("world must be a str path, not bytes")
+    if not isinstance(turn, bool):
+        raise TypeError(f"turn must be a bool, got {type(turn).__name__}")
+    return {
+        "world": world_str,
+        "task": _choice("task", task, _TASKS),
+        "action_mode": _choice("action_mode", action_mode, _ACTION_MODES),
+        "max_step": _real("max_step", max_step),
+        "max_turn": _real("max_turn", max_turn),
+        "turn": turn,
+        "success_radius": _real("success_radius", success_radius),
+        "max_episode_steps": _int_or_none("max_episode_steps", max_episode_steps, 1),
+        "quality": _choice("quality", quality, _QUALITIES),
+    }
+
+
+def _render_args(render_mode: Any, render_scale: Any) -> tuple[str | None, int]:
+    if render_mode is not None and render_mode not in _RENDER_MODES:
+        raise ValueError(
+            f"render_mode = {render_mode!r}: expected None or 'rgb_array' "
+            "(for a window use gymnasium.make(..., render_mode='human'), "
+            "which wraps rgb_array in gymnasium's HumanRendering)"
+        )
+    scale = _int_or_none("render_scale", render_scale, 1)
+    if scale is None or scale > _core.MAX_RENDER_SCALE:
+        raise ValueError(f"render_scale = {render_scale} must be within 1..={_core.MAX_RENDER_SCALE}")
+    return render_mode, scale
+
+
+def _spaces(frame_shape: tuple[int, int, int], navigation: bool, action_dim: int) -> tuple[spaces.Space[Any], spaces.Box]:
+    image = spaces.Box(0, 255, frame_shape, np.uint8)
+    obs: spaces.Space[Any] = (
+        spaces.Dict({"image": image, "goal": spaces.Box(0, 255, frame_shape, np.uint8)})
+        if navigation
+        else image
+    )
+    return obs, spaces.Box(-1.0, 1.0, (action_dim,), np.float32)
+
+
+class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
+    """A camera-only robot in a flat arena (the thesis' active-inference world).
+
+    ## Description
+    A TurtleBot3-sized robot stands in a flat arena (16 x 16 m in the thesis
+    worlds) facing a painted wall of coloured squares or circles. Its only
+    sensor is an 80x80 RGB camera. The robot is moved by teleporting it (as
+    in the thesis), stopped at the area boundary and in front of objects.
+    Two tasks: **localization** (no goal: an observer infers the pose from
+    the images; ids ``aifnav/Squares-v0``, ``aifnav/Circles-v0``,
+    ``aifnav/TwoWalls-v0``) and **navigation** (reach the pose whose camera
+    image is given as the goal; ``aifnav/SquaresNav-v0``,
+    ``aifnav/CirclesNav-v0``). ``aifnav/World-v0`` loads any world file.
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)`` (``(3,)`` with ``turn=True``).
+
+    - ``action_mode="delta"`` (default): ``(dx, dy)`` relative move in world
+      axes, scaled by ``max_step`` metres (``[-1, 1]`` -> ``[-max_step,
+      max_step]``, default 0.5 m); with ``turn=True`` a third component turns
+      by up to ``max_turn`` radians.
+    - ``action_mode="pose"`` (the thesis' action): an absolute target
+      position, ``[-1, 1]^2`` mapped linearly onto the area (``-1`` = the
+      minimum, ``1`` = the maximum coordinate; ``[-8, 8]^2`` m in the thesis
+      worlds); the robot is teleported there, stopped at the first contact.
+
+    Values outside ``[-1, 1]`` (beyond float32 rounding), NaN/inf, a wrong
+    shape or a non-real dtype raise ``ValueError`` / ``TypeError``.
+
+    ## Observation Space
+    Localization: the camera frame, ``Box(0, 255, (80, 80, 3), uint8)``
+    (HWC; the shape comes from the world's camera). Navigation:
+    ``Dict({"image": <camera frame>, "goal": <the frame at the goal pose>})``,
+    the goal frame fixed for the episode.
+
+    ## Rewards
+    Navigation: the decrease of the distance to the goal this step, in metres
+    (``d_{t-1} - d_t``; summed over an episode it is the distance gained).
+    Localization: always 0 (the task is the observer's, not the policy's).
+
+    ## Starting State
+    Position uniform in the area among poses where the robot overlaps no
+    object, heading = the world's ``start_yaw`` (facing the wall). The
+    navigation goal is drawn the same way, at least ``success_radius`` from
+    the start. ``reset(options={"pose": [x, y(, yaw)], "goal": [x, y(,
+    yaw)]})`` fixes either (metres, radians).
+
+    ## Episode End
+    Terminated: navigation only, when the robot is within ``success_radius``
+    (default 0.25 m) of the goal. Truncated: after 100 steps through
+    ``gymnasium.make`` (its ``TimeLimit``, the thesis' run length); an env
+    built directly with ``max_episode_steps=N`` truncates itself after N
+    steps, and otherwise never.
+
+    ## Arguments
+    ```python
+    import aifnav, gymnasium
+    env = gymnasium.make("aifnav/SquaresNav-v0", action_mode="pose")
+    env = gymnasium.make("aifnav/World-v0", world="my_world.toml", task="navigation")
+    ```
+
+    - ``world``: a built-in world (``"squares"``, ``"circles"``,
+      ``"two_walls"``) or the path of a world file (TOML, or JSON by
+      extension); missing files raise ``FileNotFoundError``.
+    - ``task``: ``"localization"`` or ``"navigation"``.
+    - ``action_mode``: ``"delta"`` or ``"pose"`` (see Action Space).
+    - ``max_step``: metres per unit of a delta action (default 0.5).
+    - ``max_turn``, ``turn``: turn component of delta actions (default off).
+    - ``success_radius``: navigation success radius in metres (default 0.25).
+    - ``max_episode_steps``: the env's own truncation (default ``None``:
+      left to ``gymnasium.make``'s ``TimeLimit``).
+    - ``quality``: renderer quality, ``"fast"``, ``"default"`` or
+      ``"reference"`` (slow, for tests).
+    - ``render_mode``: ``None`` or ``"rgb_array"`` (the camera frame and, in
+      navigation, the goal frame to its right, upscaled ``render_scale``
+      times, default 4). ``gymnasium.make(..., render_mode="human")`` shows
+      it in a window through Gymnasium's ``HumanRendering`` (needs pygame).
+
+    ## Info
+    ``pose`` (``[x, y, yaw]`` float64 array), ``world`` (name),
+    ``world_class`` (context class index, ``-1`` for none), ``step``,
+    ``blocked`` (the last move was shortened); navigation adds ``goal``,
+    ``distance`` and ``is_success``.
+
+    ## Randomness
+    ``reset(seed=s)`` seeds Gymnasium's ``np_random`` and the Rust generator
+    (ChaCha8) with ``s`` (so the same seed gives the same episodes as the Rust
+    API); ``reset()`` continues the Rust stream, whose very first seed, if
+    ``reset`` was never given one, is drawn from ``np_random``.
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": list(_RENDER_MODES), "render_fps": 30}
+
+    def __init__(
+        self,
+        world: WorldArg | None = "squares",
+        task: str = "localization",
+        action_mode: str = "delta",
+        max_step: float = 0.5,
+        max_turn: float = math.pi / 4,
+        turn: bool = False,
+        success_radius: float = 0.25,
+        max_episode_steps: int | None = None,
+        quality: str = "default",
+        render_mode: str | None = None,
+        render_scale: int = 4,
+    ) -> None:
+        """Builds the Rust env; arguments as in the class docstring."""
+        kwargs = _core_kwargs(
+            world, task, action_mode, max_step, max_turn, turn, success_radius, max_episode_steps, quality
+        )
+        self.render_mode, self.render_scale = _render_args(render_mode, render_scale)
+        self._core = _core.CoreEnv(**kwargs)
+        self.config: dict[str, Any] = kwargs
+        self.navigation: bool = self._core.navigation
+        self.observation_space, self.action_space = _spaces(
+            self._core.frame_shape, self.navigation, self._core.action_dim
+        )
+        self._rust_seeded = False
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Obs, dict[str, Any]]:
+        """Starts an episode: ``(observation, info)``.
+
+        ``options`` may hold ``"pose"`` and (navigation) ``"goal"``, each
+        ``[x, y]`` or ``[x, y, yaw]``; an unknown key, a pose outside the area
+        or inside an object raises ``ValueError``.
+        """
+        super().reset(seed=seed)
+        pose, goal = _reset_options(options, navigation=self.navigation)
+        if seed is not None:
+            rust_seed: int | None = seed & _U64
+        elif not self._rust_seeded:
+            rust_seed = int(self.np_random.integers(0, 1 << 63))
+        else:
+            rust_seed = None
+        try:
+            return self._core.reset(rust_seed, pose, goal)
+        finally:
+            self._rust_seeded = self._rust_seeded or rust_seed is not None
+
+    def step(self, action: Any) -> tuple[Obs, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Applies an action: ``(observation, reward, terminated, truncated, info)``.
+
+        Raises ``RuntimeError`` before the first reset and after the episode
+        terminated (call ``reset``).
+        """
+        return self._core.step(action)
+
+    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
+        """The ``rgb_array`` frame (see the class docstring), or ``None``."""
+        if self.render_mode is None:
+            gym.logger.warn(
+                "You are calling render method without specifying any render mode. "
+                "You can specify the render_mode at initialization, "
+                f'e.g. gymnasium.make("{self.spec.id if self.spec else "aifnav/Squares-v0"}", render_mode="rgb_array")'
+            )
+            return None
+        return self._core.render(self.render_scale)
+
+    def render_at(self, pose: Sequence[float] | NDArray[np.floating[Any]]) -> NDArray[np.uint8]:
+        """What the camera would see at ``pose`` (``[x, y]`` or ``[x, y, yaw]``)
+        without moving the robot, as an observation-shaped uint8 array."""
+        return self._core.render_at(pose)
+
+    def close(self) -> None:
+        """Nothing to release (the Rust env is freed with the object)."""
+        super().close()
+
+
+def _reset_options(
+    options: Mapping[str, Any] | None, *, navigation: bool
+) -> tuple[Any, Any]:
+    if options is None:
+        return None, None
+    if not isinstance(options, Mapping):
+        raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+    unknown = sorted(str(k) for k in options if k not in RESET_OPTIONS)
+    if unknown:
+        raise ValueError(
+            f"unknown reset option(s) {', '.join(map(repr, unknown))}; "
+            f"known options: {', '.join(RESET_OPTIONS)}"
+        )
+    goal = options.get("goal")
+    if goal is not None and not navigation:
+        raise ValueError("reset option 'goal' needs a navigation env (e.g. aifnav/SquaresNav-v0)")
+    return options.get("pose"), goal
+
+
+class AifnavVectorEnv(VectorEnv[Obs, NDArray[np.float32], NDArray[Any]]):
+    """``num_envs`` :class:`AifnavEnv` stepped in parallel in Rust (rayon).
+
+    Built by ``gymnasium.make_vec(id, num_envs=N,
+    vectorization_mode="vector_entry_point")`` (which passes the id's
+    ``max_episode_steps=100``), or directly with the arguments of
+    :class:`AifnavEnv` plus ``num_envs``.
+
+    - Autoreset: ``AutoresetMode.NEXT_STEP``: the step after a sub-env ends
+      ignores its action and returns the first observation of its new
+      episode (reward 0, flags false).
+    - Seeding: ``reset(seed=s)`` resets sub-env ``i`` with ``s + i``
+      (Gymnasium's convention), so the batch equals ``N`` single envs reset
+      with those seeds and stepped in turn; autoresets continue each
+      sub-env's stream, as ``env.reset()`` does.
+    - Outputs: one fresh contiguous array per output and step (observations
+      ``(N, 80, 80, 3)`` uint8, or a dict of two in navigation; rewards
+      float64; flags bool); infos in Gymnasium's batched form (``key`` ->
+      array, ``_key`` -> mask), the same as ``SyncVectorEnv`` builds from the
+      single-env infos. The GIL is released while the batch steps.
+    - ``reset`` takes no ``options`` (all sub-envs sample their poses).
+    """
+
+    metadata: dict[str, Any] = {
+        "render_modes": list(_RENDER_MODES),
+        "render_fps": 30,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        world: WorldArg | None = "squares",
+        task: str = "localization",
+        action_mode: str = "delta",
+        max_step: float = 0.5,
+        max_turn: float = math.pi / 4,
+        turn: bool = False,
+        success_radius: float = 0.25,
+        max_episode_steps: int | None = None,
+        quality: str = "default",
+        render_mode: str | None = None,
+        render_scale: int = 4,
+    ) -> None:
+        """Builds the Rust vector env; arguments as in :class:`AifnavEnv`."""
+        n = _int_or_none("num_envs", num_envs, 1)
+        if n is None or n > _core.MAX_NUM_ENVS:
+            raise ValueError(f"num_envs = {num_envs} must be within 1..={_core.MAX_NUM_ENVS}")
+        kwargs = _core_kwargs(
+            world, task, action_mode, max_step, max_turn, turn, success_radius, max_episode_steps, quality
+        )
+        self.render_mode, self.render_scale = _render_args(render_mode, render_scale)
+        self._core = _core.CoreVectorEnv(n, **kwargs)
+        self.config: dict[str, Any] = kwargs
+        self.num_envs = n
+        self.navigation: bool = self._core.navigation
+        self.single_observation_space, self.single_action_space = _spaces(
+            self._core.frame_shape, self.navigation, self._core.action_dim
+        )
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self._rust_seeded = False
+
+    def reset(
+        self,
+        *,
+        seed: int | list[int] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[Obs, dict[str, Any]]:
+        """Resets every sub-env: ``(observations, infos)``.
+
+        ``seed`` is an int (sub-env ``i`` gets ``seed + i``), a list of
+        consecutive ints ``[s, s + 1, ...]`` (the same), or ``None``.
+        """
+        if isinstance(seed, (list, tuple)):
+            seeds = list(seed)
+            if len(seeds) != self.num_envs or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+                raise ValueError(f"seed list must hold num_envs = {self.num_envs} ints, got {seed!r}")
+            if any(b - a != 1 for a, b in zip(seeds, seeds[1:])):
+                raise ValueError(
+                    "the native vector env seeds sub-env i with seed + i: a seed list must be "
+                    f"consecutive [s, s + 1, ...], got {seed!r}"
+                )
+            seed = seeds[0]
+        if options:
+            raise ValueError(
+                f"the native vector env takes no reset options, got {sorted(options)}; "
+                "use single envs (vectorization_mode='sync') to fix poses"
+            )
+        super().reset(seed=seed)
+        if seed is not None:
+            rust_seed: int | None = seed & _U64
+        elif not self._rust_seeded:
+            rust_seed = int(self.np_random.integers(0, 1 << 63))
+        else:
+            rust_seed = None
+        try:
+            return self._core.reset(rust_seed)
+        finally:
+            self._rust_seeded = self._rust_seeded or rust_seed is not None
+
+    def step(
+        self, actions: Any
+    ) -> tuple[Obs, NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
+        """Steps every sub-env with its row of ``actions`` (``(num_envs,
+        action_dim)``): ``(observations, rewards, terminated, truncated,
+        infos)``. A bad batch raises before any sub-env moves."""
+        return self._core.step(actions)
+
+    def render(self) -> tuple[NDArray[np.uint8], ...] | None:
+        """The ``rgb_array`` frame of every sub-env, or ``None``."""
+        if self.render_mode is None:
+            return None
+        return tuple(self._core.render(self.render_scale))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release (the Rust envs are freed with the object)."""

@@ -1,0 +1,152 @@
+"""Type stubs of ``aifnav._core``, the compiled (pyo3) half of aifnav.
+
+Use :class:`aifnav.AifnavEnv` / :class:`aifnav.AifnavVectorEnv` (or
+``gymnasium.make``); these classes are their Rust engines. Every array
+returned is freshly allocated; the GIL is released while Rust steps or
+renders.
+"""
+
+from collections.abc import Sequence
+from typing import Any, Union
+
+import numpy as np
+from numpy.typing import NDArray
+
+__version__: str
+#: Largest ``num_envs`` of :class:`CoreVectorEnv`.
+MAX_NUM_ENVS: int
+#: Largest ``scale`` of ``render``.
+MAX_RENDER_SCALE: int
+
+_Frame = NDArray[np.uint8]
+_Obs = Union[_Frame, dict[str, _Frame]]
+_PoseLike = Union[Sequence[float], NDArray[Any]]
+_ActionLike = Union[Sequence[float], NDArray[Any]]
+
+def builtin_worlds() -> list[str]:
+    """The names of the built-in worlds (``squares``, ``circles``, ``two_walls``)."""
+
+def bench_rust_steps(
+    steps: int,
+    world: str = "squares",
+    task: str = "localization",
+    action_mode: str = "delta",
+    quality: str = "default",
+    max_episode_steps: int = 100,
+    seed: int = 0,
+) -> float:
+    """Runs ``steps`` steps of a Rust env in a tight Rust loop (GIL released),
+    resetting whenever an episode ends, and returns the elapsed seconds."""
+
+class CoreEnv:
+    """One Rust environment (the engine of :class:`aifnav.AifnavEnv`).
+
+    ``max_episode_steps=None`` never truncates (Gymnasium's ``TimeLimit`` does
+    it); an int truncates after that many steps and, like ``TimeLimit``, also
+    flags ``truncated`` when the last step terminates.
+
+    Raises ``ValueError`` (bad value), ``FileNotFoundError`` (missing world
+    file), ``OSError`` (unreadable world file).
+    """
+
+    def __init__(
+        self,
+        world: str = "squares",
+        task: str = "localization",
+        action_mode: str = "delta",
+        max_step: float = 0.5,
+        max_turn: float = ...,
+        turn: bool = False,
+        success_radius: float = 0.25,
+        max_episode_steps: int | None = None,
+        quality: str = "default",
+    ) -> None: ...
+    @property
+    def action_dim(self) -> int:
+        """Number of components of an action."""
+    @property
+    def frame_shape(self) -> tuple[int, int, int]:
+        """``(height, width, 3)`` of the camera frames."""
+    @property
+    def navigation(self) -> bool:
+        """Whether this is a navigation env (dict observation with a goal image)."""
+    @property
+    def world_name(self) -> str:
+        """The world's name."""
+    @property
+    def world_class(self) -> int | None:
+        """The world's context class, or ``None``."""
+    @property
+    def area(self) -> tuple[float, float, float, float]:
+        """The robot area ``(x_min, x_max, y_min, y_max)`` in metres."""
+    @property
+    def start_yaw(self) -> float:
+        """Heading of every reset (radians), used when a pose gives no yaw."""
+    @property
+    def success_radius(self) -> float:
+        """The navigation success radius in metres."""
+    @property
+    def max_episode_steps(self) -> int | None:
+        """The env's own truncation length (``None``: never)."""
+    def reset(
+        self,
+        seed: int | None = None,
+        pose: _PoseLike | None = None,
+        goal: _PoseLike | None = None,
+    ) -> tuple[_Obs, dict[str, Any]]:
+        """Starts an episode: ``(observation, info)``. ``seed`` reseeds the Rust
+        generator, ``None`` continues its stream; ``pose`` / ``goal`` fix the
+        start / goal pose (``[x, y]`` or ``[x, y, yaw]``)."""
+    def step(self, action: _ActionLike) -> tuple[_Obs, float, bool, bool, dict[str, Any]]:
+        """Applies an action (``action_dim`` numbers in ``[-1, 1]``):
+        ``(observation, reward, terminated, truncated, info)``. Raises
+        ``ValueError``/``TypeError`` on a bad action and ``RuntimeError``
+        before a reset or after the episode ended."""
+    def render(self, scale: int = 1) -> _Frame:
+        """The camera frame (and, in navigation, the goal frame to its right),
+        upscaled ``scale`` times (nearest neighbour)."""
+    def render_at(self, pose: _PoseLike) -> _Frame:
+        """What the camera would see at ``pose`` without moving the robot."""
+
+class CoreVectorEnv:
+    """``num_envs`` Rust environments stepped in parallel (rayon) with
+    next-step autoreset (the engine of :class:`aifnav.AifnavVectorEnv`).
+    Sub-env ``i`` is reset with ``seed + i``."""
+
+    def __init__(
+        self,
+        num_envs: int,
+        world: str = "squares",
+        task: str = "localization",
+        action_mode: str = "delta",
+        max_step: float = 0.5,
+        max_turn: float = ...,
+        turn: bool = False,
+        success_radius: float = 0.25,
+        max_episode_steps: int | None = None,
+        quality: str = "default",
+    ) -> None: ...
+    @property
+    def num_envs(self) -> int:
+        """Number of sub-envs."""
+    @property
+    def action_dim(self) -> int:
+        """Number of components of one action."""
+    @property
+    def frame_shape(self) -> tuple[int, int, int]:
+        """``(height, width, 3)`` of one camera frame."""
+    @property
+    def navigation(self) -> bool:
+        """Whether the sub-envs are navigation envs."""
+    @property
+    def max_episode_steps(self) -> int | None:
+        """The sub-envs' own truncation length (``None``: never)."""
+    def reset(self, seed: int | None = None) -> tuple[_Obs, dict[str, Any]]:
+        """Resets every sub-env: ``(observations, infos)``."""
+    def step(
+        self, actions: NDArray[Any] | Sequence[Sequence[float]]
+    ) -> tuple[_Obs, NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
+        """Steps every sub-env with its row of ``actions`` (``(num_envs,
+        action_dim)``); the batch is validated before any env moves."""
+    def render(self, scale: int = 1) -> list[_Frame]:
+        """The frames of every sub-env as :meth:`CoreEnv.render` composes them."""

@@ -1,0 +1,50 @@
+"""Gymnasium's (and stable-baselines3's) environment checkers."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from conftest import MAKE_KWARGS
+
+
+def test_gymnasium_check_env_passes_without_warnings(env_id: str) -> None:
+    env = gym.make(env_id, **MAKE_KWARGS[env_id])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    assert [str(w.message) for w in caught] == []
+    env.close()
+
+
+def test_check_env_with_rgb_array_render_mode(env_id: str) -> None:
+    env = gym.make(env_id, render_mode="rgb_array", **MAKE_KWARGS[env_id])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    env.close()
+
+
+def test_wrapped_env_passes_the_passive_checker_without_warnings(env_id: str) -> None:
+    env = gym.make(env_id, **MAKE_KWARGS[env_id])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env.reset(seed=3)
+        for _ in range(3):
+            obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            assert type(reward) is float
+            assert terminated is False or terminated is True
+            assert truncated is False or truncated is True
+    env.close()
+
+
+def test_stable_baselines3_check_env(env_id: str) -> None:
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = gym.make(env_id, **MAKE_KWARGS[env_id])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        sb3_checker.check_env(env.unwrapped, warn=True)
+    env.close()

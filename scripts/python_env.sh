@@ -1,0 +1,30 @@
+# Sourced by the project's scripts: creates (once) the project's Python venv
+# in .venv with what the bindings and their tests need, activates it, and
+# pins PYO3_PYTHON so cargo and maturin build pyo3 for the same interpreter
+# (otherwise pyo3 rebuilds on every switch).
+# Optional extras: AIFNAV_PY_EXTRAS="rl" also installs stable-baselines3/torch.
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+venv="$root/.venv"
+py="${PYTHON:-python3}"
+if [ ! -x "$venv/bin/python" ]; then
+  "$py" -m venv "$venv"
+fi
+# shellcheck disable=SC1091
+source "$venv/bin/activate"
+stamp="$venv/.aifnav-deps-$(sha256sum "$root/scripts/python-requirements.txt" | cut -c1-16)"
+if [ ! -f "$stamp" ]; then
+  python -m pip install --quiet --upgrade pip
+  python -m pip install --quiet -r "$root/scripts/python-requirements.txt"
+  touch "$stamp"
+fi
+case " ${AIFNAV_PY_EXTRAS:-} " in
+  *" rl "*)
+    if [ ! -f "$venv/.aifnav-extras-rl" ]; then
+      # stable-baselines3 pulls in torch (from PyPI, ~3 GB with its CUDA libs).
+      python -m pip install --quiet "stable-baselines3>=2.3"
+      touch "$venv/.aifnav-extras-rl"
+    fi
+    ;;
+esac
+export PYO3_PYTHON="$venv/bin/python"

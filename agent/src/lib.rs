@@ -9,10 +9,15 @@
 pub mod agent;
 pub mod analytic;
 pub mod context;
+pub mod classifier;
+pub mod decoder;
 pub mod error;
+pub mod init;
+pub mod layers;
 pub mod free_energy;
 pub mod models;
 pub mod ops;
+pub mod optim;
 
 pub use agent::{
     ActionMode, Agent, AgentAction, AgentConfig, AgentModels, ContextRecord, Goal, Health,

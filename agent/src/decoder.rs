@@ -1,0 +1,423 @@
+//! The thesis' convolutional decoder g(mu): normalised pose `(K, 2)` ->
+//! image `(K, 3, 80, 80)`.
+//!
+//! Linear(2,1024)-ReLU-Linear(1024,3200)-ReLU-reshape(128,5,5), three
+//! [ConvTranspose(k4,s2,p1)-ReLU-Conv(k3,s1,p1)-ReLU] blocks 128->64->32->16,
+//! Dropout(0.1) (training only), ConvTranspose(16->3,k4,s2,p1), ReLU.
+//!
+//! Training runs through candle's autograd with the custom ops of
+//! [`crate::ops`]; inference (`predict`, `vjp`, `jacobian`) runs the same
+//! kernels directly on the weights without building a graph.
+
+use candle_core::{Device, Tensor};
+use rand::RngCore;
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{AgentError, Result};
+use crate::init::ParamSet;
+use crate::layers::{Layer, LayerKind};
+use crate::models::GenerativeModel;
+use crate::ops::bias_relu::bias_act;
+use crate::ops::conv_transpose2d::ConvTSpec;
+use crate::ops::conv2d::ConvSpec;
+use crate::ops::linear::LinearSpec;
+use crate::ops::storage_slice;
+
+/// Architecture tag stored in checkpoints.
+pub const DECODER_ARCH: &str = "aifnav-decoder-v1: Linear(2,1024)-ReLU-Linear(1024,3200)-ReLU-\
+reshape(128,5,5)-3x[ConvT(k4,s2,p1)-ReLU-Conv(k3,p1)-ReLU](128-64-32-16)-Dropout(0.1)-\
+ConvT(16,3,k4,s2,p1)-ReLU";
+
+/// Dropout probability before the last layer (thesis: 0.1).
+pub const DROPOUT: f32 = 0.1;
+
+/// Output image shape `[C, H, W]`.
+pub const IMAGE_SHAPE: [usize; 3] = [3, 80, 80];
+
+fn decoder_layers() -> Vec<Layer> {
+    let lin = |name, inp, out| Layer {
+        name,
+        kind: LayerKind::Linear(LinearSpec { batch: 1, inp, out }),
+        relu: true,
+    };
+    let up = |name, c_in, hw, c_out| Layer {
+        name,
+        kind: LayerKind::ConvT(ConvTSpec {
+            batch: 1,
+            c_in,
+            h: hw,
+            w: hw,
+            c_out,
+            k: 4,
+            stride: 2,
+            pad: 1,
+        }),
+        relu: true,
+    };
+    let conv = |name, c, hw| Layer {
+        name,
+        kind: LayerKind::Conv(ConvSpec {
+            batch: 1,
+            c_in: c,
+            h: hw,
+            w: hw,
+            c_out: c,
+            k: 3,
+            stride: 1,
+            pad: 1,
+        }),
+        relu: true,
+    };
+    vec![
+        lin("fc1", 2, 1024),
+        lin("fc2", 1024, 3200),
+        up("up1", 128, 5, 64),
+        conv("conv1", 64, 10),
+        up("up2", 64, 10, 32),
+        conv("conv2", 32, 20),
+        up("up3", 32, 20, 16),
+        conv("conv3", 16, 40),
+        up("out", 16, 40, 3),
+    ]
+}
+
+/// The decoder: layers plus their parameters.
+#[derive(Debug, Clone)]
+pub struct Decoder {
+    layers: Vec<Layer>,
+    params: ParamSet,
+}
+
+impl Decoder {
+    /// A freshly initialised decoder (PyTorch-default init from `rng`).
+    pub fn new(rng: &mut ChaCha8Rng) -> Result<Self> {
+        let layers = decoder_layers();
+        let specs: Vec<_> = layers.iter().flat_map(Layer::param_specs).collect();
+        let params = ParamSet::pytorch_default(&specs, rng)?;
+        Ok(Self { layers, params })
+    }
+
+    /// The trainable parameters.
+    pub fn params(&self) -> &ParamSet {
+        &self.params
+    }
+
+    /// The layers, in order.
+    pub fn layers(&self) -> &[Layer] {
+        &self.layers
+    }
+
+    /// Differentiable forward through the autograd graph (for training):
+    /// `mu (n, 2)` -> `(n, 3, 80, 80)`. With `dropout`, a fresh Dropout(0.1)
+    /// mask is drawn from that RNG before the last layer.
+    pub fn forward_t(&self, mu: &Tensor, dropout: Option<&mut ChaCha8Rng>) -> Result<Tensor> {
+        self.forward_with(mu, &self.params.tensors(), dropout)
+    }
+
+    fn forward_with(
+        &self,
+        mu: &Tensor,
+        p: &[Tensor],
+        mut dropout: Option<&mut ChaCha8Rng>,
+    ) -> Result<Tensor> {
+        check_mu(mu)?;
+        let last = self.layers.len() - 1;
+        let mut x = mu.clone();
+        for (i, layer) in self.layers.iter().enumerate() {
+            if i == last
+                && let Some(rng) = dropout.as_deref_mut()
+            {
+                let mask = dropout_mask(rng, x.dims(), DROPOUT)?;
+                x = (x * mask)?;
+            }
+            x = layer.forward_graph(&x, &p[2 * i], &p[2 * i + 1])?;
+        }
+        Ok(x)
+    }
+
+    /// Runs `f` on zero-copy slices of every parameter (weight, bias, ... in
+    /// layer order).
+    fn with_weights<R>(&self, f: impl FnOnce(&[&[f32]]) -> R) -> Result<R> {
+        let ts = self.params.detached();
+        let guards: Vec<_> = ts.iter().map(Tensor::storage_and_layout).collect();
+        let slices = guards
+            .iter()
+            .map(|(s, l)| storage_slice(s, l))
+            .collect::<candle_core::Result<Vec<&[f32]>>>()?;
+        Ok(f(&slices))
+    }
+
+    /// Raw forward keeping every activation: `acts[0] = mu`, `acts[i+1]` is
+    /// the output of layer `i`.
+    fn raw_activations(&self, ws: &[&[f32]], k: usize, mu: Vec<f32>) -> Vec<Vec<f32>> {
+        let mut acts = vec![mu];
+        for (i, layer) in self.layers.iter().enumerate() {
+            let y = layer.forward_raw(k, &acts[i], ws[2 * i], Some(ws[2 * i + 1]), layer.relu);
+            acts.push(y);
+        }
+        acts
+    }
+
+    fn image_dims(k: usize) -> (usize, usize, usize, usize) {
+        (k, IMAGE_SHAPE[0], IMAGE_SHAPE[1], IMAGE_SHAPE[2])
+    }
+}
+
+/// A Dropout(p) mask: 0 with probability `p`, else `1 / (1 - p)`.
+pub fn dropout_mask(rng: &mut ChaCha8Rng, dims: &[usize], p: f32) -> Result<Tensor> {
+    let n: usize = dims.iter().product();
+    // Compare raw u32 draws against a threshold: ~4x cheaper than floats.
+    let threshold = (p as f64 * u32::MAX as f64) as u32;
+    let scale = 1.0 / (1.0 - p);
+    let v: Vec<f32> = (0..n)
+        .map(|_| {
+            if rng.next_u32() < threshold {
+                0.0
+            } else {
+                scale
+            }
+        })
+        .collect();
+    Ok(Tensor::from_vec(v, dims, &Device::Cpu)?)
+}
+
+fn check_mu(mu: &Tensor) -> Result<usize> {
+    match mu.dims() {
+        &[k, 2] if mu.dtype() == candle_core::DType::F32 => Ok(k),
+        d => Err(AgentError::Invalid(format!(
+            "decoder input must be (K, 2) f32, got {d:?} {:?}",
+            mu.dtype()
+        ))),
+    }
+}
+
+fn flat(t: &Tensor) -> Result<Vec<f32>> {
+    Ok(crate::ops::to_vec(t)?)
+}
+
+impl GenerativeModel for Decoder {
+    fn image_shape(&self) -> [usize; 3] {
+        IMAGE_SHAPE
+    }
+
+    fn predict(&self, mu: &Tensor) -> Result<Tensor> {
+        let k = check_mu(mu)?;
+        let mu = flat(mu)?;
+        let out = self.with_weights(|ws| {
+            let mut x = mu;
+            for (i, layer) in self.layers.iter().enumerate() {
+                x = layer.forward_raw(k, &x, ws[2 * i], Some(ws[2 * i + 1]), layer.relu);
+            }
+            x
+        })?;
+        Ok(Tensor::from_vec(out, Self::image_dims(k), &Device::Cpu)?)
+    }
+
+    fn vjp(&self, mu: &Tensor, e: &Tensor) -> Result<Tensor> {
+        let k = check_mu(mu)?;
+        let dims = Self::image_dims(k);
+        if e.dims() != [dims.0, dims.1, dims.2, dims.3] {
+            return Err(AgentError::Invalid(format!(
+                "vjp: error image must be {dims:?}, got {:?}",
+                e.dims()
+            )));
+        }
+        let (mu, e) = (flat(mu)?, flat(&e.to_dtype(candle_core::DType::F32)?)?);
+        let g = self.with_weights(|ws| {
+            let acts = self.raw_activations(ws, k, mu);
+            let mut g = e;
+            for (i, layer) in self.layers.iter().enumerate().rev() {
+                g = layer.backward_input_raw(k, ws[2 * i], &acts[i + 1], &g);
+            }
+            g
+        })?;
+        Ok(Tensor::from_vec(g, (k, 2), &Device::Cpu)?)
+    }
+
+    fn jacobian(&self, mu: &Tensor) -> Result<(Tensor, Tensor)> {
+        let k = check_mu(mu)?;
+        let mu = flat(mu)?;
+        // Forward mode: push the primal and the two input tangents (1,0),
+        // (0,1) through the network as one batch of 3K; biases act on the
+        // primal only, and each ReLU masks the tangents by the primal's sign.
+        let mut x = mu;
+        x.extend((0..k).flat_map(|_| [1.0f32, 0.0]));
+        x.extend((0..k).flat_map(|_| [0.0f32, 1.0]));
+        let x = self.with_weights(|ws| {
+            let mut x = x;
+            for (i, layer) in self.layers.iter().enumerate() {
+                let mut y = layer.forward_raw(3 * k, &x, ws[2 * i], None, false);
+                let ol = layer.out_len();
+                let plane = ol / layer.channels();
+                let (primal, tangents) = y.split_at_mut(k * ol);
+                for s in primal.chunks_exact_mut(ol) {
+                    bias_act(s, Some(ws[2 * i + 1]), plane, layer.relu);
+                }
+                if layer.relu {
+                    for t in tangents.chunks_exact_mut(k * ol) {
+                        for (tv, &pv) in t.iter_mut().zip(primal.iter()) {
+                            if pv <= 0.0 {
+                                *tv = 0.0;
+                            }
+                        }
+                    }
+                }
+                x = y;
+            }
+            x
+        })?;
+        let n = IMAGE_SHAPE.iter().product::<usize>();
+        let (primal, tangents) = x.split_at(k * n);
+        let mut j = vec![0.0f32; k * n * 2];
+        for (idx, pair) in j.chunks_exact_mut(2).enumerate() {
+            pair[0] = tangents[idx];
+            pair[1] = tangents[k * n + idx];
+        }
+        let img = Tensor::from_vec(primal.to_vec(), Self::image_dims(k), &Device::Cpu)?;
+        Ok((img, Tensor::from_vec(j, (k, n, 2), &Device::Cpu)?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::tests_util::assert_close;
+    use candle_core::Var;
+    use rand::SeedableRng;
+
+    fn decoder() -> Decoder {
+        Decoder::new(&mut ChaCha8Rng::seed_from_u64(7)).unwrap()
+    }
+
+    fn mus() -> Tensor {
+        Tensor::from_vec(
+            vec![0.3f32, 0.7, 0.55, 0.2, 0.9, 0.45],
+            (3, 2),
+            &Device::Cpu,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn raw_predict_matches_the_autograd_forward() {
+        let d = decoder();
+        let mu = mus();
+        let raw = d.predict(&mu).unwrap();
+        assert_eq!(raw.dims(), &[3, 3, 80, 80]);
+        let graph = d.forward_t(&mu, None).unwrap();
+        assert_close(&raw, &graph, 1e-5, "predict");
+    }
+
+    #[test]
+    fn vjp_matches_autograd_and_the_jacobian() {
+        let d = decoder();
+        let mu = mus();
+        let e = crate::ops::tests_util::rand_tensor(&[3, 3, 80, 80], 8);
+        let ours = d.vjp(&mu, &e).unwrap();
+        let mv = Var::from_tensor(&mu).unwrap();
+        let g = (d.forward_t(&mv, None).unwrap() * &e)
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .backward()
+            .unwrap();
+        assert_close(&ours, g.get(&mv).unwrap(), 1e-5, "vjp vs autograd");
+        let (img, j) = d.jacobian(&mu).unwrap();
+        assert_close(&img, &d.predict(&mu).unwrap(), 1e-6, "jacobian primal");
+        // J^T e from the full Jacobian
+        let jte = j
+            .transpose(1, 2)
+            .unwrap()
+            .matmul(&e.reshape((3, 19200, 1)).unwrap())
+            .unwrap()
+            .reshape((3, 2))
+            .unwrap();
+        assert_close(&jte, &ours, 1e-5, "J^T e vs vjp");
+    }
+
+    /// The decoder built from stock candle ops in f64 on the same weights.
+    fn stock_f64(d: &Decoder, mu: &[f64]) -> Vec<f64> {
+        let p: Vec<Tensor> = d
+            .params()
+            .detached()
+            .iter()
+            .map(|t| t.to_dtype(candle_core::DType::F64).unwrap())
+            .collect();
+        let k = mu.len() / 2;
+        let mut x = Tensor::from_vec(mu.to_vec(), (k, 2), &Device::Cpu).unwrap();
+        for (i, layer) in d.layers().iter().enumerate() {
+            let (w, b) = (&p[2 * i], &p[2 * i + 1]);
+            x = match layer.kind {
+                LayerKind::Linear(_) => x.matmul(&w.t().unwrap()).unwrap().broadcast_add(b),
+                LayerKind::Conv(s) => x
+                    .reshape((k, s.c_in, s.h, s.w))
+                    .unwrap()
+                    .conv2d(w, 1, 1, 1, 1)
+                    .unwrap()
+                    .broadcast_add(&b.reshape((1, (), 1, 1)).unwrap()),
+                LayerKind::ConvT(s) => x
+                    .reshape((k, s.c_in, s.h, s.w))
+                    .unwrap()
+                    .conv_transpose2d(w, 1, 0, 2, 1)
+                    .unwrap()
+                    .broadcast_add(&b.reshape((1, (), 1, 1)).unwrap()),
+            }
+            .unwrap()
+            .relu()
+            .unwrap();
+        }
+        x.flatten_all().unwrap().to_vec1::<f64>().unwrap()
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        // Central differences of an f64 copy of the network (stock candle
+        // ops): truncation ~eps^2, rounding ~1e-16/eps, so the remaining
+        // difference is the f32 precision of our kernels.
+        let d = decoder();
+        let mu = mus();
+        let (_, j) = d.jacobian(&mu).unwrap();
+        let jv = j.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let base: Vec<f64> = mu
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap()
+            .iter()
+            .map(|&v| v as f64)
+            .collect();
+        let n = 19200;
+        let eps = 1e-6f64;
+        for col in 0..2 {
+            let shift = |s: f64| {
+                let mut v = base.clone();
+                for k in 0..3 {
+                    v[2 * k + col] += s;
+                }
+                stock_f64(&d, &v)
+            };
+            let (p, m) = (shift(eps), shift(-eps));
+            let (mut num, mut den) = (0.0f64, 0.0f64);
+            for idx in 0..3 * n {
+                let fd = (p[idx] - m[idx]) / (2.0 * eps);
+                let an = jv[idx * 2 + col] as f64;
+                num += (fd - an).powi(2);
+                den += fd.powi(2);
+            }
+            let rel = (num / den).sqrt();
+            assert!(
+                den > 0.0 && rel < 1e-4,
+                "column {col}: relative error {rel}"
+            );
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let d = decoder();
+        let bad = Tensor::zeros((2, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
+        assert!(matches!(d.predict(&bad), Err(AgentError::Invalid(_))));
+        let e = Tensor::zeros((3, 3, 8, 8), candle_core::DType::F32, &Device::Cpu).unwrap();
+        assert!(matches!(d.vjp(&mus(), &e), Err(AgentError::Invalid(_))));
+    }
+}

@@ -1,0 +1,235 @@
+//! Fully connected layer `relu?(x W^T + b)` with the fused epilogue, one GEMM
+//! per pass (the batch is the GEMM's row dimension).
+
+use candle_core::{CpuStorage, CustomOp3, Layout, Shape, Tensor};
+
+use super::bias_relu::masked_grad;
+use super::conv2d::{ApplyOp3, Grads, Need};
+use super::gemm::{MatRef, matmul};
+use super::{cpu_slice, storage_slice, threads};
+
+/// Shape of a linear layer: input `(batch, inp)`, weight `(out, inp)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LinearSpec {
+    /// Batch size.
+    pub batch: usize,
+    /// Input features.
+    pub inp: usize,
+    /// Output features.
+    pub out: usize,
+}
+
+/// `relu?(x W^T + bias)`, `(batch, out)`.
+pub fn forward(s: &LinearSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: bool) -> Vec<f32> {
+    assert!(x.len() == s.batch * s.inp && w.len() == s.out * s.inp);
+    let mut y = vec![0.0f32; s.batch * s.out];
+    let acc = if let Some(b) = bias {
+        for row in y.chunks_exact_mut(s.out) {
+            row.copy_from_slice(b);
+        }
+        true
+    } else {
+        false
+    };
+    matmul(
+        &mut y,
+        s.batch,
+        s.out,
+        s.inp,
+        MatRef::rows(x, s.inp),
+        MatRef::rows_t(w, s.inp),
+        acc,
+        threads(),
+    );
+    if relu {
+        for v in &mut y {
+            *v = v.max(0.0);
+        }
+    }
+    y
+}
+
+/// Backward of [`forward`] given its output `res` and the output gradient.
+pub fn backward(
+    s: &LinearSpec,
+    x: &[f32],
+    w: &[f32],
+    res: &[f32],
+    grad: &[f32],
+    relu: bool,
+    need: Need,
+) -> Grads {
+    let mut g = vec![0.0f32; s.batch * s.out];
+    masked_grad(grad, res, relu, &mut g);
+    let mut out = Grads::default();
+    if need.b {
+        let mut db = vec![0.0f32; s.out];
+        for row in g.chunks_exact(s.out) {
+            super::bias_relu::add_into(&mut db, row);
+        }
+        out.db = Some(db);
+    }
+    if need.w {
+        // dW (out x inp) = g^T (out x batch) * x (batch x inp)
+        let mut dw = vec![0.0f32; s.out * s.inp];
+        matmul(
+            &mut dw,
+            s.out,
+            s.inp,
+            s.batch,
+            MatRef::rows_t(&g, s.out),
+            MatRef::rows(x, s.inp),
+            false,
+            threads(),
+        );
+        out.dw = Some(dw);
+    }
+    if need.x {
+        // dx (batch x inp) = g (batch x out) * W (out x inp)
+        let mut dx = vec![0.0f32; s.batch * s.inp];
+        matmul(
+            &mut dx,
+            s.batch,
+            s.inp,
+            s.out,
+            MatRef::rows(&g, s.out),
+            MatRef::rows(w, s.inp),
+            false,
+            threads(),
+        );
+        out.dx = Some(dx);
+    }
+    out
+}
+
+/// The candle op: `(x, w, b) -> relu?(x W^T + b)`.
+#[derive(Debug, Clone, Copy)]
+pub struct LinearOp {
+    /// Apply ReLU to the output.
+    pub relu: bool,
+}
+
+fn spec_of(x: &[usize], w: &[usize]) -> candle_core::Result<LinearSpec> {
+    match (x, w) {
+        (&[batch, inp], &[out, inp2]) if inp == inp2 => Ok(LinearSpec { batch, inp, out }),
+        _ => candle_core::bail!("linear: bad shapes x {x:?}, w {w:?}"),
+    }
+}
+
+impl CustomOp3 for LinearOp {
+    fn name(&self) -> &'static str {
+        "aifnav-linear"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let s = spec_of(l1.dims(), l2.dims())?;
+        let b = cpu_slice(s3, l3)?;
+        if b.len() != s.out {
+            candle_core::bail!("linear: bias has {} elements, expected {}", b.len(), s.out);
+        }
+        let y = forward(
+            &s,
+            cpu_slice(s1, l1)?,
+            cpu_slice(s2, l2)?,
+            Some(b),
+            self.relu,
+        );
+        Ok((CpuStorage::F32(y), Shape::from((s.batch, s.out))))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        b: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let need = Need {
+            x: x.track_op(),
+            w: w.track_op(),
+            b: b.track_op(),
+        };
+        let s = spec_of(x.dims(), w.dims())?;
+        let (x, w, res, grad) = (
+            x.contiguous()?,
+            w.contiguous()?,
+            res.contiguous()?,
+            grad.contiguous()?,
+        );
+        let g = {
+            let (xs, xl) = x.storage_and_layout();
+            let (ws, wl) = w.storage_and_layout();
+            let (rs, rl) = res.storage_and_layout();
+            let (gs, gl) = grad.storage_and_layout();
+            backward(
+                &s,
+                storage_slice(&xs, xl)?,
+                storage_slice(&ws, wl)?,
+                storage_slice(&rs, rl)?,
+                storage_slice(&gs, gl)?,
+                self.relu,
+                need,
+            )
+        };
+        let dev = x.device();
+        let dx =
+            g.dx.map(|v| Tensor::from_vec(v, x.shape(), dev))
+                .transpose()?;
+        let dw =
+            g.dw.map(|v| Tensor::from_vec(v, w.shape(), dev))
+                .transpose()?;
+        let db = g.db.map(|v| Tensor::from_vec(v, s.out, dev)).transpose()?;
+        Ok((dx, dw, db))
+    }
+}
+
+/// `relu?(x W^T + b)` on candle tensors, differentiable.
+pub fn linear(x: &Tensor, w: &Tensor, b: &Tensor, relu: bool) -> candle_core::Result<Tensor> {
+    x.contiguous()?.apply_op3_no_bwd_or(w, b, LinearOp { relu })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::tests_util::{assert_close, rand_tensor};
+    use candle_core::Var;
+
+    #[test]
+    fn matches_stock_linear() {
+        for relu in [true, false] {
+            let x = Var::from_tensor(&rand_tensor(&[5, 7], 31)).unwrap();
+            let w = Var::from_tensor(&rand_tensor(&[4, 7], 32)).unwrap();
+            let b = Var::from_tensor(&rand_tensor(&[4], 33)).unwrap();
+            let up = rand_tensor(&[5, 4], 34);
+            let ours = linear(&x, &w, &b, relu).unwrap();
+            let mut stock = x
+                .matmul(&w.t().unwrap())
+                .unwrap()
+                .broadcast_add(&b)
+                .unwrap();
+            if relu {
+                stock = stock.relu().unwrap();
+            }
+            assert_close(&ours, &stock, 1e-5, "forward");
+            let g1 = (ours * &up).unwrap().sum_all().unwrap().backward().unwrap();
+            let g2 = (stock * &up)
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .backward()
+                .unwrap();
+            for (name, v) in [("x", &x), ("w", &w), ("b", &b)] {
+                assert_close(g1.get(v).unwrap(), g2.get(v).unwrap(), 1e-5, name);
+            }
+        }
+    }
+}

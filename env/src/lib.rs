@@ -13,12 +13,13 @@ pub mod env;
 pub mod error;
 pub mod frame;
 pub mod pose;
+pub mod render;
 pub mod scene;
 pub mod vector;
 pub mod world;
 
 pub use action::{Action, ActionMode};
-pub use camera::{RenderQuality, Renderer};
+pub use camera::{Camera, RenderQuality, Renderer};
 pub use env::{
     Env, EnvBuilder, EnvConfig, Info, Observation, ResetOptions, Step, Task, Transition,
 };

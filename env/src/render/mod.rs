@@ -1,0 +1,20 @@
+//! The camera renderer's machinery (the public face is [`crate::camera`]).
+//!
+//! - [`polyhedron`]: convex polyhedra, plane clipping (build time, f64).
+//! - [`model`]: the scene's colliders as convex meshes, ground-clipped and
+//!   trimmed where they interpenetrate (the static visibility rule).
+//! - [`coverage`]: exact area coverage by signed-area accumulation.
+//! - [`raster`]: the per-frame analytic rasteriser (`Fast`, `Default`) and
+//!   its per-pixel depth test.
+//! - [`filter`]: the filter that matches the thesis' bilinear pipeline.
+//! - [`reference`]: supersampled rapier ray casting (`Reference`).
+
+pub mod coverage;
+pub mod filter;
+pub mod model;
+pub mod polyhedron;
+pub mod raster;
+pub mod reference;
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,469 @@
+//! The analytic rasteriser behind `Fast` and `Default`.
+//!
+//! Per frame, for every convex mesh of the static model:
+//! 1. cull its bounding sphere against the view frustum;
+//! 2. classify its faces as front- or back-facing from the eye (one dot
+//!    product each, in world space);
+//! 3. project the silhouette: every edge between a front and a back face,
+//!    directed as the front face walks it. These edges bound the union of
+//!    the front faces' projections, which is exactly the screen area the
+//!    convex mesh covers. Meshes reaching in front of the near plane
+//!    instead contribute each front face clipped to it (their shared edges
+//!    cancel in the accumulation);
+//! 4. `Default`: accumulate exact area coverage of that outline
+//!    ([`super::coverage`]); `Fast`: mark the pixels whose centres it
+//!    contains;
+//! 5. composite the coverage into a premultiplied RGBA buffer with a
+//!    per-pixel depth test (below).
+//!
+//! Then the ground (below the horizon) or the background fills whatever
+//! alpha is left, and `Default` applies [`super::filter`].
+//!
+//! # Visibility rule (per pixel)
+//! Meshes are drawn nearest first (by bounding-sphere distance). Each pixel
+//! keeps the inverse depth of its front-most fragment. A new fragment with
+//! coverage `alpha` whose inverse depth at the pixel centre is larger (it is
+//! nearer) goes *over* what is there; otherwise it goes *under* (into the
+//! remaining `1 - A`). The depth of a convex mesh at a pixel centre is the
+//! ray's entry point, `min` over its front-facing planes of their inverse
+//! depth, exact for boxes; for cylinders only the caps and cut planes are
+//! used (a prism's side faces are too many), which puts the side surface
+//! at the cap's depth: correct against anything outside the cylinder's
+//! depth slab. Interpenetrating boxes (the squares bars) are therefore
+//! resolved at each pixel centre; only pixels that an intersection line
+//! crosses can be wrong, by at most their split. Partially covered pixels
+//! of two abutting meshes composite as independent coverage (the usual
+//! analytic-AA seam error, a few levels).
+
+use super::coverage::Coverage;
+use super::filter::{PipelineFilter, finish};
+use super::model::{LOD_SIDES, Mesh, SceneModel};
+use crate::camera::Camera;
+use crate::frame::Frame;
+
+/// Near plane distance, metres. Points nearer than this are clipped. The
+/// near plane's cap (the cross-section of a mesh cut by it) is not drawn:
+/// it can only be on screen when the camera is within ~1 mm of a surface,
+/// which a valid robot pose (its body around the camera) never allows.
+pub const NEAR: f32 = 1e-3;
+
+/// Largest radial error allowed for cylinder polygons, output pixels.
+const CYLINDER_TOLERANCE_PX: f32 = 0.02;
+
+/// Most depth planes per mesh used in the depth test.
+const MAX_DEPTH_PLANES: usize = 12;
+
+/// The camera in f32, as the hot loops use it.
+#[derive(Debug, Clone, Copy)]
+struct Cam {
+    eye: [f32; 3],
+    rows: [[f32; 3]; 3],
+    fx: f32,
+    fy: f32,
+    cx: f32,
+    cy: f32,
+    /// Frustum side planes in camera space `(nx, ny, nz)`, unit length,
+    /// inside where `n . p >= 0`.
+    sides: [[f32; 3]; 4],
+}
+
+impl Cam {
+    fn new(c: &Camera) -> Cam {
+        let e = c.eye();
+        let [fx, fy, cx, cy] = c.intrinsics();
+        let [w, h] = c.size();
+        let rows = c.axes().map(|a| a.map(|v| v as f32));
+        let unit = |n: [f64; 3]| {
+            let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            n.map(|v| (v / l) as f32)
+        };
+        // x/z >= -cx/fx, x/z <= (w-cx)/fx, same for y.
+        let sides = [
+            unit([1.0, 0.0, cx / fx]),
+            unit([-1.0, 0.0, (w as f64 - cx) / fx]),
+            unit([0.0, 1.0, cy / fy]),
+            unit([0.0, -1.0, (h as f64 - cy) / fy]),
+        ];
+        Cam {
+            eye: e.map(|v| v as f32),
+            rows,
+            fx: fx as f32,
+            fy: fy as f32,
+            cx: cx as f32,
+            cy: cy as f32,
+            sides,
+        }
+    }
+
+    #[inline]
+    fn to_cam(&self, p: [f32; 3]) -> [f32; 3] {
+        let d = [p[0] - self.eye[0], p[1] - self.eye[1], p[2] - self.eye[2]];
+        self.rows.map(|r| r[0] * d[0] + r[1] * d[1] + r[2] * d[2])
+    }
+
+    #[inline]
+    fn project(&self, c: [f32; 3]) -> [f32; 2] {
+        let iz = 1.0 / c[2];
+        [self.fx * c[0] * iz + self.cx, self.fy * c[1] * iz + self.cy]
+    }
+}
+
+/// Inverse depth of a mesh across the screen: `min` of affine functions
+/// `a x + b y + c` (those that are positive).
+#[derive(Debug, Clone, Copy)]
+struct Depth {
+    n: usize,
+    a: [f32; MAX_DEPTH_PLANES],
+    b: [f32; MAX_DEPTH_PLANES],
+    c: [f32; MAX_DEPTH_PLANES],
+}
+
+/// A mesh to draw this frame.
+#[derive(Debug, Clone, Copy)]
+struct Item {
+    key: f32,
+    object: u32,
+    lod: u32,
+    piece: u32,
+}
+
+/// Per-frame buffers of the analytic rasteriser (allocated once).
+#[derive(Debug, Clone)]
+pub struct Raster {
+    w: usize,
+    h: usize,
+    cov: Coverage,
+    /// Premultiplied colour (0-255) and alpha per pixel.
+    px: Vec<[f32; 4]>,
+    /// Inverse depth of the front-most fragment per pixel (0: none).
+    depth: Vec<f32>,
+    /// Three colour planes for filtering, plus one scratch plane.
+    image: Vec<f32>,
+    tmp: Vec<f32>,
+    cam_verts: Vec<[f32; 3]>,
+    proj: Vec<[f32; 2]>,
+    stamp: Vec<u32>,
+    now: u32,
+    front: Vec<bool>,
+    items: Vec<Item>,
+    poly: Vec<[f32; 3]>,
+    poly2: Vec<[f32; 3]>,
+}
+
+impl Raster {
+    /// Buffers for `w x h` frames and meshes of up to `max_verts` vertices.
+    pub fn new(w: usize, h: usize, max_verts: usize) -> Raster {
+        Raster {
+            w,
+            h,
+            cov: Coverage::new(w, h),
+            px: vec![[0.0; 4]; w * h],
+            depth: vec![0.0; w * h],
+            image: vec![0.0; 3 * w * h],
+            tmp: vec![0.0; w * h],
+            cam_verts: vec![[0.0; 3]; max_verts],
+            proj: vec![[0.0; 2]; max_verts],
+            stamp: vec![0; max_verts],
+            now: 0,
+            front: Vec::with_capacity(1024),
+            items: Vec::with_capacity(64),
+            poly: Vec::with_capacity(1100),
+            poly2: Vec::with_capacity(1100),
+        }
+    }
+
+    /// The colour planes (`3 * w * h`, then the scratch plane), for other
+    /// renderers that share the final filter.
+    pub fn image_mut(&mut self) -> (&mut [f32], &mut [f32]) {
+        (&mut self.image, &mut self.tmp)
+    }
+
+    /// Renders `model` seen by `cam`: with `filter`, exact coverage plus the
+    /// pipeline filter (`Default`); without, point samples (`Fast`).
+    pub fn render(
+        &mut self,
+        model: &SceneModel,
+        cam: &Camera,
+        (ground, background): ([f32; 3], [f32; 3]),
+        filter: Option<&PipelineFilter>,
+        out: &mut Frame,
+    ) {
+        self.px.fill([0.0; 4]);
+        self.depth.fill(0.0);
+        let c = Cam::new(cam);
+        self.collect(model, &c);
+        let antialias = filter.is_some();
+        for k in 0..self.items.len() {
+            let it = self.items[k];
+            let obj = &model.objects[it.object as usize];
+            let mesh = &obj.lods[it.lod as usize][it.piece as usize];
+            let rgb = obj.rgb;
+            self.draw(mesh, &c, rgb, antialias);
+        }
+        // Ground below the horizon, background above; exact per-row split.
+        let horizon = cam.horizon_row() as f32;
+        let n = self.w * self.h;
+        let (r, rest) = self.image.split_at_mut(n);
+        let (g, b) = rest.split_at_mut(n);
+        for y in 0..self.h {
+            let gf = if antialias {
+                (y as f32 + 1.0 - horizon).clamp(0.0, 1.0)
+            } else if y as f32 + 0.5 > horizon {
+                1.0
+            } else {
+                0.0
+            };
+            let l =
+                std::array::from_fn::<f32, 3, _>(|i| gf * ground[i] + (1.0 - gf) * background[i]);
+            for x in y * self.w..(y + 1) * self.w {
+                let p = self.px[x];
+                let t = 1.0 - p[3];
+                r[x] = p[0] + t * l[0];
+                g[x] = p[1] + t * l[1];
+                b[x] = p[2] + t * l[2];
+            }
+        }
+        finish(
+            &mut self.image,
+            &mut self.tmp,
+            self.w,
+            self.h,
+            filter,
+            out.as_bytes_mut(),
+        );
+    }
+
+    /// Culls, picks levels of detail and sorts the meshes nearest first.
+    fn collect(&mut self, model: &SceneModel, c: &Cam) {
+        self.items.clear();
+        for (oi, obj) in model.objects.iter().enumerate() {
+            let lod = if obj.cylinder_radius > 0.0 {
+                // Any level's bounding sphere (they nearly coincide) sets the
+                // distance, hence the projected radius.
+                let m = &obj.lods[obj.lods.len() - 1];
+                let d = m
+                    .iter()
+                    .map(|m| c.to_cam(m.centre)[2] - m.radius)
+                    .fold(f32::INFINITY, f32::min)
+                    .max(NEAR);
+                let r_px = obj.cylinder_radius * c.fx.max(c.fy) / d;
+                // Radial error ~ r pi^2 / (4 n^2) for the midway polygon.
+                let need = std::f32::consts::PI * (r_px / (4.0 * CYLINDER_TOLERANCE_PX)).sqrt();
+                LOD_SIDES
+                    .iter()
+                    .position(|&n| n as f32 >= need)
+                    .unwrap_or(LOD_SIDES.len() - 1)
+                    .min(obj.lods.len() - 1)
+            } else {
+                0
+            };
+            for (pi, m) in obj.lods[lod].iter().enumerate() {
+                let cc = c.to_cam(m.centre);
+                if cc[2] + m.radius < NEAR {
+                    continue;
+                }
+                if c.sides
+                    .iter()
+                    .any(|s| s[0] * cc[0] + s[1] * cc[1] + s[2] * cc[2] < -m.radius)
+                {
+                    continue;
+                }
+                self.items.push(Item {
+                    key: cc[2] - m.radius,
+                    object: oi as u32,
+                    lod: lod as u32,
+                    piece: pi as u32,
+                });
+            }
+        }
+        self.items.sort_unstable_by(|a, b| a.key.total_cmp(&b.key));
+    }
+
+    fn next_stamp(&mut self) -> u32 {
+        self.now = self.now.wrapping_add(1);
+        if self.now == 0 {
+            self.stamp.fill(0);
+            self.now = 1;
+        }
+        self.now
+    }
+
+    #[inline]
+    fn projected(&mut self, m: &Mesh, c: &Cam, v: usize, now: u32) -> [f32; 2] {
+        if self.stamp[v] != now {
+            self.stamp[v] = now;
+            self.proj[v] = c.project(c.to_cam(m.verts[v]));
+        }
+        self.proj[v]
+    }
+
+    fn draw(&mut self, m: &Mesh, c: &Cam, rgb: [f32; 3], antialias: bool) {
+        self.front.clear();
+        let e = c.eye;
+        self.front.extend(
+            m.planes
+                .iter()
+                .map(|p| p[0] * e[0] + p[1] * e[1] + p[2] * e[2] - p[3] > 0.0),
+        );
+        let depth = self.depth_planes(m, c);
+        let cc = c.to_cam(m.centre);
+        let mut near_clip = false;
+        if cc[2] - m.radius < NEAR {
+            for (cv, &v) in self.cam_verts.iter_mut().zip(&m.verts) {
+                *cv = c.to_cam(v);
+                near_clip |= cv[2] < NEAR;
+            }
+        }
+        if !near_clip {
+            let now = self.next_stamp();
+            for e in &m.edges {
+                let fa = self.front[e[2] as usize];
+                let fb = e[3] != u32::MAX && self.front[e[3] as usize];
+                if fa == fb {
+                    continue;
+                }
+                let (a, b) = if fa { (e[0], e[1]) } else { (e[1], e[0]) };
+                let pa = self.projected(m, c, a as usize, now);
+                let pb = self.projected(m, c, b as usize, now);
+                if antialias {
+                    self.cov.line(pa, pb);
+                } else {
+                    self.cov.centre_line(pa, pb);
+                }
+            }
+            self.composite(rgb, &depth, antialias);
+            return;
+        }
+        // Near-plane path: each front face clipped to z >= NEAR.
+        for f in 0..m.planes.len() {
+            if !self.front[f] {
+                continue;
+            }
+            let (s, t) = (m.loop_starts[f] as usize, m.loop_starts[f + 1] as usize);
+            self.poly.clear();
+            self.poly
+                .extend(m.loops[s..t].iter().map(|&v| self.cam_verts[v as usize]));
+            clip_near(&self.poly, &mut self.poly2);
+            let n = self.poly2.len();
+            if n < 3 {
+                continue;
+            }
+            for i in 0..n {
+                let pa = c.project(self.poly2[i]);
+                let pb = c.project(self.poly2[(i + 1) % n]);
+                if antialias {
+                    self.cov.line(pa, pb);
+                } else {
+                    self.cov.centre_line(pa, pb);
+                }
+            }
+            // Point sampling takes one convex outline at a time.
+            if !antialias {
+                self.composite(rgb, &depth, false);
+            }
+        }
+        if antialias {
+            self.composite(rgb, &depth, true);
+        }
+    }
+
+    /// Inverse-depth planes of the front-facing depth faces, in output
+    /// pixel coordinates.
+    fn depth_planes(&self, m: &Mesh, c: &Cam) -> Depth {
+        let mut d = Depth {
+            n: 0,
+            a: [0.0; MAX_DEPTH_PLANES],
+            b: [0.0; MAX_DEPTH_PLANES],
+            c: [0.0; MAX_DEPTH_PLANES],
+        };
+        for &f in &m.depth_faces {
+            if d.n == MAX_DEPTH_PLANES {
+                break;
+            }
+            if !self.front[f as usize] {
+                continue;
+            }
+            let p = m.planes[f as usize];
+            let n = [p[0], p[1], p[2]];
+            let nc = c.rows.map(|r| r[0] * n[0] + r[1] * n[1] + r[2] * n[2]);
+            let kc = p[3] - (n[0] * c.eye[0] + n[1] * c.eye[1] + n[2] * c.eye[2]);
+            if kc > -1e-7 {
+                continue;
+            }
+            // n_c . (xn, yn, 1) / kc with xn = (x - cx)/fx, yn = (y - cy)/fy.
+            d.a[d.n] = nc[0] / (c.fx * kc);
+            d.b[d.n] = nc[1] / (c.fy * kc);
+            d.c[d.n] = (nc[2] - nc[0] * c.cx / c.fx - nc[1] * c.cy / c.fy) / kc;
+            d.n += 1;
+        }
+        if d.n == 0 {
+            // No usable plane (seen edge-on): the nearest bounding-sphere
+            // depth, a constant.
+            let z = (c.to_cam(m.centre)[2] - m.radius).max(NEAR);
+            d.c[0] = 1.0 / z;
+            d.n = 1;
+        }
+        d
+    }
+
+    /// Drains the coverage buffer into the colour buffer with the depth test.
+    fn composite(&mut self, rgb: [f32; 3], d: &Depth, antialias: bool) {
+        let w = self.w;
+        let px = &mut self.px;
+        let depth = &mut self.depth;
+        let colour = [rgb[0], rgb[1], rgb[2], 1.0];
+        let mut span = |r: usize, x0: usize, x1: usize, alpha: f32| {
+            let alpha = if alpha > 0.9999 { 1.0 } else { alpha };
+            let y = r as f32 + 0.5;
+            let mut cr = [0.0f32; MAX_DEPTH_PLANES];
+            for i in 0..d.n {
+                cr[i] = d.b[i] * y + d.c[i];
+            }
+            let row_px = &mut px[r * w + x0..r * w + x1];
+            let row_d = &mut depth[r * w + x0..r * w + x1];
+            for (k, (p, wd)) in row_px.iter_mut().zip(row_d.iter_mut()).enumerate() {
+                let x = (x0 + k) as f32 + 0.5;
+                let mut inv = f32::INFINITY;
+                for i in 0..d.n {
+                    let v = d.a[i] * x + cr[i];
+                    inv = inv.min(if v > 0.0 { v } else { f32::INFINITY });
+                }
+                if inv == f32::INFINITY {
+                    inv = 0.0;
+                }
+                let (s, t) = if inv > *wd {
+                    *wd = inv;
+                    (alpha, 1.0 - alpha)
+                } else {
+                    ((1.0 - p[3]) * alpha, 1.0)
+                };
+                for ch in 0..4 {
+                    p[ch] = s * colour[ch] + t * p[ch];
+                }
+            }
+        };
+        if antialias {
+            self.cov.drain(&mut span);
+        } else {
+            self.cov.drain_centres(|r, x0, x1| span(r, x0, x1, 1.0));
+        }
+    }
+}
+
+/// Sutherland-Hodgman clip of a camera-space polygon to `z >= NEAR`.
+fn clip_near(poly: &[[f32; 3]], out: &mut Vec<[f32; 3]>) {
+    out.clear();
+    let n = poly.len();
+    for i in 0..n {
+        let a = poly[i];
+        let b = poly[(i + 1) % n];
+        let (ia, ib) = (a[2] >= NEAR, b[2] >= NEAR);
+        if ia {
+            out.push(a);
+        }
+        if ia != ib {
+            let t = (NEAR - a[2]) / (b[2] - a[2]);
+            out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), NEAR]);
+        }
+    }
+}

@@ -12,6 +12,7 @@ use crate::errors::env_err;
 /// Actions are a fixed deterministic sequence in `[-1, 1]`; the loop copies
 /// each frame out once, as the bindings do, so the comparison is fair.
 #[pyfunction]
+#[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (
     steps,
     world = "squares",

@@ -81,6 +81,9 @@ pub fn pose_from_py(obj: &Bound<'_, PyAny>, what: &str, start_yaw: f64) -> PyRes
     }
 }
 
+/// `(observation, reward, terminated, truncated, info)`.
+type StepOutput<'py> = (Bound<'py, PyAny>, f64, bool, bool, Bound<'py, PyDict>);
+
 /// What a reset or step copies out of the Rust env while the GIL is released.
 struct Snapshot {
     image: Vec<u8>,
@@ -283,11 +286,7 @@ impl CoreEnv {
 
     /// Applies an action (`action_dim` numbers in `[-1, 1]`):
     /// `(observation, reward, terminated, truncated, info)`.
-    fn step<'py>(
-        &self,
-        py: Python<'py>,
-        action: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyAny>, f64, bool, bool, Bound<'py, PyDict>)> {
+    fn step<'py>(&self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<StepOutput<'py>> {
         let a = extract_action(action, self.dim)?;
         let (s, reward, terminated, truncated) = py
             .detach(|| {

@@ -98,7 +98,7 @@ def test_seed_lists_must_be_consecutive() -> None:
 
 def test_step_releases_the_gil() -> None:
     """A Python thread keeps running while the batch steps in Rust."""
-    venv = aifnav.AifnavVectorEnv(num_envs=8, quality="reference")
+    venv = aifnav.AifnavVectorEnv(num_envs=2, quality="reference")
     venv.reset(seed=0)
     ticks = 0
     stop = threading.Event()
@@ -114,7 +114,7 @@ def test_step_releases_the_gil() -> None:
     try:
         t0 = time.perf_counter()
         start = ticks
-        venv.step(np.zeros((8, 2), np.float32))
+        venv.step(np.zeros((2, 2), np.float32))
         elapsed = time.perf_counter() - t0
         during = ticks - start
     finally:

@@ -114,7 +114,7 @@ def _render_args(render_mode: Any, render_scale: Any) -> tuple[str | None, int]:
     return render_mode, scale
 
 
-def _spaces(frame_shape: tuple[int, int, int], navigation: bool, action_dim: int) -> tuple[spaces.Space[Any], spaces.Box]:
+def _spaces(frame_shape: tuple[int, int, int], navigation: bool, action_dim: int) -> tuple[spaces.Space[Any], spaces.Space[Any]]:
     image = spaces.Box(0, 255, frame_shape, np.uint8)
     obs: spaces.Space[Any] = (
         spaces.Dict({"image": image, "goal": spaces.Box(0, 255, frame_shape, np.uint8)})
@@ -277,7 +277,7 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
         """
         return self._core.step(action)
 
-    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
+    def render(self) -> NDArray[np.uint8] | None:
         """The ``rgb_array`` frame (see the class docstring), or ``None``."""
         if self.render_mode is None:
             gym.logger.warn(

@@ -99,3 +99,9 @@ def test_package_ships_type_information() -> None:
     for name in ("class CoreEnv", "class CoreVectorEnv", "def bench_rust_steps", "def builtin_worlds"):
         assert name in stub
     assert aifnav.__version__ == aifnav._core.__version__
+
+
+def test_make_vec_defaults_to_the_native_vector_env() -> None:
+    envs = gym.make_vec("aifnav/Circles-v0", num_envs=2)
+    assert isinstance(envs.unwrapped, aifnav.AifnavVectorEnv)
+    assert envs.unwrapped.spec is not None and envs.unwrapped.spec.kwargs["vectorization_mode"] == "vector_entry_point"

@@ -133,3 +133,26 @@ def test_vector_render_returns_one_frame_per_env() -> None:
     assert frames is not None and len(frames) == 2
     assert all(f.shape == (160, 320, 3) and f.dtype == np.uint8 for f in frames)
     assert aifnav.AifnavVectorEnv(num_envs=1).render() is None
+
+
+def test_concurrent_calls_from_threads_serialise() -> None:
+    """Two Python threads stepping one env: calls queue on the Rust mutex
+    (taken only while the GIL is released), none fails or deadlocks."""
+    env = aifnav.AifnavEnv(world="circles")
+    env.reset(seed=0)
+    errors: list[BaseException] = []
+
+    def work() -> None:
+        try:
+            for _ in range(50):
+                env.step(np.zeros(2, np.float32))
+        except BaseException as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=work) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert errors == [] and not any(t.is_alive() for t in threads)
+    assert env.step(np.zeros(2, np.float32))[4]["step"] == 101

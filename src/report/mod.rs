@@ -1,3 +1,4 @@
 //! Figures and the markdown report of the thesis reproduction.
 
+pub mod markdown;
 pub mod plots;

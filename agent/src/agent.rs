@@ -117,54 +117,63 @@ impl AgentConfig {
     }
 
     /// Sets `Sigma_o`.
+    #[must_use]
     pub fn with_sigma_o(mut self, v: f64) -> Self {
         self.sigma_o = v;
         self
     }
 
     /// Sets `Sigma_mu`.
+    #[must_use]
     pub fn with_sigma_mu(mut self, v: f64) -> Self {
         self.sigma_mu = v;
         self
     }
 
     /// Sets `beta`.
+    #[must_use]
     pub fn with_beta(mut self, v: f64) -> Self {
         self.beta = v;
         self
     }
 
     /// Sets `dt`.
+    #[must_use]
     pub fn with_dt(mut self, v: f64) -> Self {
         self.dt = v;
         self
     }
 
     /// Sets the memory length `n`.
+    #[must_use]
     pub fn with_memory(mut self, n: usize) -> Self {
         self.memory = n;
         self
     }
 
     /// Sets the action mode.
+    #[must_use]
     pub fn with_action_mode(mut self, mode: ActionMode) -> Self {
         self.action_mode = mode;
         self
     }
 
     /// Sets the absolute-action clip range.
+    #[must_use]
     pub fn with_action_bounds(mut self, lo: f64, hi: f64) -> Self {
         self.action_bounds = [lo, hi];
         self
     }
 
     /// Sets the `Delta`-mode increment cap.
+    #[must_use]
     pub fn with_max_delta(mut self, v: f64) -> Self {
         self.max_delta = v;
         self
     }
 
     /// Sets the initial (or fixed, without a classifier) context.
+    #[must_use]
     pub fn with_initial_context(mut self, c: usize) -> Self {
         self.initial_context = c;
         self
@@ -286,6 +295,12 @@ impl Observation<'_> {
                         )));
                     }
                 };
+                if !t.dtype().is_float() {
+                    return Err(AgentError::Invalid(format!(
+                        "an observation tensor must be float in [0, 1], got {:?}",
+                        t.dtype()
+                    )));
+                }
                 let t = t.to_dtype(DType::F32)?;
                 let finite = t
                     .flatten_all()?

@@ -5,11 +5,12 @@
 //!
 //! With a Gaussian likelihood `p(o | mu) = N(o; g(mu), Sigma_o I)` over the
 //! `N = C * H * W` pixels, a Gaussian attractor (the goal image, thesis
-//! eq. 5) `N(o_goal; g(mu), (Sigma_mu / beta) I)` acting as the prior, and the
-//! Laplace approximation (thesis ref. [7]) with fixed variances, the
-//! variational free energy of eq. 2 is, up to the Laplace entropy term (a
-//! constant when the variances are fixed and the curvature term is ignored,
-//! as in the thesis):
+//! eq. 5) `N(o_goal; g(mu), (Sigma_mu / beta) I)` acting as the prior (no
+//! goal: a flat prior), and the Laplace approximation (thesis ref. \[7\]:
+//! `q(x)` Gaussian around the mode `mu`), the variational free energy of
+//! eq. 2 is `F = -ln p(o, mu) + 1/2 ln |H| + const`, with `H` the curvature
+//! at `mu`. As in the thesis and PixelAI, the `mu`-dependence of the
+//! curvature term is ignored (it is dropped with the constants), leaving
 //!
 //! ```text
 //! F(mu) = 1/2 e_o^T e_o / Sigma_o               (sensory term)
@@ -305,6 +306,43 @@ pub fn perceptual_step(
     Ok((next, eval))
 }
 
+/// The Gauss-Newton curvature of `F` (the Hessian `H` of the Laplace
+/// approximation without second derivatives of `g`) at every belief:
+/// `H = J^T J (1 / Sigma_o + [with a goal] beta / Sigma_mu)`, a symmetric
+/// 2x2 matrix per hypothesis from the full Jacobian. For a linear `g` this is
+/// the exact Hessian; its inverse is the Laplace posterior covariance under
+/// this noise model.
+pub fn gauss_newton_curvature(
+    model: &dyn GenerativeModel,
+    mu: &[[f64; 2]],
+    with_goal: bool,
+    params: &FreeEnergyParams,
+) -> Result<Vec<[[f64; 2]; 2]>> {
+    let k = mu.len();
+    let n: usize = model.image_shape().iter().product();
+    let (_, jac) = model.jacobian(&belief_tensor(mu)?)?;
+    if jac.dims() != [k, n, 2] {
+        return Err(AgentError::Invalid(format!(
+            "model Jacobian is {:?}, expected ({k}, {n}, 2)",
+            jac.dims()
+        )));
+    }
+    // J^T J per hypothesis in f64: (K, 2, N) x (K, N, 2).
+    let jac = jac.to_dtype(DType::F64)?;
+    let jtj = jac.transpose(1, 2)?.contiguous()?.matmul(&jac)?;
+    let w = 1.0 / params.sigma_o
+        + if with_goal {
+            params.beta / params.sigma_mu
+        } else {
+            0.0
+        };
+    Ok(jtj
+        .to_vec3::<f64>()?
+        .into_iter()
+        .map(|m| [[w * m[0][0], w * m[0][1]], [w * m[1][0], w * m[1][1]]])
+        .collect())
+}
+
 /// `true` when both components are finite.
 pub fn is_finite2(v: [f64; 2]) -> bool {
     v[0].is_finite() && v[1].is_finite()
@@ -509,6 +547,41 @@ mod tests {
         for m in mu {
             assert!((m[0] - truth[0]).hypot(m[1] - truth[1]) < 1e-3, "{m:?}");
         }
+    }
+
+    #[test]
+    fn gauss_newton_curvature_is_the_exact_hessian_of_a_linear_model() {
+        let m = LinearImageModel::random(SHAPE, 5);
+        let p = params();
+        let w = m.jacobian_rows();
+        let mut jtj = [[0.0; 2]; 2];
+        for r in w {
+            for a in 0..2 {
+                for b in 0..2 {
+                    jtj[a][b] += r[a] * r[b];
+                }
+            }
+        }
+        let mus = [[0.2, 0.3], [0.9, 0.1]];
+        let perception = gauss_newton_curvature(&m, &mus, false, &p).unwrap();
+        let active = gauss_newton_curvature(&m, &mus, true, &p).unwrap();
+        let wg = 1.0 / p.sigma_o + p.beta / p.sigma_mu;
+        for k in 0..2 {
+            for a in 0..2 {
+                for b in 0..2 {
+                    // Weights pass through f32: 1e-6 relative.
+                    assert!(close(perception[k][a][b], jtj[a][b] / p.sigma_o, 1e-6));
+                    assert!(close(active[k][a][b], jtj[a][b] * wg, 1e-6));
+                }
+            }
+        }
+        // It is the curvature of F: finite differences of the rate.
+        let obs = image_tensor(&m.image([0.5, 0.5]));
+        let h = 1.0 / 64.0; // exact in f32
+        let rate = |mu: [f64; 2]| belief_rate(&evaluate(&m, &[mu], &obs, None, &p).unwrap(), &p)[0];
+        let (r0, rx) = (rate([0.25, 0.25]), rate([0.25 + h, 0.25]));
+        assert!(close(-(rx[0] - r0[0]) / h, perception[0][0][0], 1e-4));
+        assert!(close(-(rx[1] - r0[1]) / h, perception[0][1][0], 1e-4));
     }
 
     #[test]

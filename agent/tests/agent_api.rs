@@ -402,6 +402,11 @@ fn bad_inputs_are_errors_and_leave_the_state_alone() {
         agent.step(&nan, None),
         Err(AgentError::Invalid(_))
     ));
+    let bytes = Tensor::zeros((1, 3, 12, 12), DType::U8, &Device::Cpu).unwrap();
+    assert!(matches!(
+        agent.step(&bytes, None),
+        Err(AgentError::Invalid(_))
+    ));
     let small = Tensor::zeros((1, 3, 8, 8), DType::F32, &Device::Cpu).unwrap();
     assert!(agent.step(&small, None).is_err());
     let batch = Tensor::zeros((2, 3, 12, 12), DType::F32, &Device::Cpu).unwrap();

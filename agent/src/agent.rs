@@ -43,7 +43,9 @@
 //! non-finite action rate leaves the action unchanged; non-finite classifier
 //! logits leave the context memory unchanged. Nothing non-finite enters the
 //! state. Non-finite *inputs* (a tensor observation or goal) are
-//! [`AgentError::Invalid`].
+//! [`AgentError::Invalid`]. A step that returns an `Err` (bad input, a
+//! failing model) leaves the agent's state, context memory included,
+//! unchanged.
 
 use std::sync::Arc;
 
@@ -662,11 +664,15 @@ impl Agent {
             check("goal", g.image())?;
         }
         let mut health = Health::default();
+        // Everything below works on copies and commits them at the end, so an
+        // `Err` leaves the agent as it was.
 
         // Eqs. 8-9: label, remember, pick the decoder.
         let previous = self.context;
+        let mut context = self.context;
+        let mut memory = self.memory.clone();
         let (mut label, mut probabilities) = (None, None);
-        if let (Some(c), Some(memory)) = (&self.models.classifier, &mut self.memory) {
+        if let (Some(c), Some(memory)) = (&self.models.classifier, &mut memory) {
             let logits = c
                 .logits(&o)?
                 .to_dtype(DType::F64)?
@@ -682,14 +688,14 @@ impl Agent {
             if logits.iter().all(|l| l.is_finite()) {
                 let p = softmax(&logits);
                 let l = argmax(&p);
-                self.context = memory.push(l)?;
+                context = memory.push(l)?;
                 label = Some(l);
                 probabilities = Some(p);
             } else {
                 health.nonfinite_classifier = true;
             }
         }
-        let decoder = Arc::clone(&self.models.decoders[self.context]);
+        let decoder = Arc::clone(&self.models.decoders[context]);
 
         // Eqs. 3-5 and 4.
         let eval = free_energy::evaluate(
@@ -700,8 +706,8 @@ impl Agent {
             &self.params,
         )?;
         let rates = free_energy::belief_rate(&eval, &self.params);
-        let prior = self.mu.clone();
-        for (i, (m, r)) in self.mu.iter_mut().zip(&rates).enumerate() {
+        let mut mu = self.mu.clone();
+        for (i, (m, r)) in mu.iter_mut().zip(&rates).enumerate() {
             let next = free_energy::euler(*m, *r, self.params.dt);
             if eval.free_energy[i].total.is_finite() && is_finite2(*r) && is_finite2(next) {
                 *m = next;
@@ -710,21 +716,24 @@ impl Agent {
             }
         }
         let finite = |i: usize| !health.nonfinite_hypotheses.contains(&i);
-        if let Some(b) = (0..self.mu.len()).filter(|&i| finite(i)).min_by(|&a, &b| {
-            eval.free_energy[a]
-                .total
-                .total_cmp(&eval.free_energy[b].total)
-        }) {
-            self.best = b;
-        }
-        let best = self.best;
+        let best = (0..mu.len())
+            .filter(|&i| finite(i))
+            .min_by(|&a, &b| {
+                eval.free_energy[a]
+                    .total
+                    .total_cmp(&eval.free_energy[b].total)
+            })
+            .unwrap_or(self.best);
 
         // Eqs. 6-7.
+        let mut next_action = self.action;
         let action = match goal {
             Some(_) => {
                 let rate = free_energy::action_rate(&eval, &self.params)[best];
                 if finite(best) && is_finite2(rate) {
-                    Some(self.apply_action(rate))
+                    let (a, action) = self.next_action(rate);
+                    next_action = a;
+                    Some(action)
                 } else {
                     health.nonfinite_action = true;
                     None
@@ -733,12 +742,12 @@ impl Agent {
             None => None,
         };
 
-        let hypotheses: Vec<HypothesisRecord> = (0..self.mu.len())
+        let hypotheses: Vec<HypothesisRecord> = (0..mu.len())
             .map(|i| {
-                let belief = self.mu[i];
+                let belief = mu[i];
                 let belief_m = self.denormalize(belief);
                 HypothesisRecord {
-                    prior: prior[i],
+                    prior: self.mu[i],
                     belief,
                     belief_m,
                     free_energy: eval.free_energy[i],
@@ -748,7 +757,19 @@ impl Agent {
                 }
             })
             .collect();
-        self.prediction = Some(eval.prediction.narrow(0, best, 1)?);
+        let prediction = eval.prediction.narrow(0, best, 1)?;
+        let ratios = memory
+            .as_ref()
+            .map(ContextMemory::ratios)
+            .unwrap_or_default();
+
+        // Commit.
+        self.mu = mu;
+        self.best = best;
+        self.action = next_action;
+        self.memory = memory;
+        self.context = context;
+        self.prediction = Some(prediction);
         self.steps += 1;
         let h = &hypotheses[best];
         Ok(StepRecord {
@@ -762,42 +783,42 @@ impl Agent {
             pose_error_m: h.pose_error_m,
             action,
             context: ContextRecord {
-                active: self.context,
-                switched: self.context != previous,
+                active: context,
+                switched: context != previous,
                 label,
                 probabilities,
-                ratios: self
-                    .memory
-                    .as_ref()
-                    .map(ContextMemory::ratios)
-                    .unwrap_or_default(),
+                ratios,
             },
             health,
             hypotheses,
         })
     }
 
-    /// Eq. 7 in the configured mode, from a finite `a_dot`.
-    fn apply_action(&mut self, rate: [f64; 2]) -> AgentAction {
+    /// Eq. 7 in the configured mode, from a finite `a_dot`: the next
+    /// absolute action state and the action to report.
+    fn next_action(&self, rate: [f64; 2]) -> ([f64; 2], AgentAction) {
         let dt = self.params.dt;
         match self.config.action_mode {
             ActionMode::Absolute => {
                 let [lo, hi] = self.config.action_bounds;
                 let a = free_energy::euler(self.action, rate, dt);
-                self.action = [a[0].clamp(lo, hi), a[1].clamp(lo, hi)];
-                AgentAction::Absolute {
-                    normalised: self.action,
-                    target_m: self.denormalize(self.action),
-                }
+                let a = [a[0].clamp(lo, hi), a[1].clamp(lo, hi)];
+                let action = AgentAction::Absolute {
+                    normalised: a,
+                    target_m: self.denormalize(a),
+                };
+                (a, action)
             }
             ActionMode::Delta => {
                 let m = self.config.max_delta;
                 let d = [(dt * rate[0]).clamp(-m, m), (dt * rate[1]).clamp(-m, m)];
                 let (w, h) = self.models.area.extent();
-                AgentAction::Delta {
+                let action = AgentAction::Delta {
                     normalised: d,
                     offset_m: [d[0] * w, d[1] * h],
-                }
+                };
+                // The env's position integrates delta moves; `a` is unused.
+                (self.action, action)
             }
         }
     }

@@ -523,3 +523,38 @@ fn nonfinite_updates_are_discarded_and_reported() {
     assert!(agent.memory().unwrap().is_empty());
     assert_eq!(r.context.active, 0);
 }
+
+/// A generative model whose every call fails.
+struct Failing;
+
+impl GenerativeModel for Failing {
+    fn image_shape(&self) -> [usize; 3] {
+        SHAPE
+    }
+    fn predict(&self, _mu: &Tensor) -> Result<Tensor> {
+        Err(AgentError::Invalid("broken model".into()))
+    }
+    fn vjp(&self, _mu: &Tensor, _e: &Tensor) -> Result<Tensor> {
+        Err(AgentError::Invalid("broken model".into()))
+    }
+    fn jacobian(&self, _mu: &Tensor) -> Result<(Tensor, Tensor)> {
+        Err(AgentError::Invalid("broken model".into()))
+    }
+}
+
+#[test]
+fn a_failing_step_changes_nothing() {
+    let models = AgentModels {
+        decoders: vec![Arc::new(Failing)],
+        classifier: Some(Arc::new(ChannelClassifier::new(1, 1.0).unwrap())),
+        area: AREA,
+    };
+    let mut agent = Agent::new(models, config()).unwrap();
+    agent.reset([1.0, 2.0]).unwrap();
+    let obs = view(&blob(), [0.0, 0.0]);
+    let e = agent.step(&obs, None);
+    assert!(matches!(e, Err(AgentError::Invalid(m)) if m == "broken model"));
+    assert!(agent.memory().unwrap().is_empty());
+    assert_eq!((agent.steps(), agent.belief_m()), (0, [1.0, 2.0]));
+    assert!(agent.last_prediction().is_none());
+}

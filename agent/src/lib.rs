@@ -9,15 +9,21 @@
 pub mod agent;
 pub mod analytic;
 pub mod context;
+pub mod checkpoint;
 pub mod classifier;
+pub mod dataset;
 pub mod decoder;
 pub mod error;
 pub mod init;
 pub mod layers;
 pub mod free_energy;
+pub mod model_bank;
 pub mod models;
 pub mod ops;
 pub mod optim;
+pub mod profile;
+pub mod safetensors_io;
+pub mod training;
 
 pub use agent::{
     ActionMode, Agent, AgentAction, AgentConfig, AgentModels, ContextRecord, Goal, Health,

@@ -3,11 +3,18 @@
 
 use clap::Subcommand;
 
+use super::bench_models;
+
 /// Which benchmark to run.
 #[derive(Debug, Subcommand)]
-pub enum BenchCommand {}
+pub enum BenchCommand {
+    /// Decoder forward / VJP / Jacobian and both training steps (one thread by default).
+    Models(bench_models::ModelsArgs),
+}
 
 /// Runs a benchmark.
 pub fn run(b: BenchCommand) -> anyhow::Result<()> {
-    match b {}
+    match b {
+        BenchCommand::Models(a) => bench_models::run(a),
+    }
 }

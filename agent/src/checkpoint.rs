@@ -1,0 +1,404 @@
+//! Checkpoints: weights as safetensors (`<stem>.safetensors`) plus a JSON
+//! metadata file (`<stem>.json`) describing the architecture, the world(s),
+//! the pose normalisation, the training profile and seed, and the final
+//! losses. Loading validates all of it; every problem is an
+//! [`AgentError::File`] naming the file.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use aifnav_env::Area;
+use candle_core::{Device, Tensor};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::classifier::{CLASSIFIER_ARCH, Classifier};
+use crate::decoder::{DECODER_ARCH, Decoder};
+use crate::error::{AgentError, Result};
+use crate::init::ParamSet;
+use crate::profile::Profile;
+use crate::safetensors_io::{Entry, read_file, write_file};
+
+/// Version tag of the checkpoint format.
+pub const FORMAT: &str = "aifnav-checkpoint-1";
+
+/// Which network a checkpoint holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    /// A pose -> image decoder of one world.
+    Decoder,
+    /// The context classifier over several worlds.
+    Classifier,
+}
+
+/// A world a model was trained on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorldInfo {
+    /// World name.
+    pub name: String,
+    /// Class index (decoder bank slot / classifier output).
+    pub class: usize,
+    /// The area poses are normalised over: `u = (x - x_min) / (x_max - x_min)`.
+    pub area: Area,
+    /// Fingerprint of the world and renderer the data came from.
+    pub fingerprint: String,
+}
+
+/// What a training run reached.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingSummary {
+    /// Profile name.
+    pub profile: Profile,
+    /// Seed of data sampling, initialisation, shuffling and dropout.
+    pub seed: u64,
+    /// Epochs run.
+    pub epochs: usize,
+    /// Training samples.
+    pub train_samples: usize,
+    /// Validation samples.
+    pub val_samples: usize,
+    /// Mean training loss of the last epoch (MSE or cross-entropy).
+    pub final_train_loss: f64,
+    /// Validation loss after the last epoch.
+    pub final_val_loss: f64,
+    /// Validation accuracy after the last epoch (classifier only).
+    pub val_accuracy: Option<f64>,
+    /// Wall time of training in seconds.
+    pub seconds: f64,
+}
+
+/// The JSON metadata of a checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckpointMeta {
+    /// [`FORMAT`].
+    pub format: String,
+    /// Decoder or classifier.
+    pub kind: ModelKind,
+    /// Architecture tag ([`DECODER_ARCH`] or [`CLASSIFIER_ARCH`]).
+    pub architecture: String,
+    /// Version of `aifnav-agent` that wrote it.
+    pub crate_version: String,
+    /// The world of a decoder, or the classes of a classifier in order.
+    pub worlds: Vec<WorldInfo>,
+    /// Number of scalar parameters.
+    pub parameters: usize,
+    /// Training run.
+    pub training: TrainingSummary,
+}
+
+fn file_err(path: &Path, message: impl Into<String>) -> AgentError {
+    AgentError::File {
+        path: path.display().to_string(),
+        message: message.into(),
+    }
+}
+
+/// `<stem>.safetensors` and `<stem>.json`.
+pub fn paths(stem: &Path) -> (PathBuf, PathBuf) {
+    (
+        stem.with_extension("safetensors"),
+        stem.with_extension("json"),
+    )
+}
+
+fn save(stem: &Path, params: &ParamSet, meta: &CheckpointMeta) -> Result<()> {
+    let (weights, json) = paths(stem);
+    if let Some(dir) = stem.parent() {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| file_err(dir, format!("cannot create directory: {e}")))?;
+    }
+    let mut entries = Vec::new();
+    for (name, t) in params.names().zip(params.detached()) {
+        let v = crate::ops::to_vec(&t)?;
+        entries.push(Entry::f32(name, t.dims().to_vec(), &v));
+    }
+    // The weights carry the identity of their JSON, so a mismatched pair is caught.
+    write_file(&weights, &entries, identity(meta))?;
+    let text = serde_json::to_string_pretty(meta)
+        .map_err(|e| file_err(&json, format!("cannot serialise metadata: {e}")))?;
+    std::fs::write(&json, text).map_err(|e| file_err(&json, format!("cannot write: {e}")))
+}
+
+fn identity(meta: &CheckpointMeta) -> HashMap<String, String> {
+    let worlds: Vec<&str> = meta.worlds.iter().map(|w| w.name.as_str()).collect();
+    HashMap::from([
+        ("format".to_string(), meta.format.clone()),
+        ("architecture".to_string(), meta.architecture.clone()),
+        ("worlds".to_string(), worlds.join(",")),
+        ("seed".to_string(), meta.training.seed.to_string()),
+    ])
+}
+
+/// Reads and checks the JSON metadata of a checkpoint.
+pub fn read_meta(stem: &Path, kind: ModelKind) -> Result<CheckpointMeta> {
+    let (_, json) = paths(stem);
+    let text =
+        std::fs::read_to_string(&json).map_err(|e| file_err(&json, format!("cannot read: {e}")))?;
+    let meta: CheckpointMeta =
+        serde_json::from_str(&text).map_err(|e| file_err(&json, format!("bad metadata: {e}")))?;
+    if meta.format != FORMAT {
+        return Err(file_err(
+            &json,
+            format!("format `{}`, expected `{FORMAT}`", meta.format),
+        ));
+    }
+    if meta.kind != kind {
+        return Err(file_err(
+            &json,
+            format!("holds a {:?}, expected a {kind:?}", meta.kind),
+        ));
+    }
+    let arch = match kind {
+        ModelKind::Decoder => DECODER_ARCH,
+        ModelKind::Classifier => CLASSIFIER_ARCH,
+    };
+    if meta.architecture != arch {
+        return Err(file_err(
+            &json,
+            format!(
+                "architecture `{}` is not this build's `{arch}`",
+                meta.architecture
+            ),
+        ));
+    }
+    let expected_worlds = match kind {
+        ModelKind::Decoder => meta.worlds.len() == 1,
+        ModelKind::Classifier => !meta.worlds.is_empty(),
+    };
+    if !expected_worlds {
+        return Err(file_err(
+            &json,
+            format!("{} worlds listed", meta.worlds.len()),
+        ));
+    }
+    Ok(meta)
+}
+
+fn load_weights(stem: &Path, params: &ParamSet, meta: &CheckpointMeta) -> Result<()> {
+    let (weights, _) = paths(stem);
+    let (raw, file_meta) = read_file(&weights)?;
+    for (k, v) in identity(meta) {
+        if file_meta.get(&k) != Some(&v) {
+            return Err(file_err(
+                &weights,
+                format!(
+                    "`{k}` is {:?} but the JSON metadata says `{v}`",
+                    file_meta.get(&k)
+                ),
+            ));
+        }
+    }
+    let mut map = HashMap::new();
+    for (name, t) in raw {
+        let v = t
+            .to_f32()
+            .map_err(|m| file_err(&weights, format!("tensor `{name}`: {m}")))?;
+        map.insert(name, Tensor::from_vec(v, t.dims, &Device::Cpu)?);
+    }
+    params.load_map(&map, &weights.display().to_string())
+}
+
+/// Saves a decoder to `<stem>.safetensors` + `<stem>.json`.
+pub fn save_decoder(stem: &Path, decoder: &Decoder, meta: &CheckpointMeta) -> Result<()> {
+    save(stem, decoder.params(), meta)
+}
+
+/// Loads and validates a decoder checkpoint.
+pub fn load_decoder(stem: &Path) -> Result<(Decoder, CheckpointMeta)> {
+    let meta = read_meta(stem, ModelKind::Decoder)?;
+    let decoder = Decoder::new(&mut ChaCha8Rng::seed_from_u64(0))?;
+    load_weights(stem, decoder.params(), &meta)?;
+    Ok((decoder, meta))
+}
+
+/// Saves a classifier to `<stem>.safetensors` + `<stem>.json`.
+pub fn save_classifier(stem: &Path, classifier: &Classifier, meta: &CheckpointMeta) -> Result<()> {
+    save(stem, classifier.params(), meta)
+}
+
+/// Loads and validates a classifier checkpoint.
+pub fn load_classifier(stem: &Path) -> Result<(Classifier, CheckpointMeta)> {
+    let meta = read_meta(stem, ModelKind::Classifier)?;
+    let classifier = Classifier::new(meta.worlds.len(), &mut ChaCha8Rng::seed_from_u64(0))?;
+    load_weights(stem, classifier.params(), &meta)?;
+    Ok((classifier, meta))
+}
+
+/// Metadata for a freshly trained model.
+pub fn new_meta(
+    kind: ModelKind,
+    worlds: Vec<WorldInfo>,
+    parameters: usize,
+    training: TrainingSummary,
+) -> CheckpointMeta {
+    CheckpointMeta {
+        format: FORMAT.to_string(),
+        kind,
+        architecture: match kind {
+            ModelKind::Decoder => DECODER_ARCH,
+            ModelKind::Classifier => CLASSIFIER_ARCH,
+        }
+        .to_string(),
+        crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        worlds,
+        parameters,
+        training,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::{ContextModel, GenerativeModel};
+    use crate::ops::tests_util::assert_close;
+
+    fn meta(kind: ModelKind, n_worlds: usize, parameters: usize) -> CheckpointMeta {
+        let worlds = (0..n_worlds)
+            .map(|c| WorldInfo {
+                name: format!("w{c}"),
+                class: c,
+                area: Area {
+                    x: [-8.0, 8.0],
+                    y: [-8.0, 8.0],
+                },
+                fingerprint: "test".into(),
+            })
+            .collect();
+        let training = TrainingSummary {
+            profile: Profile::Tiny,
+            seed: 3,
+            epochs: 1,
+            train_samples: 1,
+            val_samples: 1,
+            final_train_loss: 0.5,
+            final_val_loss: 0.25,
+            val_accuracy: None,
+            seconds: 0.0,
+        };
+        new_meta(kind, worlds, parameters, training)
+    }
+
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("aifnav-ckpt-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn expect_file_err<T: std::fmt::Debug>(r: Result<T>, file: &Path, what: &str) {
+        match r {
+            Err(AgentError::File { path, message }) => {
+                assert_eq!(path, file.display().to_string(), "{what}: {message}");
+            }
+            other => panic!("{what}: expected a file error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn decoder_round_trip_is_exact() {
+        let dir = tmp("dec");
+        let stem = dir.join("decoder-w0");
+        let d = Decoder::new(&mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+        let m = meta(ModelKind::Decoder, 1, d.params().num_elements());
+        save_decoder(&stem, &d, &m).unwrap();
+        let (d2, m2) = load_decoder(&stem).unwrap();
+        assert_eq!(m, m2);
+        let mu = Tensor::new(&[[0.25f32, 0.75]], &Device::Cpu).unwrap();
+        assert_close(
+            &d2.predict(&mu).unwrap(),
+            &d.predict(&mu).unwrap(),
+            0.0,
+            "predict",
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn classifier_round_trip_is_exact() {
+        let dir = tmp("cls");
+        let stem = dir.join("classifier");
+        let c = Classifier::new(3, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+        save_classifier(
+            &stem,
+            &c,
+            &meta(ModelKind::Classifier, 3, c.params().num_elements()),
+        )
+        .unwrap();
+        let (c2, _) = load_classifier(&stem).unwrap();
+        assert_eq!(c2.num_classes(), 3);
+        let x = Tensor::full(0.5f32, (1, 3, 80, 80), &Device::Cpu).unwrap();
+        assert_close(
+            &c2.logits(&x).unwrap(),
+            &c.logits(&x).unwrap(),
+            0.0,
+            "logits",
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn every_broken_file_is_a_file_error() {
+        let dir = tmp("bad");
+        let stem = dir.join("decoder-w0");
+        let (weights, json) = paths(&stem);
+        let d = Decoder::new(&mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let m = meta(ModelKind::Decoder, 1, d.params().num_elements());
+        let reset = || save_decoder(&stem, &d, &m).unwrap();
+
+        reset();
+        std::fs::remove_file(&weights).unwrap();
+        expect_file_err(load_decoder(&stem), &weights, "missing weights");
+
+        reset();
+        std::fs::remove_file(&json).unwrap();
+        expect_file_err(load_decoder(&stem), &json, "missing json");
+
+        reset();
+        let bytes = std::fs::read(&weights).unwrap();
+        std::fs::write(&weights, &bytes[..bytes.len() - 1000]).unwrap();
+        expect_file_err(load_decoder(&stem), &weights, "truncated weights");
+
+        reset();
+        let mut bytes = std::fs::read(&weights).unwrap();
+        bytes[0..8].copy_from_slice(&u64::MAX.to_le_bytes());
+        std::fs::write(&weights, &bytes).unwrap();
+        expect_file_err(load_decoder(&stem), &weights, "corrupt header");
+
+        reset();
+        std::fs::write(&json, "{ not json").unwrap();
+        expect_file_err(load_decoder(&stem), &json, "corrupt json");
+
+        reset();
+        let mut bad = m.clone();
+        bad.architecture = "something else".into();
+        std::fs::write(&json, serde_json::to_string(&bad).unwrap()).unwrap();
+        expect_file_err(load_decoder(&stem), &json, "wrong architecture");
+
+        reset();
+        expect_file_err(
+            load_classifier(&stem),
+            &json,
+            "decoder loaded as classifier",
+        );
+
+        // Weights of another world under this JSON: caught by the embedded identity.
+        reset();
+        let other = dir.join("decoder-w1");
+        let mut m1 = m.clone();
+        m1.worlds[0].name = "w1".into();
+        save_decoder(&other, &d, &m1).unwrap();
+        std::fs::copy(paths(&other).0, &weights).unwrap();
+        expect_file_err(load_decoder(&stem), &weights, "mismatched pair");
+
+        // Wrong shapes: a classifier's weights with a decoder's identity.
+        reset();
+        let c = Classifier::new(2, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let stem_c = dir.join("fake");
+        save(&stem_c, c.params(), &m).unwrap();
+        std::fs::copy(paths(&stem_c).0, &weights).unwrap();
+        expect_file_err(load_decoder(&stem), &weights, "wrong tensors");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,110 @@
+//! Training profiles: the thesis' sizes, a quick one for the ~15-minute
+//! reproduction, and a tiny one for tests.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{AgentError, Result};
+
+/// A named set of dataset sizes and training lengths.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Profile {
+    /// The thesis: 10,000 samples per world (7,000 / 3,000), 200 decoder
+    /// epochs, classifier until 100% validation accuracy or 50 epochs.
+    Thesis,
+    /// Fewer samples and epochs: both decoders and the classifier train in
+    /// a few minutes on 2 cores.
+    Quick,
+    /// A few dozen samples and epochs, for tests.
+    Tiny,
+}
+
+/// The numbers a profile stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProfileSpec {
+    /// Samples rendered per world.
+    pub samples_per_world: usize,
+    /// Of which used for training (the rest validates).
+    pub train_per_world: usize,
+    /// Decoder epochs.
+    pub decoder_epochs: usize,
+    /// Maximum classifier epochs (stops early at 100% validation accuracy).
+    pub classifier_max_epochs: usize,
+    /// Mini-batch size (the original code used 100).
+    pub batch: usize,
+    /// Decoder Adam learning rate.
+    pub decoder_lr: f64,
+    /// StepLR period in epochs.
+    pub lr_step: usize,
+    /// StepLR factor.
+    pub lr_gamma: f64,
+    /// Classifier SGD learning rate.
+    pub classifier_lr: f64,
+    /// Classifier SGD momentum.
+    pub classifier_momentum: f64,
+}
+
+impl Profile {
+    /// All profiles, for CLI help and parsing.
+    pub const ALL: [Profile; 3] = [Profile::Thesis, Profile::Quick, Profile::Tiny];
+
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Profile::Thesis => "thesis",
+            Profile::Quick => "quick",
+            Profile::Tiny => "tiny",
+        }
+    }
+
+    /// Parses a profile name.
+    pub fn parse(s: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| {
+                AgentError::Invalid(format!("unknown profile `{s}` (thesis, quick, tiny)"))
+            })
+    }
+
+    /// The numbers of this profile.
+    pub fn spec(self) -> ProfileSpec {
+        let thesis = ProfileSpec {
+            samples_per_world: 10_000,
+            train_per_world: 7_000,
+            decoder_epochs: 200,
+            classifier_max_epochs: 50,
+            batch: 100,
+            decoder_lr: 1e-3,
+            lr_step: 20,
+            lr_gamma: 0.95,
+            classifier_lr: 1e-3,
+            classifier_momentum: 0.9,
+        };
+        match self {
+            Profile::Thesis => thesis,
+            // ~3 min per decoder and ~1 min for the classifier on 2 cores.
+            Profile::Quick => ProfileSpec {
+                samples_per_world: 3_000,
+                train_per_world: 2_100,
+                decoder_epochs: 30,
+                classifier_max_epochs: 15,
+                ..thesis
+            },
+            Profile::Tiny => ProfileSpec {
+                samples_per_world: 60,
+                train_per_world: 40,
+                decoder_epochs: 3,
+                classifier_max_epochs: 3,
+                batch: 20,
+                ..thesis
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for Profile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}

@@ -1,0 +1,148 @@
+//! Reading and writing safetensors files with string metadata, mapping every
+//! failure (missing, truncated, corrupt) to [`AgentError::File`].
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+
+use crate::error::{AgentError, Result};
+
+/// A tensor to write: name, dims and little-endian bytes.
+#[derive(Debug)]
+pub struct Entry {
+    name: String,
+    dtype: Dtype,
+    dims: Vec<usize>,
+    bytes: Vec<u8>,
+}
+
+impl Entry {
+    /// An f32 tensor.
+    pub fn f32(name: &str, dims: Vec<usize>, v: &[f32]) -> Self {
+        let bytes = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        Self {
+            name: name.into(),
+            dtype: Dtype::F32,
+            dims,
+            bytes,
+        }
+    }
+
+    /// An f64 tensor.
+    pub fn f64(name: &str, dims: Vec<usize>, v: &[f64]) -> Self {
+        let bytes = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        Self {
+            name: name.into(),
+            dtype: Dtype::F64,
+            dims,
+            bytes,
+        }
+    }
+
+    /// A u8 tensor.
+    pub fn u8(name: &str, dims: Vec<usize>, v: &[u8]) -> Self {
+        Self {
+            name: name.into(),
+            dtype: Dtype::U8,
+            dims,
+            bytes: v.to_vec(),
+        }
+    }
+}
+
+/// A tensor read back: dtype, dims and raw little-endian bytes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawTensor {
+    /// Element type.
+    pub dtype: Dtype,
+    /// Shape.
+    pub dims: Vec<usize>,
+    /// Raw data.
+    pub bytes: Vec<u8>,
+}
+
+impl RawTensor {
+    /// The data as f32, or an error naming the actual dtype.
+    pub fn to_f32(&self) -> std::result::Result<Vec<f32>, String> {
+        match self.dtype {
+            Dtype::F32 => Ok(self
+                .bytes
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect()),
+            d => Err(format!("tensor is {d:?}, expected F32")),
+        }
+    }
+
+    /// The data as f64, or an error naming the actual dtype.
+    pub fn to_f64(&self) -> std::result::Result<Vec<f64>, String> {
+        match self.dtype {
+            Dtype::F64 => Ok(self
+                .bytes
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().expect("chunk of 8")))
+                .collect()),
+            d => Err(format!("tensor is {d:?}, expected F64")),
+        }
+    }
+
+    /// The data as u8, or an error naming the actual dtype.
+    pub fn into_u8(self) -> std::result::Result<Vec<u8>, String> {
+        match self.dtype {
+            Dtype::U8 => Ok(self.bytes),
+            d => Err(format!("tensor is {d:?}, expected U8")),
+        }
+    }
+}
+
+fn file_err(path: &Path, message: impl Into<String>) -> AgentError {
+    AgentError::File {
+        path: path.display().to_string(),
+        message: message.into(),
+    }
+}
+
+/// Writes `entries` and `meta` to `path` (via a temporary file and rename,
+/// so a crash never leaves a half-written file under the final name).
+pub fn write_file(path: &Path, entries: &[Entry], meta: HashMap<String, String>) -> Result<()> {
+    let views = entries
+        .iter()
+        .map(|e| {
+            TensorView::new(e.dtype, e.dims.clone(), &e.bytes)
+                .map(|v| (e.name.clone(), v))
+                .map_err(|err| file_err(path, format!("tensor `{}`: {err}", e.name)))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let tmp = path.with_extension("safetensors.tmp");
+    safetensors::serialize_to_file(views, Some(meta), &tmp)
+        .map_err(|e| file_err(&tmp, format!("cannot write: {e}")))?;
+    std::fs::rename(&tmp, path)
+        .map_err(|e| file_err(path, format!("cannot rename from temporary file: {e}")))
+}
+
+/// Reads every tensor and the metadata of a safetensors file.
+pub fn read_file(path: &Path) -> Result<(HashMap<String, RawTensor>, HashMap<String, String>)> {
+    let bytes = std::fs::read(path).map_err(|e| file_err(path, format!("cannot read: {e}")))?;
+    let st = SafeTensors::deserialize(&bytes).map_err(|e| {
+        file_err(
+            path,
+            format!("not a valid safetensors file (truncated or corrupt?): {e}"),
+        )
+    })?;
+    let (_, md) = SafeTensors::read_metadata(&bytes)
+        .map_err(|e| file_err(path, format!("bad safetensors header: {e}")))?;
+    let meta = md.metadata().clone().unwrap_or_default();
+    let mut out = HashMap::new();
+    for (name, view) in st.tensors() {
+        out.insert(
+            name,
+            RawTensor {
+                dtype: view.dtype(),
+                dims: view.shape().to_vec(),
+                bytes: view.data().to_vec(),
+            },
+        );
+    }
+    Ok((out, meta))
+}

@@ -1,0 +1,133 @@
+//! `aifnav bench models`: speed of the decoder and classifier kernels.
+//!
+//! Everything runs inside a rayon pool of `--threads` threads (default 1).
+//! The custom kernels and `gemm` only use the current rayon pool; the few
+//! stock candle ops left (element-wise, loss) use candle's own pool, which
+//! is sized from `CANDLE_NUM_THREADS`: unless that is already set, it is set
+//! to `--threads` before the first candle call. So `--threads 1` measures one
+//! core.
+
+use std::time::Instant;
+
+use aifnav_agent::GenerativeModel;
+use aifnav_agent::classifier::Classifier;
+use aifnav_agent::decoder::Decoder;
+use aifnav_agent::optim::{Adam, Sgd};
+use aifnav_agent::training::{classifier_step, decoder_step};
+use anyhow::Context;
+use candle_core::{Device, Tensor};
+use clap::Args;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Time the decoder and classifier (forward, VJP, Jacobian, training steps).
+#[derive(Debug, Args)]
+pub struct ModelsArgs {
+    /// Threads of the rayon pool the benchmark runs in (1 = one core, the
+    /// setting the targets and PyTorch's reference numbers refer to).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Timed repetitions of the batch-1 measurements (the median is reported).
+    #[arg(long, default_value_t = 50)]
+    iters: usize,
+    /// Timed repetitions of the batch-200 training steps (median reported).
+    #[arg(long, default_value_t = 5)]
+    train_iters: usize,
+}
+
+/// Median wall time in ms of `iters` runs of `f` after one warm-up run.
+fn median_ms(iters: usize, mut f: impl FnMut() -> anyhow::Result<()>) -> anyhow::Result<f64> {
+    f()?;
+    let mut t = Vec::with_capacity(iters);
+    for _ in 0..iters.max(1) {
+        let s = Instant::now();
+        f()?;
+        t.push(s.elapsed().as_secs_f64() * 1e3);
+    }
+    t.sort_by(f64::total_cmp);
+    Ok(t[t.len() / 2])
+}
+
+fn uniform(rng: &mut ChaCha8Rng, dims: &[usize]) -> anyhow::Result<Tensor> {
+    let n: usize = dims.iter().product();
+    let v: Vec<f32> = (0..n).map(|_| rng.random::<f32>()).collect();
+    Ok(Tensor::from_vec(v, dims, &Device::Cpu)?)
+}
+
+/// Runs `aifnav bench models`.
+pub fn run(a: ModelsArgs) -> anyhow::Result<()> {
+    // candle's element-wise ops run on its own thread pool, sized once from
+    // CANDLE_NUM_THREADS (else RAYON_NUM_THREADS, else the core count).
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        // SAFETY: runs on the main thread before any candle op or other
+        // thread exists, so nothing reads the environment concurrently.
+        unsafe { std::env::set_var("CANDLE_NUM_THREADS", a.threads.max(1).to_string()) };
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.max(1))
+        .build()
+        .context("building the rayon pool")?;
+    pool.install(|| bench(&a))
+}
+
+fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let decoder = Decoder::new(&mut rng)?;
+    let mu1 = uniform(&mut rng, &[1, 2])?;
+    let e1 = uniform(&mut rng, &[1, 3, 80, 80])?;
+    let mu64 = uniform(&mut rng, &[64, 2])?;
+    let e64 = uniform(&mut rng, &[64, 3, 80, 80])?;
+
+    let fwd1 = median_ms(a.iters, || Ok(decoder.predict(&mu1).map(drop)?))?;
+    let vjp1 = median_ms(a.iters, || Ok(decoder.vjp(&mu1, &e1).map(drop)?))?;
+    let jac1 = median_ms(a.iters, || Ok(decoder.jacobian(&mu1).map(drop)?))?;
+    let it64 = a.iters.div_ceil(10);
+    let fwd64 = median_ms(it64, || Ok(decoder.predict(&mu64).map(drop)?))? / 64.0;
+    let vjp64 = median_ms(it64, || Ok(decoder.vjp(&mu64, &e64).map(drop)?))? / 64.0;
+
+    let mu200 = uniform(&mut rng, &[200, 2])?;
+    let img200 = uniform(&mut rng, &[200, 3, 80, 80])?;
+    let mut adam = Adam::new(decoder.params().vars(), 1e-3);
+    let mut drop_rng = ChaCha8Rng::seed_from_u64(1);
+    let train = median_ms(a.train_iters, || {
+        decoder_step(&decoder, &mut adam, &mu200, &img200, &mut drop_rng)?;
+        Ok(())
+    })?;
+
+    let classifier = Classifier::new(2, &mut rng)?;
+    let labels: Vec<u32> = (0..200).map(|i| (i % 2) as u32).collect();
+    let labels = Tensor::from_vec(labels, 200, &Device::Cpu)?;
+    let mut sgd = Sgd::new(classifier.params().vars(), 1e-3, 0.9);
+    let ctrain = median_ms(a.train_iters, || {
+        classifier_step(&classifier, &mut sgd, &img200, &labels)?;
+        Ok(())
+    })?;
+
+    println!(
+        "aifnav bench models ({} thread(s); median wall time)",
+        a.threads
+    );
+    println!("{:<44} {:>10} {:>10}", "measurement", "ms", "target");
+    let rows = [
+        ("decoder forward, batch 1", fwd1, Some(1.0)),
+        ("decoder VJP J^T e, batch 1", vjp1, Some(4.0)),
+        ("decoder Jacobian (forward mode), batch 1", jac1, Some(4.0)),
+        ("decoder forward, batch 64, per hypothesis", fwd64, None),
+        ("decoder VJP, batch 64, per hypothesis", vjp64, None),
+        ("decoder Adam training step, batch 200", train, Some(486.0)),
+        (
+            "classifier SGD training step, batch 200",
+            ctrain,
+            Some(336.0),
+        ),
+    ];
+    for (name, ms, target) in rows {
+        let t = target.map_or("-".to_string(), |t| format!("{t:.1}"));
+        println!("{name:<44} {ms:>10.3} {t:>10}");
+    }
+    println!("forward_b1_ms: {fwd1:.3}");
+    println!("vjp_b1_ms: {vjp1:.3}");
+    println!("train_step_b200_ms: {train:.1}");
+    println!("classifier_train_step_b200_ms: {ctrain:.1}");
+    Ok(())
+}

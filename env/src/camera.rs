@@ -218,6 +218,13 @@ impl Renderer {
         &self.model.decisions
     }
 
+    /// The meshes `Fast`/`Default` draw at `pose`, in drawing order, as
+    /// `(scene object index, piece)` (diagnostics).
+    pub fn draw_order(&mut self, pose: &Pose) -> Vec<(usize, usize)> {
+        let cam = self.camera(pose);
+        self.raster.draw_order(&self.model, &cam)
+    }
+
     /// The camera of a robot at `pose`.
     pub fn camera(&self, pose: &Pose) -> Camera {
         Camera::new(&self.spec, pose)

@@ -113,6 +113,10 @@ impl Cam {
 #[derive(Debug, Clone, Copy)]
 struct Depth {
     n: usize,
+    /// The mesh's inverse-depth range: the entry point lies within it, so
+    /// extrapolated planes outside the silhouette are clamped to it.
+    lo: f32,
+    hi: f32,
     a: [f32; MAX_DEPTH_PLANES],
     b: [f32; MAX_DEPTH_PLANES],
     c: [f32; MAX_DEPTH_PLANES],
@@ -122,6 +126,8 @@ struct Depth {
 #[derive(Debug, Clone, Copy)]
 struct Item {
     key: f32,
+    /// Conservative screen bounding box `(x0, y0, x1, y1)`.
+    bbox: [f32; 4],
     object: u32,
     lod: u32,
     piece: u32,
@@ -146,6 +152,7 @@ pub struct Raster {
     now: u32,
     front: Vec<bool>,
     items: Vec<Item>,
+    sorted: Vec<Item>,
     poly: Vec<[f32; 3]>,
     poly2: Vec<[f32; 3]>,
 }
@@ -167,6 +174,7 @@ impl Raster {
             now: 0,
             front: Vec::with_capacity(1024),
             items: Vec::with_capacity(64),
+            sorted: Vec::with_capacity(64),
             poly: Vec::with_capacity(1100),
             poly2: Vec::with_capacity(1100),
         }
@@ -233,6 +241,16 @@ impl Raster {
         );
     }
 
+    /// The meshes `cam` would draw, in drawing order, as `(scene object
+    /// index, piece)` (diagnostics).
+    pub fn draw_order(&mut self, model: &SceneModel, cam: &Camera) -> Vec<(usize, usize)> {
+        self.collect(model, &Cam::new(cam));
+        self.items
+            .iter()
+            .map(|it| (model.objects[it.object as usize].index, it.piece as usize))
+            .collect()
+    }
+
     /// Culls, picks levels of detail and sorts the meshes nearest first.
     fn collect(&mut self, model: &SceneModel, c: &Cam) {
         self.items.clear();
@@ -269,7 +287,8 @@ impl Raster {
                     continue;
                 }
                 self.items.push(Item {
-                    key: cc[2] - m.radius,
+                    key: distance_bound(m, c.eye),
+                    bbox: screen_bbox(m, c, cc),
                     object: oi as u32,
                     lod: lod as u32,
                     piece: pi as u32,
@@ -277,6 +296,53 @@ impl Raster {
             }
         }
         self.items.sort_unstable_by(|a, b| a.key.total_cmp(&b.key));
+    }
+
+    /// Reorders the items front to back where static separating planes
+    /// decide it (for disjoint convex pieces the one on the eye's side of
+    /// their plane can hide the other, never the reverse); otherwise, and to
+    /// break cycles, nearest bounding sphere first.
+    fn order_by_planes(&mut self, model: &SceneModel, c: &Cam) {
+        let n = self.items.len();
+        if n > 64 || model.units == 0 {
+            return;
+        }
+        let e = c.eye;
+        let unit = |it: &Item| model.unit_base[it.object as usize] + it.piece as usize;
+        // before[i]: items that must be drawn before item i.
+        let mut before = [0u64; 64];
+        for i in 0..n {
+            let ui = unit(&self.items[i]);
+            for j in 0..n {
+                if i == j {
+                    continue;
+                }
+                let (a, b) = (self.items[i].bbox, self.items[j].bbox);
+                if a[0] > b[2] || b[0] > a[2] || a[1] > b[3] || b[1] > a[3] {
+                    // Apart on screen: neither can hide the other.
+                    continue;
+                }
+                let uj = unit(&self.items[j]);
+                if let Some(p) = model.order[ui * model.units + uj] {
+                    // Eye on j's (outer) side: j may hide i, so j goes first.
+                    if p[0] * e[0] + p[1] * e[1] + p[2] * e[2] - p[3] > 0.0 {
+                        before[i] |= 1 << j;
+                    }
+                }
+            }
+        }
+        let mut done = 0u64;
+        self.sorted.clear();
+        for _ in 0..n {
+            // Items are sorted by key: take the first ready one.
+            let pick = (0..n)
+                .find(|&i| done & (1 << i) == 0 && before[i] & !done == 0)
+                .or_else(|| (0..n).find(|&i| done & (1 << i) == 0))
+                .unwrap_or(0);
+            done |= 1 << pick;
+            self.sorted.push(self.items[pick]);
+        }
+        std::mem::swap(&mut self.items, &mut self.sorted);
     }
 
     fn next_stamp(&mut self) -> u32 {
@@ -370,8 +436,23 @@ impl Raster {
     /// Inverse-depth planes of the front-facing depth faces, in output
     /// pixel coordinates.
     fn depth_planes(&self, m: &Mesh, c: &Cam) -> Depth {
+        // Depth range: exact from the vertices for small meshes, else the
+        // bounding sphere.
+        let cz = c.to_cam(m.centre)[2];
+        let (mut zmin, mut zmax) = (cz - m.radius, cz + m.radius);
+        if m.verts.len() <= 64 {
+            (zmin, zmax) = m
+                .verts
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+                    let z = c.to_cam(v)[2];
+                    (a.min(z), b.max(z))
+                });
+        }
         let mut d = Depth {
             n: 0,
+            lo: 1.0 / zmax.max(NEAR),
+            hi: 1.0 / zmin.max(NEAR),
             a: [0.0; MAX_DEPTH_PLANES],
             b: [0.0; MAX_DEPTH_PLANES],
             c: [0.0; MAX_DEPTH_PLANES],
@@ -428,9 +509,7 @@ impl Raster {
                     let v = d.a[i] * x + cr[i];
                     inv = inv.min(if v > 0.0 { v } else { f32::INFINITY });
                 }
-                if inv == f32::INFINITY {
-                    inv = 0.0;
-                }
+                inv = inv.clamp(d.lo, d.hi);
                 let (s, t) = if inv > *wd {
                     *wd = inv;
                     (alpha, 1.0 - alpha)
@@ -448,6 +527,76 @@ impl Raster {
             self.cov.drain_centres(|r, x0, x1| span(r, x0, x1, 1.0));
         }
     }
+}
+
+/// A lower bound of the distance from `eye` to a mesh, tight for the thesis
+/// shapes: the largest signed distance to its depth-face planes (for a
+/// convex mesh every such plane distance is at most the true distance; for
+/// a box or a wall seen face-on it is the distance itself), or the bounding
+/// sphere's bound when larger.
+fn distance_bound(m: &Mesh, e: [f32; 3]) -> f32 {
+    let d = [e[0] - m.centre[0], e[1] - m.centre[1], e[2] - m.centre[2]];
+    let mut key = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() - m.radius;
+    for &f in &m.depth_faces {
+        let p = m.planes[f as usize];
+        key = key.max(p[0] * e[0] + p[1] * e[1] + p[2] * e[2] - p[3]);
+    }
+    key
+}
+
+/// A conservative screen bounding box of a mesh: its projected vertices
+/// for small meshes in front of the near plane, else its bounding sphere's
+/// (the whole plane when the sphere reaches the near plane).
+fn screen_bbox(m: &Mesh, c: &Cam, cc: [f32; 3]) -> [f32; 4] {
+    const ALL: [f32; 4] = [
+        f32::NEG_INFINITY,
+        f32::NEG_INFINITY,
+        f32::INFINITY,
+        f32::INFINITY,
+    ];
+    if m.verts.len() <= 64 {
+        let mut b = [
+            f32::INFINITY,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NEG_INFINITY,
+        ];
+        for &v in &m.verts {
+            let p = c.to_cam(v);
+            if p[2] < NEAR {
+                return ALL;
+            }
+            let q = c.project(p);
+            b = [
+                b[0].min(q[0]),
+                b[1].min(q[1]),
+                b[2].max(q[0]),
+                b[3].max(q[1]),
+            ];
+        }
+        return b;
+    }
+    let r = m.radius;
+    let (zn, zf) = (cc[2] - r, cc[2] + r);
+    if zn < NEAR {
+        return ALL;
+    }
+    // x/z over the sphere's box [x-r, x+r] x [zn, zf] is extreme at corners.
+    let ext = |lo: f32, hi: f32| {
+        let v = [lo / zn, lo / zf, hi / zn, hi / zf];
+        (
+            v.iter().copied().fold(f32::INFINITY, f32::min),
+            v.iter().copied().fold(f32::NEG_INFINITY, f32::max),
+        )
+    };
+    let (x0, x1) = ext(cc[0] - r, cc[0] + r);
+    let (y0, y1) = ext(cc[1] - r, cc[1] + r);
+    [
+        c.fx * x0 + c.cx,
+        c.fy * y0 + c.cy,
+        c.fx * x1 + c.cx,
+        c.fy * y1 + c.cy,
+    ]
 }
 
 /// Sutherland-Hodgman clip of a camera-space polygon to `z >= NEAR`.

@@ -81,3 +81,15 @@ fn default_matches_reference() {
     }
     println!("worst {worst:?}");
 }
+
+#[test]
+fn visibility_decisions_of_the_thesis_worlds() {
+    for w in ["squares", "circles", "two_walls"] {
+        let r = Renderer::new(&scene(w), RenderQuality::Default);
+        for d in r.visibility_decisions() {
+            println!("{w}: {d}");
+        }
+        let mut r = r;
+        println!("{w}: {:?}", r.draw_order(&Pose::new(4.0, -5.0, FRAC_PI_2)));
+    }
+}

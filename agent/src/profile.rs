@@ -94,9 +94,9 @@ impl Profile {
             Profile::Tiny => ProfileSpec {
                 samples_per_world: 60,
                 train_per_world: 40,
-                decoder_epochs: 3,
-                classifier_max_epochs: 3,
-                batch: 20,
+                decoder_epochs: 12,
+                classifier_max_epochs: 10,
+                batch: 10,
                 ..thesis
             },
         }

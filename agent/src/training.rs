@@ -2,13 +2,297 @@
 //! (SGD with momentum, cross-entropy), with indicatif progress bars and a
 //! per-epoch CSV log.
 
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
 use candle_core::{Device, Tensor};
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 
+use crate::checkpoint::TrainingSummary;
 use crate::classifier::Classifier;
+use crate::dataset::Dataset;
 use crate::decoder::Decoder;
-use crate::error::Result;
-use crate::optim::Optimizer;
+use crate::error::{AgentError, Result};
+use crate::models::{ContextModel, GenerativeModel};
+use crate::optim::{Adam, Optimizer, Sgd, StepLr};
+use crate::profile::{Profile, ProfileSpec};
+
+/// Samples per evaluation batch (no autograd, so memory is the only limit).
+const EVAL_BATCH: usize = 500;
+
+/// How to train.
+#[derive(Debug, Clone)]
+pub struct TrainConfig {
+    /// The profile (recorded in checkpoints).
+    pub profile: Profile,
+    /// Its numbers (may be overridden, e.g. fewer epochs).
+    pub spec: ProfileSpec,
+    /// Seed of initialisation, shuffling and dropout.
+    pub seed: u64,
+    /// Show indicatif progress bars.
+    pub progress: bool,
+    /// Where to write the per-epoch CSV log, if anywhere.
+    pub csv: Option<PathBuf>,
+    /// Label of the progress bar.
+    pub label: String,
+}
+
+/// Seeded RNG for one purpose (`stream`) of a run.
+fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(stream);
+    r
+}
+
+fn progress_bar(cfg: &TrainConfig, epochs: usize) -> ProgressBar {
+    if !cfg.progress {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(epochs as u64);
+    let style = ProgressStyle::with_template(
+        "{prefix:>18} [{elapsed_precise}] {bar:25} epoch {pos}/{len} ETA {eta} {msg}",
+    )
+    .expect("valid template");
+    pb.set_style(style);
+    pb.set_prefix(cfg.label.clone());
+    pb
+}
+
+/// A CSV log, one line per epoch.
+struct CsvLog {
+    file: Option<(std::fs::File, PathBuf)>,
+}
+
+impl CsvLog {
+    fn create(path: Option<&Path>, header: &str) -> Result<Self> {
+        let Some(path) = path else {
+            return Ok(Self { file: None });
+        };
+        let err = |e: std::io::Error| AgentError::File {
+            path: path.display().to_string(),
+            message: format!("cannot write CSV log: {e}"),
+        };
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(err)?;
+        }
+        let mut f = std::fs::File::create(path).map_err(err)?;
+        writeln!(f, "{header}").map_err(err)?;
+        Ok(Self {
+            file: Some((f, path.to_path_buf())),
+        })
+    }
+
+    fn line(&mut self, line: &str) -> Result<()> {
+        if let Some((f, path)) = &mut self.file {
+            writeln!(f, "{line}").map_err(|e| AgentError::File {
+                path: path.display().to_string(),
+                message: format!("cannot write CSV log: {e}"),
+            })?;
+        }
+        Ok(())
+    }
+}
+
+/// Mean squared error of the decoder on a dataset (no dropout).
+pub fn decoder_mse(decoder: &Decoder, ds: &Dataset) -> Result<f64> {
+    if ds.is_empty() {
+        return Err(AgentError::Invalid("empty validation set".into()));
+    }
+    let idx: Vec<usize> = (0..ds.len()).collect();
+    let mut sum = 0.0f64;
+    for chunk in idx.chunks(EVAL_BATCH) {
+        let pred = decoder.predict(&ds.pose_batch(chunk)?)?;
+        let err = (pred - ds.image_batch(chunk)?)?.sqr()?.sum_all()?;
+        sum += err.to_scalar::<f32>()? as f64;
+    }
+    Ok(sum / (ds.len() * crate::dataset::IMAGE_SHAPE.iter().product::<usize>()) as f64)
+}
+
+/// Trains a fresh decoder on `train`, validating on `val` after every epoch.
+pub fn train_decoder(
+    train: &Dataset,
+    val: &Dataset,
+    cfg: &TrainConfig,
+) -> Result<(Decoder, TrainingSummary)> {
+    if train.is_empty() {
+        return Err(AgentError::Invalid("empty training set".into()));
+    }
+    let spec = cfg.spec;
+    let start = Instant::now();
+    let decoder = Decoder::new(&mut rng(cfg.seed, 1))?;
+    let mut opt = Adam::new(decoder.params().vars(), spec.decoder_lr);
+    let sched = StepLr {
+        base: spec.decoder_lr,
+        step_size: spec.lr_step,
+        gamma: spec.lr_gamma,
+    };
+    let (mut shuffle, mut dropout) = (rng(cfg.seed, 2), rng(cfg.seed, 3));
+    let mut log = CsvLog::create(cfg.csv.as_deref(), "epoch,lr,train_mse,val_mse,seconds")?;
+    let pb = progress_bar(cfg, spec.decoder_epochs);
+    let mut idx: Vec<usize> = (0..train.len()).collect();
+    let (mut train_loss, mut val_loss) = (f64::NAN, f64::NAN);
+    for epoch in 0..spec.decoder_epochs {
+        let lr = sched.lr(epoch);
+        opt.set_lr(lr);
+        idx.shuffle(&mut shuffle);
+        let mut sum = 0.0f64;
+        for batch in idx.chunks(spec.batch) {
+            let (mu, img) = (train.pose_batch(batch)?, train.image_batch(batch)?);
+            let loss = decoder_step(&decoder, &mut opt, &mu, &img, &mut dropout)?;
+            sum += loss as f64 * batch.len() as f64;
+        }
+        train_loss = sum / train.len() as f64;
+        val_loss = if val.is_empty() {
+            f64::NAN
+        } else {
+            decoder_mse(&decoder, val)?
+        };
+        let secs = start.elapsed().as_secs_f64();
+        log.line(&format!(
+            "{},{lr:e},{train_loss:.6},{val_loss:.6},{secs:.1}",
+            epoch + 1
+        ))?;
+        pb.set_message(format!("loss {train_loss:.5} val {val_loss:.5}"));
+        pb.inc(1);
+    }
+    pb.finish();
+    let summary = TrainingSummary {
+        profile: cfg.profile,
+        seed: cfg.seed,
+        epochs: spec.decoder_epochs,
+        train_samples: train.len(),
+        val_samples: val.len(),
+        final_train_loss: train_loss,
+        final_val_loss: val_loss,
+        val_accuracy: None,
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    Ok((decoder, summary))
+}
+
+/// Samples of several datasets addressed as `(dataset, sample)` pairs.
+fn gather(sets: &[Dataset], idx: &[(usize, usize)]) -> Result<(Tensor, Tensor)> {
+    let mut images = Vec::with_capacity(idx.len());
+    for &(d, i) in idx {
+        images.push(sets[d].image_batch(&[i])?);
+    }
+    let labels: Vec<u32> = idx.iter().map(|&(d, _)| sets[d].class as u32).collect();
+    Ok((
+        Tensor::cat(&images, 0)?,
+        Tensor::from_vec(labels, idx.len(), &Device::Cpu)?,
+    ))
+}
+
+/// Cross-entropy and accuracy of the classifier over several datasets.
+pub fn classifier_eval(classifier: &Classifier, sets: &[Dataset]) -> Result<(f64, f64)> {
+    let idx: Vec<(usize, usize)> = sets
+        .iter()
+        .enumerate()
+        .flat_map(|(d, s)| (0..s.len()).map(move |i| (d, i)))
+        .collect();
+    if idx.is_empty() {
+        return Err(AgentError::Invalid("empty validation set".into()));
+    }
+    let (mut loss, mut correct) = (0.0f64, 0usize);
+    for chunk in idx.chunks(EVAL_BATCH) {
+        let (x, y) = gather(sets, chunk)?;
+        let logits = classifier.logits(&x)?;
+        let l = candle_nn::loss::cross_entropy(&logits, &y)?.to_scalar::<f32>()?;
+        loss += l as f64 * chunk.len() as f64;
+        let pred = logits.argmax(1)?.to_vec1::<u32>()?;
+        let truth = y.to_vec1::<u32>()?;
+        correct += pred.iter().zip(&truth).filter(|(a, b)| a == b).count();
+    }
+    Ok((loss / idx.len() as f64, correct as f64 / idx.len() as f64))
+}
+
+/// Trains a fresh classifier over the worlds of `train` (dataset `i` must
+/// have class `i`), stopping at 100% validation accuracy or after the
+/// profile's maximum number of epochs.
+pub fn train_classifier(
+    train: &[Dataset],
+    val: &[Dataset],
+    cfg: &TrainConfig,
+) -> Result<(Classifier, TrainingSummary)> {
+    for (i, d) in train.iter().chain(val).enumerate() {
+        if d.class != i % train.len() {
+            return Err(AgentError::Invalid(format!(
+                "dataset of `{}` has class {}, expected {}",
+                d.world,
+                d.class,
+                i % train.len()
+            )));
+        }
+    }
+    if val.len() != train.len() {
+        return Err(AgentError::Invalid(
+            "one validation set per world is needed".into(),
+        ));
+    }
+    let spec = cfg.spec;
+    let start = Instant::now();
+    let classifier = Classifier::new(train.len(), &mut rng(cfg.seed, 11))?;
+    let mut opt = Sgd::new(
+        classifier.params().vars(),
+        spec.classifier_lr,
+        spec.classifier_momentum,
+    );
+    let mut shuffle = rng(cfg.seed, 12);
+    let mut idx: Vec<(usize, usize)> = train
+        .iter()
+        .enumerate()
+        .flat_map(|(d, s)| (0..s.len()).map(move |i| (d, i)))
+        .collect();
+    if idx.is_empty() {
+        return Err(AgentError::Invalid("empty training set".into()));
+    }
+    let mut log = CsvLog::create(
+        cfg.csv.as_deref(),
+        "epoch,train_loss,val_loss,val_accuracy,seconds",
+    )?;
+    let pb = progress_bar(cfg, spec.classifier_max_epochs);
+    let (mut train_loss, mut val_loss, mut acc, mut epochs) = (f64::NAN, f64::NAN, 0.0, 0);
+    for epoch in 0..spec.classifier_max_epochs {
+        idx.shuffle(&mut shuffle);
+        let mut sum = 0.0f64;
+        for batch in idx.chunks(spec.batch) {
+            let (x, y) = gather(train, batch)?;
+            sum += classifier_step(&classifier, &mut opt, &x, &y)? as f64 * batch.len() as f64;
+        }
+        train_loss = sum / idx.len() as f64;
+        (val_loss, acc) = classifier_eval(&classifier, val)?;
+        epochs = epoch + 1;
+        let secs = start.elapsed().as_secs_f64();
+        log.line(&format!(
+            "{epochs},{train_loss:.6},{val_loss:.6},{acc:.6},{secs:.1}"
+        ))?;
+        pb.set_message(format!(
+            "loss {train_loss:.4} val {val_loss:.4} acc {:.2}%",
+            100.0 * acc
+        ));
+        pb.inc(1);
+        if acc >= 1.0 {
+            break;
+        }
+    }
+    pb.finish();
+    let summary = TrainingSummary {
+        profile: cfg.profile,
+        seed: cfg.seed,
+        epochs,
+        train_samples: idx.len(),
+        val_samples: val.iter().map(Dataset::len).sum(),
+        final_train_loss: train_loss,
+        final_val_loss: val_loss,
+        val_accuracy: Some(acc),
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    Ok((classifier, summary))
+}
 
 /// One decoder training step: forward with dropout, MSE against `target`,
 /// backward, optimizer update. Returns the batch loss.
@@ -41,14 +325,69 @@ pub fn classifier_step(
     Ok(loss.to_scalar::<f32>()?)
 }
 
-/// A `(n, ...)` tensor from the rows `idx` of a flat row-major buffer whose
-/// rows have `row` elements.
-pub fn gather_rows(data: &[f32], row: usize, idx: &[usize], dims: &[usize]) -> Result<Tensor> {
-    let mut v = Vec::with_capacity(idx.len() * row);
-    for &i in idx {
-        v.extend_from_slice(&data[i * row..(i + 1) * row]);
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::{SyntheticSource, sample};
+
+    fn cfg() -> TrainConfig {
+        TrainConfig {
+            profile: Profile::Tiny,
+            spec: Profile::Tiny.spec(),
+            seed: 4,
+            progress: false,
+            csv: None,
+            label: "test".into(),
+        }
     }
-    let mut shape = vec![idx.len()];
-    shape.extend_from_slice(dims);
-    Ok(Tensor::from_vec(v, shape, &Device::Cpu)?)
+
+    #[test]
+    fn tiny_decoder_training_lowers_the_loss_and_is_reproducible() {
+        let ds = sample(&SyntheticSource { class: 0 }, 60, 1, None).unwrap();
+        let (train, val) = (ds.slice(0, 40), ds.slice(40, 60));
+        let untrained = decoder_mse(&Decoder::new(&mut rng(4, 1)).unwrap(), &val).unwrap();
+        let dir = std::env::temp_dir().join(format!("aifnav-train-{}", std::process::id()));
+        let csv = dir.join("log.csv");
+        let c = TrainConfig {
+            csv: Some(csv.clone()),
+            ..cfg()
+        };
+
+        let (d, s) = train_decoder(&train, &val, &c).unwrap();
+        assert!(
+            s.final_val_loss < 0.5 * untrained,
+            "val MSE {} vs untrained {untrained}",
+            s.final_val_loss
+        );
+        let lines = std::fs::read_to_string(&csv).unwrap();
+        assert_eq!(lines.lines().count(), 1 + c.spec.decoder_epochs);
+        let (d2, s2) = train_decoder(&train, &val, &cfg()).unwrap();
+        assert_eq!(s.final_val_loss, s2.final_val_loss);
+        let mu = val.pose_batch(&[0]).unwrap();
+        let (a, b) = (d.predict(&mu).unwrap(), d2.predict(&mu).unwrap());
+        assert_eq!(
+            a.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
+            b.flatten_all().unwrap().to_vec1::<f32>().unwrap()
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn tiny_classifier_training_separates_two_worlds() {
+        let sets: Vec<Dataset> = (0..2)
+            .map(|c| sample(&SyntheticSource { class: c }, 30, 2, None).unwrap())
+            .collect();
+        let train: Vec<Dataset> = sets.iter().map(|d| d.slice(0, 20)).collect();
+        let val: Vec<Dataset> = sets.iter().map(|d| d.slice(20, 30)).collect();
+        let untrained = Classifier::new(2, &mut rng(4, 11)).unwrap();
+        let (loss0, _) = classifier_eval(&untrained, &val).unwrap();
+        let mut c = cfg();
+        // A larger step than the thesis' 1e-3 so that 20 samples per class
+        // separate within a few hundred steps; this tests the loop.
+        c.spec.classifier_max_epochs = 40;
+        c.spec.classifier_lr = 0.02;
+        let (_, s) = train_classifier(&train, &val, &c).unwrap();
+        assert!(s.final_val_loss < loss0, "{} vs {loss0}", s.final_val_loss);
+        assert_eq!(s.val_accuracy, Some(1.0));
+    }
 }

@@ -4,6 +4,7 @@ mod args;
 mod bench;
 mod bench_models;
 mod render;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -22,6 +23,8 @@ enum Command {
     /// Benchmarks that print a table (see `aifnav bench --help`).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Train the decoders (one per world) and the context classifier.
+    Train(train::TrainArgs),
 }
 
 /// Runs the parsed command line.
@@ -29,5 +32,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Render(a) => render::run(a),
         Command::Bench(b) => bench::run(b),
+        Command::Train(a) => train::run(a),
     }
 }

@@ -1,0 +1,196 @@
+//! `aifnav train`: sample datasets from the env, train one decoder per world
+//! and the context classifier over all of them, and save a model bank.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use aifnav_agent::checkpoint::{ModelKind, WorldInfo, new_meta};
+use aifnav_agent::dataset::{Dataset, EnvSource, FrameSource, sample};
+use aifnav_agent::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
+use aifnav_agent::profile::Profile;
+use aifnav_agent::training::{TrainConfig, train_classifier, train_decoder};
+use anyhow::Context;
+use clap::Args;
+
+use super::args::load_world;
+use super::render::Quality;
+
+/// Train the decoders (one per world) and the context classifier.
+///
+/// Worlds get class indices in the order given (the thesis: squares = 0,
+/// circles = 1). Models, per-epoch CSV logs and `bank.json` go to `--out`;
+/// an existing bank there is extended (a world's decoder is replaced).
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// World to train on: a built-in name (squares, circles, two_walls) or a
+    /// world file (.toml/.json). Repeat for several worlds.
+    #[arg(long = "world", required = true)]
+    worlds: Vec<String>,
+    /// Training profile: `thesis` (10,000 samples per world, 200 decoder
+    /// epochs, classifier up to 50 epochs; hours), `quick` (3,000 samples,
+    /// 30 epochs, classifier up to 15; minutes) or `tiny` (for smoke tests).
+    #[arg(long, default_value = "quick", value_parser = parse_profile)]
+    profile: Profile,
+    /// Output directory of the model bank.
+    #[arg(long, default_value = "models")]
+    out: PathBuf,
+    /// Whether to train the classifier: `auto` (when two or more worlds are
+    /// given), `yes` or `no`.
+    #[arg(long, value_enum, default_value = "auto")]
+    classifier: Toggle,
+    /// Skip the decoders (e.g. to train only the classifier).
+    #[arg(long)]
+    no_decoders: bool,
+    /// Seed of pose sampling, weight initialisation, shuffling and dropout.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Override the profile's number of decoder epochs.
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Directory of the rendered-dataset cache (safetensors); a second run
+    /// with the same world, size, seed and renderer quality loads instead of
+    /// rendering. Delete it after changing the renderer.
+    #[arg(long, default_value = "data-cache")]
+    cache: PathBuf,
+    /// Do not read or write the dataset cache.
+    #[arg(long)]
+    no_cache: bool,
+    /// Render quality of the training frames.
+    #[arg(long, value_enum, default_value = "default")]
+    quality: Quality,
+    /// Worker threads (rendering and training); default: all cores.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Hide the progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// On / off / automatic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Toggle {
+    /// Decide from the other options.
+    Auto,
+    /// Always.
+    Yes,
+    /// Never.
+    No,
+}
+
+fn parse_profile(s: &str) -> Result<Profile, String> {
+    Profile::parse(s).map_err(|e| e.to_string())
+}
+
+/// Runs `aifnav train`.
+pub fn run(a: TrainArgs) -> anyhow::Result<()> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = a.threads {
+        pool = pool.num_threads(t.max(1));
+    }
+    let pool = pool.build().context("building the thread pool")?;
+    pool.install(|| train(&a))
+}
+
+fn train(a: &TrainArgs) -> anyhow::Result<()> {
+    let mut spec = a.profile.spec();
+    if let Some(e) = a.epochs {
+        spec.decoder_epochs = e;
+    }
+    let mut sources = Vec::new();
+    for (class, w) in a.worlds.iter().enumerate() {
+        let world = load_world(w).with_context(|| format!("loading world `{w}`"))?;
+        sources.push(EnvSource::new(world, Some(class), a.quality.into())?);
+    }
+    let mut bank = if ModelBank::index_path(&a.out).exists() {
+        ModelBank::load(&a.out).context("extending the existing model bank")?
+    } else {
+        ModelBank::new()
+    };
+    let cache = (!a.no_cache).then_some(a.cache.as_path());
+    let mut splits: Vec<(Dataset, Dataset)> = Vec::new();
+    for src in &sources {
+        let t = std::time::Instant::now();
+        let ds = sample(src, spec.samples_per_world, a.seed, cache)?;
+        let (tr, va) = (
+            ds.slice(0, spec.train_per_world),
+            ds.slice(spec.train_per_world, ds.len()),
+        );
+        eprintln!(
+            "{}: {} train / {} validation samples ({:.1} s)",
+            src.name(),
+            tr.len(),
+            va.len(),
+            t.elapsed().as_secs_f64()
+        );
+        splits.push((tr, va));
+    }
+    let info = |src: &EnvSource| WorldInfo {
+        name: src.name().to_string(),
+        class: src.class(),
+        area: src.area(),
+        fingerprint: src.fingerprint(),
+    };
+    let cfg = |label: String, csv: PathBuf| TrainConfig {
+        profile: a.profile,
+        spec,
+        seed: a.seed,
+        progress: !a.quiet,
+        csv: Some(csv),
+        label,
+    };
+    if !a.no_decoders {
+        for (src, (tr, va)) in sources.iter().zip(&splits) {
+            let csv = a.out.join(format!("decoder-{}.csv", src.name()));
+            let (decoder, summary) =
+                train_decoder(tr, va, &cfg(format!("decoder {}", src.name()), csv))?;
+            println!(
+                "decoder {}: train MSE {:.5}, validation MSE {:.5} ({} epochs, {:.0} s; thesis: 0.0069)",
+                src.name(),
+                summary.final_train_loss,
+                summary.final_val_loss,
+                summary.epochs,
+                summary.seconds
+            );
+            let params = decoder.params().num_elements();
+            bank.insert_decoder(DecoderEntry {
+                model: Arc::new(decoder),
+                meta: new_meta(ModelKind::Decoder, vec![info(src)], params, summary),
+            });
+            // Save after every model so an interrupted run keeps its work.
+            if bank.decoders().is_ok() {
+                bank.save(&a.out)?;
+            }
+        }
+    }
+    let want_classifier = match a.classifier {
+        Toggle::Auto => sources.len() >= 2,
+        Toggle::Yes => true,
+        Toggle::No => false,
+    };
+    if want_classifier {
+        let (tr, va): (Vec<Dataset>, Vec<Dataset>) = splits.into_iter().unzip();
+        let csv = a.out.join("classifier.csv");
+        let (classifier, summary) = train_classifier(&tr, &va, &cfg("classifier".into(), csv))?;
+        println!(
+            "classifier: validation accuracy {:.2}% on {} images, loss {:.4} ({} epochs, {:.0} s; thesis: 100%)",
+            100.0 * summary.val_accuracy.unwrap_or(0.0),
+            summary.val_samples,
+            summary.final_val_loss,
+            summary.epochs,
+            summary.seconds
+        );
+        let params = classifier.params().num_elements();
+        bank.set_classifier(ClassifierEntry {
+            model: Arc::new(classifier),
+            meta: new_meta(
+                ModelKind::Classifier,
+                sources.iter().map(info).collect(),
+                params,
+                summary,
+            ),
+        });
+    }
+    bank.save(&a.out)?;
+    println!("saved the model bank to {}", a.out.display());
+    Ok(())
+}

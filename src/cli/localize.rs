@@ -1,0 +1,88 @@
+//! `aifnav localize`: one localization run (thesis sec. 3.2) with a
+//! per-step table and an optional GIF.
+
+use std::path::PathBuf;
+
+use aifnav::report::animation::RunAnimation;
+use aifnav_agent::Agent;
+use aifnav_env::{Frame, RenderQuality, Renderer, Scene};
+use anyhow::{Context, Result};
+use clap::Args;
+
+use super::args::{AgentArgs, load_models, load_world, parse_xy_yaw, pose_in};
+
+/// Localize from one camera frame by perceptual inference (eqs. 3-4).
+#[derive(Debug, Args)]
+pub struct LocalizeArgs {
+    /// Model bank directory (from `aifnav train` or `aifnav reproduce`).
+    #[arg(long, default_value = "models")]
+    models: PathBuf,
+    /// Built-in world or world file.
+    #[arg(long, default_value = "squares")]
+    world: String,
+    /// True pose `X,Y[,YAW]`: the frame observed is rendered there.
+    #[arg(long, value_parser = parse_xy_yaw, allow_hyphen_values = true)]
+    truth: (f64, f64, Option<f64>),
+    /// Initial belief `X,Y` in metres.
+    #[arg(long, value_parser = parse_xy_yaw, allow_hyphen_values = true, default_value = "0,0")]
+    start: (f64, f64, Option<f64>),
+    /// Number of steps.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    steps: u32,
+    /// Write an animated GIF of camera frame | prediction | error.
+    #[arg(long)]
+    gif: Option<PathBuf>,
+    #[command(flatten)]
+    agent: AgentArgs,
+}
+
+/// Runs `aifnav localize`.
+pub fn run(a: LocalizeArgs) -> Result<()> {
+    let world = load_world(&a.world)?;
+    let bank = load_models(&a.models)?;
+    let mut config = a.agent.resolve()?;
+    if let Some(c) = world.class_index() {
+        config.initial_context = c;
+    }
+    let mut agent = Agent::new(bank.agent_models()?, config)?;
+    let mut scene = Scene::new(&world);
+    let truth = pose_in(&world, a.truth);
+    scene.teleport(truth).context("the true pose")?;
+    let mut renderer = Renderer::new(&scene, RenderQuality::Default);
+    let mut frame = renderer.new_frame();
+    renderer.render(&scene, &truth, &mut frame);
+    agent.reset([a.start.0, a.start.1])?;
+    let mut anim = a.gif.as_ref().map(|_| RunAnimation::new(3));
+    println!(
+        "{:>5} {:>9} {:>9} {:>9} {:>10} {:>12} {:>4}",
+        "step", "belief_x", "belief_y", "error_m", "mse", "F_error", "ctx"
+    );
+    for _ in 0..a.steps {
+        let rec = agent.step_with_truth(&frame, None, [truth.x, truth.y])?;
+        println!(
+            "{:>5} {:>9.3} {:>9.3} {:>9.3} {:>10.5} {:>12.4} {:>4}",
+            rec.step,
+            rec.belief_m[0],
+            rec.belief_m[1],
+            rec.pose_error_m.unwrap_or(f64::NAN),
+            rec.mse,
+            rec.free_energy.energy(),
+            rec.context.active
+        );
+        if let (Some(anim), Some(p)) = (anim.as_mut(), agent.last_prediction()) {
+            anim.push(&frame, &prediction_frame(p)?);
+        }
+    }
+    if let (Some(anim), Some(path)) = (anim, &a.gif) {
+        anim.save(path)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// A `(1, C, H, W)` prediction tensor as an 8-bit frame.
+pub fn prediction_frame(t: &candle_core::Tensor) -> Result<Frame> {
+    let (_, _, h, w) = t.dims4()?;
+    let v = t.flatten_all()?.to_vec1::<f32>()?;
+    Frame::from_chw_f32(w, h, &v).context("prediction shape")
+}

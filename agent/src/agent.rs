@@ -37,6 +37,40 @@
 //! energy (evaluated this step), and with `K > 1` the action follows that
 //! hypothesis' `J^T e_o`. With `K = 1` this is exactly the thesis.
 //!
+//! # Global mode (beyond the thesis)
+//! With [`AgentConfig::mode`] = [`InferenceMode::Global`] the same `step`
+//! runs [`crate::global`]: `K` hypotheses (after [`Agent::reset`] the seeded
+//! low-discrepancy cover of the area; after [`Agent::reset_hypotheses`] the
+//! given beliefs) take one batched Levenberg-Marquardt step on the sensory
+//! free energy of eq. 3 per `step` (one decoder Jacobian call on the `(K, 2)`
+//! batch; one more when the observation changed), with pruning and
+//! resampling by free energy. The reported belief is the lowest-free-energy
+//! hypothesis, with its Laplace covariance ([`crate::uncertainty`], the
+//! calibration of the active decoder from [`AgentConfig::calibration`]) and
+//! 95% ellipse. Hypothesis records hold the free energy at the *updated*
+//! belief (LM evaluates it to accept the step).
+//!
+//! Navigation from anywhere: the goal image is first localized by the same
+//! multi-hypothesis inference ([`GlobalConfig::goal_steps`] steps, cached
+//! per goal image and decoder), giving the goal pose `mu_g`. The belief
+//! `mu` is inferred from the observation alone (eq. 3): in pose space the
+//! goal needs no image attractor in the belief, which is what drags the
+//! thesis' belief away from the robot. The action keeps the free-energy rule
+//! of eq. 6, `a_dot = -J^T (o - g(mu_d)) / Sigma_o`, for the desired belief
+//! `mu_d = mu + clip(mu_g - mu)` (the pose-space attractor, at most
+//! [`GlobalConfig::max_move_m`] metres from `mu`), evaluated as a
+//! Gauss-Newton step: linearising the observation about the belief,
+//! `o - g(mu_d) ~ J (mu - mu_d)`, and preconditioning by
+//! `(J^T J / Sigma_o)^-1` gives `Delta a = mu_d - mu = clip(mu_g - mu)`. So
+//! the robot moves along the straight line from its belief to the goal's,
+//! `max_move_m` per step, and stops at the goal. It is integrated as eq. 7
+//! with `dt = 1`: `a += Delta a` (clipped to the action bounds) in
+//! `Absolute` mode, the offset `Delta a` (clipped to `max_delta`) in `Delta`
+//! mode. For the first [`GlobalConfig::settle_steps`] steps `Delta a = 0`
+//! (perception first). Every commanded move also shifts all hypotheses by
+//! the same amount before the next step (the motion prediction of a Bayes
+//! filter), so they track the robot.
+//!
 //! # Non-finite guard
 //! A hypothesis whose free energy, rate or new belief is not finite keeps its
 //! previous belief and is listed in [`Health::nonfinite_hypotheses`]; a
@@ -56,7 +90,11 @@ use serde::{Deserialize, Serialize};
 use crate::context::ContextMemory;
 use crate::error::{AgentError, Result};
 use crate::free_energy::{self, FreeEnergy, FreeEnergyParams, is_finite2};
+use crate::gauss_newton;
+use crate::global::{self, GlobalConfig, InferenceMode, MultiHypothesis};
+use crate::hypotheses::Cover;
 use crate::models::{ContextModel, GenerativeModel};
+use crate::uncertainty::{self, Calibration, Ellipse, Mat2};
 
 /// How the action of eqs. 6-7 is handed to the world.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -93,6 +131,16 @@ pub struct AgentConfig {
     pub max_delta: f64,
     /// Decoder used without a classifier, and index of the decoder bank.
     pub initial_context: usize,
+    /// The inference: `thesis` (default) or `global`.
+    pub mode: InferenceMode,
+    /// Parameters of the `global` mode.
+    pub global: GlobalConfig,
+    /// Noise models of the Laplace covariance: none (uncalibrated), one for
+    /// every decoder, or one per decoder (index = context).
+    pub calibration: Vec<Calibration>,
+    /// Thesis mode: also report the Laplace covariance (one more Jacobian
+    /// call per step). The global mode always reports it.
+    pub uncertainty: bool,
 }
 
 impl Default for AgentConfig {
@@ -108,6 +156,10 @@ impl Default for AgentConfig {
             action_bounds: [0.0, 1.0],
             max_delta: 1.0,
             initial_context: 0,
+            mode: InferenceMode::Thesis,
+            global: GlobalConfig::default(),
+            calibration: Vec::new(),
+            uncertainty: false,
         }
     }
 }
@@ -116,6 +168,49 @@ impl AgentConfig {
     /// The thesis appendix A (same as `Default`).
     pub fn thesis() -> Self {
         Self::default()
+    }
+
+    /// The `global` mode with default [`GlobalConfig`] (the thesis' scalars
+    /// otherwise; `Sigma_o` only scales the reported free energy there).
+    pub fn global() -> Self {
+        Self::default().with_mode(InferenceMode::Global)
+    }
+
+    /// Sets the inference mode.
+    #[must_use]
+    pub fn with_mode(mut self, mode: InferenceMode) -> Self {
+        self.mode = mode;
+        self
+    }
+
+    /// Sets the global-mode parameters.
+    #[must_use]
+    pub fn with_global(mut self, global: GlobalConfig) -> Self {
+        self.global = global;
+        self
+    }
+
+    /// Sets the noise models (see [`AgentConfig::calibration`]).
+    #[must_use]
+    pub fn with_calibration(mut self, calibration: Vec<Calibration>) -> Self {
+        self.calibration = calibration;
+        self
+    }
+
+    /// Sets whether the thesis mode reports the covariance.
+    #[must_use]
+    pub fn with_uncertainty(mut self, on: bool) -> Self {
+        self.uncertainty = on;
+        self
+    }
+
+    /// The noise model of decoder `context`.
+    pub fn calibration_for(&self, context: usize) -> Calibration {
+        match self.calibration.len() {
+            0 => Calibration::default(),
+            1 => self.calibration[0].clone(),
+            _ => self.calibration.get(context).cloned().unwrap_or_default(),
+        }
     }
 
     /// Sets `Sigma_o`.
@@ -193,7 +288,8 @@ impl AgentConfig {
 
     /// Checks every value: variances and `dt` finite and `> 0`, `beta`
     /// finite and `>= 0`, `memory >= 1`, finite bounds with `lo < hi`,
-    /// `max_delta` finite and `> 0`.
+    /// `max_delta` finite and `> 0`, the global parameters and every
+    /// calibration.
     pub fn validate(&self) -> Result<()> {
         self.params().validate()?;
         if self.memory == 0 {
@@ -210,6 +306,10 @@ impl AgentConfig {
                 "max_delta must be finite and > 0, got {}",
                 self.max_delta
             )));
+        }
+        self.global.validate()?;
+        for c in &self.calibration {
+            c.validate()?;
         }
         Ok(())
     }
@@ -404,6 +504,10 @@ pub struct HypothesisRecord {
     pub pose_error_m: Option<f64>,
     /// `false` when the update was non-finite and discarded.
     pub finite: bool,
+    /// Global mode: replaced by a fresh cover point this step (`belief` is
+    /// the new point).
+    #[serde(default)]
+    pub resampled: bool,
 }
 
 /// The context part of a step record.
@@ -468,6 +572,17 @@ pub struct StepRecord {
     pub hypotheses: Vec<HypothesisRecord>,
     /// What was discarded as non-finite.
     pub health: Health,
+    /// Laplace posterior covariance of `belief_m`, metres^2 (global mode
+    /// always; thesis mode with [`AgentConfig::uncertainty`]); `None` when
+    /// `J^T J` is singular.
+    #[serde(default)]
+    pub covariance_m: Option<Mat2>,
+    /// The 95% ellipse of `covariance_m` around `belief_m`.
+    #[serde(default)]
+    pub ellipse_95: Option<Ellipse>,
+    /// Global mode with a goal: the goal image's own localization, metres.
+    #[serde(default)]
+    pub goal_belief_m: Option<[f64; 2]>,
 }
 
 /// The free-energy agent (see the module docs).
@@ -483,6 +598,31 @@ pub struct Agent {
     context: usize,
     steps: usize,
     prediction: Option<Tensor>,
+    global: GlobalState,
+}
+
+/// The goal image's own localization (global mode), cached per goal image
+/// and decoder.
+#[derive(Debug, Clone)]
+struct GoalEstimate {
+    image: Vec<f32>,
+    context: usize,
+    belief: [f64; 2],
+}
+
+/// State of the global mode between steps.
+#[derive(Debug, Clone, Default)]
+struct GlobalState {
+    /// The hypotheses under LM descent, and the decoder they were built on;
+    /// `None` until the first step after a reset.
+    mh: Option<(MultiHypothesis, usize)>,
+    /// Start from the seeded cover (after [`Agent::reset`]) instead of the
+    /// given beliefs (after [`Agent::reset_hypotheses`]).
+    from_cover: bool,
+    /// The commanded move of the last step, normalised: the motion
+    /// prediction applied to every hypothesis before the next step.
+    pending_shift: [f64; 2],
+    goal: Option<GoalEstimate>,
 }
 
 impl std::fmt::Debug for Agent {
@@ -541,6 +681,13 @@ impl Agent {
                 models.decoders[i].image_shape()
             )));
         }
+        let nc = config.calibration.len();
+        if nc > 1 && nc != models.decoders.len() {
+            return Err(AgentError::Invalid(format!(
+                "{nc} calibrations for {} decoders (give 0, 1 or one per decoder)",
+                models.decoders.len()
+            )));
+        }
         if config.initial_context >= models.decoders.len() {
             return Err(AgentError::Invalid(format!(
                 "initial_context {} but only {} decoders",
@@ -576,14 +723,25 @@ impl Agent {
             context,
             steps: 0,
             prediction: None,
+            global: GlobalState::default(),
         })
     }
 
     /// Starts a run: one belief at `belief_m` (metres) and the action at the
     /// same position (the thesis starts `mu` and `a` at the true start pose);
     /// empties the context memory.
+    ///
+    /// Global mode: the beliefs are the `K` points of the seeded cover
+    /// ([`GlobalConfig::hypotheses`], [`GlobalConfig::seed`]), whatever
+    /// `belief_m` is; only the action starts at `belief_m`.
     pub fn reset(&mut self, belief_m: [f64; 2]) -> Result<()> {
-        self.reset_hypotheses(&[belief_m], belief_m)
+        self.reset_hypotheses(&[belief_m], belief_m)?;
+        if self.config.mode == InferenceMode::Global {
+            let g = &self.config.global;
+            self.mu = Cover::new(g.seed).take(g.hypotheses);
+            self.global.from_cover = true;
+        }
+        Ok(())
     }
 
     /// Starts a run with `K >= 1` belief hypotheses (metres) and the action
@@ -612,6 +770,7 @@ impl Agent {
         self.context = self.config.initial_context;
         self.steps = 0;
         self.prediction = None;
+        self.global = GlobalState::default();
         Ok(())
     }
 
@@ -696,6 +855,23 @@ impl Agent {
             }
         }
         let decoder = Arc::clone(&self.models.decoders[context]);
+        let context_record = |ratios| ContextRecord {
+            active: context,
+            switched: context != previous,
+            label,
+            probabilities: probabilities.clone(),
+            ratios,
+        };
+        if self.config.mode == InferenceMode::Global {
+            return self.step_global(
+                decoder.as_ref(),
+                &o,
+                goal,
+                truth_m,
+                (context, memory, &context_record),
+                health,
+            );
+        }
 
         // Eqs. 3-5 and 4.
         let eval = free_energy::evaluate(
@@ -754,6 +930,7 @@ impl Agent {
                     mse: eval.mse[i],
                     pose_error_m: truth_m.map(|t| (belief_m[0] - t[0]).hypot(belief_m[1] - t[1])),
                     finite: finite(i),
+                    resampled: false,
                 }
             })
             .collect();
@@ -762,6 +939,14 @@ impl Agent {
             .as_ref()
             .map(ContextMemory::ratios)
             .unwrap_or_default();
+        // Optional Laplace covariance at the reported belief (not part of the
+        // thesis update: one more Jacobian call).
+        let covariance_m = if self.config.uncertainty {
+            let (lin, _) = gauss_newton::linearise(decoder.as_ref(), &[mu[best]], &o)?;
+            self.covariance_m(context, &lin[0])
+        } else {
+            None
+        };
 
         // Commit.
         self.mu = mu;
@@ -782,16 +967,223 @@ impl Agent {
             goal_mse: eval.goal_mse.as_ref().map(|g| g[best]),
             pose_error_m: h.pose_error_m,
             action,
-            context: ContextRecord {
-                active: context,
-                switched: context != previous,
-                label,
-                probabilities,
-                ratios,
-            },
+            context: context_record(ratios),
+            health,
+            ellipse_95: covariance_m.and_then(|c| uncertainty::ellipse(h.belief_m, c, 0.95)),
+            covariance_m,
+            goal_belief_m: None,
+            hypotheses,
+        })
+    }
+
+    /// The calibrated Laplace covariance (metres^2) of a fit by decoder
+    /// `context`.
+    fn covariance_m(&self, context: usize, lin: &gauss_newton::Linearisation) -> Option<Mat2> {
+        let n = self.shape.iter().product();
+        self.config
+            .calibration_for(context)
+            .covariance(lin, n)
+            .map(|c| uncertainty::to_metres(c, &self.models.area))
+    }
+
+    /// One step of the global mode (see [`crate::global`] and the module
+    /// docs): works on copies and commits them at the end.
+    fn step_global(
+        &mut self,
+        decoder: &dyn GenerativeModel,
+        o: &Tensor,
+        goal: Option<&Goal>,
+        truth_m: Option<[f64; 2]>,
+        (context, memory, context_record): (
+            usize,
+            Option<ContextMemory>,
+            &dyn Fn(Vec<f64>) -> ContextRecord,
+        ),
+        mut health: Health,
+    ) -> Result<StepRecord> {
+        let gcfg = self.config.global;
+        let n: usize = self.shape.iter().product();
+        let mut state = self.global.clone();
+        // The hypotheses: continue, or (after a reset or a context switch)
+        // start from the cover or the current beliefs. The motion prediction
+        // of the last commanded move shifts them and relinearises on `o`.
+        let mut mh = match state.mh.take() {
+            Some((mut mh, c)) if c == context => {
+                if state.pending_shift != [0.0, 0.0] {
+                    mh.shift(decoder, state.pending_shift, o)?;
+                }
+                mh
+            }
+            _ => {
+                let shifted: Vec<[f64; 2]> = self
+                    .mu
+                    .iter()
+                    .map(|m| [m[0] + state.pending_shift[0], m[1] + state.pending_shift[1]])
+                    .collect();
+                let initial = (!state.from_cover || self.steps > 0).then_some(shifted.as_slice());
+                MultiHypothesis::new(decoder, o, &gcfg, initial)?
+            }
+        };
+        state.pending_shift = [0.0, 0.0];
+        let prior = mh.state().beliefs().to_vec();
+
+        // The goal's own localization, once per goal image and decoder.
+        if let Some(g) = goal {
+            let image = g.image().flatten_all()?.to_vec1::<f32>()?;
+            let cached = state
+                .goal
+                .as_ref()
+                .is_some_and(|e| e.context == context && e.image == image);
+            if !cached {
+                let gm = global::localize(decoder, g.image(), &gcfg, gcfg.goal_steps)?;
+                state.goal = Some(GoalEstimate {
+                    image,
+                    context,
+                    belief: gm.best_belief(),
+                });
+            }
+        } else {
+            state.goal = None;
+        }
+
+        // Perception: one batched LM step on eq. 3's free energy (no goal
+        // attractor: the goal acts through the action only).
+        let multi = mh.step(decoder, o)?;
+        let best = mh.best();
+        let st = mh.state();
+        let mu = st.beliefs().to_vec();
+        let lins = st.linearisations();
+        let fe = |sq: f64| FreeEnergy::from_squared_errors(sq, None, n, &self.params);
+        for (i, l) in lins.iter().enumerate() {
+            if !(l.is_finite() && is_finite2(mu[i])) {
+                health.nonfinite_hypotheses.push(i);
+            }
+        }
+
+        // The action (see the module docs, "Global mode").
+        let mut next_action = self.action;
+        let mut goal_belief_m = None;
+        let action = match (&state.goal, goal) {
+            (Some(est), Some(_)) => {
+                goal_belief_m = Some(self.denormalize(est.belief));
+                let (a, action, shift) = self.global_action(est.belief, mu[best], &gcfg);
+                next_action = a;
+                state.pending_shift = shift;
+                Some(action)
+            }
+            _ => None,
+        };
+        let goal_mse = match goal {
+            Some(g) => {
+                let e = g.image().broadcast_sub(&st.predictions()[best])?;
+                Some(
+                    e.sqr()?
+                        .sum_all()?
+                        .to_dtype(DType::F64)?
+                        .to_scalar::<f64>()?
+                        / n as f64,
+                )
+            }
+            None => None,
+        };
+
+        let hypotheses: Vec<HypothesisRecord> = (0..mu.len())
+            .map(|i| {
+                let belief_m = self.denormalize(mu[i]);
+                HypothesisRecord {
+                    prior: prior[i],
+                    belief: mu[i],
+                    belief_m,
+                    free_energy: fe(lins[i].sq_error),
+                    mse: lins[i].sq_error / n as f64,
+                    pose_error_m: truth_m.map(|t| (belief_m[0] - t[0]).hypot(belief_m[1] - t[1])),
+                    finite: !health.nonfinite_hypotheses.contains(&i),
+                    resampled: multi.resampled.contains(&i),
+                }
+            })
+            .collect();
+        let covariance_m = self.covariance_m(context, &lins[best]);
+        let prediction = st.predictions()[best].clone();
+        let ratios = memory
+            .as_ref()
+            .map(ContextMemory::ratios)
+            .unwrap_or_default();
+
+        // Commit.
+        self.mu = mu;
+        self.best = best;
+        self.action = next_action;
+        self.memory = memory;
+        self.context = context;
+        self.prediction = Some(prediction);
+        self.steps += 1;
+        state.mh = Some((mh, context));
+        self.global = state;
+        let h = &hypotheses[best];
+        Ok(StepRecord {
+            step: self.steps,
+            best,
+            belief: h.belief,
+            belief_m: h.belief_m,
+            free_energy: h.free_energy,
+            mse: h.mse,
+            goal_mse,
+            pose_error_m: h.pose_error_m,
+            action,
+            context: context_record(ratios),
+            ellipse_95: covariance_m.and_then(|c| uncertainty::ellipse(h.belief_m, c, 0.95)),
+            covariance_m,
+            goal_belief_m,
             health,
             hypotheses,
         })
+    }
+
+    /// Global-mode action toward the localized goal `goal` from the belief
+    /// `belief` (both normalised): the next absolute action state, the
+    /// action, and the commanded move (normalised) for the motion
+    /// prediction. See the module docs, "Global mode".
+    fn global_action(
+        &self,
+        goal: [f64; 2],
+        belief: [f64; 2],
+        gcfg: &GlobalConfig,
+    ) -> ([f64; 2], AgentAction, [f64; 2]) {
+        let (w, h) = self.models.area.extent();
+        let mut d = [goal[0] - belief[0], goal[1] - belief[1]];
+        // Perception first: no move until the belief has settled.
+        if self.steps < gcfg.settle_steps {
+            d = [0.0, 0.0];
+        }
+        let len_m = (d[0] * w).hypot(d[1] * h);
+        if len_m > gcfg.max_move_m {
+            let s = gcfg.max_move_m / len_m;
+            d = [d[0] * s, d[1] * s];
+        }
+        match self.config.action_mode {
+            ActionMode::Absolute => {
+                let [lo, hi] = self.config.action_bounds;
+                let a = [
+                    (self.action[0] + d[0]).clamp(lo, hi),
+                    (self.action[1] + d[1]).clamp(lo, hi),
+                ];
+                let shift = [a[0] - self.action[0], a[1] - self.action[1]];
+                let action = AgentAction::Absolute {
+                    normalised: a,
+                    target_m: self.denormalize(a),
+                };
+                (a, action, shift)
+            }
+            ActionMode::Delta => {
+                let m = self.config.max_delta;
+                let d = [d[0].clamp(-m, m), d[1].clamp(-m, m)];
+                let action = AgentAction::Delta {
+                    normalised: d,
+                    offset_m: [d[0] * w, d[1] * h],
+                };
+                (self.action, action, d)
+            }
+        }
     }
 
     /// Eq. 7 in the configured mode, from a finite `a_dot`: the next

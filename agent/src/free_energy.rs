@@ -176,7 +176,7 @@ fn squared_norms(e: &Tensor) -> Result<Vec<f64>> {
 }
 
 /// Checks that an image batch has `1` or `k` rows of `shape`.
-fn check_images(what: &str, t: &Tensor, k: usize, shape: [usize; 3]) -> Result<()> {
+pub(crate) fn check_images(what: &str, t: &Tensor, k: usize, shape: [usize; 3]) -> Result<()> {
     let d = t.dims();
     if d.len() != 4 || d[1..] != shape || (d[0] != 1 && d[0] != k) {
         return Err(AgentError::Invalid(format!(

@@ -14,9 +14,12 @@ pub mod classifier;
 pub mod dataset;
 pub mod decoder;
 pub mod error;
+pub mod free_energy;
+pub mod gauss_newton;
+pub mod global;
+pub mod hypotheses;
 pub mod init;
 pub mod layers;
-pub mod free_energy;
 pub mod model_bank;
 pub mod models;
 pub mod ops;
@@ -24,6 +27,7 @@ pub mod optim;
 pub mod profile;
 pub mod safetensors_io;
 pub mod training;
+pub mod uncertainty;
 
 pub use agent::{
     ActionMode, Agent, AgentAction, AgentConfig, AgentModels, ContextRecord, Goal, Health,
@@ -32,4 +36,6 @@ pub use agent::{
 pub use context::ContextMemory;
 pub use error::{AgentError, Result};
 pub use free_energy::{FreeEnergy, FreeEnergyParams};
+pub use global::{GlobalConfig, InferenceMode};
+pub use uncertainty::{Calibration, Ellipse};
 pub use models::{ContextModel, GenerativeModel};

@@ -304,7 +304,7 @@ pub fn decoder_step(
     rng: &mut ChaCha8Rng,
 ) -> Result<f32> {
     let pred = decoder.forward_t(mu, Some(rng))?;
-    let loss = (pred - target)?.sqr()?.mean_all()?;
+    let loss = crate::ops::mse::mse(&pred, target)?;
     let grads = loss.backward()?;
     opt.step(&grads)?;
     Ok(loss.to_scalar::<f32>()?)

@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use super::bias_relu::{add_bias_grad, add_into, bias_act, masked_grad};
 use super::gemm::{MatRef, matmul};
 use super::im2col::{Patch, col2im_add, im2col};
-use super::{chunk_len, cpu_slice, storage_slice, threads};
+use super::{chunk_len, cpu_slice, storage_slice, threads, with_scratch};
 
 /// Shape of a convolution: input `(batch, c_in, h, w)`, weight
 /// `(c_out, c_in, k, k)`, output `(batch, c_out, oh, ow)`.
@@ -109,21 +109,22 @@ pub fn forward(s: &ConvSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: b
     out.par_chunks_mut(cl * ol)
         .zip(x.par_chunks(cl * il))
         .for_each(|(oc, xc)| {
-            let mut col = vec![0.0f32; rows * plane];
-            for (o, xs) in oc.chunks_mut(ol).zip(xc.chunks(il)) {
-                im2col(&p, xs, &mut col);
-                matmul(
-                    o,
-                    s.c_out,
-                    plane,
-                    rows,
-                    MatRef::rows(w, rows),
-                    MatRef::rows(&col, plane),
-                    false,
-                    gt,
-                );
-                bias_act(o, bias, plane, relu);
-            }
+            with_scratch(rows * plane, 0, |col, _| {
+                for (o, xs) in oc.chunks_mut(ol).zip(xc.chunks(il)) {
+                    im2col(&p, xs, col);
+                    matmul(
+                        o,
+                        s.c_out,
+                        plane,
+                        rows,
+                        MatRef::rows(w, rows),
+                        MatRef::rows(&*col, plane),
+                        false,
+                        gt,
+                    );
+                    bias_act(o, bias, plane, relu);
+                }
+            });
         });
     out
 }
@@ -169,50 +170,50 @@ pub fn backward(
             } else {
                 Vec::new()
             };
-            let mut g = vec![0.0f32; ol];
-            let mut col = vec![0.0f32; rows * plane];
-            let n0 = ci * cl;
-            let n1 = (n0 + cl).min(s.batch);
-            for n in n0..n1 {
-                masked_grad(
-                    &grad[n * ol..(n + 1) * ol],
-                    &res[n * ol..(n + 1) * ol],
-                    relu,
-                    &mut g,
-                );
-                if need.b {
-                    add_bias_grad(&g, plane, &mut db);
-                }
-                if need.w {
-                    im2col(&p, &x[n * il..(n + 1) * il], &mut col);
-                    // dW (c_out x rows) += g (c_out x plane) * col^T
-                    matmul(
-                        &mut dw,
-                        s.c_out,
-                        rows,
-                        plane,
-                        MatRef::rows(&g, plane),
-                        MatRef::rows_t(&col, plane),
-                        true,
-                        gt,
+            with_scratch(ol, rows * plane, |g, col| {
+                let n0 = ci * cl;
+                let n1 = (n0 + cl).min(s.batch);
+                for n in n0..n1 {
+                    masked_grad(
+                        &grad[n * ol..(n + 1) * ol],
+                        &res[n * ol..(n + 1) * ol],
+                        relu,
+                        g,
                     );
+                    if need.b {
+                        add_bias_grad(&*g, plane, &mut db);
+                    }
+                    if need.w {
+                        im2col(&p, &x[n * il..(n + 1) * il], col);
+                        // dW (c_out x rows) += g (c_out x plane) * col^T
+                        matmul(
+                            &mut dw,
+                            s.c_out,
+                            rows,
+                            plane,
+                            MatRef::rows(&*g, plane),
+                            MatRef::rows_t(&*col, plane),
+                            true,
+                            gt,
+                        );
+                    }
+                    if let Some(dxc) = dxc.as_deref_mut() {
+                        // dcol (rows x plane) = W^T * g, then scatter back.
+                        matmul(
+                            col,
+                            rows,
+                            plane,
+                            s.c_out,
+                            MatRef::rows_t(w, rows),
+                            MatRef::rows(&*g, plane),
+                            false,
+                            gt,
+                        );
+                        let off = (n - n0) * il;
+                        col2im_add(&p, &*col, &mut dxc[off..off + il]);
+                    }
                 }
-                if let Some(dxc) = dxc.as_deref_mut() {
-                    // dcol (rows x plane) = W^T * g, then scatter back.
-                    matmul(
-                        &mut col,
-                        rows,
-                        plane,
-                        s.c_out,
-                        MatRef::rows_t(w, rows),
-                        MatRef::rows(&g, plane),
-                        false,
-                        gt,
-                    );
-                    let off = (n - n0) * il;
-                    col2im_add(&p, &col, &mut dxc[off..off + il]);
-                }
-            }
+            });
             (dw, db)
         })
         .collect();

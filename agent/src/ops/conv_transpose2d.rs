@@ -9,7 +9,7 @@ use super::bias_relu::{add_bias_grad, add_into, bias_act, masked_grad};
 use super::conv2d::{ApplyOp3, Grads, Need};
 use super::gemm::{MatRef, matmul};
 use super::im2col::{Patch, col2im_add, im2col};
-use super::{chunk_len, cpu_slice, storage_slice, threads};
+use super::{chunk_len, cpu_slice, storage_slice, threads, with_scratch};
 
 /// Shape of a transposed convolution: input `(batch, c_in, h, w)`, weight
 /// `(c_in, c_out, k, k)` (PyTorch's and candle's layout), output
@@ -92,22 +92,23 @@ pub fn forward(s: &ConvTSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: 
     out.par_chunks_mut(cl * ol)
         .zip(x.par_chunks(cl * il))
         .for_each(|(oc, xc)| {
-            let mut col = vec![0.0f32; rows * hw];
-            for (o, xs) in oc.chunks_mut(ol).zip(xc.chunks(il)) {
-                // col (rows x hw) = W^T (rows x c_in) * x (c_in x hw)
-                matmul(
-                    &mut col,
-                    rows,
-                    hw,
-                    s.c_in,
-                    MatRef::rows_t(w, rows),
-                    MatRef::rows(xs, hw),
-                    false,
-                    gt,
-                );
-                col2im_add(&p, &col, o);
-                bias_act(o, bias, oplane, relu);
-            }
+            with_scratch(rows * hw, 0, |col, _| {
+                for (o, xs) in oc.chunks_mut(ol).zip(xc.chunks(il)) {
+                    // col (rows x hw) = W^T (rows x c_in) * x (c_in x hw)
+                    matmul(
+                        col,
+                        rows,
+                        hw,
+                        s.c_in,
+                        MatRef::rows_t(w, rows),
+                        MatRef::rows(xs, hw),
+                        false,
+                        gt,
+                    );
+                    col2im_add(&p, &*col, o);
+                    bias_act(o, bias, oplane, relu);
+                }
+            });
         });
     out
 }
@@ -153,53 +154,53 @@ pub fn backward(
             } else {
                 Vec::new()
             };
-            let mut g = vec![0.0f32; ol];
-            let mut col = vec![0.0f32; rows * hw];
-            let n0 = ci * cl;
-            let n1 = (n0 + cl).min(s.batch);
-            for n in n0..n1 {
-                masked_grad(
-                    &grad[n * ol..(n + 1) * ol],
-                    &res[n * ol..(n + 1) * ol],
-                    relu,
-                    &mut g,
-                );
-                if need.b {
-                    add_bias_grad(&g, oplane, &mut db);
-                }
-                if !(need.w || need.x) {
-                    continue;
-                }
-                // dcol (rows x hw) = im2col(g)
-                im2col(&p, &g, &mut col);
-                if need.w {
-                    // dW (c_in x rows) += x (c_in x hw) * dcol^T
-                    matmul(
-                        &mut dw,
-                        s.c_in,
-                        rows,
-                        hw,
-                        MatRef::rows(&x[n * il..(n + 1) * il], hw),
-                        MatRef::rows_t(&col, hw),
-                        true,
-                        gt,
+            with_scratch(ol, rows * hw, |g, col| {
+                let n0 = ci * cl;
+                let n1 = (n0 + cl).min(s.batch);
+                for n in n0..n1 {
+                    masked_grad(
+                        &grad[n * ol..(n + 1) * ol],
+                        &res[n * ol..(n + 1) * ol],
+                        relu,
+                        g,
                     );
+                    if need.b {
+                        add_bias_grad(&*g, oplane, &mut db);
+                    }
+                    if !(need.w || need.x) {
+                        continue;
+                    }
+                    // dcol (rows x hw) = im2col(g)
+                    im2col(&p, &*g, col);
+                    if need.w {
+                        // dW (c_in x rows) += x (c_in x hw) * dcol^T
+                        matmul(
+                            &mut dw,
+                            s.c_in,
+                            rows,
+                            hw,
+                            MatRef::rows(&x[n * il..(n + 1) * il], hw),
+                            MatRef::rows_t(&*col, hw),
+                            true,
+                            gt,
+                        );
+                    }
+                    if let Some(dxc) = dxc.as_deref_mut() {
+                        // dx (c_in x hw) = W (c_in x rows) * dcol
+                        let off = (n - n0) * il;
+                        matmul(
+                            &mut dxc[off..off + il],
+                            s.c_in,
+                            hw,
+                            rows,
+                            MatRef::rows(w, rows),
+                            MatRef::rows(&*col, hw),
+                            false,
+                            gt,
+                        );
+                    }
                 }
-                if let Some(dxc) = dxc.as_deref_mut() {
-                    // dx (c_in x hw) = W (c_in x rows) * dcol
-                    let off = (n - n0) * il;
-                    matmul(
-                        &mut dxc[off..off + il],
-                        s.c_in,
-                        hw,
-                        rows,
-                        MatRef::rows(w, rows),
-                        MatRef::rows(&col, hw),
-                        false,
-                        gt,
-                    );
-                }
-            }
+            });
             (dw, db)
         })
         .collect();

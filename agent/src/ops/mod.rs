@@ -18,6 +18,7 @@ pub mod gemm;
 pub mod im2col;
 pub mod linear;
 pub mod maxpool;
+pub mod mse;
 
 use candle_core::{CpuStorage, Layout, Storage, Tensor};
 
@@ -96,4 +97,36 @@ pub(crate) mod tests_util {
             "{what}: max error {err} > {tol} * {scale}"
         );
     }
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<(Vec<f32>, Vec<f32>)> =
+        const { std::cell::RefCell::new((Vec::new(), Vec::new())) };
+}
+
+/// Runs `f` with two per-thread scratch buffers of at least `a` and `b`
+/// elements (contents unspecified). Reusing them avoids a fresh allocation,
+/// page faults and zeroing of the im2col buffers in every call.
+pub(crate) fn with_scratch<R>(
+    a: usize,
+    b: usize,
+    f: impl FnOnce(&mut [f32], &mut [f32]) -> R,
+) -> R {
+    SCRATCH.with(|s| {
+        // A nested call on the same thread (not done by these kernels) gets
+        // fresh buffers instead of a borrow panic.
+        match s.try_borrow_mut() {
+            Ok(mut guard) => {
+                let (x, y) = &mut *guard;
+                if x.len() < a {
+                    x.resize(a, 0.0);
+                }
+                if y.len() < b {
+                    y.resize(b, 0.0);
+                }
+                f(&mut x[..a], &mut y[..b])
+            }
+            Err(_) => f(&mut vec![0.0; a], &mut vec![0.0; b]),
+        }
+    })
 }

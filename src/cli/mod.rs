@@ -2,6 +2,7 @@
 
 mod args;
 mod bench;
+mod bench_env;
 mod bench_models;
 mod render;
 mod train;

@@ -9,6 +9,20 @@
 //! The same buffer also collects, for one-sample-per-pixel rendering, the
 //! polygon's horizontal extent at each row centre.
 
+/// `floor` for `x >= 0` without a libm call (the baseline x86-64 target
+/// has no rounding instruction).
+#[inline]
+fn floor_pos(x: f32) -> f32 {
+    (x as i32) as f32
+}
+
+/// `ceil` for `x >= 0`.
+#[inline]
+fn ceil_pos(x: f32) -> f32 {
+    let t = (x as i32) as f32;
+    if t < x { t + 1.0 } else { t }
+}
+
 /// Per-row interval of touched cells (`lo > hi` when empty).
 #[derive(Debug, Clone, Copy)]
 struct Interval {
@@ -45,6 +59,8 @@ pub struct Coverage {
     /// Row extents at the row centres for point sampling: `[min x, max x]`.
     centre_x: Vec<[f32; 2]>,
     rows: (usize, usize),
+    /// One row of coverage values (scratch of `drain`).
+    alphas: Vec<f32>,
 }
 
 impl Coverage {
@@ -60,6 +76,7 @@ impl Coverage {
             up: vec![Interval::EMPTY; height],
             centre_x: vec![[f32::INFINITY, f32::NEG_INFINITY]; height],
             rows: (usize::MAX, 0),
+            alphas: vec![0.0; stride],
         }
     }
 
@@ -129,7 +146,7 @@ impl Coverage {
         let ye = b[1].min(h);
         let mut x = (a[0] + (ys - a[1]) * dxdy).clamp(0.0, w);
         let r0 = ys as usize;
-        let r1 = (ye.ceil() as usize).min(self.height);
+        let r1 = (ceil_pos(ye) as usize).min(self.height);
         self.rows.0 = self.rows.0.min(r0);
         self.rows.1 = self.rows.1.max(r1);
         for r in r0..r1 {
@@ -140,9 +157,9 @@ impl Coverage {
             let xnext = (x + dxdy * dy).clamp(0.0, w);
             let d = dy * dir;
             let (x0, x1) = if x < xnext { (x, xnext) } else { (xnext, x) };
-            let x0f = x0.floor();
+            let x0f = floor_pos(x0);
             let x0i = x0f as i32;
-            let x1c = x1.ceil();
+            let x1c = ceil_pos(x1);
             let x1i = x1c as i32;
             let line = &mut self.cells[r * self.stride..(r + 1) * self.stride];
             let i0 = x0i as usize;
@@ -183,11 +200,11 @@ impl Coverage {
         }
     }
 
-    /// Visits the coverage row by row as runs (edge pixels one by one,
-    /// interiors as whole spans), then clears what it read. `visit(row,
-    /// x0, x1, alpha)` gets pixels `x0..x1` of `row`, all covered by `alpha`; it
-    /// is called for non-zero coverage only.
-    pub fn drain(&mut self, mut visit: impl FnMut(usize, usize, usize, f32)) {
+    /// Visits the coverage row by row, then clears what it read:
+    /// `visit(row, x0, alphas)` gets the covered fraction of pixels
+    /// `x0..x0 + alphas.len()` (the row's edge cells by prefix sum, the
+    /// interior between them as the constant running sum).
+    pub fn drain(&mut self, mut visit: impl FnMut(usize, usize, &[f32])) {
         let (r0, r1) = self.rows;
         self.rows = (usize::MAX, 0);
         if r0 >= r1 {
@@ -219,26 +236,25 @@ impl Coverage {
                 }
             };
             let line = &mut self.cells[r * self.stride..(r + 1) * self.stride];
+            let alphas = &mut self.alphas;
             let mut acc = 0.0f32;
             let mut next = iv[0].lo;
             for v in &iv[..count] {
                 if v.lo > next {
                     let alpha = acc.abs().min(1.0);
-                    let (x0, x1) = (next.min(wi) as usize, v.lo.min(wi) as usize);
-                    if alpha > 1e-5 && x1 > x0 {
-                        visit(r, x0, x1, alpha);
-                    }
+                    alphas[next as usize..v.lo as usize].fill(alpha);
                 }
                 for x in v.lo..=v.hi {
                     let c = &mut line[x as usize];
                     acc += *c;
                     *c = 0.0;
-                    let alpha = acc.abs().min(1.0);
-                    if x < wi && alpha > 1e-5 {
-                        visit(r, x as usize, x as usize + 1, alpha);
-                    }
+                    alphas[x as usize] = acc.abs().min(1.0);
                 }
                 next = v.hi + 1;
+            }
+            let (x0, x1) = (iv[0].lo.min(wi) as usize, next.min(wi) as usize);
+            if x1 > x0 {
+                visit(r, x0, &alphas[x0..x1]);
             }
         }
     }
@@ -297,9 +313,9 @@ mod tests {
             c.line(poly[i], poly[(i + 1) % poly.len()]);
         }
         let mut out = vec![0.0; w * h];
-        c.drain(|r, x0, x1, a| {
-            for x in x0..x1 {
-                out[r * w + x] += a;
+        c.drain(|r, x0, a| {
+            for (k, &a) in a.iter().enumerate() {
+                out[r * w + x0 + k] += a;
             }
         });
         assert!(c.cells.iter().all(|&v| v == 0.0), "buffer not cleared");

@@ -66,9 +66,9 @@ impl PipelineFilter {
     }
 }
 
-/// Filters three colour planes (`w * h` each, values 0-255) in place with
-/// `filter` (none: unfiltered) and writes them rounded into HWC bytes.
-/// `tmp` holds one plane.
+/// Filters three colour planes (`w * h` each, values 0-255) with `filter`
+/// (none: unfiltered) and writes them rounded into HWC bytes. `tmp` holds
+/// one plane. The vertical pass is fused with the rounding.
 pub fn finish(
     planes: &mut [f32],
     tmp: &mut [f32],
@@ -78,66 +78,104 @@ pub fn finish(
     out: &mut [u8],
 ) {
     let n = w * h;
-    if let Some(f) = filter {
-        for plane in planes.chunks_exact_mut(n) {
-            filter_plane(plane, tmp, w, h, f);
+    for (c, plane) in planes.chunks_exact_mut(n).enumerate().take(3) {
+        match filter {
+            Some(f) if w >= 2 && h >= 2 => {
+                horizontal(plane, tmp, w, f.ax);
+                vertical_into(tmp, out, c, w, h, f.ay);
+            }
+            Some(f) => {
+                // Degenerate sizes: the plain per-axis loops.
+                filter_plane(plane, tmp, w, h, f);
+                store(plane, out, c);
+            }
+            None => store(plane, out, c),
         }
-    }
-    let (r, rest) = planes.split_at(n);
-    let (g, b) = rest.split_at(n);
-    for (i, px) in out.chunks_exact_mut(3).enumerate().take(n) {
-        px[0] = quantise(r[i]);
-        px[1] = quantise(g[i]);
-        px[2] = quantise(b[i]);
     }
 }
 
 #[inline]
 fn quantise(v: f32) -> u8 {
-    (v.clamp(0.0, 255.0) + 0.5) as u8
+    // Clamp by comparisons (no NaN handling) and round by the 2^23 trick:
+    // adding 2^23 leaves round(v) in the low mantissa bits, so no
+    // (saturating) float-to-int conversion runs.
+    let v = if v > 0.0 { v } else { 0.0 };
+    let v = if v < 255.0 { v } else { 255.0 };
+    ((v + 8_388_608.0).to_bits() & 0xff) as u8
+}
+
+fn store(plane: &[f32], out: &mut [u8], c: usize) {
+    for (o, &v) in out[c..].iter_mut().step_by(3).zip(plane) {
+        *o = quantise(v);
+    }
+}
+
+/// `[a, 1-2a, a]` along rows into `dst`, truncated and renormalised at the
+/// ends (`w >= 2`).
+fn horizontal(src: &[f32], dst: &mut [f32], w: usize, a: f32) {
+    let m = 1.0 - 2.0 * a;
+    let edge = 1.0 / (a + m);
+    for (s, d) in src.chunks_exact(w).zip(dst.chunks_exact_mut(w)) {
+        d[0] = (m * s[0] + a * s[1]) * edge;
+        for (o, t) in d[1..w - 1].iter_mut().zip(s.windows(3)) {
+            *o = m * t[1] + a * (t[0] + t[2]);
+        }
+        d[w - 1] = (m * s[w - 1] + a * s[w - 2]) * edge;
+    }
+}
+
+/// `[a, 1-2a, a]` along columns of `src`, rounded into channel `c` of the
+/// HWC bytes (`h >= 2`).
+fn vertical_into(src: &[f32], out: &mut [u8], c: usize, w: usize, h: usize, a: f32) {
+    let m = 1.0 - 2.0 * a;
+    let edge = 1.0 / (a + m);
+    for y in 0..h {
+        let cur = &src[y * w..(y + 1) * w];
+        let o = &mut out[3 * y * w..3 * (y + 1) * w];
+        let o = o[c..].iter_mut().step_by(3);
+        if y == 0 || y == h - 1 {
+            let nb = if y == 0 {
+                &src[w..2 * w]
+            } else {
+                &src[(y - 1) * w..y * w]
+            };
+            for ((o, &v), &u) in o.zip(cur).zip(nb) {
+                *o = quantise((m * v + a * u) * edge);
+            }
+        } else {
+            let up = &src[(y - 1) * w..y * w];
+            let dn = &src[(y + 1) * w..(y + 2) * w];
+            for (((o, &v), &u), &d) in o.zip(cur).zip(up).zip(dn) {
+                *o = quantise(m * v + a * (u + d));
+            }
+        }
+    }
 }
 
 fn filter_plane(p: &mut [f32], tmp: &mut [f32], w: usize, h: usize, f: &PipelineFilter) {
-    // Horizontal pass into tmp.
-    let (a, m) = (f.ax, 1.0 - 2.0 * f.ax);
-    let edge = 1.0 / (a + m);
-    for (src, dst) in p.chunks_exact(w).zip(tmp.chunks_exact_mut(w)) {
-        if w == 1 {
-            dst[0] = src[0];
-            continue;
+    let at = |x: usize, y: usize| y * w + x;
+    for y in 0..h {
+        for x in 0..w {
+            let (mut s, mut wsum) = ((1.0 - 2.0 * f.ax) * p[at(x, y)], 1.0 - 2.0 * f.ax);
+            for nx in [x.wrapping_sub(1), x + 1] {
+                if nx < w {
+                    s += f.ax * p[at(nx, y)];
+                    wsum += f.ax;
+                }
+            }
+            tmp[at(x, y)] = s / wsum;
         }
-        dst[0] = (m * src[0] + a * src[1]) * edge;
-        for x in 1..w - 1 {
-            dst[x] = m * src[x] + a * (src[x - 1] + src[x + 1]);
-        }
-        dst[w - 1] = (m * src[w - 1] + a * src[w - 2]) * edge;
-    }
-    // Vertical pass back into p.
-    let (a, m) = (f.ay, 1.0 - 2.0 * f.ay);
-    let edge = 1.0 / (a + m);
-    if h == 1 {
-        p[..w].copy_from_slice(&tmp[..w]);
-        return;
     }
     for y in 0..h {
-        let row = &mut p[y * w..(y + 1) * w];
-        let c = &tmp[y * w..(y + 1) * w];
-        if y == 0 {
-            let d = &tmp[w..2 * w];
-            for x in 0..w {
-                row[x] = (m * c[x] + a * d[x]) * edge;
+        for x in 0..w {
+            let (mut s, mut wsum) = ((1.0 - 2.0 * f.ay) * tmp[at(x, y)], 1.0 - 2.0 * f.ay);
+            for ny in [y.wrapping_sub(1), y + 1] {
+                if ny < h {
+                    s += f.ay * tmp[at(x, ny)];
+                    wsum += f.ay;
+                }
             }
-        } else if y == h - 1 {
-            let u = &tmp[(y - 1) * w..y * w];
-            for x in 0..w {
-                row[x] = (m * c[x] + a * u[x]) * edge;
-            }
-        } else {
-            let u = &tmp[(y - 1) * w..y * w];
-            let d = &tmp[(y + 1) * w..(y + 2) * w];
-            for x in 0..w {
-                row[x] = m * c[x] + a * (u[x] + d[x]);
-            }
+            p[at(x, y)] = s / wsum;
         }
     }
 }

@@ -139,11 +139,16 @@ pub struct Raster {
     w: usize,
     h: usize,
     cov: Coverage,
-    /// Premultiplied colour (0-255) and alpha per pixel.
-    px: Vec<[f32; 4]>,
+    /// Coverage alpha per pixel (the premultiplied colour is in `image`).
+    alpha: Vec<f32>,
+    /// Inverse depths of the current span (scratch).
+    inv: Vec<f32>,
+    /// A row of full coverage (point sampling).
+    ones: Vec<f32>,
     /// Inverse depth of the front-most fragment per pixel (0: none).
     depth: Vec<f32>,
-    /// Three colour planes for filtering, plus one scratch plane.
+    /// Three premultiplied colour planes (0-255), composited in place and
+    /// then filtered; plus one scratch plane.
     image: Vec<f32>,
     tmp: Vec<f32>,
     cam_verts: Vec<[f32; 3]>,
@@ -164,7 +169,9 @@ impl Raster {
             w,
             h,
             cov: Coverage::new(w, h),
-            px: vec![[0.0; 4]; w * h],
+            alpha: vec![0.0; w * h],
+            inv: vec![0.0; w],
+            ones: vec![1.0; w],
             depth: vec![0.0; w * h],
             image: vec![0.0; 3 * w * h],
             tmp: vec![0.0; w * h],
@@ -196,7 +203,8 @@ impl Raster {
         filter: Option<&PipelineFilter>,
         out: &mut Frame,
     ) {
-        self.px.fill([0.0; 4]);
+        self.image.fill(0.0);
+        self.alpha.fill(0.0);
         self.depth.fill(0.0);
         let c = Cam::new(cam);
         self.collect(model, &c);
@@ -223,12 +231,16 @@ impl Raster {
             };
             let l =
                 std::array::from_fn::<f32, 3, _>(|i| gf * ground[i] + (1.0 - gf) * background[i]);
-            for x in y * self.w..(y + 1) * self.w {
-                let p = self.px[x];
-                let t = 1.0 - p[3];
-                r[x] = p[0] + t * l[0];
-                g[x] = p[1] + t * l[1];
-                b[x] = p[2] + t * l[2];
+            let row = y * self.w..(y + 1) * self.w;
+            let a = &self.alpha[row.clone()];
+            for (plane, lc) in [
+                (&mut r[row.clone()], l[0]),
+                (&mut g[row.clone()], l[1]),
+                (&mut b[row], l[2]),
+            ] {
+                for (v, &a) in plane.iter_mut().zip(a) {
+                    *v += (1.0 - a) * lc;
+                }
             }
         }
         finish(
@@ -490,41 +502,59 @@ impl Raster {
     /// Drains the coverage buffer into the colour buffer with the depth test.
     fn composite(&mut self, rgb: [f32; 3], d: &Depth, antialias: bool) {
         let w = self.w;
-        let px = &mut self.px;
-        let depth = &mut self.depth;
-        let colour = [rgb[0], rgb[1], rgb[2], 1.0];
-        let mut span = |r: usize, x0: usize, x1: usize, alpha: f32| {
-            let alpha = if alpha > 0.9999 { 1.0 } else { alpha };
+        let n = w * self.h;
+        let (pr, rest) = self.image.split_at_mut(n);
+        let (pg, pb) = rest.split_at_mut(n);
+        let (pa, depth, inv) = (&mut self.alpha, &mut self.depth, &mut self.inv);
+        let mut span = |r: usize, x0: usize, alphas: &[f32]| {
+            let x1 = x0 + alphas.len();
             let y = r as f32 + 0.5;
-            let mut cr = [0.0f32; MAX_DEPTH_PLANES];
-            for i in 0..d.n {
-                cr[i] = d.b[i] * y + d.c[i];
+            let inv = &mut inv[..x1 - x0];
+            // Entry inverse depth: min over the planes of their positive
+            // values, clamped to the mesh's range (branch-free, vectorisable).
+            let x0f = x0 as f32 + 0.5;
+            let (a, c) = (d.a[0], d.b[0] * y + d.c[0]);
+            for (k, v) in inv.iter_mut().enumerate() {
+                let p = a * (x0f + k as f32) + c;
+                *v = if p > 0.0 { p } else { f32::INFINITY };
             }
-            let row_px = &mut px[r * w + x0..r * w + x1];
-            let row_d = &mut depth[r * w + x0..r * w + x1];
-            for (k, (p, wd)) in row_px.iter_mut().zip(row_d.iter_mut()).enumerate() {
-                let x = (x0 + k) as f32 + 0.5;
-                let mut inv = f32::INFINITY;
-                for i in 0..d.n {
-                    let v = d.a[i] * x + cr[i];
-                    inv = inv.min(if v > 0.0 { v } else { f32::INFINITY });
+            for i in 1..d.n {
+                let (a, c) = (d.a[i], d.b[i] * y + d.c[i]);
+                for (k, v) in inv.iter_mut().enumerate() {
+                    let p = a * (x0f + k as f32) + c;
+                    *v = v.min(if p > 0.0 { p } else { f32::INFINITY });
                 }
-                inv = inv.clamp(d.lo, d.hi);
-                let (s, t) = if inv > *wd {
-                    *wd = inv;
-                    (alpha, 1.0 - alpha)
-                } else {
-                    ((1.0 - p[3]) * alpha, 1.0)
-                };
-                for ch in 0..4 {
-                    p[ch] = s * colour[ch] + t * p[ch];
-                }
+            }
+            for v in inv.iter_mut() {
+                *v = v.clamp(d.lo, d.hi);
+            }
+            let range = r * w + x0..r * w + x1;
+            let it = pr[range.clone()]
+                .iter_mut()
+                .zip(&mut pg[range.clone()])
+                .zip(&mut pb[range.clone()])
+                .zip(&mut pa[range.clone()])
+                .zip(&mut depth[range])
+                .zip(inv.iter().zip(alphas));
+            for (((((vr, vg), vb), va), wd), (&iv, &alpha)) in it {
+                let alpha = if alpha > 0.9999 { 1.0 } else { alpha };
+                // Nearer: over what is there; else under it.
+                let over = iv > *wd && alpha > 0.0;
+                let s = if over { alpha } else { (1.0 - *va) * alpha };
+                let t = if over { 1.0 - alpha } else { 1.0 };
+                *vr = s * rgb[0] + t * *vr;
+                *vg = s * rgb[1] + t * *vg;
+                *vb = s * rgb[2] + t * *vb;
+                *va = s + t * *va;
+                *wd = if over { iv } else { *wd };
             }
         };
         if antialias {
             self.cov.drain(&mut span);
         } else {
-            self.cov.drain_centres(|r, x0, x1| span(r, x0, x1, 1.0));
+            let ones = &self.ones;
+            self.cov
+                .drain_centres(|r, x0, x1| span(r, x0, &ones[..x1 - x0]));
         }
     }
 }

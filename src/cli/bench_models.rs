@@ -35,17 +35,37 @@ pub struct ModelsArgs {
     train_iters: usize,
 }
 
-/// Median wall time in ms of `iters` runs of `f` after one warm-up run.
-fn median_ms(iters: usize, mut f: impl FnMut() -> anyhow::Result<()>) -> anyhow::Result<f64> {
+/// Nanoseconds this thread has spent on a CPU (Linux schedstat), if known.
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+/// A timing: median wall ms and mean on-CPU ms of the calling thread.
+#[derive(Debug, Clone, Copy)]
+struct Timing {
+    wall: f64,
+    cpu: Option<f64>,
+}
+
+/// Times `iters` runs of `f` after one warm-up run.
+fn time_ms(iters: usize, mut f: impl FnMut() -> anyhow::Result<()>) -> anyhow::Result<Timing> {
     f()?;
     let mut t = Vec::with_capacity(iters);
+    let cpu0 = thread_cpu_ns();
     for _ in 0..iters.max(1) {
         let s = Instant::now();
         f()?;
         t.push(s.elapsed().as_secs_f64() * 1e3);
     }
+    let cpu = cpu0
+        .zip(thread_cpu_ns())
+        .map(|(a, b)| (b - a) as f64 / 1e6 / iters.max(1) as f64);
     t.sort_by(f64::total_cmp);
-    Ok(t[t.len() / 2])
+    Ok(Timing {
+        wall: t[t.len() / 2],
+        cpu,
+    })
 }
 
 fn uniform(rng: &mut ChaCha8Rng, dims: &[usize]) -> anyhow::Result<Tensor> {
@@ -78,18 +98,22 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
     let mu64 = uniform(&mut rng, &[64, 2])?;
     let e64 = uniform(&mut rng, &[64, 3, 80, 80])?;
 
-    let fwd1 = median_ms(a.iters, || Ok(decoder.predict(&mu1).map(drop)?))?;
-    let vjp1 = median_ms(a.iters, || Ok(decoder.vjp(&mu1, &e1).map(drop)?))?;
-    let jac1 = median_ms(a.iters, || Ok(decoder.jacobian(&mu1).map(drop)?))?;
+    let fwd1 = time_ms(a.iters, || Ok(decoder.predict(&mu1).map(drop)?))?;
+    let vjp1 = time_ms(a.iters, || Ok(decoder.vjp(&mu1, &e1).map(drop)?))?;
+    let jac1 = time_ms(a.iters, || Ok(decoder.jacobian(&mu1).map(drop)?))?;
     let it64 = a.iters.div_ceil(10);
-    let fwd64 = median_ms(it64, || Ok(decoder.predict(&mu64).map(drop)?))? / 64.0;
-    let vjp64 = median_ms(it64, || Ok(decoder.vjp(&mu64, &e64).map(drop)?))? / 64.0;
+    let per = |t: Timing| Timing {
+        wall: t.wall / 64.0,
+        cpu: t.cpu.map(|c| c / 64.0),
+    };
+    let fwd64 = per(time_ms(it64, || Ok(decoder.predict(&mu64).map(drop)?))?);
+    let vjp64 = per(time_ms(it64, || Ok(decoder.vjp(&mu64, &e64).map(drop)?))?);
 
     let mu200 = uniform(&mut rng, &[200, 2])?;
     let img200 = uniform(&mut rng, &[200, 3, 80, 80])?;
     let mut adam = Adam::new(decoder.params().vars(), 1e-3);
     let mut drop_rng = ChaCha8Rng::seed_from_u64(1);
-    let train = median_ms(a.train_iters, || {
+    let train = time_ms(a.train_iters, || {
         decoder_step(&decoder, &mut adam, &mu200, &img200, &mut drop_rng)?;
         Ok(())
     })?;
@@ -98,16 +122,20 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
     let labels: Vec<u32> = (0..200).map(|i| (i % 2) as u32).collect();
     let labels = Tensor::from_vec(labels, 200, &Device::Cpu)?;
     let mut sgd = Sgd::new(classifier.params().vars(), 1e-3, 0.9);
-    let ctrain = median_ms(a.train_iters, || {
+    let ctrain = time_ms(a.train_iters, || {
         classifier_step(&classifier, &mut sgd, &img200, &labels)?;
         Ok(())
     })?;
 
     println!(
-        "aifnav bench models ({} thread(s); median wall time)",
+        "aifnav bench models ({} thread(s)); wall: median wall time; cpu: mean time the \
+         thread spent on a CPU (= wall on an idle machine; 1 thread only)",
         a.threads
     );
-    println!("{:<44} {:>10} {:>10}", "measurement", "ms", "target");
+    println!(
+        "{:<44} {:>10} {:>10} {:>10}",
+        "measurement", "wall ms", "cpu ms", "target"
+    );
     let rows = [
         ("decoder forward, batch 1", fwd1, Some(1.0)),
         ("decoder VJP J^T e, batch 1", vjp1, Some(4.0)),
@@ -121,13 +149,17 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
             Some(336.0),
         ),
     ];
-    for (name, ms, target) in rows {
-        let t = target.map_or("-".to_string(), |t| format!("{t:.1}"));
-        println!("{name:<44} {ms:>10.3} {t:>10}");
+    for (name, t, target) in rows {
+        let target = target.map_or("-".to_string(), |t| format!("{t:.1}"));
+        let cpu = match t.cpu {
+            Some(c) if a.threads == 1 => format!("{c:.3}"),
+            _ => "-".to_string(),
+        };
+        println!("{name:<44} {:>10.3} {cpu:>10} {target:>10}", t.wall);
     }
-    println!("forward_b1_ms: {fwd1:.3}");
-    println!("vjp_b1_ms: {vjp1:.3}");
-    println!("train_step_b200_ms: {train:.1}");
-    println!("classifier_train_step_b200_ms: {ctrain:.1}");
+    println!("forward_b1_ms: {:.3}", fwd1.wall);
+    println!("vjp_b1_ms: {:.3}", vjp1.wall);
+    println!("train_step_b200_ms: {:.1}", train.wall);
+    println!("classifier_train_step_b200_ms: {:.1}", ctrain.wall);
     Ok(())
 }

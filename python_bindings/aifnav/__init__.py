@@ -21,6 +21,17 @@ Registered ids (all with ``max_episode_steps=100``):
   ``task=...``).
 
 See :class:`aifnav.AifnavEnv` for spaces, rewards and arguments.
+
+The thesis' free-energy agent runs from Python on a model bank written by
+``aifnav train``::
+
+    agent = aifnav.Agent.load("models/", action_mode="absolute")
+    env = gymnasium.make("aifnav/SquaresNav-v0", action_mode="pose")
+    obs, info = env.reset(seed=0)
+    agent.reset(info["pose"][:2])
+    for _ in range(100):
+        record = agent.step(obs)  # dict: belief, free_energy, action, context, ...
+        obs, reward, terminated, truncated, info = env.step(record["env_action"])
 """
 
 from __future__ import annotations
@@ -28,6 +39,7 @@ from __future__ import annotations
 import gymnasium
 
 from aifnav import _core
+from aifnav._core import Agent
 from aifnav.envs import RESET_OPTIONS, AifnavEnv, AifnavVectorEnv
 
 __version__: str = _core.__version__
@@ -63,6 +75,7 @@ def register_envs() -> None:
 register_envs()
 
 __all__ = [
+    "Agent",
     "ENV_IDS",
     "MAX_EPISODE_STEPS",
     "RESET_OPTIONS",

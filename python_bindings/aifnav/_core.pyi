@@ -6,6 +6,7 @@ returned is freshly allocated; the GIL is released while Rust steps or
 renders.
 """
 
+import os
 from collections.abc import Sequence
 from typing import Any, Union
 
@@ -150,3 +151,54 @@ class CoreVectorEnv:
         action_dim)``); the batch is validated before any env moves."""
     def render(self, scale: int = 1) -> list[_Frame]:
         """The frames of every sub-env as :meth:`CoreEnv.render` composes them."""
+
+class Agent:
+    """The thesis' free-energy agent (perceptual and active inference, eqs.
+    3-7, with context switching by a classifier, eqs. 8-9) on a model bank
+    directory written by ``aifnav train`` (``bank.json``, one decoder per
+    world, optionally the classifier)."""
+
+    @staticmethod
+    def load(path: str | os.PathLike[str], **config: Any) -> Agent:
+        """Loads the model bank in ``path`` with the thesis' parameters,
+        overridden by keyword arguments (``sigma_o``, ``sigma_mu``, ``beta``,
+        ``dt``, ``memory``, ``action_mode`` = ``"absolute"`` | ``"delta"``,
+        ``action_bounds``, ``max_delta``, ``initial_context``). Raises
+        ``FileNotFoundError`` (no directory, no ``bank.json``, a missing model
+        file) or ``ValueError`` (corrupt files, bad parameters)."""
+    @property
+    def worlds(self) -> list[str]:
+        """The worlds of the decoders, index = context class."""
+    @property
+    def has_classifier(self) -> bool:
+        """Whether the bank has a context classifier."""
+    @property
+    def frame_shape(self) -> tuple[int, int, int]:
+        """``(height, width, 3)`` of the observations the decoders predict."""
+    @property
+    def area(self) -> tuple[float, float, float, float]:
+        """The area beliefs are normalised over, ``(x_min, x_max, y_min, y_max)``."""
+    @property
+    def belief(self) -> tuple[float, float]:
+        """The reported belief ``(x, y)`` in metres."""
+    def reset(self, belief: _PoseLike | Sequence[_PoseLike], action: _PoseLike | None = None) -> None:
+        """Starts a run with the belief (and action) at ``[x, y]`` metres, or
+        with several hypotheses ``[[x, y], ...]``; empties the context memory."""
+    def step(
+        self,
+        obs: _Frame | dict[str, _Frame],
+        goal: _Frame | None = None,
+        truth: _PoseLike | None = None,
+    ) -> dict[str, Any]:
+        """One step on a camera frame (or a navigation observation dict, whose
+        ``"goal"`` is used when ``goal`` is not given): a dict with ``step``,
+        ``belief``, ``belief_m``, ``free_energy``, ``mse``, ``goal_mse``,
+        ``pose_error_m``, ``action``, ``env_action`` (absolute actions as an
+        env's ``[-1, 1]^2`` pose action, else ``None``), ``context``,
+        ``hypotheses``, ``health``."""
+
+def write_untrained_bank(
+    path: str | os.PathLike[str], worlds: Sequence[str], classifier: bool = True, seed: int = 0
+) -> None:
+    """Writes a model bank of untrained (random, seeded) models for ``worlds``
+    into ``path``; for tests and demos of the loading path only."""

@@ -60,7 +60,7 @@ pub fn extract_action(obj: &Bound<'_, PyAny>, dim: usize) -> PyResult<Vec<f64>> 
     if let Ok(arr) = obj.cast::<PyUntypedArray>() {
         return from_array(arr, &[dim]);
     }
-    let v = extract_numbers(obj)?;
+    let v = extract_numbers(obj, "action")?;
     if v.len() != dim {
         return Err(PyValueError::new_err(format!(
             "action has {} components, expected {dim}",
@@ -84,8 +84,7 @@ pub fn extract_batch(obj: &Bound<'_, PyAny>, n: usize, dim: usize) -> PyResult<V
     }
     let mut out = Vec::with_capacity(n * dim);
     for (i, row) in rows.iter().enumerate() {
-        let v =
-            extract_numbers(row).map_err(|e| PyTypeError::new_err(format!("actions[{i}]: {e}")))?;
+        let v = extract_numbers(row, &format!("actions[{i}]"))?;
         if v.len() != dim {
             return Err(PyValueError::new_err(format!(
                 "actions[{i}] has {} components, expected {dim}",
@@ -120,30 +119,32 @@ fn type_error(obj: &Bound<'_, PyAny>, what: &str) -> PyErr {
     ))
 }
 
-/// A flat sequence of real numbers (no bools, no strings).
-pub fn extract_numbers(obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+/// A flat sequence of real numbers (no bools, no strings); `what` names the
+/// argument in error messages.
+pub fn extract_numbers(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
     if let Ok(arr) = obj.cast::<PyUntypedArray>() {
         let shape = arr.shape().to_vec();
         if shape.len() != 1 {
             return Err(PyValueError::new_err(format!(
-                "expected a 1-d array, got shape {}",
+                "{what}: expected a 1-d array, got shape {}",
                 shape_str(&shape)
             )));
         }
         return from_array(arr, &shape);
     }
-    let items = sequence_items(obj, "action")?;
+    let items = sequence_items(obj, what)?;
     items
         .iter()
         .enumerate()
         .map(|(i, x)| {
             if x.is_instance_of::<pyo3::types::PyBool>() {
                 return Err(PyTypeError::new_err(format!(
-                    "component {i} is a bool, expected a real number"
+                    "{what}: component {i} is a bool, expected a real number"
                 )));
             }
-            x.extract::<f64>()
-                .map_err(|_| PyTypeError::new_err(format!("component {i} is not a real number")))
+            x.extract::<f64>().map_err(|_| {
+                PyTypeError::new_err(format!("{what}: component {i} is not a real number"))
+            })
         })
         .collect()
 }

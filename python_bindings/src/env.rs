@@ -65,12 +65,7 @@ pub fn check_scale(scale: usize) -> PyResult<()> {
 /// A pose from 2 (`x, y`; yaw = the world's start yaw) or 3 (`x, y, yaw`)
 /// numbers.
 pub fn pose_from_py(obj: &Bound<'_, PyAny>, what: &str, start_yaw: f64) -> PyResult<Pose> {
-    let v = extract_numbers(obj).map_err(|e| {
-        PyErr::from_type(
-            e.get_type(obj.py()),
-            format!("{what}: {}", e.value(obj.py())),
-        )
-    })?;
+    let v = extract_numbers(obj, what)?;
     match v[..] {
         [x, y] => Ok(Pose::new(x, y, start_yaw)),
         [x, y, yaw] => Ok(Pose::new(x, y, yaw)),

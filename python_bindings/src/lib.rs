@@ -2,7 +2,8 @@
 //!
 //! The compiled half (`aifnav._core`) of the `aifnav` Python package: thin
 //! pyo3 classes over the Rust env ([`CoreEnv`]), the rayon vector env
-//! ([`CoreVectorEnv`]) and a benchmark helper. The Gymnasium classes
+//! ([`CoreVectorEnv`]), the free-energy agent ([`PyAgent`], `aifnav.Agent`)
+//! and a benchmark helper. The Gymnasium classes
 //! (`aifnav.AifnavEnv`, `aifnav.AifnavVectorEnv`) are pure Python on top of
 //! these (`python_bindings/aifnav/`).
 //!
@@ -19,6 +20,7 @@
 use pyo3::prelude::*;
 
 pub mod action;
+pub mod agent;
 pub mod bench;
 pub mod config;
 pub mod env;
@@ -26,6 +28,7 @@ pub mod errors;
 pub mod info;
 pub mod vector;
 
+pub use agent::PyAgent;
 pub use env::CoreEnv;
 pub use vector::CoreVectorEnv;
 
@@ -33,6 +36,8 @@ pub use vector::CoreVectorEnv;
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreEnv>()?;
+    m.add_class::<PyAgent>()?;
+    m.add_function(wrap_pyfunction!(agent::write_untrained_bank, m)?)?;
     m.add_class::<CoreVectorEnv>()?;
     m.add_function(wrap_pyfunction!(bench::bench_rust_steps, m)?)?;
     m.add_function(wrap_pyfunction!(config::builtin_worlds, m)?)?;

@@ -1,0 +1,405 @@
+//! [`PyAgent`] (`aifnav.Agent`): the free-energy agent of `aifnav-agent` on
+//! a model bank directory written by `aifnav train`.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use aifnav_agent::checkpoint::{ModelKind, TrainingSummary, WorldInfo, new_meta};
+use aifnav_agent::classifier::Classifier;
+use aifnav_agent::decoder::Decoder;
+use aifnav_agent::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
+use aifnav_agent::profile::Profile;
+use aifnav_agent::{Agent, AgentAction, AgentConfig, AgentError, Goal, StepRecord};
+use aifnav_env::{Area, Frame};
+use numpy::prelude::*;
+use numpy::{PyArray3, PyUntypedArray};
+use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::action::extract_numbers;
+use crate::config::load_world;
+use crate::errors::poisoned;
+
+/// Maps an [`AgentError`]: a missing file -> `FileNotFoundError`, other file
+/// or argument problems -> `ValueError`, env errors as in
+/// [`crate::errors::env_err`], tensor failures -> `RuntimeError`.
+pub fn agent_err(e: AgentError) -> PyErr {
+    match e {
+        AgentError::File { ref path, .. } if !Path::new(path).exists() => {
+            PyFileNotFoundError::new_err(e.to_string())
+        }
+        AgentError::File { .. } | AgentError::Invalid(_) => PyValueError::new_err(e.to_string()),
+        AgentError::Env(env) => crate::errors::env_err(env),
+        AgentError::Tensor(_) => PyRuntimeError::new_err(e.to_string()),
+    }
+}
+
+/// A serde value as plain Python objects (dicts, lists, floats, ints,
+/// bools, strings, `None`).
+fn to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    use serde_json::Value;
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => pyo3::types::PyBool::new(py, *b).to_owned().into_any(),
+        Value::Number(n) => match (n.as_i64(), n.as_u64()) {
+            (Some(i), _) => i.into_pyobject(py)?.into_any(),
+            (None, Some(u)) => u.into_pyobject(py)?.into_any(),
+            _ => n.as_f64().unwrap_or(f64::NAN).into_pyobject(py)?.into_any(),
+        },
+        Value::String(s) => s.into_pyobject(py)?.into_any(),
+        Value::Array(a) => {
+            let items = a
+                .iter()
+                .map(|x| to_py(py, x))
+                .collect::<PyResult<Vec<_>>>()?;
+            PyList::new(py, items)?.into_any()
+        }
+        Value::Object(o) => {
+            let d = PyDict::new(py);
+            for (k, x) in o {
+                d.set_item(k, to_py(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+/// An `(h, w, 3)` uint8 array as a [`Frame`].
+fn frame_from_py(obj: &Bound<'_, PyAny>, what: &str, shape: [usize; 3]) -> PyResult<Frame> {
+    let arr = obj.cast::<PyUntypedArray>().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{what} must be a uint8 numpy array of shape {shape:?} (a camera frame)"
+        ))
+    })?;
+    let a = arr.cast::<PyArray3<u8>>().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{what} has dtype {} and {} dimensions, expected a uint8 array of shape {shape:?}",
+            arr.dtype(),
+            arr.ndim()
+        ))
+    })?;
+    if a.shape() != shape {
+        return Err(PyValueError::new_err(format!(
+            "{what} has shape {:?}, the decoders predict {shape:?} (height, width, 3)",
+            a.shape()
+        )));
+    }
+    let bytes: Vec<u8> = a.readonly().as_array().iter().copied().collect();
+    Frame::from_vec(shape[1], shape[0], bytes)
+        .ok_or_else(|| PyValueError::new_err(format!("{what}: bad frame size")))
+}
+
+fn point(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<[f64; 2]> {
+    match extract_numbers(obj, what)?[..] {
+        [x, y] => Ok([x, y]),
+        ref v => Err(PyValueError::new_err(format!(
+            "{what} must be [x, y] in metres, got {} numbers",
+            v.len()
+        ))),
+    }
+}
+
+/// The thesis' free-energy agent (perceptual and active inference, thesis
+/// eqs. 3-7, with context switching by a classifier, eqs. 8-9), on a model
+/// bank directory written by `aifnav train` (`bank.json`, one decoder per
+/// world, optionally the classifier).
+///
+/// ```python
+/// agent = aifnav.Agent.load("models/", action_mode="absolute")
+/// obs, info = env.reset(seed=0)                      # a navigation env
+/// agent.reset(info["pose"][:2])                      # the thesis starts at the true pose
+/// record = agent.step(obs["image"], goal=obs["goal"])
+/// obs, *_ = env.step(record["env_action"])           # pose action mode
+/// ```
+#[pyclass(name = "Agent", module = "aifnav._core", frozen)]
+pub struct PyAgent {
+    agent: Mutex<Agent>,
+    shape: [usize; 3],
+    area: Area,
+    worlds: Vec<String>,
+    classifier: bool,
+}
+
+#[pymethods]
+impl PyAgent {
+    /// Loads the model bank in `path` and builds an agent with the thesis'
+    /// parameters, overridden by keyword arguments (`sigma_o`, `sigma_mu`,
+    /// `beta`, `dt`, `memory`, `action_mode` = `"absolute"` | `"delta"`,
+    /// `action_bounds`, `max_delta`, `initial_context`).
+    ///
+    /// Raises `FileNotFoundError` (no directory, no `bank.json`, a missing
+    /// model file), `ValueError` (corrupt or mismatched files, bad
+    /// parameters), `TypeError` (unknown parameter types).
+    #[staticmethod]
+    #[pyo3(signature = (path, **config))]
+    fn load(py: Python<'_>, path: PathBuf, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let config = match config {
+            Some(c) if !c.is_empty() => {
+                let json: String = py
+                    .import("json")?
+                    .call_method1("dumps", (c,))
+                    .map_err(|e| {
+                        PyTypeError::new_err(format!("agent parameters must be plain values: {e}"))
+                    })?
+                    .extract()?;
+                serde_json::from_str::<AgentConfig>(&json)
+                    .map_err(|e| PyValueError::new_err(format!("agent parameters: {e}")))?
+            }
+            _ => AgentConfig::default(),
+        };
+        if !path.is_dir() {
+            return Err(PyFileNotFoundError::new_err(format!(
+                "model directory {} does not exist (train one with `aifnav train`)",
+                path.display()
+            )));
+        }
+        let index = ModelBank::index_path(&path);
+        if !index.is_file() {
+            return Err(PyFileNotFoundError::new_err(format!(
+                "{} is not a model bank: {} is missing (train one with `aifnav train`)",
+                path.display(),
+                index.display()
+            )));
+        }
+        let (agent, worlds, classifier, area) = py
+            .detach(|| -> Result<_, AgentError> {
+                let bank = ModelBank::load(&path)?;
+                let worlds = bank
+                    .decoders()?
+                    .iter()
+                    .map(|d| d.meta.worlds[0].name.clone())
+                    .collect::<Vec<_>>();
+                let classifier = bank.classifier().is_some();
+                let area = bank.area()?;
+                let agent = Agent::new(bank.agent_models()?, config)?;
+                Ok((agent, worlds, classifier, area))
+            })
+            .map_err(agent_err)?;
+        let [c, h, w] = agent.image_shape();
+        Ok(PyAgent {
+            shape: [h, w, c],
+            area,
+            agent: Mutex::new(agent),
+            worlds,
+            classifier,
+        })
+    }
+
+    /// The worlds of the decoders, index = context class.
+    #[getter]
+    fn worlds(&self) -> Vec<String> {
+        self.worlds.clone()
+    }
+
+    /// Whether the bank has a context classifier (else the context is fixed).
+    #[getter]
+    fn has_classifier(&self) -> bool {
+        self.classifier
+    }
+
+    /// `(height, width, 3)` of the observations the decoders predict.
+    #[getter]
+    fn frame_shape(&self) -> (usize, usize, usize) {
+        (self.shape[0], self.shape[1], self.shape[2])
+    }
+
+    /// The area beliefs are normalised over, `(x_min, x_max, y_min, y_max)`.
+    #[getter]
+    fn area(&self) -> (f64, f64, f64, f64) {
+        let a = self.area.as_array();
+        (a[0], a[1], a[2], a[3])
+    }
+
+    /// The reported belief `[x, y]` in metres.
+    #[getter]
+    fn belief(&self) -> PyResult<(f64, f64)> {
+        let b = self.agent.lock().map_err(|_| poisoned())?.belief_m();
+        Ok((b[0], b[1]))
+    }
+
+    /// Starts a run with the belief (and the action) at `belief` = `[x, y]`
+    /// metres, or with several hypotheses `[[x, y], ...]` (the action then
+    /// starts at `action`, default the first hypothesis). Empties the
+    /// context memory.
+    #[pyo3(signature = (belief, action = None))]
+    fn reset(
+        &self,
+        py: Python<'_>,
+        belief: &Bound<'_, PyAny>,
+        action: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let flat = extract_numbers(belief, "belief");
+        let beliefs: Vec<[f64; 2]> = match flat {
+            Ok(v) if !v.is_empty() => vec![point(belief, "belief")?],
+            _ => {
+                let rows = belief
+                    .try_iter()
+                    .map_err(|_| {
+                        PyTypeError::new_err("belief must be [x, y] or a sequence of [x, y]")
+                    })?
+                    .map(|r| point(&r?, "each belief hypothesis"))
+                    .collect::<PyResult<Vec<_>>>()?;
+                if rows.is_empty() {
+                    return Err(PyValueError::new_err(
+                        "at least one belief hypothesis is needed",
+                    ));
+                }
+                rows
+            }
+        };
+        let action = action.map(|a| point(a, "action")).transpose()?;
+        py.detach(|| {
+            let mut agent = self.agent.lock().map_err(|_| None)?;
+            agent
+                .reset_hypotheses(&beliefs, action.unwrap_or(beliefs[0]))
+                .map_err(Some)
+        })
+        .map_err(|e| e.map_or_else(poisoned, agent_err))
+    }
+
+    /// One step on the camera frame `obs` (`(80, 80, 3)` uint8, or a
+    /// navigation observation dict whose `"goal"` is used when `goal` is not
+    /// given). Without a goal this is perceptual inference (eqs. 3-4) and
+    /// returns no action; with one, active inference (eqs. 5-7).
+    ///
+    /// Returns a dict: `step`, `belief` (normalised) / `belief_m` (metres),
+    /// `free_energy` (`sensory`, `goal`, `log_normaliser`, `total`), `mse`,
+    /// `goal_mse`, `pose_error_m` (with `truth`), `action` (`None`, or
+    /// `{"absolute": {"normalised", "target_m"}}` / `{"delta":
+    /// {"normalised", "offset_m"}}`), `env_action` (absolute actions as the
+    /// `[-1, 1]^2` action of an env in `action_mode="pose"`, else `None`),
+    /// `context` (`active`, `switched`, `label`, `probabilities`, `ratios`),
+    /// `hypotheses` and `health`.
+    #[pyo3(signature = (obs, goal = None, truth = None))]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        obs: &Bound<'py, PyAny>,
+        goal: Option<&Bound<'py, PyAny>>,
+        truth: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (image, goal) = match obs.cast::<PyDict>() {
+            Ok(d) => {
+                let image = d.get_item("image")?.ok_or_else(|| {
+                    PyValueError::new_err("an observation dict needs an \"image\" key")
+                })?;
+                (image, goal.cloned().or(d.get_item("goal")?))
+            }
+            Err(_) => (obs.clone(), goal.cloned()),
+        };
+        let frame = frame_from_py(&image, "obs", self.shape)?;
+        let goal = goal
+            .map(|g| frame_from_py(&g, "goal", self.shape))
+            .transpose()?;
+        let truth = truth.map(|t| point(t, "truth")).transpose()?;
+        let record: StepRecord = py
+            .detach(|| {
+                let goal = goal.as_ref().map(Goal::new).transpose().map_err(Some)?;
+                let mut agent = self.agent.lock().map_err(|_| None)?;
+                match truth {
+                    Some(t) => agent.step_with_truth(&frame, goal.as_ref(), t),
+                    None => agent.step(&frame, goal.as_ref()),
+                }
+                .map_err(Some)
+            })
+            .map_err(|e| e.map_or_else(poisoned, agent_err))?;
+        let value = serde_json::to_value(&record)
+            .map_err(|e| PyRuntimeError::new_err(format!("step record: {e}")))?;
+        let d = to_py(py, &value)?.cast_into::<PyDict>()?;
+        let env_action = match record.action {
+            Some(AgentAction::Absolute { normalised, .. }) => Some(vec![
+                (2.0 * normalised[0] - 1.0).clamp(-1.0, 1.0),
+                (2.0 * normalised[1] - 1.0).clamp(-1.0, 1.0),
+            ]),
+            _ => None,
+        };
+        match env_action {
+            Some(a) => d.set_item(
+                "env_action",
+                numpy::PyArray1::from_vec(py, a.into_iter().map(|x| x as f32).collect()),
+            )?,
+            None => d.set_item("env_action", py.None())?,
+        }
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Agent(worlds={:?}, classifier={}, frame_shape={:?})",
+            self.worlds, self.classifier, self.shape
+        )
+    }
+}
+
+/// Writes a model bank of *untrained* (randomly initialised, seeded) models
+/// for `worlds` into `path`: the decoders, and the classifier when
+/// `classifier` is true. For tests and demos of the loading path only: its
+/// predictions are noise (train real ones with `aifnav train`).
+#[pyfunction]
+#[pyo3(signature = (path, worlds, classifier = true, seed = 0))]
+pub fn write_untrained_bank(
+    py: Python<'_>,
+    path: PathBuf,
+    worlds: Vec<String>,
+    classifier: bool,
+    seed: u64,
+) -> PyResult<()> {
+    if worlds.is_empty() {
+        return Err(PyValueError::new_err("at least one world is needed"));
+    }
+    let loaded = worlds
+        .iter()
+        .map(|w| load_world(w))
+        .collect::<PyResult<Vec<_>>>()?;
+    py.detach(|| -> Result<(), AgentError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let infos: Vec<WorldInfo> = loaded
+            .iter()
+            .enumerate()
+            .map(|(class, w)| WorldInfo {
+                name: w.name().to_string(),
+                class,
+                area: *w.area(),
+                fingerprint: "untrained".into(),
+            })
+            .collect();
+        let summary = TrainingSummary {
+            profile: Profile::Tiny,
+            seed,
+            epochs: 0,
+            train_samples: 0,
+            val_samples: 0,
+            final_train_loss: 0.0,
+            final_val_loss: 0.0,
+            val_accuracy: None,
+            seconds: 0.0,
+        };
+        let mut bank = ModelBank::new();
+        for info in &infos {
+            let decoder = Decoder::new(&mut rng)?;
+            let params = decoder.params().num_elements();
+            bank.insert_decoder(DecoderEntry {
+                model: Arc::new(decoder),
+                meta: new_meta(
+                    ModelKind::Decoder,
+                    vec![info.clone()],
+                    params,
+                    summary.clone(),
+                ),
+            });
+        }
+        if classifier {
+            let c = Classifier::new(infos.len(), &mut rng)?;
+            let params = c.params().num_elements();
+            bank.set_classifier(ClassifierEntry {
+                model: Arc::new(c),
+                meta: new_meta(ModelKind::Classifier, infos, params, summary),
+            });
+        }
+        bank.save(&path)
+    })
+    .map_err(agent_err)
+}

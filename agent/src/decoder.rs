@@ -10,7 +10,6 @@
 //! kernels directly on the weights without building a graph.
 
 use candle_core::{Device, Tensor};
-use rand::RngCore;
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{AgentError, Result};
@@ -20,6 +19,7 @@ use crate::models::GenerativeModel;
 use crate::ops::bias_relu::bias_act;
 use crate::ops::conv_transpose2d::ConvTSpec;
 use crate::ops::conv2d::ConvSpec;
+use crate::ops::dropout::{MaskMul, mask_mul};
 use crate::ops::linear::LinearSpec;
 use crate::ops::storage_slice;
 
@@ -127,8 +127,8 @@ impl Decoder {
             if i == last
                 && let Some(rng) = dropout.as_deref_mut()
             {
-                let mask = dropout_mask(rng, x.dims(), DROPOUT)?;
-                x = (x * mask)?;
+                let op = MaskMul::dropout(rng, x.elem_count(), DROPOUT);
+                x = mask_mul(&x, op)?;
             }
             x = layer.forward_graph(&x, &p[2 * i], &p[2 * i + 1])?;
         }
@@ -161,24 +161,6 @@ impl Decoder {
     fn image_dims(k: usize) -> (usize, usize, usize, usize) {
         (k, IMAGE_SHAPE[0], IMAGE_SHAPE[1], IMAGE_SHAPE[2])
     }
-}
-
-/// A Dropout(p) mask: 0 with probability `p`, else `1 / (1 - p)`.
-pub fn dropout_mask(rng: &mut ChaCha8Rng, dims: &[usize], p: f32) -> Result<Tensor> {
-    let n: usize = dims.iter().product();
-    // Compare raw u32 draws against a threshold: ~4x cheaper than floats.
-    let threshold = (p as f64 * u32::MAX as f64) as u32;
-    let scale = 1.0 / (1.0 - p);
-    let v: Vec<f32> = (0..n)
-        .map(|_| {
-            if rng.next_u32() < threshold {
-                0.0
-            } else {
-                scale
-            }
-        })
-        .collect();
-    Ok(Tensor::from_vec(v, dims, &Device::Cpu)?)
 }
 
 fn check_mu(mu: &Tensor) -> Result<usize> {

@@ -83,11 +83,12 @@ impl Profile {
         };
         match self {
             Profile::Thesis => thesis,
-            // ~3 min per decoder and ~1 min for the classifier on 2 cores.
+            // 735 decoder steps (the reference implementation passed the
+            // thesis' 0.0069 after ~700): ~3-5 min per decoder on 2 cores.
             Profile::Quick => ProfileSpec {
                 samples_per_world: 3_000,
                 train_per_world: 2_100,
-                decoder_epochs: 30,
+                decoder_epochs: 35,
                 classifier_max_epochs: 15,
                 ..thesis
             },

@@ -28,7 +28,7 @@ pub struct TrainArgs {
     worlds: Vec<String>,
     /// Training profile: `thesis` (10,000 samples per world, 200 decoder
     /// epochs, classifier up to 50 epochs; hours), `quick` (3,000 samples,
-    /// 30 epochs, classifier up to 15; minutes) or `tiny` (for smoke tests).
+    /// 35 epochs, classifier up to 15; minutes) or `tiny` (for smoke tests).
     #[arg(long, default_value = "quick", value_parser = parse_profile)]
     profile: Profile,
     /// Output directory of the model bank.

@@ -14,6 +14,7 @@
 pub mod bias_relu;
 pub mod conv2d;
 pub mod conv_transpose2d;
+pub mod dropout;
 pub mod gemm;
 pub mod im2col;
 pub mod linear;

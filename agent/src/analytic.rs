@@ -9,6 +9,8 @@
 //!   normalised belief, on a constant background: a smooth, non-linear image
 //!   family whose prediction error has a single basin around the true centre
 //!   (for starts within a few blob widths).
+//! - [`PeriodicBlobModel`]: a periodic texture plus a blob, a multi-modal
+//!   family (a lattice of local minima, one global) for global inference.
 //! - [`ChannelClassifier`]: a context model whose logit `k` is a scaled mean
 //!   of image channel `k`, so "world k" is the world whose images are
 //!   dominated by channel `k`.
@@ -315,6 +317,113 @@ impl Analytic for GaussianBlobModel {
 }
 impl_generative!(GaussianBlobModel);
 
+/// A multi-modal image family: channel 0 is a periodic texture moving with
+/// the belief, `0.5 + a cos(2 pi k (x_j - mu_0)) cos(2 pi k (y_i - mu_1))`,
+/// channel 1 a Gaussian blob of width `s` and amplitude `b` centred at the
+/// belief on a 0.1 background, further channels a constant 0.5. The texture
+/// makes the prediction error a lattice of local minima `1/k` apart; the
+/// blob makes the one at the true pose the global minimum. Gradient descent
+/// from far starts ends in the wrong cell, as the thesis' does in its lim-8
+/// runs.
+#[derive(Debug, Clone)]
+pub struct PeriodicBlobModel {
+    shape: [usize; 3],
+    freq: f64,
+    wave: f64,
+    width: f64,
+    blob: f64,
+}
+
+impl PeriodicBlobModel {
+    /// `k = freq` periods per area side, texture amplitude `wave`, blob
+    /// width `width` (normalised) and amplitude `blob`. `None` with fewer
+    /// than 2 channels, an empty shape, or a non-positive or non-finite
+    /// parameter.
+    pub fn new(shape: [usize; 3], freq: f64, wave: f64, width: f64, blob: f64) -> Option<Self> {
+        let ok = shape[0] >= 2
+            && shape.iter().all(|&s| s > 0)
+            && [freq, wave, width, blob]
+                .iter()
+                .all(|v| v.is_finite() && *v > 0.0);
+        ok.then_some(Self {
+            shape,
+            freq,
+            wave,
+            width,
+            blob,
+        })
+    }
+
+    fn eval(&self, mu: [f64; 2], jac: bool) -> (Vec<f64>, Vec<[f64; 2]>) {
+        let [c, h, w] = self.shape;
+        let tk = std::f64::consts::TAU * self.freq;
+        let s2 = self.width * self.width;
+        let (mut img, mut j) = (Vec::with_capacity(c * h * w), Vec::new());
+        if jac {
+            j.reserve(c * h * w);
+        }
+        for ch in 0..c {
+            for i in 0..h {
+                let y = (i as f64 + 0.5) / h as f64;
+                for jx in 0..w {
+                    let x = (jx as f64 + 0.5) / w as f64;
+                    let (dx, dy) = (x - mu[0], y - mu[1]);
+                    match ch {
+                        0 => {
+                            let (cx, cy) = ((tk * dx).cos(), (tk * dy).cos());
+                            img.push(0.5 + self.wave * cx * cy);
+                            if jac {
+                                // d/dmu of cos(tk (x - mu)) is tk sin(tk (x - mu)).
+                                j.push([
+                                    self.wave * tk * (tk * dx).sin() * cy,
+                                    self.wave * tk * cx * (tk * dy).sin(),
+                                ]);
+                            }
+                        }
+                        1 => {
+                            let b = self.blob * (-(dx * dx + dy * dy) / (2.0 * s2)).exp();
+                            img.push(0.1 + b);
+                            if jac {
+                                j.push([b * dx / s2, b * dy / s2]);
+                            }
+                        }
+                        _ => {
+                            img.push(0.5);
+                            if jac {
+                                j.push([0.0, 0.0]);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        (img, j)
+    }
+
+    /// `g(mu)` in `f64`, CHW order.
+    pub fn image(&self, mu: [f64; 2]) -> Vec<f64> {
+        self.eval(mu, false).0
+    }
+
+    /// Exact Jacobian rows `d g_i / d mu`.
+    pub fn jacobian_rows(&self, mu: [f64; 2]) -> Vec<[f64; 2]> {
+        self.eval(mu, true).1
+    }
+}
+
+impl Analytic for PeriodicBlobModel {
+    fn shape(&self) -> [usize; 3] {
+        self.shape
+    }
+    fn image_f64(&self, mu: [f64; 2]) -> Vec<f64> {
+        self.image(mu)
+    }
+    fn jacobian_f64(&self, mu: [f64; 2]) -> Vec<[f64; 2]> {
+        self.jacobian_rows(mu)
+    }
+}
+impl_generative!(PeriodicBlobModel);
+
 /// A context model labelling an image by its brightest channel: logit `k` is
 /// `scale * mean(channel k)` for `k < num_classes`.
 #[derive(Debug, Clone)]
@@ -392,6 +501,23 @@ mod tests {
                 "mu {mu:?}"
             );
         }
+    }
+
+    #[test]
+    fn periodic_jacobian_matches_finite_differences() {
+        let m = PeriodicBlobModel::new([3, 10, 12], 3.0, 0.3, 0.1, 0.7).unwrap();
+        for mu in [[0.5, 0.5], [0.13, 0.77], [0.9, 0.05]] {
+            let exact = m.jacobian_rows(mu);
+            let fd = fd_jacobian(|p| m.image(p), mu, 1e-5);
+            let scale = exact
+                .iter()
+                .map(|j| j[0].abs().max(j[1].abs()))
+                .fold(0.0, f64::max);
+            assert!(scale > 1.0, "non-trivial Jacobian at {mu:?}");
+            assert!(max_abs_diff(&exact, &fd) < 1e-8 * scale, "mu {mu:?}");
+        }
+        assert!(PeriodicBlobModel::new([1, 4, 4], 3.0, 0.3, 0.1, 0.7).is_none());
+        assert!(PeriodicBlobModel::new([2, 4, 4], 0.0, 0.3, 0.1, 0.7).is_none());
     }
 
     #[test]

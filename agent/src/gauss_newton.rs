@@ -48,24 +48,29 @@ pub struct LmParams {
     pub lambda_max: f64,
     /// Largest step length `|delta|`, normalised units (1 = the area's side).
     pub max_step: f64,
+    /// `[lo, hi]`: candidates are projected into this box on both axes
+    /// (`[0, 1]` = the area: the robot is known to be in it).
+    pub bounds: [f64; 2],
 }
 
 impl Default for LmParams {
     /// `lambda` from `1e-2` in `[1e-9, 1e9]`; steps of at most 0.05 (0.8 m on
-    /// the thesis' 16 m area).
+    /// the thesis' 16 m area); beliefs kept in the area.
     fn default() -> Self {
         Self {
             lambda_init: 1e-2,
             lambda_min: 1e-9,
             lambda_max: 1e9,
             max_step: 0.05,
+            bounds: [0.0, 1.0],
         }
     }
 }
 
 impl LmParams {
-    /// Checks that every value is finite and `> 0` and
-    /// `lambda_min <= lambda_init <= lambda_max`.
+    /// Checks that every value is finite and `> 0`,
+    /// `lambda_min <= lambda_init <= lambda_max` and the bounds finite with
+    /// `lo < hi`.
     pub fn validate(&self) -> Result<()> {
         for (name, v) in [
             ("lambda_init", self.lambda_init),
@@ -78,6 +83,12 @@ impl LmParams {
                     "lm.{name} must be finite and > 0, got {v}"
                 )));
             }
+        }
+        let [lo, hi] = self.bounds;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(AgentError::Invalid(format!(
+                "lm.bounds must be finite with lo < hi, got [{lo}, {hi}]"
+            )));
         }
         if !(self.lambda_min <= self.lambda_init && self.lambda_init <= self.lambda_max) {
             return Err(AgentError::Invalid(format!(
@@ -317,6 +328,16 @@ impl LmState {
             let len = s[0].hypot(s[1]);
             if len > params.max_step {
                 s = [s[0] * params.max_step / len, s[1] * params.max_step / len];
+            }
+            // Projection into the box (a projected LM step).
+            let [lo, hi] = params.bounds;
+            let m = self.mu[h];
+            s = [
+                (m[0] + s[0]).clamp(lo, hi) - m[0],
+                (m[1] + s[1]).clamp(lo, hi) - m[1],
+            ];
+            if !(s[0].is_finite() && s[1].is_finite()) {
+                s = [0.0, 0.0];
             }
             // L(0) - L(delta) of the model 1/2|e - J delta|^2.
             let quad = s[0] * (l.jtj[0][0] * s[0] + l.jtj[0][1] * s[1])

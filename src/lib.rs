@@ -8,3 +8,4 @@ pub use aifnav_env as env;
 
 pub mod report;
 pub mod reproduce;
+pub mod training;

@@ -4,7 +4,11 @@ mod args;
 mod bench;
 mod bench_env;
 mod bench_models;
+mod context;
+mod localize;
+mod navigate;
 mod render;
+mod reproduce;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -26,6 +30,14 @@ enum Command {
     Bench(bench::BenchCommand),
     /// Train the decoders (one per world) and the context classifier.
     Train(train::TrainArgs),
+    /// One localization run (perceptual inference, eqs. 3-4) with trained models.
+    Localize(localize::LocalizeArgs),
+    /// One navigation run (active inference, eqs. 5-7) with trained models.
+    Navigate(navigate::NavigateArgs),
+    /// The context-switch run of thesis fig. 14 (eqs. 8-9).
+    Context(context::ContextArgs),
+    /// The whole thesis reproduction: models, every experiment, figures, report.md.
+    Reproduce(reproduce::ReproduceArgs),
 }
 
 /// Runs the parsed command line.
@@ -34,5 +46,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Render(a) => render::run(a),
         Command::Bench(b) => bench::run(b),
         Command::Train(a) => train::run(a),
+        Command::Localize(a) => localize::run(a),
+        Command::Navigate(a) => navigate::run(a),
+        Command::Context(a) => context::run(a),
+        Command::Reproduce(a) => reproduce::run(a),
     }
 }

@@ -44,7 +44,11 @@ pub struct ContextSwitchResult {
 }
 
 /// Runs the fig. 14 experiment; `models` needs a classifier.
-pub fn run(world: &World, models: &AgentModels, spec: &ContextSwitchSpec) -> Result<ContextSwitchResult> {
+pub fn run(
+    world: &World,
+    models: &AgentModels,
+    spec: &ContextSwitchSpec,
+) -> Result<ContextSwitchResult> {
     if models.classifier.is_none() {
         bail!("the context-switch experiment needs a classifier");
     }

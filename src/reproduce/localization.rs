@@ -60,6 +60,8 @@ pub struct LocalizationSpec {
 /// What a localization experiment measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct LocalizationResult {
+    /// World name.
+    pub world: String,
     /// The spec it ran.
     pub spec: LocalizationSpec,
     /// True positions, metres.
@@ -83,7 +85,11 @@ pub fn frames_tensor(frames: &[aifnav_env::Frame]) -> Result<Tensor> {
     for (f, dst) in frames.iter().zip(buf.chunks_exact_mut(plane)) {
         f.write_chw_f32(dst);
     }
-    Ok(Tensor::from_vec(buf, (frames.len(), 3, h, w), &Device::Cpu)?)
+    Ok(Tensor::from_vec(
+        buf,
+        (frames.len(), 3, h, w),
+        &Device::Cpu,
+    )?)
 }
 
 /// Runs one localization experiment in `world` with its `decoder`.
@@ -149,6 +155,7 @@ pub fn run(
         .map(|(b, t)| b.iter().map(|p| (p[0] - t[0]).hypot(p[1] - t[1])).collect())
         .collect();
     Ok(LocalizationResult {
+        world: world.name().to_string(),
         spec: spec.clone(),
         truth,
         beliefs,

@@ -6,6 +6,8 @@ pub mod context_switch;
 pub mod localization;
 pub mod navigation;
 pub mod output;
+pub mod pipeline;
+pub mod report;
 pub mod sampling;
 pub mod stats;
 

@@ -38,6 +38,8 @@ pub struct NavigationSpec {
 /// What a navigation experiment measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct NavigationResult {
+    /// World name.
+    pub world: String,
     /// The spec it ran.
     pub spec: NavigationSpec,
     /// Start positions, metres.
@@ -132,6 +134,7 @@ pub fn run(world: &World, models: &AgentModels, spec: &NavigationSpec) -> Result
         })
         .collect();
     Ok(NavigationResult {
+        world: world.name().to_string(),
         spec: spec.clone(),
         nonfinite_steps: runs.iter().map(|r| r.nonfinite).sum(),
         positions: runs.iter().map(|r| r.positions.clone()).collect(),

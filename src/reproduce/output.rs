@@ -97,8 +97,9 @@ pub fn navigation(
     start_end_figures(dir, stem, title, area, &r.errors, &r.positions, "position")
 }
 
-/// Error per step (figs. 6/10), start-vs-end error (7/11) and the x and y
-/// start-vs-end coordinate plots coloured by final error (8-9/12-13).
+/// Start-vs-end error (figs. 7/11) and the x and y start-vs-end coordinate
+/// plots coloured by final error (8-9/12-13). The error per step (figs.
+/// 6/10) combines both lims: [`error_per_step`].
 fn start_end_figures(
     dir: &Path,
     stem: &str,
@@ -108,14 +109,11 @@ fn start_end_figures(
     track: &[Vec<[f64; 2]>],
     what: &str,
 ) -> Result<()> {
-    plots::error_per_step(
-        &dir.join(format!("{stem}_error.png")),
-        &format!("{title}: error per step"),
-        "error (m)",
-        &[("runs", errors)],
-    )?;
     let first: Vec<f64> = errors.iter().map(|e| e[0]).collect();
-    let last: Vec<f64> = errors.iter().map(|e| *e.last().unwrap_or(&f64::NAN)).collect();
+    let last: Vec<f64> = errors
+        .iter()
+        .map(|e| *e.last().unwrap_or(&f64::NAN))
+        .collect();
     plots::start_vs_end(
         &dir.join(format!("{stem}_scatter.png")),
         &format!("{title}: error at start vs end"),
@@ -136,6 +134,21 @@ fn start_end_figures(
         )?;
     }
     Ok(())
+}
+
+/// Figs. 6/10: error per step, mean +- 1 SD, one band per labelled series.
+pub fn error_per_step(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    series: &[(&str, &[Vec<f64>])],
+) -> Result<()> {
+    plots::error_per_step(
+        &dir.join(format!("{stem}_error.png")),
+        &format!("{title}: error per step"),
+        "error (m)",
+        series,
+    )
 }
 
 #[derive(Serialize)]

@@ -12,7 +12,10 @@ pub fn free_position(scene: &Scene, lim: f64, rng: &mut impl Rng) -> Result<[f64
     let (x0, x1) = (area.x[0].max(-lim), area.x[1].min(lim));
     let (y0, y1) = (area.y[0].max(-lim), area.y[1].min(lim));
     if x0 >= x1 || y0 >= y1 {
-        bail!("lim = {lim} leaves no room in the area {:?}", area.as_array());
+        bail!(
+            "lim = {lim} leaves no room in the area {:?}",
+            area.as_array()
+        );
     }
     for _ in 0..10_000 {
         let p = [rng.random_range(x0..=x1), rng.random_range(y0..=y1)];

@@ -1,0 +1,328 @@
+//! `aifnav reproduce`: models (trained, or reused when their metadata
+//! matches), then every experiment of the thesis' Results section, the
+//! CSVs, figures and `report.md`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use aifnav_agent::dataset::{EnvSource, sample};
+use aifnav_agent::model_bank::ModelBank;
+use aifnav_agent::profile::Profile;
+use aifnav_agent::training::classifier_eval;
+use aifnav_agent::{AgentConfig, AgentModels, FreeEnergyParams, GenerativeModel};
+use aifnav_env::{Frame, Pose, RenderQuality, Renderer, Scene, World};
+use anyhow::{Context, Result};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::context_switch::{self, ContextSwitchSpec};
+use super::localization::{self, LocalizationSpec, ObservationSource};
+use super::navigation::{self, NavigationSpec};
+use super::report::{self, ClassificationResult, PredictionResult, Report, Timing};
+use super::sampling::free_position;
+use super::{ExperimentSizes, output};
+use crate::report::plots;
+use crate::training::{TrainRequest, TrainedModel, bank_matches, train_bank};
+
+/// Everything `aifnav reproduce` needs to know.
+#[derive(Debug, Clone)]
+pub struct ReproduceConfig {
+    /// Training profile.
+    pub profile: Profile,
+    /// Experiment sizes (the thesis' counts, or tiny ones for tests).
+    pub sizes: ExperimentSizes,
+    /// Output directory (models, CSVs, figures, report).
+    pub out: PathBuf,
+    /// Seed of training and of every experiment.
+    pub seed: u64,
+    /// Worlds the localization and navigation experiments run in.
+    pub experiment_worlds: Vec<String>,
+    /// Dataset cache directory.
+    pub cache: Option<PathBuf>,
+    /// Show progress bars.
+    pub progress: bool,
+    /// Decoder epochs override (e.g. for tests).
+    pub decoder_epochs: Option<usize>,
+}
+
+/// The thesis' lims (half-widths of the start area, metres).
+const LIMS: [f64; 2] = [4.0, 8.0];
+
+/// Runs the whole reproduction and returns the report it wrote.
+pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
+    let t_all = Instant::now();
+    std::fs::create_dir_all(&cfg.out).with_context(|| cfg.out.display().to_string())?;
+    let worlds = vec![World::builtin("squares")?, World::builtin("circles")?];
+    let mut timings = Vec::new();
+
+    // Models.
+    let t = Instant::now();
+    let mut spec = cfg.profile.spec();
+    if let Some(e) = cfg.decoder_epochs {
+        spec.decoder_epochs = e;
+    }
+    let models_dir = cfg.out.join("models");
+    let req = TrainRequest {
+        worlds: worlds.clone(),
+        profile: cfg.profile,
+        spec,
+        seed: cfg.seed,
+        out: models_dir.clone(),
+        cache: cfg.cache.clone(),
+        quality: RenderQuality::Default,
+        decoders: true,
+        classifier: true,
+        progress: cfg.progress,
+    };
+    let (bank, trained, reused) = if bank_matches(&models_dir, &req) {
+        eprintln!(
+            "reusing the models in {} (metadata match)",
+            models_dir.display()
+        );
+        (ModelBank::load(&models_dir)?, Vec::new(), true)
+    } else {
+        let (bank, trained) = train_bank(&req)?;
+        (bank, trained, false)
+    };
+    timings.push(Timing::new(
+        if reused {
+            "models (reused)"
+        } else {
+            "training"
+        },
+        t,
+    ));
+    let models = bank.agent_models()?;
+
+    // 1. Sensory predictions (fig. 5).
+    let t = Instant::now();
+    let predictions = sensory_predictions(&cfg.out, &worlds, &models, cfg.seed)?;
+    timings.push(Timing::new("sensory predictions", t));
+
+    // 4. Classification on fresh held-out frames.
+    let t = Instant::now();
+    let classification = classification(&bank, &worlds, cfg)?;
+    timings.push(Timing::new("classification", t));
+
+    // 2. Localization.
+    let t = Instant::now();
+    let loc_params = FreeEnergyParams {
+        sigma_o: 1000.0,
+        ..FreeEnergyParams::default()
+    };
+    let mut localizations = Vec::new();
+    for name in &cfg.experiment_worlds {
+        let (world, decoder) = world_and_decoder(&worlds, &models, name)?;
+        for source in [ObservationSource::Camera, ObservationSource::Synthetic] {
+            let mut pair = Vec::new();
+            for (i, lim) in LIMS.into_iter().enumerate() {
+                let spec = LocalizationSpec {
+                    lim,
+                    runs: cfg.sizes.localization_runs,
+                    steps: cfg.sizes.localization_steps,
+                    source,
+                    params: loc_params,
+                    seed: cfg.seed.wrapping_add(100 + i as u64),
+                };
+                let r = localization::run(world, decoder.as_ref(), &spec)?;
+                let stem = format!("localization_{}_{}_lim{lim}", world.name(), source.name());
+                let title = format!(
+                    "localization, {} ({}), lim = {lim}",
+                    world.name(),
+                    source.name()
+                );
+                output::localization(&cfg.out, &stem, &title, world.area(), &r)?;
+                eprintln!("{title}: {:.1} s", r.seconds);
+                pair.push(r);
+            }
+            let stem = format!("localization_{}_{}", world.name(), source.name());
+            output::error_per_step(
+                &cfg.out,
+                &stem,
+                &format!("localization, {} ({})", world.name(), source.name()),
+                &[("lim = 4", &pair[0].errors), ("lim = 8", &pair[1].errors)],
+            )?;
+            localizations.extend(pair);
+        }
+    }
+    timings.push(Timing::new("localization", t));
+
+    // 3. Navigation.
+    let t = Instant::now();
+    let mut navigations = Vec::new();
+    for name in &cfg.experiment_worlds {
+        let (world, decoder) = world_and_decoder(&worlds, &models, name)?;
+        let single = AgentModels::single(decoder.clone(), models.area);
+        let mut pair = Vec::new();
+        for (i, lim) in LIMS.into_iter().enumerate() {
+            let spec = NavigationSpec {
+                lim,
+                runs: cfg.sizes.navigation_runs,
+                steps: cfg.sizes.navigation_steps,
+                config: AgentConfig::thesis(),
+                seed: cfg.seed.wrapping_add(200 + i as u64),
+            };
+            let r = navigation::run(world, &single, &spec)?;
+            let stem = format!("navigation_{}_lim{lim}", world.name());
+            let title = format!("navigation, {}, lim = {lim}", world.name());
+            output::navigation(&cfg.out, &stem, &title, world.area(), &r)?;
+            eprintln!("{title}: {:.1} s", r.seconds);
+            pair.push(r);
+        }
+        output::error_per_step(
+            &cfg.out,
+            &format!("navigation_{}", world.name()),
+            &format!("navigation, {}", world.name()),
+            &[("lim = 4", &pair[0].errors), ("lim = 8", &pair[1].errors)],
+        )?;
+        navigations.extend(pair);
+    }
+    timings.push(Timing::new("navigation", t));
+
+    // 5. Context switch (fig. 14).
+    let t = Instant::now();
+    let two_walls = World::builtin("two_walls")?;
+    let switch = context_switch::run(
+        &two_walls,
+        &models,
+        &ContextSwitchSpec {
+            steps: cfg.sizes.switch_steps.0,
+            turn_step: cfg.sizes.switch_steps.1,
+            position: [0.0, 0.0],
+            config: AgentConfig::thesis(),
+        },
+    )?;
+    output::context_switch(&cfg.out, &switch, &["env 0 (squares)", "env 1 (circles)"])?;
+    timings.push(Timing::new("context switch", t));
+
+    timings.push(Timing::new("total", t_all));
+    let report = Report {
+        profile: cfg.profile,
+        seed: cfg.seed,
+        reused_models: reused,
+        trained: trained_lines(&bank, &trained),
+        predictions,
+        classification,
+        localizations,
+        navigations,
+        switch,
+        timings,
+    };
+    let path = cfg.out.join("report.md");
+    std::fs::write(&path, report::render(&report)).with_context(|| path.display().to_string())?;
+    eprintln!("wrote {}", path.display());
+    Ok(report)
+}
+
+fn world_and_decoder<'a>(
+    worlds: &'a [World],
+    models: &AgentModels,
+    name: &str,
+) -> Result<(&'a World, std::sync::Arc<dyn GenerativeModel>)> {
+    let class = worlds
+        .iter()
+        .position(|w| w.name() == name)
+        .with_context(|| format!("experiments run in squares or circles, not `{name}`"))?;
+    Ok((&worlds[class], models.decoders[class].clone()))
+}
+
+fn trained_lines(bank: &ModelBank, trained: &[TrainedModel]) -> Vec<TrainedModel> {
+    if !trained.is_empty() {
+        return trained.to_vec();
+    }
+    // Reused: read the summaries from the checkpoints.
+    let mut out: Vec<TrainedModel> = bank
+        .decoders()
+        .map(|ds| {
+            ds.iter()
+                .map(|d| TrainedModel {
+                    name: format!("decoder {}", d.meta.worlds[0].name),
+                    summary: d.meta.training.clone(),
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    if let Some(c) = bank.classifier() {
+        out.push(TrainedModel {
+            name: "classifier".into(),
+            summary: c.meta.training.clone(),
+        });
+    }
+    out
+}
+
+/// Fig. 5: for each world two frames (top row) and the decoder's
+/// predictions of their poses (bottom row).
+fn sensory_predictions(
+    dir: &Path,
+    worlds: &[World],
+    models: &AgentModels,
+    seed: u64,
+) -> Result<Vec<PredictionResult>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(300));
+    let (mut top, mut bottom, mut out) = (Vec::new(), Vec::new(), Vec::new());
+    for (class, world) in worlds.iter().enumerate() {
+        let mut scene = Scene::new(world);
+        let mut renderer = Renderer::new(&scene, RenderQuality::Default);
+        for _ in 0..2 {
+            let p = free_position(&scene, f64::INFINITY, &mut rng)?;
+            let pose = Pose::new(p[0], p[1], world.spec().start_yaw);
+            scene.teleport(pose)?;
+            let mut frame = renderer.new_frame();
+            renderer.render(&scene, &pose, &mut frame);
+            let mu = world.area().normalize(p[0], p[1]);
+            let pred = models.decoders[class]
+                .predict(&aifnav_agent::free_energy::belief_tensor(&[mu])?)?
+                .flatten_all()?
+                .to_vec1::<f32>()?;
+            let pred = Frame::from_chw_f32(frame.width(), frame.height(), &pred)
+                .context("prediction shape")?;
+            let obs = frame.to_chw_f32();
+            let mse = obs
+                .iter()
+                .zip(pred.to_chw_f32())
+                .map(|(a, b)| ((a - b) as f64).powi(2))
+                .sum::<f64>()
+                / obs.len() as f64;
+            out.push(PredictionResult {
+                world: world.name().to_string(),
+                position: p,
+                mse,
+            });
+            top.push((frame.width(), frame.height(), frame.as_bytes().to_vec()));
+            bottom.push((pred.width(), pred.height(), pred.into_vec()));
+        }
+    }
+    plots::image_grid(&dir.join("fig5_predictions.png"), &[top, bottom], 3)?;
+    Ok(out)
+}
+
+/// Classifier accuracy on frames never used in training (a different seed).
+fn classification(
+    bank: &ModelBank,
+    worlds: &[World],
+    cfg: &ReproduceConfig,
+) -> Result<ClassificationResult> {
+    let classifier = bank
+        .classifier()
+        .context("the model bank has no classifier")?;
+    let mut sets = Vec::new();
+    for (class, w) in worlds.iter().enumerate() {
+        let src = EnvSource::new(w.clone(), Some(class), RenderQuality::Default)?;
+        // A seed no training run uses: these frames are held out.
+        let seed = cfg.seed ^ 0x5eed_0f_7e57;
+        sets.push(sample(&src, cfg.sizes.classification_frames, seed, None)?);
+    }
+    let (loss, accuracy) = classifier_eval(&classifier.model, &sets)?;
+    let mut per_world = Vec::new();
+    for s in &sets {
+        let (_, acc) = classifier_eval(&classifier.model, std::slice::from_ref(s))?;
+        per_world.push((s.world.clone(), acc));
+    }
+    Ok(ClassificationResult {
+        frames: sets.iter().map(|s| s.len()).sum(),
+        accuracy,
+        loss,
+        per_world,
+    })
+}

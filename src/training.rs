@@ -1,0 +1,192 @@
+//! Training a model bank from env data: one decoder per world and the
+//! context classifier over all of them. Shared by `aifnav train` and
+//! `aifnav reproduce` (which reuses a bank whose metadata matches).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use aifnav_agent::checkpoint::{ModelKind, WorldInfo, new_meta};
+use aifnav_agent::dataset::{Dataset, EnvSource, FrameSource, sample};
+use aifnav_agent::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
+use aifnav_agent::profile::{Profile, ProfileSpec};
+use aifnav_agent::training::{TrainConfig, train_classifier, train_decoder};
+use aifnav_env::{RenderQuality, World};
+use anyhow::{Context, Result};
+
+/// What to train.
+#[derive(Debug, Clone)]
+pub struct TrainRequest {
+    /// Worlds, in class order (the thesis: squares = 0, circles = 1).
+    pub worlds: Vec<World>,
+    /// Profile recorded in the checkpoints.
+    pub profile: Profile,
+    /// Its numbers (possibly overridden).
+    pub spec: ProfileSpec,
+    /// Seed of sampling, initialisation, shuffling and dropout.
+    pub seed: u64,
+    /// Model bank directory.
+    pub out: PathBuf,
+    /// Dataset cache directory, if any.
+    pub cache: Option<PathBuf>,
+    /// Render quality of the training frames.
+    pub quality: RenderQuality,
+    /// Train the decoders.
+    pub decoders: bool,
+    /// Train the classifier.
+    pub classifier: bool,
+    /// Show progress bars.
+    pub progress: bool,
+}
+
+/// One line per trained model, for logs and the report.
+#[derive(Debug, Clone)]
+pub struct TrainedModel {
+    /// `decoder <world>` or `classifier`.
+    pub name: String,
+    /// Training summary as stored in the checkpoint.
+    pub summary: aifnav_agent::checkpoint::TrainingSummary,
+}
+
+fn sources(req: &TrainRequest) -> Result<Vec<EnvSource>> {
+    req.worlds
+        .iter()
+        .enumerate()
+        .map(|(class, w)| Ok(EnvSource::new(w.clone(), Some(class), req.quality)?))
+        .collect()
+}
+
+fn world_info(src: &EnvSource) -> WorldInfo {
+    WorldInfo {
+        name: src.name().to_string(),
+        class: src.class(),
+        area: src.area(),
+        fingerprint: src.fingerprint(),
+    }
+}
+
+/// `true` when `dir` holds a bank trained exactly as `req` asks (same
+/// worlds and renderer fingerprints, profile, seed and sizes), so that
+/// `aifnav reproduce` can reuse it instead of training again.
+pub fn bank_matches(dir: &Path, req: &TrainRequest) -> bool {
+    let Ok(bank) = ModelBank::load(dir) else {
+        return false;
+    };
+    let Ok(srcs) = sources(req) else {
+        return false;
+    };
+    let same = |m: &aifnav_agent::checkpoint::CheckpointMeta, infos: Vec<WorldInfo>| {
+        // A classifier trains on every world's training split.
+        let samples = req.spec.train_per_world * infos.len();
+        m.worlds == infos
+            && m.training.profile == req.profile
+            && m.training.seed == req.seed
+            && m.training.train_samples == samples
+    };
+    let decoders_ok = bank.decoders().is_ok_and(|ds| {
+        ds.len() == srcs.len()
+            && ds.iter().zip(&srcs).all(|(d, s)| {
+                same(&d.meta, vec![world_info(s)])
+                    && d.meta.training.epochs == req.spec.decoder_epochs
+            })
+    });
+    let classifier_ok = !req.classifier
+        || bank
+            .classifier()
+            .is_some_and(|c| same(&c.meta, srcs.iter().map(world_info).collect()));
+    decoders_ok && classifier_ok
+}
+
+/// Samples the datasets, trains what `req` asks and saves the bank to
+/// `req.out` (after every model, so an interrupted run keeps its work). An
+/// existing bank in `req.out` is extended.
+pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> {
+    let spec = req.spec;
+    let srcs = sources(req)?;
+    let mut bank = if ModelBank::index_path(&req.out).exists() {
+        ModelBank::load(&req.out).context("extending the existing model bank")?
+    } else {
+        ModelBank::new()
+    };
+    let mut splits: Vec<(Dataset, Dataset)> = Vec::new();
+    for src in &srcs {
+        let t = std::time::Instant::now();
+        let ds = sample(src, spec.samples_per_world, req.seed, req.cache.as_deref())?;
+        let (tr, va) = (
+            ds.slice(0, spec.train_per_world),
+            ds.slice(spec.train_per_world, ds.len()),
+        );
+        eprintln!(
+            "{}: {} train / {} validation samples ({:.1} s)",
+            src.name(),
+            tr.len(),
+            va.len(),
+            t.elapsed().as_secs_f64()
+        );
+        splits.push((tr, va));
+    }
+    let cfg = |label: String, csv: PathBuf| TrainConfig {
+        profile: req.profile,
+        spec,
+        seed: req.seed,
+        progress: req.progress,
+        csv: Some(csv),
+        label,
+    };
+    let mut trained = Vec::new();
+    if req.decoders {
+        for (src, (tr, va)) in srcs.iter().zip(&splits) {
+            let csv = req.out.join(format!("decoder-{}.csv", src.name()));
+            let (decoder, summary) =
+                train_decoder(tr, va, &cfg(format!("decoder {}", src.name()), csv))?;
+            eprintln!(
+                "decoder {}: train MSE {:.5}, validation MSE {:.5} ({} epochs, {:.0} s; thesis: 0.0069)",
+                src.name(),
+                summary.final_train_loss,
+                summary.final_val_loss,
+                summary.epochs,
+                summary.seconds
+            );
+            let params = decoder.params().num_elements();
+            trained.push(TrainedModel {
+                name: format!("decoder {}", src.name()),
+                summary: summary.clone(),
+            });
+            bank.insert_decoder(DecoderEntry {
+                model: Arc::new(decoder),
+                meta: new_meta(ModelKind::Decoder, vec![world_info(src)], params, summary),
+            });
+            if bank.decoders().is_ok() {
+                bank.save(&req.out)?;
+            }
+        }
+    }
+    if req.classifier {
+        let (tr, va): (Vec<Dataset>, Vec<Dataset>) = splits.into_iter().unzip();
+        let csv = req.out.join("classifier.csv");
+        let (classifier, summary) = train_classifier(&tr, &va, &cfg("classifier".into(), csv))?;
+        eprintln!(
+            "classifier: validation accuracy {:.2}% on {} images, loss {:.4} ({} epochs, {:.0} s; thesis: 100%)",
+            100.0 * summary.val_accuracy.unwrap_or(0.0),
+            summary.val_samples,
+            summary.final_val_loss,
+            summary.epochs,
+            summary.seconds
+        );
+        let params = classifier.params().num_elements();
+        trained.push(TrainedModel {
+            name: "classifier".into(),
+            summary: summary.clone(),
+        });
+        bank.set_classifier(ClassifierEntry {
+            model: Arc::new(classifier),
+            meta: new_meta(
+                ModelKind::Classifier,
+                srcs.iter().map(world_info).collect(),
+                params,
+                summary,
+            ),
+        });
+    }
+    bank.save(&req.out)?;
+    Ok((bank, trained))
+}

@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The main job on a fresh machine: builds aifnav and runs the thesis
-# reproduction on the built-in worlds. Until `aifnav reproduce` lands this
-# renders every built-in world (frames + contact sheet) into runs/frames.
+# reproduction on the built-in worlds (quick profile: ~15 min on 2 cores).
+# Models, CSVs, figures and report.md go to runs/quick (or $1); further
+# arguments go to `aifnav reproduce` (e.g. --profile thesis).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-out="${1:-runs/frames}"
-cargo run --release --example render_worlds -- "$out"
+out="${1:-runs/quick}"
+shift || true
+cargo run --release --bin aifnav -- reproduce --profile quick --out "$out" "$@"

@@ -15,7 +15,7 @@ use clap::{Parser, Subcommand};
 
 /// Context-aware active inference for robot navigation.
 #[derive(Debug, Parser)]
-#[command(name = "aifnav", version, about, long_about = None)]
+#[command(name = "aifnav", version, about, long_about = None, args_override_self = true)]
 pub struct Cli {
     #[command(subcommand)]
     command: Command,

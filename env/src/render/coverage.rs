@@ -163,13 +163,12 @@ impl Coverage {
             let x1i = x1c as i32;
             let line = &mut self.cells[r * self.stride..(r + 1) * self.stride];
             let i0 = x0i as usize;
-            let hi;
-            if x1i <= x0i + 1 {
+            let hi = if x1i <= x0i + 1 {
                 // The edge stays within one cell column.
                 let xmf = 0.5 * (x + xnext) - x0f;
                 line[i0] += d - d * xmf;
                 line[i0 + 1] += d * xmf;
-                hi = x0i + 1;
+                x0i + 1
             } else {
                 let s = (x1 - x0).recip();
                 let x0r = x0 - x0f;
@@ -189,8 +188,8 @@ impl Coverage {
                     line[x1i as usize - 1] += d * (1.0 - a2 - am);
                 }
                 line[x1i as usize] += d * am;
-                hi = x1i;
-            }
+                x1i
+            };
             if dir > 0.0 {
                 self.down[r].add(x0i, hi);
             } else {
@@ -263,7 +262,12 @@ impl Coverage {
     /// centre it crosses (half-open in y, so shared vertices count once).
     pub fn centre_line(&mut self, p0: [f32; 2], p1: [f32; 2]) {
         let (a, b) = if p0[1] <= p1[1] { (p0, p1) } else { (p1, p0) };
-        if !(a[1] < b[1]) || !(a[0].is_finite() && b[0].is_finite()) {
+        if a[1] >= b[1]
+            || !a[1].is_finite()
+            || !b[1].is_finite()
+            || !a[0].is_finite()
+            || !b[0].is_finite()
+        {
             return;
         }
         // Rows r with a.y <= r + 0.5 < b.y.

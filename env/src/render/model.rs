@@ -123,87 +123,6 @@ pub struct SceneModel {
     pub max_verts: usize,
     /// One line per visibility decision taken (for diagnostics and docs).
     pub decisions: Vec<String>,
-    /// First unit index of each object; unit = `unit_base[object] + piece`.
-    pub unit_base: Vec<usize>,
-    /// Number of units (pieces of objects, the same at every level).
-    pub units: usize,
-    /// `order[u * units + v]`: a plane `(n, k)` with unit `u` on its inner
-    /// side (`n . x <= k`) and `v` on its outer side, at every level of
-    /// detail, up to an overlap of 5 cm; `None` when they interpenetrate
-    /// deeper or no plane was found.
-    pub order: Vec<Option<[f32; 4]>>,
-}
-
-/// Candidate directions and vertices of one unit, for separating planes.
-struct UnitShape {
-    normals: Vec<V3>,
-    verts: Vec<V3>,
-    centre: V3,
-}
-
-fn unit_shape(obj: &ModelObject, piece: usize) -> Option<UnitShape> {
-    let mut verts = Vec::new();
-    let mut normals = Vec::new();
-    for (l, lod) in obj.lods.iter().enumerate() {
-        let m = lod.get(piece)?;
-        verts.extend(m.verts.iter().map(|v| v.map(f64::from)));
-        // Depth faces (box faces, caps, cuts) hold at every level; the
-        // coarsest level's side faces give directions around a cylinder.
-        for (f, p) in m.planes.iter().enumerate() {
-            if m.depth_faces.contains(&(f as u32)) || l == 0 {
-                normals.push([p[0], p[1], p[2]].map(f64::from));
-            }
-        }
-    }
-    let centre = super::polyhedron::scale(
-        verts
-            .iter()
-            .fold([0.0; 3], |a, &v| super::polyhedron::add(a, v)),
-        1.0 / verts.len().max(1) as f64,
-    );
-    Some(UnitShape {
-        normals,
-        verts,
-        centre,
-    })
-}
-
-/// Largest overlap (metres) across a plane that still orders two pieces: the
-/// taupe panel sinks 5.4 mm into the maroon wall and the magenta disc 1.9 cm
-/// into the panel, yet which is in front is clear. Crossing bars overlap by
-/// ~1 m and get no order (the per-pixel depth test decides).
-const NEAR_SEPARATION: f64 = 0.05;
-
-/// A plane with all of `u` on its inner side and all of `v` on its outer
-/// (up to [`NEAR_SEPARATION`]); the one with the largest gap.
-fn separating_plane(u: &UnitShape, v: &UnitShape) -> Option<[f32; 4]> {
-    use super::polyhedron::{dot, norm, scale, sub};
-    let d = sub(v.centre, u.centre);
-    let dn = norm(d);
-    let mut candidates: Vec<V3> = u.normals.clone();
-    candidates.extend(v.normals.iter().map(|n| scale(*n, -1.0)));
-    if dn > 0.0 {
-        candidates.push(scale(d, 1.0 / dn));
-    }
-    let mut best: Option<(f64, [f32; 4])> = None;
-    for n in candidates {
-        let ku = u
-            .verts
-            .iter()
-            .map(|&x| dot(n, x))
-            .fold(f64::NEG_INFINITY, f64::max);
-        let kv = v
-            .verts
-            .iter()
-            .map(|&x| dot(n, x))
-            .fold(f64::INFINITY, f64::min);
-        let gap = kv - ku;
-        if gap >= -NEAR_SEPARATION && best.is_none_or(|(g, _)| gap > g) {
-            let k = 0.5 * (ku + kv);
-            best = Some((gap, [n[0] as f32, n[1] as f32, n[2] as f32, k as f32]));
-        }
-    }
-    best.map(|(_, p)| p)
 }
 
 /// A static cut applied to every level of detail of one object.
@@ -415,31 +334,10 @@ impl SceneModel {
                 lods,
             });
         }
-        let mut unit_base = Vec::with_capacity(objects.len());
-        let mut shapes = Vec::new();
-        for o in &objects {
-            unit_base.push(shapes.len());
-            let pieces = o.lods.iter().map(Vec::len).max().unwrap_or(0);
-            for p in 0..pieces {
-                shapes.push(unit_shape(o, p));
-            }
-        }
-        let units = shapes.len();
-        let mut order = vec![None; units * units];
-        for u in 0..units {
-            for v in 0..units {
-                if let (true, Some(a), Some(b)) = (u != v, &shapes[u], &shapes[v]) {
-                    order[u * units + v] = separating_plane(a, b);
-                }
-            }
-        }
         SceneModel {
             objects,
             max_verts,
             decisions,
-            unit_base,
-            units,
-            order,
         }
     }
 }

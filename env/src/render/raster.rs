@@ -20,11 +20,16 @@
 //! alpha is left, and `Default` applies [`super::filter`].
 //!
 //! # Visibility rule (per pixel)
-//! Meshes are drawn nearest first (by bounding-sphere distance). Each pixel
-//! keeps the inverse depth of its front-most fragment. A new fragment with
-//! coverage `alpha` whose inverse depth at the pixel centre is larger (it is
-//! nearer) goes *over* what is there; otherwise it goes *under* (into the
-//! remaining `1 - A`). The depth of a convex mesh at a pixel centre is the
+//! Meshes are drawn nearest first (by a lower bound of their distance: the
+//! largest of their face-plane distances). Each pixel keeps the inverse
+//! depth of its front-most fragment. A new fragment with coverage `alpha`
+//! whose inverse depth at the pixel centre is larger (it is nearer) goes
+//! *over* what is there; otherwise it goes *under* (into the remaining
+//! `1 - A`); within 0.1% of depth the two results blend linearly, so an
+//! order flip inside a pixel never makes the frame jump. A fragment that
+//! arrives out of order behind a partial front one but in front of an
+//! opaque back one is misplaced (it goes under both): the order keeps this
+//! rare. The depth of a convex mesh at a pixel centre is the
 //! ray's entry point, `min` over its front-facing planes of their inverse
 //! depth, exact for boxes; for cylinders only the caps and cut planes are
 //! used (a prism's side faces are too many), which puts the side surface
@@ -46,6 +51,10 @@ use crate::frame::Frame;
 /// it can only be on screen when the camera is within ~1 mm of a surface,
 /// which a valid robot pose (its body around the camera) never allows.
 pub const NEAR: f32 = 1e-3;
+
+/// Relative depth difference over which "over" and "under" blend in the
+/// per-pixel depth test (1.3 cm at 13 m).
+const DEPTH_BLEND: f32 = 1e-3;
 
 /// Largest radial error allowed for cylinder polygons, output pixels.
 const CYLINDER_TOLERANCE_PX: f32 = 0.02;
@@ -96,13 +105,13 @@ impl Cam {
     }
 
     #[inline]
-    fn to_cam(&self, p: [f32; 3]) -> [f32; 3] {
+    fn to_cam(self, p: [f32; 3]) -> [f32; 3] {
         let d = [p[0] - self.eye[0], p[1] - self.eye[1], p[2] - self.eye[2]];
         self.rows.map(|r| r[0] * d[0] + r[1] * d[1] + r[2] * d[2])
     }
 
     #[inline]
-    fn project(&self, c: [f32; 3]) -> [f32; 2] {
+    fn project(self, c: [f32; 3]) -> [f32; 2] {
         let iz = 1.0 / c[2];
         [self.fx * c[0] * iz + self.cx, self.fy * c[1] * iz + self.cy]
     }
@@ -126,8 +135,6 @@ struct Depth {
 #[derive(Debug, Clone, Copy)]
 struct Item {
     key: f32,
-    /// Conservative screen bounding box `(x0, y0, x1, y1)`.
-    bbox: [f32; 4],
     object: u32,
     lod: u32,
     piece: u32,
@@ -157,7 +164,6 @@ pub struct Raster {
     now: u32,
     front: Vec<bool>,
     items: Vec<Item>,
-    sorted: Vec<Item>,
     poly: Vec<[f32; 3]>,
     poly2: Vec<[f32; 3]>,
 }
@@ -181,7 +187,6 @@ impl Raster {
             now: 0,
             front: Vec::with_capacity(1024),
             items: Vec::with_capacity(64),
-            sorted: Vec::with_capacity(64),
             poly: Vec::with_capacity(1100),
             poly2: Vec::with_capacity(1100),
         }
@@ -300,7 +305,6 @@ impl Raster {
                 }
                 self.items.push(Item {
                     key: distance_bound(m, c.eye),
-                    bbox: screen_bbox(m, c, cc),
                     object: oi as u32,
                     lod: lod as u32,
                     piece: pi as u32,
@@ -308,53 +312,6 @@ impl Raster {
             }
         }
         self.items.sort_unstable_by(|a, b| a.key.total_cmp(&b.key));
-    }
-
-    /// Reorders the items front to back where static separating planes
-    /// decide it (for disjoint convex pieces the one on the eye's side of
-    /// their plane can hide the other, never the reverse); otherwise, and to
-    /// break cycles, nearest bounding sphere first.
-    fn order_by_planes(&mut self, model: &SceneModel, c: &Cam) {
-        let n = self.items.len();
-        if n > 64 || model.units == 0 {
-            return;
-        }
-        let e = c.eye;
-        let unit = |it: &Item| model.unit_base[it.object as usize] + it.piece as usize;
-        // before[i]: items that must be drawn before item i.
-        let mut before = [0u64; 64];
-        for i in 0..n {
-            let ui = unit(&self.items[i]);
-            for j in 0..n {
-                if i == j {
-                    continue;
-                }
-                let (a, b) = (self.items[i].bbox, self.items[j].bbox);
-                if a[0] > b[2] || b[0] > a[2] || a[1] > b[3] || b[1] > a[3] {
-                    // Apart on screen: neither can hide the other.
-                    continue;
-                }
-                let uj = unit(&self.items[j]);
-                if let Some(p) = model.order[ui * model.units + uj] {
-                    // Eye on j's (outer) side: j may hide i, so j goes first.
-                    if p[0] * e[0] + p[1] * e[1] + p[2] * e[2] - p[3] > 0.0 {
-                        before[i] |= 1 << j;
-                    }
-                }
-            }
-        }
-        let mut done = 0u64;
-        self.sorted.clear();
-        for _ in 0..n {
-            // Items are sorted by key: take the first ready one.
-            let pick = (0..n)
-                .find(|&i| done & (1 << i) == 0 && before[i] & !done == 0)
-                .or_else(|| (0..n).find(|&i| done & (1 << i) == 0))
-                .unwrap_or(0);
-            done |= 1 << pick;
-            self.sorted.push(self.items[pick]);
-        }
-        std::mem::swap(&mut self.items, &mut self.sorted);
     }
 
     fn next_stamp(&mut self) -> u32 {
@@ -538,15 +495,17 @@ impl Raster {
                 .zip(inv.iter().zip(alphas));
             for (((((vr, vg), vb), va), wd), (&iv, &alpha)) in it {
                 let alpha = if alpha > 0.9999 { 1.0 } else { alpha };
-                // Nearer: over what is there; else under it.
-                let over = iv > *wd && alpha > 0.0;
-                let s = if over { alpha } else { (1.0 - *va) * alpha };
-                let t = if over { 1.0 - alpha } else { 1.0 };
+                // Nearer: over what is there; farther: under it. Within a
+                // relative depth band of DEPTH_BLEND the two blend, so the
+                // frame stays continuous when an order flips in a pixel.
+                let o = ((iv - *wd) * (0.5 / DEPTH_BLEND) / iv.max(1e-12) + 0.5).clamp(0.0, 1.0);
+                let s = o * alpha + (1.0 - o) * (1.0 - *va) * alpha;
+                let t = 1.0 - o * alpha;
                 *vr = s * rgb[0] + t * *vr;
                 *vg = s * rgb[1] + t * *vg;
                 *vb = s * rgb[2] + t * *vb;
                 *va = s + t * *va;
-                *wd = if over { iv } else { *wd };
+                *wd = if alpha > 0.0 { wd.max(iv) } else { *wd };
             }
         };
         if antialias {
@@ -572,61 +531,6 @@ fn distance_bound(m: &Mesh, e: [f32; 3]) -> f32 {
         key = key.max(p[0] * e[0] + p[1] * e[1] + p[2] * e[2] - p[3]);
     }
     key
-}
-
-/// A conservative screen bounding box of a mesh: its projected vertices
-/// for small meshes in front of the near plane, else its bounding sphere's
-/// (the whole plane when the sphere reaches the near plane).
-fn screen_bbox(m: &Mesh, c: &Cam, cc: [f32; 3]) -> [f32; 4] {
-    const ALL: [f32; 4] = [
-        f32::NEG_INFINITY,
-        f32::NEG_INFINITY,
-        f32::INFINITY,
-        f32::INFINITY,
-    ];
-    if m.verts.len() <= 64 {
-        let mut b = [
-            f32::INFINITY,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NEG_INFINITY,
-        ];
-        for &v in &m.verts {
-            let p = c.to_cam(v);
-            if p[2] < NEAR {
-                return ALL;
-            }
-            let q = c.project(p);
-            b = [
-                b[0].min(q[0]),
-                b[1].min(q[1]),
-                b[2].max(q[0]),
-                b[3].max(q[1]),
-            ];
-        }
-        return b;
-    }
-    let r = m.radius;
-    let (zn, zf) = (cc[2] - r, cc[2] + r);
-    if zn < NEAR {
-        return ALL;
-    }
-    // x/z over the sphere's box [x-r, x+r] x [zn, zf] is extreme at corners.
-    let ext = |lo: f32, hi: f32| {
-        let v = [lo / zn, lo / zf, hi / zn, hi / zf];
-        (
-            v.iter().copied().fold(f32::INFINITY, f32::min),
-            v.iter().copied().fold(f32::NEG_INFINITY, f32::max),
-        )
-    };
-    let (x0, x1) = ext(cc[0] - r, cc[0] + r);
-    let (y0, y1) = ext(cc[1] - r, cc[1] + r);
-    [
-        c.fx * x0 + c.cx,
-        c.fy * y0 + c.cy,
-        c.fx * x1 + c.cx,
-        c.fy * y1 + c.cy,
-    ]
 }
 
 /// Sutherland-Hodgman clip of a camera-space polygon to `z >= NEAR`.

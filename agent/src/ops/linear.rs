@@ -6,6 +6,7 @@ use candle_core::{CpuStorage, CustomOp3, Layout, Shape, Tensor};
 use super::bias_relu::masked_grad;
 use super::conv2d::{ApplyOp3, Grads, Need};
 use super::gemm::{MatRef, matmul};
+use super::gemv;
 use super::{cpu_slice, storage_slice, threads};
 
 /// Shape of a linear layer: input `(batch, inp)`, weight `(out, inp)`.
@@ -31,16 +32,23 @@ pub fn forward(s: &LinearSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu:
     } else {
         false
     };
-    matmul(
-        &mut y,
-        s.batch,
-        s.out,
-        s.inp,
-        MatRef::rows(x, s.inp),
-        MatRef::rows_t(w, s.inp),
-        acc,
-        threads(),
-    );
+    if s.batch <= gemv::MAX_BATCH {
+        if !acc {
+            y.fill(0.0);
+        }
+        gemv::dot_rows(x, s.batch, s.inp, w, s.out, &mut y);
+    } else {
+        matmul(
+            &mut y,
+            s.batch,
+            s.out,
+            s.inp,
+            MatRef::rows(x, s.inp),
+            MatRef::rows_t(w, s.inp),
+            acc,
+            threads(),
+        );
+    }
     if relu {
         for v in &mut y {
             *v = v.max(0.0);
@@ -87,16 +95,20 @@ pub fn backward(
     if need.x {
         // dx (batch x inp) = g (batch x out) * W (out x inp)
         let mut dx = vec![0.0f32; s.batch * s.inp];
-        matmul(
-            &mut dx,
-            s.batch,
-            s.inp,
-            s.out,
-            MatRef::rows(&g, s.out),
-            MatRef::rows(w, s.inp),
-            false,
-            threads(),
-        );
+        if s.batch <= gemv::MAX_BATCH {
+            gemv::axpy_rows(&g, s.batch, s.out, w, s.inp, &mut dx);
+        } else {
+            matmul(
+                &mut dx,
+                s.batch,
+                s.inp,
+                s.out,
+                MatRef::rows(&g, s.out),
+                MatRef::rows(w, s.inp),
+                false,
+                threads(),
+            );
+        }
         out.dx = Some(dx);
     }
     out

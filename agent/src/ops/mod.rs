@@ -16,6 +16,7 @@ pub mod conv2d;
 pub mod conv_transpose2d;
 pub mod dropout;
 pub mod gemm;
+pub mod gemv;
 pub mod im2col;
 pub mod linear;
 pub mod maxpool;

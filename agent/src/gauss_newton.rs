@@ -26,8 +26,10 @@
 //! # Cost
 //! [`LmState`] caches the linearisation (`g`, `J^T e`, `J^T J`) at every
 //! accepted belief. A step is one [`GenerativeModel::jacobian`] call on the
-//! `K` candidates (which is both the trial evaluation and, if accepted, the
-//! next linearisation); a new observation costs one more call to relinearise.
+//! candidates (which is both the trial evaluation and, if accepted, the
+//! next linearisation) of the hypotheses that still move (step at least
+//! [`LmParams::min_step`]); a new observation costs one more call to
+//! relinearise all `K`.
 
 use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};
@@ -51,11 +53,16 @@ pub struct LmParams {
     /// `[lo, hi]`: candidates are projected into this box on both axes
     /// (`[0, 1]` = the area: the robot is known to be in it).
     pub bounds: [f64; 2],
+    /// Steps shorter than this (normalised) are not tried: the hypothesis has
+    /// converged (or its damping has grown at an optimum) and costs no
+    /// decoder row this step.
+    pub min_step: f64,
 }
 
 impl Default for LmParams {
     /// `lambda` from `1e-2` in `[1e-9, 1e9]`; steps of at most 0.05 (0.8 m on
-    /// the thesis' 16 m area); beliefs kept in the area.
+    /// the thesis' 16 m area); beliefs kept in the area; steps under 1e-5
+    /// (0.16 mm) skipped.
     fn default() -> Self {
         Self {
             lambda_init: 1e-2,
@@ -63,12 +70,13 @@ impl Default for LmParams {
             lambda_max: 1e9,
             max_step: 0.05,
             bounds: [0.0, 1.0],
+            min_step: 1e-5,
         }
     }
 }
 
 impl LmParams {
-    /// Checks that every value is finite and `> 0`,
+    /// Checks that every value is finite and `> 0` (`min_step >= 0`),
     /// `lambda_min <= lambda_init <= lambda_max` and the bounds finite with
     /// `lo < hi`.
     pub fn validate(&self) -> Result<()> {
@@ -83,6 +91,12 @@ impl LmParams {
                     "lm.{name} must be finite and > 0, got {v}"
                 )));
             }
+        }
+        if !(self.min_step.is_finite() && self.min_step >= 0.0) {
+            return Err(AgentError::Invalid(format!(
+                "lm.min_step must be finite and >= 0, got {}",
+                self.min_step
+            )));
         }
         let [lo, hi] = self.bounds;
         if !(lo.is_finite() && hi.is_finite() && lo < hi) {
@@ -346,11 +360,26 @@ impl LmState {
             steps.push(s);
             candidates.push([self.mu[h][0] + s[0], self.mu[h][1] + s[1]]);
         }
-        let (lin, preds) = linearise_rows(model, &candidates, &self.obs, self.shared)?;
+        // Only hypotheses with a step worth trying cost a decoder row.
+        let active: Vec<usize> = (0..k)
+            .filter(|&h| {
+                let (pr, s) = (predicted[h], steps[h]);
+                pr > 0.0 && pr.is_finite() && s[0].hypot(s[1]) >= params.min_step
+            })
+            .collect();
+        let mut trial: Vec<Option<(Linearisation, Tensor)>> = vec![None; k];
+        if !active.is_empty() {
+            let cand: Vec<[f64; 2]> = active.iter().map(|&h| candidates[h]).collect();
+            let o = self.gather(model, &active);
+            let (lin, preds) = linearise_rows(model, &cand, &o, self.shared)?;
+            for ((&h, l), p) in active.iter().zip(lin).zip(preds) {
+                trial[h] = Some((l, p));
+            }
+        }
         let mut out = Vec::with_capacity(k);
         for h in 0..k {
             let (pr, s) = (predicted[h], steps[h]);
-            if !(pr > 0.0 && pr.is_finite()) {
+            let Some((lin_h, pred_h)) = trial[h].take() else {
                 // No step to take (converged, flat or non-finite): keep all.
                 out.push(LmOutcome {
                     step: s,
@@ -359,14 +388,14 @@ impl LmState {
                     lambda: self.lambda[h],
                 });
                 continue;
-            }
-            let actual = 0.5 * (self.lin[h].sq_error - lin[h].sq_error);
+            };
+            let actual = 0.5 * (self.lin[h].sq_error - lin_h.sq_error);
             let rho = actual / pr;
-            let accepted = lin[h].is_finite() && actual > 0.0;
+            let accepted = lin_h.is_finite() && actual > 0.0;
             if accepted {
                 self.mu[h] = candidates[h];
-                self.lin[h] = lin[h];
-                self.predictions[h] = preds[h].clone();
+                self.lin[h] = lin_h;
+                self.predictions[h] = pred_h;
                 self.lambda[h] *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
                 self.nu[h] = 2.0;
             } else {
@@ -404,18 +433,8 @@ impl LmState {
         if idx.is_empty() {
             return Ok(());
         }
-        let n: usize = model.image_shape().iter().product();
-        // Per-hypothesis observations: gather the replaced rows.
-        let (o, shared) = if self.shared {
-            (self.obs.clone(), true)
-        } else {
-            let rows = idx
-                .iter()
-                .flat_map(|&i| self.obs[i * n..(i + 1) * n].iter().copied())
-                .collect();
-            (rows, false)
-        };
-        let (lin, preds) = linearise_rows(model, new_mu, &o, shared)?;
+        let o = self.gather(model, idx);
+        let (lin, preds) = linearise_rows(model, new_mu, &o, self.shared)?;
         for (j, &i) in idx.iter().enumerate() {
             self.mu[i] = new_mu[j];
             self.lin[i] = lin[j];
@@ -424,6 +443,17 @@ impl LmState {
             self.nu[i] = 2.0;
         }
         Ok(())
+    }
+
+    /// The observation rows of hypotheses `idx` (all of it when shared).
+    fn gather(&self, model: &dyn GenerativeModel, idx: &[usize]) -> Vec<f32> {
+        if self.shared {
+            return self.obs.clone();
+        }
+        let n: usize = model.image_shape().iter().product();
+        idx.iter()
+            .flat_map(|&i| self.obs[i * n..(i + 1) * n].iter().copied())
+            .collect()
     }
 
     /// The beliefs, normalised.

@@ -26,6 +26,7 @@ pub mod ops;
 pub mod optim;
 pub mod profile;
 pub mod safetensors_io;
+pub mod step_cost;
 pub mod training;
 pub mod uncertainty;
 

@@ -51,16 +51,14 @@ fn lm_solves_a_linear_model_where_the_fixed_dt_step_oscillates() {
     }
     // It overshoots back and forth with growing amplitude.
     assert!(errors[30] > errors[0], "{errors:?}");
-    // LM (no trust cap in the way) reaches the optimum in two steps.
+    // LM (no trust cap in the way) reaches the optimum in one step.
     let lp = LmParams {
         lambda_init: 1e-6,
         max_step: 10.0,
         ..LmParams::default()
     };
     let mut lm = LmState::new(&m, &[start], &obs, &lp).unwrap();
-    for _ in 0..2 {
-        assert!(lm.step(&m, &lp).unwrap()[0].accepted);
-    }
+    assert!(lm.step(&m, &lp).unwrap()[0].accepted);
     // f32 observations and predictions: ~1e-6.
     assert!(dist(lm.beliefs()[0], target) < 1e-5, "{:?}", lm.beliefs());
 }

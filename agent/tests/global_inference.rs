@@ -117,12 +117,12 @@ fn global_inference_finds_the_global_optimum_in_one_batched_call_per_step() {
                 dist(best, truth) < 1e-4,
                 "seed {seed} truth {truth:?}: {best:?}"
             );
-            // 1 + steps calls on the K batch plus one per resampling on the
-            // replaced subset: batched, never one call per hypothesis.
+            // At most 1 + steps calls on (a subset of) the K batch plus one
+            // per resampling: batched, never one call per hypothesis.
             let calls = m.calls.load(Ordering::Relaxed) - c0;
             let rows = m.rows.load(Ordering::Relaxed) - r0;
             let resamplings = steps / cfg.resample.every;
-            assert_eq!(calls, 1 + steps + resamplings);
+            assert!(calls <= 1 + steps + resamplings, "{calls}");
             assert!(rows <= (1 + steps) * 16 + resamplings * 16, "{rows}");
         }
     }

@@ -1,0 +1,64 @@
+//! ms per hypothesis-step of the global mode on one core, for K = 1, 16,
+//! 32, 64: on an analytic model of the thesis image size (3x80x80) and on
+//! the thesis decoder with random weights (the timing does not depend on the
+//! weights' values).
+//!
+//! `CANDLE_NUM_THREADS=1 cargo run --release -p aifnav-agent --example global_step_cost`
+
+use aifnav_agent::GenerativeModel;
+use aifnav_agent::analytic::PeriodicBlobModel;
+use aifnav_agent::decoder::Decoder;
+use aifnav_agent::global::GlobalConfig;
+use aifnav_agent::step_cost::step_cost;
+use candle_core::{Device, Tensor};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn table(name: &str, model: &dyn GenerativeModel, steps: usize) -> aifnav_agent::Result<()> {
+    let obs = model.predict(&Tensor::from_vec(vec![0.3f32, 0.7], (1, 2), &Device::Cpu)?)?;
+    let costs = step_cost(
+        model,
+        &obs,
+        &GlobalConfig::default(),
+        &[1, 16, 32, 64],
+        steps,
+    )?;
+    println!(
+        "\n{name}\n\n| K | wall ms per step | wall ms per hypothesis-step | \
+         cpu ms per step | cpu ms per hypothesis-step |\n|---|---|---|---|---|"
+    );
+    let f = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.3}"));
+    for c in costs {
+        println!(
+            "| {} | {:.3} | {:.3} | {} | {} |",
+            c.hypotheses,
+            c.ms_per_step,
+            c.ms_per_hypothesis_step,
+            f(c.cpu_ms_per_step),
+            f(c.cpu_ms_per_hypothesis_step)
+        );
+    }
+    Ok(())
+}
+
+fn main() -> aifnav_agent::Result<()> {
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        // SAFETY: set before any other thread exists.
+        unsafe { std::env::set_var("CANDLE_NUM_THREADS", "1") };
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| aifnav_agent::AgentError::Invalid(e.to_string()))?;
+    pool.install(|| {
+        let analytic =
+            PeriodicBlobModel::new([3, 80, 80], 3.0, 0.3, 0.08, 0.6).expect("valid analytic model");
+        table(
+            "Analytic PeriodicBlobModel, 3x80x80 (1 thread)",
+            &analytic,
+            20,
+        )?;
+        let decoder = Decoder::new(&mut ChaCha8Rng::seed_from_u64(1))?;
+        table("Thesis decoder, random weights (1 thread)", &decoder, 10)
+    })
+}

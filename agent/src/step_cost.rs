@@ -1,0 +1,84 @@
+//! The cost of global inference per hypothesis-step: wall time of
+//! [`MultiHypothesis::step`] (one batched LM step with its resampling, on a
+//! fixed observation, as in localization) for several `K`, so that the
+//! batching gain (`K` hypotheses cost far less than `K` single runs) can be
+//! read off. Runs in the caller's rayon pool: install a 1-thread pool (and
+//! set `CANDLE_NUM_THREADS=1`) to measure one core.
+
+use std::time::Instant;
+
+use candle_core::Tensor;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{AgentError, Result};
+use crate::global::{GlobalConfig, MultiHypothesis};
+use crate::models::GenerativeModel;
+
+/// The measured cost of one `K`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StepCost {
+    /// Number of hypotheses `K`.
+    pub hypotheses: usize,
+    /// Steps timed (after one warm-up step).
+    pub steps: usize,
+    /// Median wall time of one step of all `K`, ms.
+    pub ms_per_step: f64,
+    /// `ms_per_step / K`.
+    pub ms_per_hypothesis_step: f64,
+    /// Mean time the calling thread spent on a CPU per step, ms (Linux
+    /// schedstat; equals the wall time on an idle machine with one thread,
+    /// and is the fairer number on a shared one).
+    pub cpu_ms_per_step: Option<f64>,
+    /// `cpu_ms_per_step / K`.
+    pub cpu_ms_per_hypothesis_step: Option<f64>,
+}
+
+/// Nanoseconds the calling thread has spent on a CPU, if known.
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+/// Times `steps` steps (median) of [`MultiHypothesis`] for every `K` in
+/// `ks` on `obs` (`(1, C, H, W)`), with `config` otherwise.
+pub fn step_cost(
+    model: &dyn GenerativeModel,
+    obs: &Tensor,
+    config: &GlobalConfig,
+    ks: &[usize],
+    steps: usize,
+) -> Result<Vec<StepCost>> {
+    if steps == 0 {
+        return Err(AgentError::Invalid("step_cost needs steps >= 1".into()));
+    }
+    ks.iter()
+        .map(|&k| {
+            let cfg = GlobalConfig {
+                hypotheses: k,
+                ..*config
+            };
+            let mut mh = MultiHypothesis::new(model, obs, &cfg, None)?;
+            mh.step(model, obs)?;
+            let mut t = Vec::with_capacity(steps);
+            let cpu0 = thread_cpu_ns();
+            for _ in 0..steps {
+                let s = Instant::now();
+                mh.step(model, obs)?;
+                t.push(s.elapsed().as_secs_f64() * 1e3);
+            }
+            let cpu = cpu0
+                .zip(thread_cpu_ns())
+                .map(|(a, b)| b.saturating_sub(a) as f64 / 1e6 / steps as f64);
+            t.sort_by(f64::total_cmp);
+            let ms = t[t.len() / 2];
+            Ok(StepCost {
+                hypotheses: k,
+                steps,
+                ms_per_step: ms,
+                ms_per_hypothesis_step: ms / k as f64,
+                cpu_ms_per_step: cpu,
+                cpu_ms_per_hypothesis_step: cpu.map(|c| c / k as f64),
+            })
+        })
+        .collect()
+}

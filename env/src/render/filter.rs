@@ -66,31 +66,31 @@ impl PipelineFilter {
     }
 }
 
-/// Filters three colour planes (`w * h` each, values 0-255) with `filter`
-/// (none: unfiltered) and writes them rounded into HWC bytes. `tmp` holds
-/// one plane. The vertical pass is fused with the rounding.
+/// Filters an HWC float image (`3 * w * h` values, 0-255) with `filter`
+/// (none: unfiltered) and writes it rounded into HWC bytes. `tmp` has the
+/// image's size. Both passes run on the flat interleaved array (neighbours
+/// are 3 and `3 w` apart), and the vertical one is fused with the rounding,
+/// so every loop is contiguous.
 pub fn finish(
-    planes: &mut [f32],
+    image: &mut [f32],
     tmp: &mut [f32],
     w: usize,
     h: usize,
     filter: Option<&PipelineFilter>,
     out: &mut [u8],
 ) {
-    let n = w * h;
-    for (c, plane) in planes.chunks_exact_mut(n).enumerate().take(3) {
-        match filter {
-            Some(f) if w >= 2 && h >= 2 => {
-                horizontal(plane, tmp, w, f.ax);
-                vertical_into(tmp, out, c, w, h, f.ay);
-            }
-            Some(f) => {
-                // Degenerate sizes: the plain per-axis loops.
-                filter_plane(plane, tmp, w, h, f);
-                store(plane, out, c);
-            }
-            None => store(plane, out, c),
+    let n = 3 * w * h;
+    match filter {
+        Some(f) if w >= 2 && h >= 2 => {
+            horizontal(&image[..n], &mut tmp[..n], w, f.ax);
+            vertical_into(&tmp[..n], &mut out[..n], w, h, f.ay);
         }
+        Some(f) => {
+            // Degenerate sizes: the plain per-axis loops.
+            filter_plane(image, tmp, w, h, f);
+            store(&image[..n], &mut out[..n]);
+        }
+        None => store(&image[..n], &mut out[..n]),
     }
 }
 
@@ -104,78 +104,89 @@ fn quantise(v: f32) -> u8 {
     ((v + 8_388_608.0).to_bits() & 0xff) as u8
 }
 
-fn store(plane: &[f32], out: &mut [u8], c: usize) {
-    for (o, &v) in out[c..].iter_mut().step_by(3).zip(plane) {
+fn store(image: &[f32], out: &mut [u8]) {
+    for (o, &v) in out.iter_mut().zip(image) {
         *o = quantise(v);
     }
 }
 
-/// `[a, 1-2a, a]` along rows into `dst`, truncated and renormalised at the
-/// ends (`w >= 2`).
+/// `[a, 1-2a, a]` along rows of an HWC image into `dst`, truncated and
+/// renormalised at the row ends (`w >= 2`).
 fn horizontal(src: &[f32], dst: &mut [f32], w: usize, a: f32) {
     let m = 1.0 - 2.0 * a;
     let edge = 1.0 / (a + m);
-    for (s, d) in src.chunks_exact(w).zip(dst.chunks_exact_mut(w)) {
-        d[0] = (m * s[0] + a * s[1]) * edge;
-        for (o, t) in d[1..w - 1].iter_mut().zip(s.windows(3)) {
-            *o = m * t[1] + a * (t[0] + t[2]);
+    let rw = 3 * w;
+    for (s, d) in src.chunks_exact(rw).zip(dst.chunks_exact_mut(rw)) {
+        for c in 0..3 {
+            d[c] = (m * s[c] + a * s[3 + c]) * edge;
+            d[rw - 3 + c] = (m * s[rw - 3 + c] + a * s[rw - 6 + c]) * edge;
         }
-        d[w - 1] = (m * s[w - 1] + a * s[w - 2]) * edge;
+        for (((o, &v), &u), &t) in d[3..rw - 3]
+            .iter_mut()
+            .zip(&s[3..rw - 3])
+            .zip(&s[..rw - 6])
+            .zip(&s[6..])
+        {
+            *o = m * v + a * (u + t);
+        }
     }
 }
 
-/// `[a, 1-2a, a]` along columns of `src`, rounded into channel `c` of the
-/// HWC bytes (`h >= 2`).
-fn vertical_into(src: &[f32], out: &mut [u8], c: usize, w: usize, h: usize, a: f32) {
+/// `[a, 1-2a, a]` along columns of an HWC image, rounded into bytes
+/// (`h >= 2`).
+fn vertical_into(src: &[f32], out: &mut [u8], w: usize, h: usize, a: f32) {
     let m = 1.0 - 2.0 * a;
     let edge = 1.0 / (a + m);
+    let rw = 3 * w;
     for y in 0..h {
-        let cur = &src[y * w..(y + 1) * w];
-        let o = &mut out[3 * y * w..3 * (y + 1) * w];
-        let o = o[c..].iter_mut().step_by(3);
+        let cur = &src[y * rw..(y + 1) * rw];
+        let o = &mut out[y * rw..(y + 1) * rw];
         if y == 0 || y == h - 1 {
             let nb = if y == 0 {
-                &src[w..2 * w]
+                &src[rw..2 * rw]
             } else {
-                &src[(y - 1) * w..y * w]
+                &src[(y - 1) * rw..y * rw]
             };
-            for ((o, &v), &u) in o.zip(cur).zip(nb) {
+            for ((o, &v), &u) in o.iter_mut().zip(cur).zip(nb) {
                 *o = quantise((m * v + a * u) * edge);
             }
         } else {
-            let up = &src[(y - 1) * w..y * w];
-            let dn = &src[(y + 1) * w..(y + 2) * w];
-            for (((o, &v), &u), &d) in o.zip(cur).zip(up).zip(dn) {
+            let up = &src[(y - 1) * rw..y * rw];
+            let dn = &src[(y + 1) * rw..(y + 2) * rw];
+            for (((o, &v), &u), &d) in o.iter_mut().zip(cur).zip(up).zip(dn) {
                 *o = quantise(m * v + a * (u + d));
             }
         }
     }
 }
 
+/// The same filter, written plainly per pixel and channel (any size).
 fn filter_plane(p: &mut [f32], tmp: &mut [f32], w: usize, h: usize, f: &PipelineFilter) {
-    let at = |x: usize, y: usize| y * w + x;
-    for y in 0..h {
-        for x in 0..w {
-            let (mut s, mut wsum) = ((1.0 - 2.0 * f.ax) * p[at(x, y)], 1.0 - 2.0 * f.ax);
-            for nx in [x.wrapping_sub(1), x + 1] {
-                if nx < w {
-                    s += f.ax * p[at(nx, y)];
-                    wsum += f.ax;
+    let at = |x: usize, y: usize, c: usize| 3 * (y * w + x) + c;
+    for c in 0..3 {
+        for y in 0..h {
+            for x in 0..w {
+                let (mut s, mut wsum) = ((1.0 - 2.0 * f.ax) * p[at(x, y, c)], 1.0 - 2.0 * f.ax);
+                for nx in [x.wrapping_sub(1), x + 1] {
+                    if nx < w {
+                        s += f.ax * p[at(nx, y, c)];
+                        wsum += f.ax;
+                    }
                 }
+                tmp[at(x, y, c)] = s / wsum;
             }
-            tmp[at(x, y)] = s / wsum;
         }
-    }
-    for y in 0..h {
-        for x in 0..w {
-            let (mut s, mut wsum) = ((1.0 - 2.0 * f.ay) * tmp[at(x, y)], 1.0 - 2.0 * f.ay);
-            for ny in [y.wrapping_sub(1), y + 1] {
-                if ny < h {
-                    s += f.ay * tmp[at(x, ny)];
-                    wsum += f.ay;
+        for y in 0..h {
+            for x in 0..w {
+                let (mut s, mut wsum) = ((1.0 - 2.0 * f.ay) * tmp[at(x, y, c)], 1.0 - 2.0 * f.ay);
+                for ny in [y.wrapping_sub(1), y + 1] {
+                    if ny < h {
+                        s += f.ay * tmp[at(x, ny, c)];
+                        wsum += f.ay;
+                    }
                 }
+                p[at(x, y, c)] = s / wsum;
             }
-            p[at(x, y)] = s / wsum;
         }
     }
 }
@@ -197,15 +208,20 @@ mod tests {
         let f = PipelineFilter { ax: 0.05, ay: 0.04 };
         let (w, h) = (5, 5);
         let mut planes = vec![100.0f32; 3 * w * h];
-        let mut tmp = vec![0.0; w * h];
+        let mut tmp = vec![0.0; 3 * w * h];
         let mut out = vec![0u8; 3 * w * h];
         finish(&mut planes, &mut tmp, w, h, Some(&f), &mut out);
         assert!(out.iter().all(|&v| v == 100));
-        // An interior impulse keeps its mass.
-        let mut p = vec![0.0f32; w * h];
-        p[2 * w + 2] = 1.0;
+        // An interior impulse keeps its mass, and the fast path agrees with
+        // the plain one.
+        let mut p = vec![0.0f32; 3 * w * h];
+        p[3 * (2 * w + 2) + 1] = 100.0;
+        let mut fast = vec![0u8; 3 * w * h];
+        finish(&mut p.clone(), &mut tmp, w, h, Some(&f), &mut fast);
         filter_plane(&mut p, &mut tmp, w, h, &f);
-        assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-6);
-        assert!((p[2 * w + 3] - 0.05 * 0.92).abs() < 1e-6);
+        assert!((p.iter().sum::<f32>() - 100.0).abs() < 1e-4);
+        assert!((p[3 * (2 * w + 3) + 1] - 100.0 * 0.05 * 0.92).abs() < 1e-4);
+        let plain: Vec<u8> = p.iter().map(|&v| quantise(v)).collect();
+        assert_eq!(fast, plain);
     }
 }

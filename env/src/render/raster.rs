@@ -154,8 +154,8 @@ pub struct Raster {
     ones: Vec<f32>,
     /// Inverse depth of the front-most fragment per pixel (0: none).
     depth: Vec<f32>,
-    /// Three premultiplied colour planes (0-255), composited in place and
-    /// then filtered; plus one scratch plane.
+    /// Premultiplied colour (0-255), HWC, composited in place and then
+    /// filtered; and a scratch image of the same size.
     image: Vec<f32>,
     tmp: Vec<f32>,
     cam_verts: Vec<[f32; 3]>,
@@ -180,7 +180,7 @@ impl Raster {
             ones: vec![1.0; w],
             depth: vec![0.0; w * h],
             image: vec![0.0; 3 * w * h],
-            tmp: vec![0.0; w * h],
+            tmp: vec![0.0; 3 * w * h],
             cam_verts: vec![[0.0; 3]; max_verts],
             proj: vec![[0.0; 2]; max_verts],
             stamp: vec![0; max_verts],
@@ -192,7 +192,7 @@ impl Raster {
         }
     }
 
-    /// The colour planes (`3 * w * h`, then the scratch plane), for other
+    /// The HWC float image and its scratch (`3 * w * h` each), for other
     /// renderers that share the final filter.
     pub fn image_mut(&mut self) -> (&mut [f32], &mut [f32]) {
         (&mut self.image, &mut self.tmp)
@@ -223,9 +223,6 @@ impl Raster {
         }
         // Ground below the horizon, background above; exact per-row split.
         let horizon = cam.horizon_row() as f32;
-        let n = self.w * self.h;
-        let (r, rest) = self.image.split_at_mut(n);
-        let (g, b) = rest.split_at_mut(n);
         for y in 0..self.h {
             let gf = if antialias {
                 (y as f32 + 1.0 - horizon).clamp(0.0, 1.0)
@@ -236,16 +233,13 @@ impl Raster {
             };
             let l =
                 std::array::from_fn::<f32, 3, _>(|i| gf * ground[i] + (1.0 - gf) * background[i]);
-            let row = y * self.w..(y + 1) * self.w;
-            let a = &self.alpha[row.clone()];
-            for (plane, lc) in [
-                (&mut r[row.clone()], l[0]),
-                (&mut g[row.clone()], l[1]),
-                (&mut b[row], l[2]),
-            ] {
-                for (v, &a) in plane.iter_mut().zip(a) {
-                    *v += (1.0 - a) * lc;
-                }
+            let a = &self.alpha[y * self.w..(y + 1) * self.w];
+            let row = &mut self.image[3 * y * self.w..3 * (y + 1) * self.w];
+            for (v, &a) in row.chunks_exact_mut(3).zip(a) {
+                let t = 1.0 - a;
+                v[0] += t * l[0];
+                v[1] += t * l[1];
+                v[2] += t * l[2];
             }
         }
         finish(
@@ -459,10 +453,12 @@ impl Raster {
     /// Drains the coverage buffer into the colour buffer with the depth test.
     fn composite(&mut self, rgb: [f32; 3], d: &Depth, antialias: bool) {
         let w = self.w;
-        let n = w * self.h;
-        let (pr, rest) = self.image.split_at_mut(n);
-        let (pg, pb) = rest.split_at_mut(n);
-        let (pa, depth, inv) = (&mut self.alpha, &mut self.depth, &mut self.inv);
+        let (image, pa, depth, inv) = (
+            &mut self.image,
+            &mut self.alpha,
+            &mut self.depth,
+            &mut self.inv,
+        );
         let mut span = |r: usize, x0: usize, alphas: &[f32]| {
             let x1 = x0 + alphas.len();
             let y = r as f32 + 0.5;
@@ -486,14 +482,12 @@ impl Raster {
                 *v = v.clamp(d.lo, d.hi);
             }
             let range = r * w + x0..r * w + x1;
-            let it = pr[range.clone()]
-                .iter_mut()
-                .zip(&mut pg[range.clone()])
-                .zip(&mut pb[range.clone()])
+            let it = image[3 * range.start..3 * range.end]
+                .chunks_exact_mut(3)
                 .zip(&mut pa[range.clone()])
                 .zip(&mut depth[range])
                 .zip(inv.iter().zip(alphas));
-            for (((((vr, vg), vb), va), wd), (&iv, &alpha)) in it {
+            for (((px, va), wd), (&iv, &alpha)) in it {
                 let alpha = if alpha > 0.9999 { 1.0 } else { alpha };
                 // Nearer: over what is there; farther: under it. Within a
                 // relative depth band of DEPTH_BLEND the two blend, so the
@@ -501,9 +495,9 @@ impl Raster {
                 let o = ((iv - *wd) * (0.5 / DEPTH_BLEND) / iv.max(1e-12) + 0.5).clamp(0.0, 1.0);
                 let s = o * alpha + (1.0 - o) * (1.0 - *va) * alpha;
                 let t = 1.0 - o * alpha;
-                *vr = s * rgb[0] + t * *vr;
-                *vg = s * rgb[1] + t * *vg;
-                *vb = s * rgb[2] + t * *vb;
+                px[0] = s * rgb[0] + t * px[0];
+                px[1] = s * rgb[1] + t * px[1];
+                px[2] = s * rgb[2] + t * px[2];
                 *va = s + t * *va;
                 *wd = if alpha > 0.0 { wd.max(iv) } else { *wd };
             }

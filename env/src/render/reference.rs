@@ -54,8 +54,8 @@ pub fn trace(
     }
 }
 
-/// Renders the reference frame into `out`, using `planes` (three colour
-/// planes) and `tmp` (one plane) as scratch.
+/// Renders the reference frame into `out`, using `planes` (the HWC float
+/// image) and `tmp` (same size) as scratch.
 pub fn render(
     scene: &Scene,
     cam: &Camera,
@@ -65,7 +65,6 @@ pub fn render(
     out: &mut Frame,
 ) {
     let [w, h] = cam.size();
-    let n = w * h;
     let qp = scene
         .physics()
         .query_pipeline_with_filter(QueryFilter::default().exclude_rigid_body(scene.robot_body()));
@@ -84,7 +83,7 @@ pub fn render(
                 }
             }
             for k in 0..3 {
-                planes[k * n + y * w + x] = sum[k] * inv;
+                planes[3 * (y * w + x) + k] = sum[k] * inv;
             }
         }
     }

@@ -14,7 +14,7 @@ Measures, on one world (default ``aifnav/Squares-v0``):
 
 and the per-step overhead of 2. and 3. over 1. Usage::
 
-    python python_bindings/bench.py [--seconds 2] [--env-id aifnav/Squares-v0] [--quality default]
+    python python_bindings/bench.py [--seconds 2] [--repeats 3] [--env-id aifnav/Squares-v0] [--quality default]
 """
 
 from __future__ import annotations
@@ -44,30 +44,42 @@ def cpu_model() -> str:
 
 
 def action_table(n: int = 1000) -> np.ndarray:
-    """The action sequence of ``bench_rust_steps``: ``(sin 0.37 t, cos 0.23 t)``."""
+    """The action sequence of ``bench_rust_steps``: ``(sin 0.37 t, cos 0.23 t)``, t < n."""
     t = np.arange(n, dtype=np.float64)
     return np.stack([np.sin(t * 0.37), np.cos(t * 0.23)], axis=1).astype(np.float32)
 
 
-def timed(loop: Callable[[int], None], seconds: float) -> float:
-    """Runs ``loop(k)`` with growing ``k`` until it takes ``seconds``; returns calls/s."""
+Rate = tuple[float, float]
+
+
+def timed(loop: Callable[[int], None], seconds: float) -> Rate:
+    """Runs ``loop(k)`` with growing ``k`` until it takes ``seconds``; returns
+    calls per second of wall time and of this process's CPU time."""
     loop(10)  # warm up
     k = 100
     while True:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         loop(k)
-        dt = time.perf_counter() - t0
+        dt, dc = time.perf_counter() - t0, time.process_time() - c0
         if dt >= seconds:
-            return k / dt
+            return k / dt, k / max(dc, 1e-9)
         k = int(k * max(2.0, 1.2 * seconds / max(dt, 1e-6)))
 
 
+def best(a: Rate, b: Rate) -> Rate:
+    return max(a[0], b[0]), max(a[1], b[1])
+
+
 def single_loop(env: Any, actions: np.ndarray) -> Callable[[int], None]:
+    """Steps with ``actions[t % len]`` (t counted across calls, as in the Rust loop)."""
     env.reset(seed=0)
+    t = 0
 
     def loop(k: int) -> None:
-        for i in range(k):
-            out = env.step(actions[i % len(actions)])
+        nonlocal t
+        for _ in range(k):
+            out = env.step(actions[t % len(actions)])
+            t += 1
             if out[2] or out[3]:
                 env.reset()
 
@@ -75,17 +87,17 @@ def single_loop(env: Any, actions: np.ndarray) -> Callable[[int], None]:
 
 
 def core_loop(core: Any, actions: np.ndarray) -> Callable[[int], None]:
+    """:func:`single_loop` on the raw binding (episodes of 100 steps)."""
     core.reset(0)
-    steps = 0
+    t = 0
 
     def loop(k: int) -> None:
-        nonlocal steps
-        for i in range(k):
-            out = core.step(actions[i % len(actions)])
-            steps += 1
-            if out[2] or out[3] or steps >= 100:
+        nonlocal t
+        for _ in range(k):
+            out = core.step(actions[t % len(actions)])
+            t += 1
+            if out[2] or out[3]:
                 core.reset()
-                steps = 0
 
     return loop
 
@@ -108,6 +120,9 @@ def main() -> None:
     parser.add_argument("--env-id", default="aifnav/Squares-v0")
     parser.add_argument("--quality", default="default", choices=["fast", "default", "reference"])
     parser.add_argument("--num-envs", type=int, nargs="+", default=[1, 2, 8, 16])
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="interleaved repetitions; the best of each is reported"
+    )
     args = parser.parse_args()
 
     spec = gym.spec(args.env_id)
@@ -120,39 +135,61 @@ def main() -> None:
         f"python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
         f"aifnav {aifnav.__version__}, RAYON_NUM_THREADS={os.environ.get('RAYON_NUM_THREADS', 'unset')}"
     )
-    print(f"env: {args.env_id} (world {world}, task {task}, quality {args.quality}), {args.seconds:g} s per row")
+    print(
+        f"env: {args.env_id} (world {world}, task {task}, quality {args.quality}), "
+        f"best of {args.repeats} x {args.seconds:g} s per row; load average {os.getloadavg()[0]:.2f} at start"
+    )
     print()
 
-    steps = 1000
-    while True:
-        elapsed = _core.bench_rust_steps(steps, world=world, task=task, quality=args.quality)
-        if elapsed >= args.seconds:
-            break
-        steps = int(steps * max(2.0, 1.2 * args.seconds / max(elapsed, 1e-6)))
-    rust = steps / elapsed
+    def rust_rate() -> Rate:
+        steps = 1000
+        while True:
+            c0 = time.process_time()
+            elapsed = _core.bench_rust_steps(steps, world=world, task=task, quality=args.quality)
+            cpu = time.process_time() - c0
+            if elapsed >= args.seconds:
+                return steps / elapsed, steps / max(cpu, 1e-9)
+            steps = int(steps * max(2.0, 1.2 * args.seconds / max(elapsed, 1e-6)))
 
-    core = _core.CoreEnv(world=world, task=task, quality=args.quality)
-    raw = timed(core_loop(core, actions), args.seconds)
+    core = _core.CoreEnv(world=world, task=task, quality=args.quality, max_episode_steps=100)
     env = gym.make(args.env_id, quality=args.quality)
-    made = timed(single_loop(env, actions), args.seconds)
+    # Interleaved and best-of-N: the machine is shared, so the best run is the
+    # one least disturbed by other processes.
+    rust = raw = made = (0.0, 0.0)
+    raw_loop, made_loop = core_loop(core, actions), single_loop(env, actions)
+    for _ in range(args.repeats):
+        rust = best(rust, rust_rate())
+        raw = best(raw, timed(raw_loop, args.seconds))
+        made = best(made, timed(made_loop, args.seconds))
 
-    rows: list[tuple[str, float, str]] = [
+    def overhead(r: Rate) -> str:
+        return (
+            f"+{(1 / r[0] - 1 / rust[0]) * 1e6:.1f} us/step wall, "
+            f"+{(1 / r[1] - 1 / rust[1]) * 1e6:.1f} us/step CPU ({rust[1] / r[1] - 1:+.0%})"
+        )
+
+    rows: list[tuple[str, Rate, str]] = [
         ("Rust-native step loop", rust, ""),
-        ("_core.CoreEnv.step (raw binding)", raw, f"+{(1 / raw - 1 / rust) * 1e6:.1f} us/step ({rust / raw - 1:+.0%})"),
-        ("gymnasium.make single env", made, f"+{(1 / made - 1 / rust) * 1e6:.1f} us/step ({rust / made - 1:+.0%})"),
+        ("_core.CoreEnv.step (raw binding)", raw, overhead(raw)),
+        ("gymnasium.make single env", made, overhead(made)),
     ]
     for n in args.num_envs:
         envs = gym.make_vec(args.env_id, num_envs=n, vectorization_mode="vector_entry_point", quality=args.quality)
-        rate = timed(vector_loop(envs, actions), args.seconds) * n
-        rows.append((f"native vector env N={n}", rate, f"x{rate / rust:.2f} of Rust-native single"))
+        loop = vector_loop(envs, actions)
+        rate: Rate = (0.0, 0.0)
+        for _ in range(args.repeats):
+            rate = best(rate, timed(loop, args.seconds))
+        rate = (rate[0] * n, rate[1] * n)
+        rows.append((f"native vector env N={n}", rate, f"x{rate[0] / rust[0]:.2f} of Rust-native single (wall)"))
         envs.close()
 
     width = max(len(r[0]) for r in rows)
-    print(f"{'what':<{width}}  {'steps/s':>10}  overhead / speed-up")
-    for name, rate, note in rows:
-        print(f"{name:<{width}}  {rate:>10,.0f}  {note}")
-    target = "meets" if made >= 10_000 else "misses"
-    print(f"\nsingle env through gymnasium.make: {made:,.0f} steps/s ({target} the 10,000 steps/s target)")
+    print(f"{'what':<{width}}  {'steps/s wall':>12}  {'steps/CPU-s':>11}  overhead vs Rust-native / speed-up")
+    for name, (wall, cpu), note in rows:
+        print(f"{name:<{width}}  {wall:>12,.0f}  {cpu:>11,.0f}  {note}")
+    target = "meets" if made[0] >= 10_000 else "misses"
+    print(f"\nsingle env through gymnasium.make: {made[0]:,.0f} steps/s wall ({target} the 10,000 steps/s target)")
+    print(f"load average at the end: {os.getloadavg()[0]:.2f} (2 cores shared with other work: wall rates vary)")
 
 
 if __name__ == "__main__":

@@ -9,8 +9,9 @@ use crate::errors::env_err;
 /// Runs `steps` steps of a Rust env in a tight Rust loop (GIL released),
 /// resetting whenever an episode ends, and returns the elapsed seconds.
 ///
-/// Actions are a fixed deterministic sequence in `[-1, 1]`; the loop copies
-/// each frame out once, as the bindings do, so the comparison is fair.
+/// Actions are the fixed sequence `(sin 0.37 t, cos 0.23 t)` with
+/// `t = step % 1000` (the table of `bench.py`); the loop copies each frame
+/// out once, as the bindings do, so the comparison is fair.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (
@@ -50,7 +51,7 @@ pub fn bench_rust_steps(
         env.reset_in_place(Some(seed), ResetOptions::default())?;
         let mut sink = 0u64;
         for i in 0..steps {
-            let t = i as f64;
+            let t = (i % 1000) as f64;
             let a = env.action_from_normalized(&[(t * 0.37).sin(), (t * 0.23).cos()])?;
             let tr = env.step_in_place(a)?;
             let copy = env.frame().as_bytes().to_vec();

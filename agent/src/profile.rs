@@ -42,6 +42,9 @@ pub struct ProfileSpec {
     pub classifier_lr: f64,
     /// Classifier SGD momentum.
     pub classifier_momentum: f64,
+    /// Stop classifier training at the first epoch with 100% validation
+    /// accuracy (the thesis' rule); `false` runs all its epochs.
+    pub classifier_early_stop: bool,
 }
 
 impl Profile {
@@ -80,6 +83,7 @@ impl Profile {
             lr_gamma: 0.95,
             classifier_lr: 1e-3,
             classifier_momentum: 0.9,
+            classifier_early_stop: true,
         };
         match self {
             Profile::Thesis => thesis,

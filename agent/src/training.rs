@@ -211,8 +211,8 @@ pub fn classifier_eval(classifier: &Classifier, sets: &[Dataset]) -> Result<(f64
 }
 
 /// Trains a fresh classifier over the worlds of `train` (dataset `i` must
-/// have class `i`), stopping at 100% validation accuracy or after the
-/// profile's maximum number of epochs.
+/// have class `i`), stopping at 100% validation accuracy (if
+/// `spec.classifier_early_stop`) or after the profile's maximum number of epochs.
 pub fn train_classifier(
     train: &[Dataset],
     val: &[Dataset],
@@ -275,7 +275,7 @@ pub fn train_classifier(
             100.0 * acc
         ));
         pb.inc(1);
-        if acc >= 1.0 {
+        if spec.classifier_early_stop && acc >= 1.0 {
             break;
         }
     }

@@ -47,6 +47,15 @@ pub struct TrainArgs {
     /// Override the profile's number of decoder epochs.
     #[arg(long)]
     epochs: Option<usize>,
+    /// Override the profile's maximum number of classifier epochs.
+    #[arg(long)]
+    classifier_epochs: Option<usize>,
+    /// Train the classifier for all its epochs instead of stopping at the
+    /// first epoch with 100% validation accuracy (the thesis' rule). With
+    /// SGD at lr 1e-3 that first epoch can come while the logits are still
+    /// nearly tied (loss ~0.68); more epochs give a safer margin.
+    #[arg(long)]
+    no_early_stop: bool,
     /// Directory of the rendered-dataset cache (safetensors); a second run
     /// with the same world, size, seed and renderer quality loads instead of
     /// rendering. Delete it after changing the renderer.
@@ -96,6 +105,10 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
     if let Some(e) = a.epochs {
         spec.decoder_epochs = e;
     }
+    if let Some(e) = a.classifier_epochs {
+        spec.classifier_max_epochs = e;
+    }
+    spec.classifier_early_stop = !a.no_early_stop;
     let mut sources = Vec::new();
     for (class, w) in a.worlds.iter().enumerate() {
         let world = load_world(w).with_context(|| format!("loading world `{w}`"))?;

@@ -9,22 +9,14 @@ use aifnav_agent::GenerativeModel;
 use aifnav_agent::analytic::PeriodicBlobModel;
 use aifnav_agent::decoder::Decoder;
 use aifnav_agent::global::GlobalConfig;
-use aifnav_agent::step_cost::step_cost;
+use aifnav_agent::step_cost::{StepCost, localization_cost, step_cost};
 use candle_core::{Device, Tensor};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-fn table(name: &str, model: &dyn GenerativeModel, steps: usize) -> aifnav_agent::Result<()> {
-    let obs = model.predict(&Tensor::from_vec(vec![0.3f32, 0.7], (1, 2), &Device::Cpu)?)?;
-    let costs = step_cost(
-        model,
-        &obs,
-        &GlobalConfig::default(),
-        &[1, 16, 32, 64],
-        steps,
-    )?;
+fn print(title: &str, costs: &[StepCost]) {
     println!(
-        "\n{name}\n\n| K | wall ms per step | wall ms per hypothesis-step | \
+        "\n{title}\n\n| K | wall ms per step | wall ms per hypothesis-step | \
          cpu ms per step | cpu ms per hypothesis-step |\n|---|---|---|---|---|"
     );
     let f = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.3}"));
@@ -38,6 +30,20 @@ fn table(name: &str, model: &dyn GenerativeModel, steps: usize) -> aifnav_agent:
             f(c.cpu_ms_per_hypothesis_step)
         );
     }
+}
+
+fn table(name: &str, model: &dyn GenerativeModel, steps: usize) -> aifnav_agent::Result<()> {
+    let obs = model.predict(&Tensor::from_vec(vec![0.3f32, 0.7], (1, 2), &Device::Cpu)?)?;
+    let cfg = GlobalConfig::default();
+    let ks = [1, 16, 32, 64];
+    print(
+        &format!("{name}: whole {steps}-step localizations from the cover"),
+        &localization_cost(model, &obs, &cfg, &ks, steps, 3)?,
+    );
+    print(
+        &format!("{name}: one steady-state step"),
+        &step_cost(model, &obs, &cfg, &ks, steps)?,
+    );
     Ok(())
 }
 
@@ -59,6 +65,6 @@ fn main() -> aifnav_agent::Result<()> {
             20,
         )?;
         let decoder = Decoder::new(&mut ChaCha8Rng::seed_from_u64(1))?;
-        table("Thesis decoder, random weights (1 thread)", &decoder, 10)
+        table("Thesis decoder, random weights (1 thread)", &decoder, 20)
     })
 }

@@ -15,6 +15,7 @@
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
+use crate::agent::{Agent, AgentConfig, AgentModels, Observation, StepRecord};
 use crate::error::{AgentError, Result};
 use crate::gauss_newton::{LmOutcome, LmParams, LmState};
 use crate::hypotheses::{Cover, ResampleParams, select_for_resampling};
@@ -137,7 +138,7 @@ impl MultiHypothesis {
         self.steps += 1;
         let mut resampled = Vec::new();
         let r = &self.config.resample;
-        if r.every > 0 && self.steps % r.every == 0 {
+        if r.every > 0 && self.steps.is_multiple_of(r.every) {
             let energy: Vec<f64> = self
                 .lm
                 .linearisations()
@@ -202,4 +203,33 @@ pub fn localize(
         mh.step(model, obs)?;
     }
     Ok(mh)
+}
+
+/// Localizes one observation from anywhere through the agent: an [`Agent`]
+/// on `models` with `config` in the global mode (`config.mode` is set to
+/// [`InferenceMode::Global`]; everything else, e.g. `config.global` and
+/// `config.calibration`, is used as given), reset to the seeded cover, then
+/// `steps` perception steps on `obs` (classifier and context memory
+/// included). Returns every step's record: the best belief (metres), its
+/// Laplace covariance and 95% ellipse, all hypotheses, and with `truth_m`
+/// the errors. The run is deterministic given `config.global.seed`.
+pub fn global_localize(
+    models: &AgentModels,
+    obs: Observation<'_>,
+    config: &AgentConfig,
+    steps: usize,
+    truth_m: Option<[f64; 2]>,
+) -> Result<Vec<StepRecord>> {
+    let config = config.clone().with_mode(InferenceMode::Global);
+    let mut agent = Agent::new(models.clone(), config)?;
+    // The beliefs come from the cover; the action state is unused.
+    let (x, y) = models.area.denormalize(0.5, 0.5);
+    agent.reset([x, y])?;
+    let obs = obs.to_tensor()?;
+    (0..steps)
+        .map(|_| match truth_m {
+            Some(t) => agent.step_with_truth(&obs, None, t),
+            None => agent.step(&obs, None),
+        })
+        .collect()
 }

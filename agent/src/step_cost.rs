@@ -1,9 +1,14 @@
-//! The cost of global inference per hypothesis-step: wall time of
-//! [`MultiHypothesis::step`] (one batched LM step with its resampling, on a
-//! fixed observation, as in localization) for several `K`, so that the
-//! batching gain (`K` hypotheses cost far less than `K` single runs) can be
-//! read off. Runs in the caller's rayon pool: install a 1-thread pool (and
-//! set `CANDLE_NUM_THREADS=1`) to measure one core.
+//! The cost of global inference per hypothesis-step, for several `K`, so
+//! that the batching gain (`K` hypotheses cost far less than `K` single
+//! runs) can be read off:
+//! - [`step_cost`]: one [`MultiHypothesis::step`] (a batched LM step with its
+//!   resampling) in the steady state after a warm-up step;
+//! - [`localization_cost`]: whole localizations ([`crate::global::localize`]:
+//!   the initial linearisation plus `steps` steps from the cover), the
+//!   number the "ms per hypothesis-step" target is about.
+//!
+//! Both run in the caller's rayon pool: install a 1-thread pool (and set
+//! `CANDLE_NUM_THREADS=1`) to measure one core.
 
 use std::time::Instant;
 
@@ -11,7 +16,7 @@ use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AgentError, Result};
-use crate::global::{GlobalConfig, MultiHypothesis};
+use crate::global::{GlobalConfig, MultiHypothesis, localize};
 use crate::models::GenerativeModel;
 
 /// The measured cost of one `K`.
@@ -69,6 +74,51 @@ pub fn step_cost(
             let cpu = cpu0
                 .zip(thread_cpu_ns())
                 .map(|(a, b)| b.saturating_sub(a) as f64 / 1e6 / steps as f64);
+            t.sort_by(f64::total_cmp);
+            let ms = t[t.len() / 2];
+            Ok(StepCost {
+                hypotheses: k,
+                steps,
+                ms_per_step: ms,
+                ms_per_hypothesis_step: ms / k as f64,
+                cpu_ms_per_step: cpu,
+                cpu_ms_per_hypothesis_step: cpu.map(|c| c / k as f64),
+            })
+        })
+        .collect()
+}
+
+/// Times `repeats` whole localizations of `steps` steps (median) for every
+/// `K` in `ks` on `obs`; `ms_per_step` is the run's time over `steps`.
+pub fn localization_cost(
+    model: &dyn GenerativeModel,
+    obs: &Tensor,
+    config: &GlobalConfig,
+    ks: &[usize],
+    steps: usize,
+    repeats: usize,
+) -> Result<Vec<StepCost>> {
+    if steps == 0 || repeats == 0 {
+        return Err(AgentError::Invalid(
+            "localization_cost needs steps and repeats >= 1".into(),
+        ));
+    }
+    ks.iter()
+        .map(|&k| {
+            let cfg = GlobalConfig {
+                hypotheses: k,
+                ..*config
+            };
+            let mut t = Vec::with_capacity(repeats);
+            let cpu0 = thread_cpu_ns();
+            for _ in 0..repeats {
+                let s = Instant::now();
+                localize(model, obs, &cfg, steps)?;
+                t.push(s.elapsed().as_secs_f64() * 1e3 / steps as f64);
+            }
+            let cpu = cpu0
+                .zip(thread_cpu_ns())
+                .map(|(a, b)| b.saturating_sub(a) as f64 / 1e6 / (repeats * steps) as f64);
             t.sort_by(f64::total_cmp);
             let ms = t[t.len() / 2];
             Ok(StepCost {

@@ -7,7 +7,7 @@
 use std::sync::Arc;
 
 use aifnav_agent::analytic::PeriodicBlobModel;
-use aifnav_agent::global::InferenceMode;
+use aifnav_agent::global::{InferenceMode, global_localize};
 use aifnav_agent::uncertainty::{Calibration, NoiseModel};
 use aifnav_agent::{
     ActionMode, Agent, AgentConfig, AgentError, AgentModels, GlobalConfig, Goal, StepRecord,
@@ -79,6 +79,16 @@ fn global_mode_localizes_from_anywhere_and_reports_a_covariance() {
         assert!(e.semi_major_m >= e.semi_minor_m);
     }
     assert!(last.ellipse_95.unwrap().semi_major_m < 1e-2);
+    // The function API gives the same records (thesis config in, global out).
+    let api = global_localize(
+        &AgentModels::single(m.clone(), AREA),
+        (&obs).into(),
+        &AgentConfig::thesis().with_global(global_config().global),
+        20,
+        Some(truth),
+    )
+    .unwrap();
+    assert_eq!(api, recs);
     // The thesis mode from the same start ends in a wrong cell.
     let mut thesis = Agent::new(
         AgentModels::single(m.clone(), AREA),

@@ -269,10 +269,13 @@ fn correlated_noise_makes_the_naive_ellipse_over_confident_until_calibrated() {
     assert_eq!(cal.samples, 1000);
     assert!(cal.naive_coverage.unwrap() < 0.6);
     assert!(cal.coverage.unwrap() >= 0.95);
-    // The inflation is about the block size (the effective pixels ~ 12);
-    // the residual variance is that of the independent-noise case, so the
-    // whole over-confidence is the correlation.
-    assert!((10.0..26.0).contains(&cal.inflation), "{}", cal.inflation);
+    // The inflation the theory predicts for block-constant J and noise:
+    // the estimate's true covariance is 16 / (10/12 * 192/190) = 19.0 times
+    // the naive one (the fit absorbs 2 of the 12 independent values from the
+    // residual), and with s^2 estimated from ~10 independent values the
+    // squared Mahalanobis distance is 2 F(2, 10)-distributed, whose 95%
+    // quantile is 1.37 times chi2_2's: c ~ 26. Within 20% of that.
+    assert!((20.8..31.2).contains(&cal.inflation), "{}", cal.inflation);
     // Validated by coverage on the held-out poses: 2000 trials, the band is
     // the Monte Carlo SD (0.5%) plus the calibration's own quantile error.
     let calibrated = coverage(&held_out, cal.inflation, 0.95);

@@ -75,26 +75,43 @@ fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-/// Frames per second of one quality over the pose set, single thread.
+/// CPU time this thread has used, seconds (utime + stime of
+/// /proc/thread-self/stat, 10 ms resolution); `None` where unavailable.
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // Fields after the parenthesised command name; utime, stime are 14, 15.
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+/// Frames per second of one quality over the pose set, single thread:
+/// by wall clock and by the thread's CPU time (the machine is shared).
 fn time_quality(
     scenes: &[Scene],
     poses: &[(usize, Pose)],
     q: RenderQuality,
     frames: usize,
-) -> (f64, usize) {
+) -> (f64, Option<f64>) {
     let mut renderers: Vec<Renderer> = scenes.iter().map(|s| Renderer::new(s, q)).collect();
     let mut frame = renderers[0].new_frame();
     // Warm-up: every pose once.
     for &(w, p) in poses {
         renderers[w].render(&scenes[w], &p, &mut frame);
     }
+    let cpu0 = thread_cpu_seconds();
     let start = Instant::now();
     for i in 0..frames {
         let (w, p) = poses[i % poses.len()];
         renderers[w].render(&scenes[w], &p, &mut frame);
     }
     let secs = start.elapsed().as_secs_f64();
-    (frames as f64 / secs, frames)
+    let cpu = match (cpu0, thread_cpu_seconds()) {
+        (Some(a), Some(b)) if b > a => Some(frames as f64 / (b - a)),
+        _ => None,
+    };
+    (frames as f64 / secs, cpu)
 }
 
 fn diff(a: &Frame, b: &Frame) -> (usize, usize, u8) {
@@ -133,8 +150,8 @@ pub fn run(a: EnvBenchArgs) -> anyhow::Result<()> {
         px[0],
         px[1]
     );
-    let (fast, _) = time_quality(&scenes, &poses, RenderQuality::Fast, a.frames);
-    let (default, _) = time_quality(&scenes, &poses, RenderQuality::Default, a.frames);
+    let (fast, fast_cpu) = time_quality(&scenes, &poses, RenderQuality::Fast, a.frames);
+    let (default, default_cpu) = time_quality(&scenes, &poses, RenderQuality::Default, a.frames);
     // Reference: one frame per pose of a subset, spread over the set.
     let nref = a.reference_poses.clamp(1, poses.len());
     let subset: Vec<(usize, Pose)> = (0..nref).map(|i| poses[i * poses.len() / nref]).collect();
@@ -160,15 +177,27 @@ pub fn run(a: EnvBenchArgs) -> anyhow::Result<()> {
         maxd = maxd.max(m);
     }
     let reference = nref as f64 / ref_secs;
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    println!(
+        "load average at the end: {}",
+        load.split_whitespace()
+            .take(3)
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
     println!();
-    println!("| quality   | frames/s  | us/frame  |");
-    println!("|-----------|-----------|-----------|");
-    for (name, fps) in [
-        ("fast", fast),
-        ("default", default),
-        ("reference", reference),
+    println!("| quality   | frames/s  | us/frame  | frames/s per thread CPU-second |");
+    println!("|-----------|-----------|-----------|--------------------------------|");
+    for (name, fps, cpu) in [
+        ("fast", fast, fast_cpu),
+        ("default", default, default_cpu),
+        ("reference", reference, None),
     ] {
-        println!("| {name:<9} | {fps:>9.0} | {:>9.2} |", 1e6 / fps);
+        let cpu = cpu.map_or("-".to_string(), |c| format!("{c:.0}"));
+        println!(
+            "| {name:<9} | {fps:>9.0} | {:>9.2} | {cpu:>30} |",
+            1e6 / fps
+        );
     }
     let total = nref * px[0] as usize * px[1] as usize;
     println!();

@@ -117,3 +117,24 @@ def test_bad_agent_inputs(bank: Path) -> None:
         agent.step(frame, truth=[np.inf, 0.0])
     agent.reset([0.0, 0.0])
     assert agent.step(frame)["step"] == 1
+
+
+def test_garbage_inputs_never_panic(bank: Path) -> None:
+    """Only ordinary exceptions (a Rust panic would be pyo3's PanicException,
+    a BaseException that `except Exception` does not catch)."""
+    agent = aifnav.Agent.load(bank)
+    agent.reset([0.0, 0.0])
+    junk: list[object] = [
+        None, 3, "x", [], [[]], {}, np.zeros((80, 80, 3), np.uint16), np.zeros((0, 0, 3), np.uint8),
+        np.zeros((80, 80), np.uint8), [np.nan, np.nan], [1e308, -1e308], np.full((80, 80, 3), 255, np.uint8)[::2],
+    ]
+    calls = [agent.step, lambda x: agent.step(np.zeros((80, 80, 3), np.uint8), goal=x), agent.reset,
+             lambda x: agent.reset([0.0, 0.0], action=x), lambda x: aifnav.Agent.load(bank, sigma_o=x)]
+    for call in calls:
+        for x in junk:
+            try:
+                call(x)
+            except (ValueError, TypeError, OverflowError, RuntimeError, OSError):
+                pass
+    agent.reset([1.0, 1.0])
+    assert agent.step(np.zeros((80, 80, 3), np.uint8))["step"] == 1

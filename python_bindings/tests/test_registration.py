@@ -105,3 +105,23 @@ def test_make_vec_defaults_to_the_native_vector_env() -> None:
     envs = gym.make_vec("aifnav/Circles-v0", num_envs=2)
     assert isinstance(envs.unwrapped, aifnav.AifnavVectorEnv)
     assert envs.unwrapped.spec is not None and envs.unwrapped.spec.kwargs["vectorization_mode"] == "vector_entry_point"
+
+
+def test_every_public_name_has_a_docstring() -> None:
+    import inspect
+
+    missing = []
+    for module in (aifnav, aifnav._core, aifnav.envs):
+        for name in getattr(module, "__all__", None) or [n for n in dir(module) if not n.startswith("_")]:
+            obj = getattr(module, name)
+            if not (inspect.isclass(obj) or callable(obj)):
+                continue
+            if not (obj.__doc__ or "").strip():
+                missing.append(f"{module.__name__}.{name}")
+            if inspect.isclass(obj):
+                for attr, member in vars(obj).items():
+                    if attr.startswith("_") or not (callable(member) or isinstance(member, property) or inspect.isdatadescriptor(member)):
+                        continue
+                    if not (getattr(member, "__doc__", None) or "").strip():
+                        missing.append(f"{module.__name__}.{name}.{attr}")
+    assert missing == []

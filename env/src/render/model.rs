@@ -17,9 +17,12 @@
 //! 4. otherwise the pair is left as it is, and the per-pixel depth test of
 //!    the rasteriser decides, at each pixel centre, which is in front.
 //!
-//! After this the thesis discs touch the walls instead of passing through
-//! them. The squares world's crossing bars and the taupe panel (which sticks
-//! 9 mm out of the maroon wall) fall under rule 4.
+//! In the thesis worlds (see `Renderer::visibility_decisions`): the blue,
+//! magenta and light-cyan discs, which pass through the maroon wall, are
+//! split around it (rule 2); the taupe panel (it sinks 5.4 mm into the
+//! maroon wall and sticks 9 mm out past its right edge) and the magenta
+//! disc (1.9 cm into the panel) fall under rule 4. The squares world's bars
+//! cross only in the image: no two of its objects share volume.
 
 use rapier3d::prelude::ColliderSet;
 

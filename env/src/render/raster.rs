@@ -489,6 +489,15 @@ impl Raster {
                 .zip(inv.iter().zip(alphas));
             for (((px, va), wd), (&iv, &alpha)) in it {
                 let alpha = if alpha > 0.9999 { 1.0 } else { alpha };
+                if *va == 0.0 {
+                    // Nothing here yet: over and under agree.
+                    px[0] = alpha * rgb[0];
+                    px[1] = alpha * rgb[1];
+                    px[2] = alpha * rgb[2];
+                    *va = alpha;
+                    *wd = if alpha > 0.0 { iv } else { *wd };
+                    continue;
+                }
                 // Nearer: over what is there; farther: under it. Within a
                 // relative depth band of DEPTH_BLEND the two blend, so the
                 // frame stays continuous when an order flips in a pixel.

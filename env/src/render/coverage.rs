@@ -87,6 +87,15 @@ impl Coverage {
             return;
         }
         let w = self.width as f32;
+        let h = self.height as f32;
+        if (p0[1] <= 0.0 && p1[1] <= 0.0) || (p0[1] >= h && p1[1] >= h) {
+            // Entirely above or below the image: no row is crossed.
+            return;
+        }
+        if (0.0..=w).contains(&p0[0]) && (0.0..=w).contains(&p1[0]) {
+            self.segment(p0, p1);
+            return;
+        }
         // Split at x = 0 and x = w; the outside parts are clamped onto the
         // border, which keeps each row's crossing sums (and so the coverage
         // inside the image) exact.

@@ -145,6 +145,36 @@ impl Layer {
         g.dx.unwrap_or_default()
     }
 
+    /// Raw backward: the gradients `need` asks for, given the layer's input
+    /// and output.
+    pub fn backward_raw(
+        &self,
+        n: usize,
+        x: &[f32],
+        w: &[f32],
+        res: &[f32],
+        grad: &[f32],
+        need: Need,
+    ) -> crate::ops::conv2d::Grads {
+        match self.kind {
+            LayerKind::Linear(s) => lin::backward(
+                &LinearSpec { batch: n, ..s },
+                x,
+                w,
+                res,
+                grad,
+                self.relu,
+                need,
+            ),
+            LayerKind::Conv(s) => {
+                conv::backward(&s.with_batch(n), x, w, res, grad, self.relu, need)
+            }
+            LayerKind::ConvT(s) => {
+                convt::backward(&s.with_batch(n), x, w, res, grad, self.relu, need)
+            }
+        }
+    }
+
     /// Differentiable forward on candle tensors; `x` is reshaped to the
     /// layer's input shape (so a flat `(n, 3200)` feeds a `(n, 128, 5, 5)` conv).
     pub fn forward_graph(&self, x: &Tensor, w: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {

@@ -303,9 +303,10 @@ pub fn decoder_step(
     target: &Tensor,
     rng: &mut ChaCha8Rng,
 ) -> Result<f32> {
-    let pred = decoder.forward_t(mu, Some(rng))?;
+    let (pred, pass) = decoder.forward_fused(mu, Some(rng))?;
     let loss = crate::ops::mse::mse(&pred, target)?;
-    let grads = loss.backward()?;
+    let mut grads = loss.backward()?;
+    pass.add_grads(&mut grads)?;
     opt.step(&grads)?;
     Ok(loss.to_scalar::<f32>()?)
 }

@@ -2,13 +2,9 @@
 //! and the context classifier over all of them, and save a model bank.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 
-use aifnav_agent::checkpoint::{ModelKind, WorldInfo, new_meta};
-use aifnav_agent::dataset::{Dataset, EnvSource, FrameSource, sample};
-use aifnav_agent::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
+use aifnav::training::{TrainRequest, train_bank};
 use aifnav_agent::profile::Profile;
-use aifnav_agent::training::{TrainConfig, train_classifier, train_decoder};
 use anyhow::Context;
 use clap::Args;
 
@@ -109,101 +105,29 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
         spec.classifier_max_epochs = e;
     }
     spec.classifier_early_stop = !a.no_early_stop;
-    let mut sources = Vec::new();
-    for (class, w) in a.worlds.iter().enumerate() {
-        let world = load_world(w).with_context(|| format!("loading world `{w}`"))?;
-        sources.push(EnvSource::new(world, Some(class), a.quality.into())?);
-    }
-    let mut bank = if ModelBank::index_path(&a.out).exists() {
-        ModelBank::load(&a.out).context("extending the existing model bank")?
-    } else {
-        ModelBank::new()
-    };
-    let cache = (!a.no_cache).then_some(a.cache.as_path());
-    let mut splits: Vec<(Dataset, Dataset)> = Vec::new();
-    for src in &sources {
-        let t = std::time::Instant::now();
-        let ds = sample(src, spec.samples_per_world, a.seed, cache)?;
-        let (tr, va) = (
-            ds.slice(0, spec.train_per_world),
-            ds.slice(spec.train_per_world, ds.len()),
-        );
-        eprintln!(
-            "{}: {} train / {} validation samples ({:.1} s)",
-            src.name(),
-            tr.len(),
-            va.len(),
-            t.elapsed().as_secs_f64()
-        );
-        splits.push((tr, va));
-    }
-    let info = |src: &EnvSource| WorldInfo {
-        name: src.name().to_string(),
-        class: src.class(),
-        area: src.area(),
-        fingerprint: src.fingerprint(),
-    };
-    let cfg = |label: String, csv: PathBuf| TrainConfig {
-        profile: a.profile,
-        spec,
-        seed: a.seed,
-        progress: !a.quiet,
-        csv: Some(csv),
-        label,
-    };
-    if !a.no_decoders {
-        for (src, (tr, va)) in sources.iter().zip(&splits) {
-            let csv = a.out.join(format!("decoder-{}.csv", src.name()));
-            let (decoder, summary) =
-                train_decoder(tr, va, &cfg(format!("decoder {}", src.name()), csv))?;
-            println!(
-                "decoder {}: train MSE {:.5}, validation MSE {:.5} ({} epochs, {:.0} s; thesis: 0.0069)",
-                src.name(),
-                summary.final_train_loss,
-                summary.final_val_loss,
-                summary.epochs,
-                summary.seconds
-            );
-            let params = decoder.params().num_elements();
-            bank.insert_decoder(DecoderEntry {
-                model: Arc::new(decoder),
-                meta: new_meta(ModelKind::Decoder, vec![info(src)], params, summary),
-            });
-            // Save after every model so an interrupted run keeps its work.
-            if bank.decoders().is_ok() {
-                bank.save(&a.out)?;
-            }
-        }
-    }
-    let want_classifier = match a.classifier {
-        Toggle::Auto => sources.len() >= 2,
+    let worlds = a
+        .worlds
+        .iter()
+        .map(|w| load_world(w).with_context(|| format!("loading world `{w}`")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let classifier = match a.classifier {
+        Toggle::Auto => worlds.len() >= 2,
         Toggle::Yes => true,
         Toggle::No => false,
     };
-    if want_classifier {
-        let (tr, va): (Vec<Dataset>, Vec<Dataset>) = splits.into_iter().unzip();
-        let csv = a.out.join("classifier.csv");
-        let (classifier, summary) = train_classifier(&tr, &va, &cfg("classifier".into(), csv))?;
-        println!(
-            "classifier: validation accuracy {:.2}% on {} images, loss {:.4} ({} epochs, {:.0} s; thesis: 100%)",
-            100.0 * summary.val_accuracy.unwrap_or(0.0),
-            summary.val_samples,
-            summary.final_val_loss,
-            summary.epochs,
-            summary.seconds
-        );
-        let params = classifier.params().num_elements();
-        bank.set_classifier(ClassifierEntry {
-            model: Arc::new(classifier),
-            meta: new_meta(
-                ModelKind::Classifier,
-                sources.iter().map(info).collect(),
-                params,
-                summary,
-            ),
-        });
-    }
-    bank.save(&a.out)?;
+    let req = TrainRequest {
+        worlds,
+        profile: a.profile,
+        spec,
+        seed: a.seed,
+        out: a.out.clone(),
+        cache: (!a.no_cache).then(|| a.cache.clone()),
+        quality: a.quality.into(),
+        decoders: !a.no_decoders,
+        classifier,
+        progress: !a.quiet,
+    };
+    train_bank(&req)?;
     println!("saved the model bank to {}", a.out.display());
     Ok(())
 }

@@ -459,6 +459,10 @@ impl Raster {
             &mut self.depth,
             &mut self.inv,
         );
+        // The blend band in inverse depth: DEPTH_BLEND relative to the
+        // mesh's farthest point (a per-mesh constant keeps a division out
+        // of the loop; nearer parts get a relatively narrower band).
+        let blend = 0.5 / (DEPTH_BLEND * d.lo.max(1e-12));
         let mut span = |r: usize, x0: usize, alphas: &[f32]| {
             let x1 = x0 + alphas.len();
             let y = r as f32 + 0.5;
@@ -501,7 +505,7 @@ impl Raster {
                 // Nearer: over what is there; farther: under it. Within a
                 // relative depth band of DEPTH_BLEND the two blend, so the
                 // frame stays continuous when an order flips in a pixel.
-                let o = ((iv - *wd) * (0.5 / DEPTH_BLEND) / iv.max(1e-12) + 0.5).clamp(0.0, 1.0);
+                let o = ((iv - *wd) * blend + 0.5).clamp(0.0, 1.0);
                 let s = o * alpha + (1.0 - o) * (1.0 - *va) * alpha;
                 let t = 1.0 - o * alpha;
                 px[0] = s * rgb[0] + t * px[0];

@@ -68,10 +68,13 @@ fn pose_set() -> Vec<(&'static str, Pose)> {
 /// share a pixel, e.g. along the ground contact; the reference's own
 /// 16x16 sampling error).
 const MAX_OVER8_SHARE: f64 = 0.025;
+/// The same over the whole pose set (measured: 0.6%).
+const MAX_OVER8_SHARE_ALL: f64 = 0.01;
 
 #[test]
 fn default_matches_reference() {
     let mut worst = DiffStats::default();
+    let (mut total_over8, mut frames) = (0, 0);
     for (world, pose) in pose_set() {
         let sc = scene(world);
         let d = render(&sc, RenderQuality::Default, pose);
@@ -87,11 +90,14 @@ fn default_matches_reference() {
             (s.over8 as f64) <= MAX_OVER8_SHARE * 6400.0,
             "{world} {pose:?}: {s:?}"
         );
+        total_over8 += s.over8;
+        frames += 1;
         worst.over1 = worst.over1.max(s.over1);
         worst.over8 = worst.over8.max(s.over8);
         worst.max = worst.max.max(s.max);
     }
-    println!("worst {worst:?}");
+    println!("worst {worst:?}, {total_over8} pixels over 8 levels in {frames} frames");
+    assert!((total_over8 as f64) <= MAX_OVER8_SHARE_ALL * 6400.0 * frames as f64);
 }
 
 #[test]

@@ -1,0 +1,44 @@
+//! Localize from one camera frame with the thesis' perceptual inference
+//! (eqs. 3-4), printing the belief error every 10 steps.
+//!
+//! ```text
+//! cargo run --release --bin aifnav -- train --world squares --world circles --out models
+//! cargo run --release --example localize -- models
+//! ```
+
+use aifnav::agent::model_bank::ModelBank;
+use aifnav::agent::{Agent, AgentConfig};
+use aifnav::env::{Pose, Renderer, Scene, World};
+
+fn main() -> anyhow::Result<()> {
+    let dir = std::env::args().nth(1).unwrap_or("models".into());
+    let bank = ModelBank::load(dir.as_ref())?;
+    let world = World::builtin("squares")?;
+
+    // The observation: the camera frame at the true pose.
+    let truth = Pose::new(2.0, 3.0, world.spec().start_yaw);
+    let mut scene = Scene::new(&world);
+    scene.teleport(truth)?;
+    let mut renderer = Renderer::new(&scene, Default::default());
+    let mut frame = renderer.new_frame();
+    renderer.render(&scene, &truth, &mut frame);
+
+    // The thesis' localization runs used Sigma_o = 1000.
+    let config = AgentConfig::thesis().with_sigma_o(1000.0);
+    let mut agent = Agent::new(bank.agent_models()?, config)?;
+    agent.reset([-1.0, 0.0])?;
+    for _ in 0..100 {
+        let rec = agent.step_with_truth(&frame, None, [truth.x, truth.y])?;
+        if rec.step % 10 == 0 {
+            println!(
+                "step {:>3}: belief ({:6.2}, {:6.2}) m, error {:.3} m, F {:.4}",
+                rec.step,
+                rec.belief_m[0],
+                rec.belief_m[1],
+                rec.pose_error_m.unwrap_or(f64::NAN),
+                rec.free_energy.energy()
+            );
+        }
+    }
+    Ok(())
+}

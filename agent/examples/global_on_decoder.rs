@@ -2,7 +2,11 @@
 //! frames of the squares world (a smoke measurement; the experiments proper
 //! are `aifnav reproduce`).
 //!
-//! `cargo run --release -p aifnav-agent --example global_on_decoder -- <decoder stem> [runs] [K]`
+//! `cargo run --release -p aifnav-agent --example global_on_decoder -- <decoder stem> [runs] [K] [nav runs]`
+//!
+//! With `nav runs > 0`, also navigation from anywhere: start and goal
+//! uniform over the area, 40 steps of the global mode with the absolute
+//! action, the robot moved to each action's target.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -10,7 +14,7 @@ use std::sync::Arc;
 use aifnav_agent::checkpoint::load_decoder;
 use aifnav_agent::global::global_localize;
 use aifnav_agent::uncertainty::{CalibrationConfig, calibrate, calibration_samples, coverage};
-use aifnav_agent::{AgentConfig, AgentModels, GlobalConfig, Observation};
+use aifnav_agent::{Agent, AgentConfig, AgentModels, GlobalConfig, Goal, Observation};
 use aifnav_env::{Frame, Pose, RenderQuality, Renderer, Scene, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -112,6 +116,45 @@ fn main() -> anyhow_free::Result {
         100.0 * coverage(&s, 1.0, 0.95),
         100.0 * coverage(&s, cal.inflation, 0.95)
     );
+    let nav: usize = args.get(4).map_or(0, |s| s.parse().expect("nav runs"));
+    if nav > 0 {
+        let (goals, goal_p) = frames(&world, nav, 3);
+        let (_, starts) = frames(&world, nav, 4);
+        let yaw = world.spec().start_yaw;
+        let t0 = std::time::Instant::now();
+        let finals: Vec<f64> = (0..nav)
+            .into_par_iter()
+            .map(|i| {
+                let scene = Scene::new(&world);
+                let mut renderer = Renderer::new(&scene, RenderQuality::Default);
+                let mut agent = Agent::new(models.clone(), config.clone())?;
+                let goal = Goal::new(&goals[i])?;
+                let mut robot = starts[i];
+                agent.reset(robot)?;
+                let mut f = renderer.new_frame();
+                for _ in 0..40 {
+                    renderer.render(&scene, &Pose::new(robot[0], robot[1], yaw), &mut f);
+                    let r = agent.step(&f, Some(&goal))?;
+                    if let Some(a) = r.action {
+                        let t = a.target_m(robot);
+                        let (x, y) = area.clamp(t[0], t[1]);
+                        robot = [x, y];
+                    }
+                }
+                Ok((robot[0] - goal_p[i][0]).hypot(robot[1] - goal_p[i][1]))
+            })
+            .collect::<Result<_, aifnav_agent::AgentError>>()?;
+        let ok = finals.iter().filter(|&&d| d <= 0.25).count();
+        let mut sorted = finals.clone();
+        sorted.sort_by(f64::total_cmp);
+        println!(
+            "navigation: {nav} runs x 40 steps ({:.1} s): within 0.25 m of the goal {ok}/{nav}, \
+             median final distance {:.4} m, max {:.3} m",
+            t0.elapsed().as_secs_f64(),
+            sorted[nav / 2],
+            sorted[nav - 1]
+        );
+    }
     Ok(())
 }
 

@@ -5,6 +5,7 @@ use clap::Subcommand;
 
 use super::bench_env;
 use super::bench_models;
+use super::bench_vector;
 
 /// Which benchmark to run.
 #[derive(Debug, Subcommand)]
@@ -13,6 +14,8 @@ pub enum BenchCommand {
     Models(bench_models::ModelsArgs),
     /// Camera renderer: frames/s per quality on one thread, Default vs Reference.
     Env(bench_env::EnvBenchArgs),
+    /// Vector env: env-steps/s for several batch sizes on 1 and 2 threads.
+    Vector(bench_vector::VectorBenchArgs),
 }
 
 /// Runs a benchmark.
@@ -20,5 +23,6 @@ pub fn run(b: BenchCommand) -> anyhow::Result<()> {
     match b {
         BenchCommand::Models(a) => bench_models::run(a),
         BenchCommand::Env(a) => bench_env::run(a),
+        BenchCommand::Vector(a) => bench_vector::run(a),
     }
 }

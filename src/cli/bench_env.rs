@@ -63,7 +63,7 @@ fn pose_set(scenes: &[Scene], n: usize, seed: u64) -> Vec<(usize, Pose)> {
     out
 }
 
-fn cpu_model() -> String {
+pub(super) fn cpu_model() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {

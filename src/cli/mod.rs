@@ -4,6 +4,7 @@ mod args;
 mod bench;
 mod bench_env;
 mod bench_models;
+mod bench_vector;
 mod context;
 mod localize;
 mod navigate;

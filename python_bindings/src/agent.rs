@@ -23,6 +23,10 @@ use crate::action::extract_numbers;
 use crate::config::load_world;
 use crate::errors::poisoned;
 
+/// Largest context-memory window `Agent.load` accepts (the thesis uses a
+/// few dozen steps).
+pub const MAX_MEMORY: usize = 1 << 20;
+
 /// Maps an [`AgentError`]: a missing file -> `FileNotFoundError`, other file
 /// or argument problems -> `ValueError`, env errors as in
 /// [`crate::errors::env_err`], tensor failures -> `RuntimeError`.
@@ -138,11 +142,21 @@ impl PyAgent {
     fn load(py: Python<'_>, path: PathBuf, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let config = match config {
             Some(c) if !c.is_empty() => {
+                let kwargs = PyDict::new(py);
+                kwargs.set_item("allow_nan", false)?;
                 let json: String = py
                     .import("json")?
-                    .call_method1("dumps", (c,))
+                    .call_method("dumps", (c,), Some(&kwargs))
                     .map_err(|e| {
-                        PyTypeError::new_err(format!("agent parameters must be plain values: {e}"))
+                        if e.is_instance_of::<PyValueError>(py) {
+                            PyValueError::new_err(format!(
+                                "agent parameters must be finite numbers: {e}"
+                            ))
+                        } else {
+                            PyTypeError::new_err(format!(
+                                "agent parameters must be plain values: {e}"
+                            ))
+                        }
                     })?
                     .extract()?;
                 serde_json::from_str::<AgentConfig>(&json)
@@ -150,6 +164,14 @@ impl PyAgent {
             }
             _ => AgentConfig::default(),
         };
+        if config.memory > MAX_MEMORY {
+            // `AgentConfig::validate` does not bound it, and the context
+            // memory allocates its window up front (an abort, not an error).
+            return Err(PyValueError::new_err(format!(
+                "memory = {} exceeds the limit of {MAX_MEMORY} steps",
+                config.memory
+            )));
+        }
         if !path.is_dir() {
             return Err(PyFileNotFoundError::new_err(format!(
                 "model directory {} does not exist (train one with `aifnav train`)",

@@ -87,6 +87,13 @@ def test_missing_and_corrupt_model_files(bank: Path, tmp_path: Path) -> None:
         ({"sigma_o": -1.0}, ValueError, "sigma_o"),
         ({"action_mode": "teleport"}, ValueError, "teleport"),
         ({"sigma_o": object()}, TypeError, "plain values"),
+        ({"memory": 0}, ValueError, "memory"),
+        ({"memory": 10**12}, ValueError, "memory"),
+        ({"memory": -1}, ValueError, "expected usize"),
+        ({"initial_context": 5}, ValueError, "initial_context"),
+        ({"action_bounds": [2, -2]}, ValueError, "action_bounds"),
+        ({"max_delta": -1.0}, ValueError, "max_delta"),
+        ({"beta": float("nan")}, ValueError, "finite"),
     ],
 )
 def test_bad_agent_parameters(bank: Path, config: dict[str, object], exc: type[Exception], match: str) -> None:

@@ -18,6 +18,10 @@ use crate::info::batch_info_dict;
 /// Largest number of sub-envs (a guard against absurd allocations).
 pub const MAX_NUM_ENVS: usize = 4096;
 
+/// Largest size of one batch of frames, bytes (1 GiB; an allocation failure
+/// would abort the process rather than raise).
+pub const MAX_BATCH_BYTES: usize = 1 << 30;
+
 struct Batch {
     obs: Vec<u8>,
     goals: Option<Vec<u8>>,
@@ -145,6 +149,14 @@ impl CoreVectorEnv {
             quality,
         };
         let builder = args.builder()?;
+        let [w, h] = builder.world().camera().output_px;
+        let batch_bytes = num_envs * w as usize * h as usize * 3;
+        if batch_bytes > MAX_BATCH_BYTES {
+            return Err(PyValueError::new_err(format!(
+                "num_envs = {num_envs} frames of {w}x{h} need {batch_bytes} bytes per batch, \
+                 over the limit of {MAX_BATCH_BYTES}"
+            )));
+        }
         let venv = py
             .detach(|| VectorEnv::new(&builder, num_envs))
             .map_err(env_err)?;

@@ -224,3 +224,13 @@ def test_random_garbage_never_panics() -> None:
     assert raised > len(calls) * len(junk) // 2
     env.reset(seed=0)
     env.step([0.0, 0.0])
+
+
+def test_huge_vector_batches_are_refused(tmp_path: Path, worlds_dir: Path) -> None:
+    text = (worlds_dir / "squares.toml").read_text().replace("output_px = [80, 80]", "output_px = [1024, 1024]")
+    big = tmp_path / "big.toml"
+    big.write_text(text)
+    with pytest.raises(ValueError, match="bytes per batch"):
+        AifnavVectorEnv(num_envs=4096, world=big)
+    with pytest.raises(ValueError, match="num_envs"):
+        AifnavVectorEnv(num_envs=aifnav._core.MAX_NUM_ENVS + 1)

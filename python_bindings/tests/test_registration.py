@@ -125,3 +125,21 @@ def test_every_public_name_has_a_docstring() -> None:
                     if not (getattr(member, "__doc__", None) or "").strip():
                         missing.append(f"{module.__name__}.{name}.{attr}")
     assert missing == []
+
+
+def test_observation_shape_comes_from_the_world_camera(tmp_path: Path) -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    from conftest import WORLDS
+
+    text = (WORLDS / "circles.toml").read_text().replace("output_px = [80, 80]", "output_px = [64, 48]")
+    world = tmp_path / "wide.toml"
+    world.write_text(text)
+    env = gym.make("aifnav/World-v0", world=world, task="navigation", render_mode="rgb_array", render_scale=2)
+    assert env.observation_space["image"].shape == (48, 64, 3)
+    obs, _ = env.reset(seed=0)
+    assert obs["goal"].shape == (48, 64, 3)
+    assert env.render().shape == (96, 256, 3)
+    check_env(env.unwrapped)
+    envs = gym.make_vec("aifnav/World-v0", num_envs=2, world=world)
+    assert envs.reset(seed=0)[0].shape == (2, 48, 64, 3)

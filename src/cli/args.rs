@@ -53,6 +53,22 @@ pub struct AgentArgs {
     /// Context memory length n (thesis 10).
     #[arg(long)]
     pub memory: Option<usize>,
+    /// Inference mode: `thesis` (eqs. 3-7, the default) or `global`
+    /// (multi-hypothesis Levenberg-Marquardt from anywhere, issue 7).
+    #[arg(long, value_parser = parse_mode)]
+    pub mode: Option<aifnav_agent::InferenceMode>,
+    /// Global mode: number of hypotheses K (default 32).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub hypotheses: Option<u32>,
+}
+
+/// Parses `thesis` or `global`.
+pub fn parse_mode(s: &str) -> Result<aifnav_agent::InferenceMode, String> {
+    match s.to_ascii_lowercase().as_str() {
+        "thesis" => Ok(aifnav_agent::InferenceMode::Thesis),
+        "global" => Ok(aifnav_agent::InferenceMode::Global),
+        _ => Err(format!("`{s}`: expected `thesis` or `global`")),
+    }
 }
 
 impl AgentArgs {
@@ -91,9 +107,31 @@ impl AgentArgs {
         if let Some(v) = self.memory {
             c.memory = v;
         }
+        if let Some(m) = self.mode {
+            c.mode = m;
+        }
+        if let Some(k) = self.hypotheses {
+            c.global.hypotheses = k as usize;
+        }
         c.validate()?;
         Ok(c)
     }
+}
+
+/// The global mode's noise models: `calibration-<world>.json` of every
+/// decoder in the models directory (written by `aifnav reproduce`), when
+/// `config` has none of its own and all are present.
+pub fn with_models_calibration(
+    mut config: aifnav_agent::AgentConfig,
+    dir: &std::path::Path,
+    bank: &aifnav_agent::model_bank::ModelBank,
+) -> aifnav_agent::AgentConfig {
+    if config.calibration.is_empty()
+        && let Some(c) = aifnav::reproduce::global::load_calibrations(dir, bank)
+    {
+        config.calibration = c;
+    }
+    config
 }
 
 /// Loads a model bank directory with a message that says what to do.
@@ -105,4 +143,33 @@ pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_agent::model_
             dir.display()
         )
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use aifnav_agent::InferenceMode;
+
+    #[test]
+    fn mode_and_hypotheses_flags_select_the_global_mode() {
+        assert_eq!(parse_mode("global"), Ok(InferenceMode::Global));
+        assert_eq!(parse_mode("Thesis"), Ok(InferenceMode::Thesis));
+        assert!(parse_mode("fast").is_err());
+        let mut a = AgentArgs {
+            config: None,
+            sigma_o: None,
+            sigma_mu: None,
+            beta: None,
+            dt: None,
+            memory: None,
+            mode: None,
+            hypotheses: None,
+        };
+        assert_eq!(a.resolve().unwrap().mode, InferenceMode::Thesis);
+        a.mode = Some(InferenceMode::Global);
+        a.hypotheses = Some(16);
+        let c = a.resolve().unwrap();
+        assert_eq!(c.mode, InferenceMode::Global);
+        assert_eq!(c.global.hypotheses, 16);
+    }
 }

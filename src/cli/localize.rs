@@ -4,14 +4,17 @@
 use std::path::PathBuf;
 
 use aifnav::report::animation::RunAnimation;
-use aifnav_agent::Agent;
+use aifnav_agent::{Agent, InferenceMode};
 use aifnav_env::{Frame, RenderQuality, Renderer, Scene};
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::args::{AgentArgs, load_models, load_world, parse_xy_yaw, pose_in};
+use super::args::{
+    AgentArgs, load_models, load_world, parse_xy_yaw, pose_in, with_models_calibration,
+};
 
-/// Localize from one camera frame by perceptual inference (eqs. 3-4).
+/// Localize from one camera frame by perceptual inference (eqs. 3-4), or
+/// from anywhere in the area with `--mode global` (the 95% ellipse per step).
 #[derive(Debug, Args)]
 pub struct LocalizeArgs {
     /// Model bank directory (from `aifnav train` or `aifnav reproduce`).
@@ -23,7 +26,8 @@ pub struct LocalizeArgs {
     /// True pose `X,Y[,YAW]`: the frame observed is rendered there.
     #[arg(long, value_parser = parse_xy_yaw, allow_hyphen_values = true)]
     truth: (f64, f64, Option<f64>),
-    /// Initial belief `X,Y` in metres.
+    /// Initial belief `X,Y` in metres (`--mode global` starts from the
+    /// cover of the whole area instead).
     #[arg(long, value_parser = parse_xy_yaw, allow_hyphen_values = true, default_value = "0,0")]
     start: (f64, f64, Option<f64>),
     /// Number of steps.
@@ -44,6 +48,7 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
     if let Some(c) = world.class_index() {
         config.initial_context = c;
     }
+    let config = with_models_calibration(config, &a.models, &bank);
     let mut agent = Agent::new(bank.agent_models()?, config)?;
     let mut scene = Scene::new(&world);
     let truth = pose_in(&world, a.truth);
@@ -53,13 +58,23 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
     renderer.render(&scene, &truth, &mut frame);
     agent.reset([a.start.0, a.start.1])?;
     let mut anim = a.gif.as_ref().map(|_| RunAnimation::new(3));
-    println!(
+    // The covariance columns appear when the agent reports one (global
+    // mode, or the thesis mode with `uncertainty = true` in the config).
+    let uncertainty = agent.config().mode == InferenceMode::Global || agent.config().uncertainty;
+    print!(
         "{:>5} {:>9} {:>9} {:>9} {:>10} {:>12} {:>4}",
         "step", "belief_x", "belief_y", "error_m", "mse", "F_error", "ctx"
     );
+    if uncertainty {
+        print!(
+            " {:>10} {:>10} {:>10} {:>9} {:>9} {:>7}",
+            "cov_xx", "cov_xy", "cov_yy", "ell95_a_m", "ell95_b_m", "ell_deg"
+        );
+    }
+    println!();
     for _ in 0..a.steps {
         let rec = agent.step_with_truth(&frame, None, [truth.x, truth.y])?;
-        println!(
+        print!(
             "{:>5} {:>9.3} {:>9.3} {:>9.3} {:>10.5} {:>12.4} {:>4}",
             rec.step,
             rec.belief_m[0],
@@ -69,6 +84,17 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
             rec.free_energy.energy(),
             rec.context.active
         );
+        if uncertainty {
+            let c = rec.covariance_m.unwrap_or([[f64::NAN; 2]; 2]);
+            let (ea, eb, deg) = rec.ellipse_95.map_or((f64::NAN, f64::NAN, f64::NAN), |e| {
+                (e.semi_major_m, e.semi_minor_m, e.angle_rad.to_degrees())
+            });
+            print!(
+                " {:>10.3e} {:>10.3e} {:>10.3e} {:>9.4} {:>9.4} {:>7.1}",
+                c[0][0], c[0][1], c[1][1], ea, eb, deg
+            );
+        }
+        println!();
         if let (Some(anim), Some(p)) = (anim.as_mut(), agent.last_prediction()) {
             anim.push(&frame, &prediction_frame(p)?);
         }

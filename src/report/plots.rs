@@ -357,6 +357,103 @@ pub fn image_grid(path: &Path, rows: &[Vec<(usize, usize, Vec<u8>)>], scale: u32
     sheet.save(path).with_context(|| path.display().to_string())
 }
 
+/// One run of [`belief_ellipses`]: the true position, the final belief and
+/// its 95% ellipse `(centre, semi-major, semi-minor, angle of the major axis
+/// from +x in radians)`, metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BeliefEllipse {
+    /// True position.
+    pub truth: [f64; 2],
+    /// Final belief.
+    pub belief: [f64; 2],
+    /// The 95% ellipse, when the covariance was positive definite.
+    pub ellipse: Option<([f64; 2], f64, f64, f64)>,
+}
+
+/// Points on the boundary of an ellipse `(centre, a, b, angle)`.
+pub fn ellipse_points(e: ([f64; 2], f64, f64, f64), n: usize) -> Vec<(f64, f64)> {
+    let (c, a, b, t) = e;
+    (0..=n)
+        .map(|i| {
+            let s = std::f64::consts::TAU * i as f64 / n as f64;
+            let (x, y) = (a * s.cos(), b * s.sin());
+            (
+                c[0] + x * t.cos() - y * t.sin(),
+                c[1] + x * t.sin() + y * t.cos(),
+            )
+        })
+        .collect()
+}
+
+/// Global mode: one panel per run (up to 6, in a 2 x 3 grid), zoomed on the
+/// true position (black cross), with the final belief (blue dot) and its
+/// 95% ellipse (red); the panel's half-width is shown in its caption.
+pub fn belief_ellipses(path: &Path, title: &str, runs: &[BeliefEllipse]) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (960, 680)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let root = root.titled(title, (FONT, 22)).map_err(plot_err)?;
+    let panels = root.split_evenly((2, 3));
+    for (panel, r) in panels.iter().zip(runs) {
+        let e = r.ellipse;
+        let dx = (r.belief[0] - r.truth[0])
+            .abs()
+            .max((r.belief[1] - r.truth[1]).abs());
+        let half = e
+            .map_or(0.0, |(c, a, _, _)| {
+                a + (c[0] - r.truth[0]).abs().max((c[1] - r.truth[1]).abs())
+            })
+            .max(dx)
+            .clamp(0.01, 20.0)
+            * 1.3;
+        let (cx, cy) = (r.truth[0], r.truth[1]);
+        let mut chart = ChartBuilder::on(panel)
+            .caption(
+                format!("truth ({cx:.2}, {cy:.2}), +-{half:.3} m"),
+                (FONT, 14),
+            )
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(48)
+            .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .label_style((FONT, 11))
+            .x_labels(4)
+            .y_labels(4)
+            .draw()
+            .map_err(plot_err)?;
+        if let Some(e) = e {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    ellipse_points(e, 96),
+                    RED.stroke_width(2),
+                )))
+                .map_err(plot_err)?;
+        }
+        chart
+            .draw_series(std::iter::once(Cross::new(
+                (cx, cy),
+                7,
+                BLACK.stroke_width(2),
+            )))
+            .map_err(plot_err)?;
+        if r.belief.iter().all(|v| v.is_finite()) {
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (r.belief[0], r.belief[1]),
+                    4,
+                    BLUE.filled(),
+                )))
+                .map_err(plot_err)?;
+        }
+    }
+    root.present()
+        .map_err(plot_err)
+        .with_context(|| path.display().to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -423,7 +520,26 @@ mod tests {
             4,
         )
         .unwrap();
-        for f in ["a", "b", "c", "d", "e"] {
+        belief_ellipses(
+            &dir.join("f.png"),
+            "ellipses",
+            &[
+                BeliefEllipse {
+                    truth: [1.0, 2.0],
+                    belief: [1.01, 2.0],
+                    ellipse: Some(([1.01, 2.0], 0.03, 0.01, 0.5)),
+                },
+                BeliefEllipse {
+                    truth: [-3.0, 0.0],
+                    belief: [4.0, 1.0],
+                    ellipse: None,
+                },
+            ],
+        )
+        .unwrap();
+        let pts = ellipse_points(([1.0, 0.0], 2.0, 1.0, std::f64::consts::FRAC_PI_2), 4);
+        assert!((pts[0].0 - 1.0).abs() < 1e-12 && (pts[0].1 - 2.0).abs() < 1e-12);
+        for f in ["a", "b", "c", "d", "e", "f"] {
             let img = image::open(dir.join(format!("{f}.png"))).unwrap();
             assert!(img.width() > 10 && img.height() > 10);
         }

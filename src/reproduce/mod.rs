@@ -3,6 +3,7 @@
 //! and a report.
 
 pub mod context_switch;
+pub mod global;
 pub mod localization;
 pub mod navigation;
 pub mod output;

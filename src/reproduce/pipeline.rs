@@ -195,6 +195,11 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
     output::context_switch(&cfg.out, &switch, &["env 0 (squares)", "env 1 (circles)"])?;
     timings.push(Timing::new("context switch", t));
 
+    // 6. Beyond the thesis (issue 7): the global mode at lim = 8.
+    let t = Instant::now();
+    let global = run_global(cfg, &bank, &models_dir, &worlds, &models, &localizations)?;
+    timings.push(Timing::new("global mode", t));
+
     timings.push(Timing::new("total", t_all));
     let report = Report {
         profile: cfg.profile,
@@ -206,12 +211,49 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
         localizations,
         navigations,
         switch,
+        global: Some(global),
         timings,
     };
     let path = cfg.out.join("report.md");
     std::fs::write(&path, report::render(&report)).with_context(|| path.display().to_string())?;
     eprintln!("wrote {}", path.display());
     Ok(report)
+}
+
+/// Section 6: the global-mode experiments ([`super::global`]) in the
+/// experiment worlds, next to the thesis mode's lim-8 camera localization.
+fn run_global(
+    cfg: &ReproduceConfig,
+    bank: &ModelBank,
+    models_dir: &Path,
+    worlds: &[World],
+    models: &AgentModels,
+    localizations: &[localization::LocalizationResult],
+) -> Result<super::global::GlobalResult> {
+    let spec = super::global::GlobalSpec::new(cfg.profile, &cfg.sizes);
+    let mut chosen = Vec::new();
+    for name in &cfg.experiment_worlds {
+        let class = worlds
+            .iter()
+            .position(|w| w.name() == name)
+            .with_context(|| format!("experiments run in squares or circles, not `{name}`"))?;
+        chosen.push((&worlds[class], class));
+    }
+    let thesis: Vec<(&str, &[Vec<f64>])> = localizations
+        .iter()
+        .filter(|l| l.spec.lim == 8.0 && l.spec.source == ObservationSource::Camera)
+        .map(|l| (l.world.as_str(), l.errors.as_slice()))
+        .collect();
+    super::global::run(
+        &cfg.out,
+        models_dir,
+        bank,
+        &chosen,
+        models.area,
+        &spec,
+        cfg.seed,
+        &thesis,
+    )
 }
 
 fn world_and_decoder<'a>(
@@ -310,7 +352,7 @@ fn classification(
     for (class, w) in worlds.iter().enumerate() {
         let src = EnvSource::new(w.clone(), Some(class), RenderQuality::Default)?;
         // A seed no training run uses: these frames are held out.
-        let seed = cfg.seed ^ 0x5eed_0f_7e57;
+        let seed = cfg.seed ^ 0x005e_ed0f_7e57;
         sets.push(sample(&src, cfg.sizes.classification_frames, seed, None)?);
     }
     let (loss, accuracy) = classifier_eval(&classifier.model, &sets)?;

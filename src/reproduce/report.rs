@@ -5,6 +5,7 @@ use std::time::Instant;
 use aifnav_agent::profile::Profile;
 
 use super::context_switch::ContextSwitchResult;
+use super::global::{GlobalResult, share, summarize};
 use super::localization::LocalizationResult;
 use super::navigation::NavigationResult;
 use super::stats::Summary;
@@ -75,6 +76,8 @@ pub struct Report {
     pub navigations: Vec<NavigationResult>,
     /// Experiment 5.
     pub switch: ContextSwitchResult,
+    /// Section 6, beyond the thesis: the global mode (`None` if not run).
+    pub global: Option<GlobalResult>,
     /// Wall time per part.
     pub timings: Vec<Timing>,
 }
@@ -306,6 +309,10 @@ pub fn render(r: &Report) -> String {
     ));
     md.image("memory ratio per step", "context_switch.png");
 
+    if let Some(g) = &r.global {
+        global_section(&mut md, r, g);
+    }
+
     md.heading(2, "Wall time");
     let rows: Vec<Vec<String>> = r
         .timings
@@ -314,4 +321,283 @@ pub fn render(r: &Report) -> String {
         .collect();
     md.table(&["part", "s"], &rows);
     md.as_str().to_string()
+}
+
+fn yes_no(met: bool) -> String {
+    if met { "yes".into() } else { "**no**".into() }
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or("-".into(), |v| format!("{v:.digits$}"))
+}
+
+/// Section 6: the global mode next to the thesis mode's lim-8 numbers and
+/// the issue's targets.
+fn global_section(md: &mut Markdown, r: &Report, g: &GlobalResult) {
+    md.heading(2, "6. Beyond the thesis: global mode");
+    md.paragraph(&format!(
+        "Issue 7: K beliefs from a low-discrepancy cover of the whole area (lim = 8), batched \
+         Levenberg-Marquardt steps with pruning/resampling, the Laplace covariance with an \
+         inflation calibrated on {} held-out rendered frames per world, and navigation via the \
+         goal image's own localization. Localization: {} runs x {} steps per K on rendered \
+         frames at poses uniform over the area; navigation: {} runs x {} steps, start and goal \
+         uniform over the area, K = {}. The thesis-mode column is this run's lim-8 camera \
+         localization ({} steps, Sigma_o = 1000) and lim-8 navigation. Steps to converge: \
+         the first step after which the error stays <= 0.10 m (median over the runs that \
+         converged). Coverage: share of runs whose true position is inside the last step's \
+         95% ellipse.",
+        g.spec.calibration_frames,
+        g.spec.localization_runs,
+        g.spec.localization_steps,
+        g.spec.navigation_runs,
+        g.spec.navigation_steps,
+        g.spec.navigation_hypotheses,
+        r.localizations.first().map_or(0, |l| l.spec.steps),
+    ));
+
+    md.heading(3, "Calibration");
+    let rows: Vec<Vec<String>> = g
+        .calibrations
+        .iter()
+        .map(|c| {
+            let k = &c.calibration;
+            vec![
+                c.world.clone(),
+                k.samples.to_string(),
+                format!("{:.2}", k.inflation),
+                format!("{:.0}", k.effective_pixels(3 * 80 * 80)),
+                opt(k.naive_coverage.map(|v| 100.0 * v), 0) + "%",
+                opt(k.coverage.map(|v| 100.0 * v), 0) + "%",
+                if c.reused { "reused" } else { "fitted" }.to_string(),
+            ]
+        })
+        .collect();
+    md.table(
+        &[
+            "world",
+            "held-out frames",
+            "inflation c",
+            "effective pixels N/c",
+            "naive 95% coverage",
+            "calibrated coverage (fit frames)",
+            "file",
+        ],
+        &rows,
+    );
+
+    for (wi, cal) in g.calibrations.iter().enumerate() {
+        let world = &cal.world;
+        let thesis_loc = r
+            .localizations
+            .iter()
+            .find(|l| &l.world == world && l.spec.lim == 8.0 && l.spec.source.name() == "camera");
+        let thesis_nav = r
+            .navigations
+            .iter()
+            .find(|n| &n.world == world && n.spec.lim == 8.0);
+        let thesis_sum = thesis_loc.map(|l| {
+            let errs: Vec<Vec<f64>> = l.errors.iter().map(|e| e[1..].to_vec()).collect();
+            // No covariance in the thesis mode: coverage is not defined.
+            summarize(&errs, &[])
+        });
+        let globals: Vec<_> = g
+            .localizations
+            .iter()
+            .filter(|l| &l.world == world)
+            .collect();
+        let main = globals
+            .iter()
+            .find(|l| l.hypotheses == g.spec.navigation_hypotheses)
+            .or(globals.first());
+        let nav = g.navigations.get(wi);
+        let nav_share = |errors: &[Vec<f64>]| {
+            share(
+                &errors
+                    .iter()
+                    .map(|e| e.last().is_some_and(|&d| d <= 0.25))
+                    .collect::<Vec<_>>(),
+            )
+        };
+        md.heading(3, &format!("{world}: thesis mode vs global mode"));
+        let mut header: Vec<String> = vec!["measure".into(), "thesis mode (lim 8)".into()];
+        header.extend(
+            globals
+                .iter()
+                .map(|l| format!("global K = {}", l.hypotheses)),
+        );
+        header.push("target (issue 7)".into());
+        header.push(format!("met (K = {})", main.map_or(0, |m| m.hypotheses)));
+        let sums: Vec<_> = globals.iter().map(|l| l.summary()).collect();
+        let ms = main.map(|m| m.summary());
+        let mut rows: Vec<Vec<String>> = Vec::new();
+        let mut row =
+            |name: &str, thesis: String, vals: Vec<String>, target: &str, met: Option<bool>| {
+                let mut v = vec![name.to_string(), thesis];
+                v.extend(vals);
+                v.push(target.to_string());
+                v.push(met.map_or("-".into(), yes_no));
+                rows.push(v);
+            };
+        row(
+            "localization within 0.10 m",
+            opt(thesis_sum.map(|s| 100.0 * s.within_0_10), 0) + "%",
+            sums.iter().map(|s| pct(s.within_0_10)).collect(),
+            ">= 99%",
+            ms.map(|s| s.within_0_10 >= 0.99),
+        );
+        row(
+            "localization within 0.25 m",
+            opt(thesis_sum.map(|s| 100.0 * s.within_0_25), 0) + "%",
+            sums.iter().map(|s| pct(s.within_0_25)).collect(),
+            "-",
+            None,
+        );
+        row(
+            "median final error (m)",
+            opt(thesis_sum.map(|s| s.median), 4),
+            sums.iter().map(|s| format!("{:.4}", s.median)).collect(),
+            "<= 0.02",
+            ms.map(|s| s.median <= 0.02),
+        );
+        row(
+            "converged within the run (<= 0.10 m to the end)",
+            opt(thesis_sum.map(|s| 100.0 * s.converged), 0) + "%",
+            sums.iter().map(|s| pct(s.converged)).collect(),
+            ">= 99% in <= 20 steps",
+            ms.map(|s| s.converged >= 0.99 && g.spec.localization_steps <= 20),
+        );
+        row(
+            "median steps to converge",
+            opt(thesis_sum.and_then(|s| s.median_steps), 0),
+            sums.iter().map(|s| opt(s.median_steps, 0)).collect(),
+            "<= 20",
+            ms.map(|s| s.median_steps.is_some_and(|m| m <= 20.0)),
+        );
+        row(
+            "calibration coverage (95% ellipse, last step)",
+            "- (no covariance)".into(),
+            sums.iter().map(|s| pct(s.coverage)).collect(),
+            "90% - 97%",
+            ms.map(|s| (0.90..=0.97).contains(&s.coverage)),
+        );
+        row(
+            "ms per hypothesis-step, one core (steady state)",
+            "-".into(),
+            globals
+                .iter()
+                .map(|l| opt(l.one_core.map(|c| c.ms_per_hypothesis_step), 3))
+                .collect(),
+            "<= 2",
+            main.and_then(|m| m.one_core)
+                .map(|c| c.ms_per_hypothesis_step <= 2.0),
+        );
+        let mut nav_vals = vec!["-".to_string(); globals.len()];
+        if let (Some(n), Some(i)) = (
+            nav,
+            globals
+                .iter()
+                .position(|l| l.hypotheses == g.spec.navigation_hypotheses),
+        ) {
+            nav_vals[i] = pct(nav_share(&n.errors));
+        }
+        row(
+            "navigation within 0.25 m",
+            thesis_nav.map_or("-".into(), |n| pct(nav_share(&n.errors))),
+            nav_vals,
+            ">= 95%",
+            nav.map(|n| nav_share(&n.errors) >= 0.95),
+        );
+        let header_refs: Vec<&str> = header.iter().map(String::as_str).collect();
+        md.table(&header_refs, &rows);
+        if let Some(n) = nav {
+            let s = finals(&n.errors);
+            md.paragraph(&format!(
+                "Global navigation, {world}: final distance to the goal mean {:.3} m (SD {:.3}), \
+                 median {:.3} m, {} within 0.25 m, {} within 1 m ({} runs x {} steps, {:.0} s).",
+                s.mean,
+                s.sd,
+                s.median,
+                pct(s.within_0_25),
+                pct(s.within_1),
+                n.spec.runs,
+                n.spec.steps,
+                n.seconds
+            ));
+        }
+        if let Some(m) = main {
+            let s = m.summary();
+            let met: Vec<&str> = [
+                ("localization >= 99% within 0.10 m", s.within_0_10 >= 0.99),
+                ("median <= 0.02 m", s.median <= 0.02),
+                (
+                    "converged in <= 20 steps",
+                    s.converged >= 0.99 && g.spec.localization_steps <= 20,
+                ),
+                (
+                    "<= 2 ms per hypothesis-step on one core",
+                    m.one_core.is_some_and(|c| c.ms_per_hypothesis_step <= 2.0),
+                ),
+                (
+                    "navigation >= 95% within 0.25 m",
+                    nav.is_some_and(|n| nav_share(&n.errors) >= 0.95),
+                ),
+                ("coverage 90-97%", (0.90..=0.97).contains(&s.coverage)),
+            ]
+            .iter()
+            .map(|(name, ok)| if *ok { *name } else { "" })
+            .filter(|n| !n.is_empty())
+            .collect();
+            let total = 6;
+            md.paragraph(&format!(
+                "Targets met in {world} (K = {}): {} of {total}{}{}.",
+                m.hypotheses,
+                met.len(),
+                if met.is_empty() { "" } else { ": " },
+                met.join(", ")
+            ));
+        }
+        md.heading(4, "Cost per step");
+        let rows: Vec<Vec<String>> = globals
+            .iter()
+            .map(|l| {
+                vec![
+                    l.hypotheses.to_string(),
+                    format!("{} x {}", l.truth.len(), l.steps),
+                    format!("{:.1}", l.seconds),
+                    l.threads.to_string(),
+                    format!("{:.3}", l.wall_ms_per_hypothesis_step),
+                    opt(l.cpu_ms_per_hypothesis_step, 3),
+                    opt(l.one_core.map(|c| c.ms_per_step), 2),
+                    opt(l.one_core.map(|c| c.ms_per_hypothesis_step), 3),
+                    opt(l.one_core.and_then(|c| c.cpu_ms_per_hypothesis_step), 3),
+                ]
+            })
+            .collect();
+        md.table(
+            &[
+                "K",
+                "runs x steps",
+                "wall s",
+                "threads",
+                "wall x threads ms / hyp-step",
+                "process CPU ms / hyp-step",
+                "one core ms / step",
+                "one core ms / hyp-step",
+                "one core CPU ms / hyp-step",
+            ],
+            &rows,
+        );
+        md.image(
+            &format!("{world}: global vs thesis mode, error per step"),
+            &format!("global_localization_{world}_error.png"),
+        );
+        md.image(
+            &format!("{world}: final beliefs and 95% ellipses"),
+            &format!("global_localization_{world}_ellipses.png"),
+        );
+        md.image(
+            &format!("{world}: global navigation, distance to goal per step"),
+            &format!("global_navigation_{world}_error.png"),
+        );
+    }
 }

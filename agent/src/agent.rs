@@ -96,6 +96,9 @@ use crate::hypotheses::Cover;
 use crate::models::{ContextModel, GenerativeModel};
 use crate::uncertainty::{self, Calibration, Ellipse, Mat2};
 
+/// Longest context memory accepted (the window is allocated up front).
+pub const MAX_MEMORY: usize = 1 << 20;
+
 /// How the action of eqs. 6-7 is handed to the world.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -292,8 +295,11 @@ impl AgentConfig {
     /// calibration.
     pub fn validate(&self) -> Result<()> {
         self.params().validate()?;
-        if self.memory == 0 {
-            return Err(AgentError::Invalid("memory must be >= 1".into()));
+        if self.memory == 0 || self.memory > MAX_MEMORY {
+            return Err(AgentError::Invalid(format!(
+                "memory = {} must be within 1..={MAX_MEMORY}",
+                self.memory
+            )));
         }
         let [lo, hi] = self.action_bounds;
         if !(lo.is_finite() && hi.is_finite() && lo < hi) {

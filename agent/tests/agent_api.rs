@@ -330,6 +330,7 @@ fn config_defaults_are_the_thesis_and_invalid_values_are_rejected() {
         d.clone().with_beta(-1.0),
         d.clone().with_beta(f64::NAN),
         d.clone().with_memory(0),
+        d.clone().with_memory(usize::MAX),
         d.clone().with_action_bounds(1.0, 0.0),
         d.clone().with_action_bounds(0.0, f64::INFINITY),
         d.clone().with_max_delta(0.0),

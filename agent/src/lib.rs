@@ -8,9 +8,9 @@
 
 pub mod agent;
 pub mod analytic;
-pub mod context;
 pub mod checkpoint;
 pub mod classifier;
+pub mod context;
 pub mod dataset;
 pub mod decoder;
 pub mod error;
@@ -38,5 +38,5 @@ pub use context::ContextMemory;
 pub use error::{AgentError, Result};
 pub use free_energy::{FreeEnergy, FreeEnergyParams};
 pub use global::{GlobalConfig, InferenceMode};
-pub use uncertainty::{Calibration, Ellipse};
 pub use models::{ContextModel, GenerativeModel};
+pub use uncertainty::{Calibration, Ellipse};

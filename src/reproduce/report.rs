@@ -470,8 +470,8 @@ fn global_section(md: &mut Markdown, r: &Report, g: &GlobalResult) {
             "median steps to converge",
             opt(thesis_sum.and_then(|s| s.median_steps), 0),
             sums.iter().map(|s| opt(s.median_steps, 0)).collect(),
-            "<= 20",
-            ms.map(|s| s.median_steps.is_some_and(|m| m <= 20.0)),
+            "(see the row above)",
+            None,
         );
         row(
             "calibration coverage (95% ellipse, last step)",

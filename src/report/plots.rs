@@ -52,23 +52,36 @@ pub fn trend_line(x: &[f64], y: &[f64]) -> (f64, f64) {
     (my - b * mx, b)
 }
 
+/// One band of [`error_per_step`]: `(label, runs, first_step)`.
+pub type StepSeries<'a> = (&'a str, &'a [Vec<f64>], usize);
+
+/// Label, per-step mean and SD, first step.
+type SeriesStats<'a> = (&'a str, Vec<(f64, f64)>, usize);
+
 /// Figs. 6 and 10: error per step, mean +- 1 SD over runs, one band per
-/// series (e.g. `lim = 4` and `lim = 8`).
+/// series (e.g. `lim = 4` and `lim = 8`). A series is `(label, runs,
+/// first_step)`: entry `i` of a run is the error after `first_step + i`
+/// steps (`first_step = 0` when entry 0 is the start).
 pub fn error_per_step(
     path: &Path,
     title: &str,
     y_label: &str,
-    series: &[(&str, &[Vec<f64>])],
+    series: &[StepSeries],
 ) -> Result<()> {
     register_font();
-    let stats: Vec<(&str, Vec<(f64, f64)>)> = series
+    let stats: Vec<SeriesStats> = series
         .iter()
-        .map(|(name, runs)| (*name, mean_sd_per_step(runs)))
+        .map(|(name, runs, first)| (*name, mean_sd_per_step(runs), *first))
         .collect();
-    let steps = stats.iter().map(|(_, s)| s.len()).max().unwrap_or(1).max(2);
+    let steps = stats
+        .iter()
+        .map(|(_, s, first)| s.len() + first)
+        .max()
+        .unwrap_or(1)
+        .max(2);
     let y_max = stats
         .iter()
-        .flat_map(|(_, s)| s.iter().map(|(m, sd)| m + sd))
+        .flat_map(|(_, s, _)| s.iter().map(|(m, sd)| m + sd))
         .fold(0.0f64, f64::max)
         .max(1e-3)
         * 1.05;
@@ -79,7 +92,7 @@ pub fn error_per_step(
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(56)
-        .build_cartesian_2d(1f64..steps as f64, 0f64..y_max)
+        .build_cartesian_2d(0f64..(steps - 1) as f64, 0f64..y_max)
         .map_err(plot_err)?;
     chart
         .configure_mesh()
@@ -88,18 +101,19 @@ pub fn error_per_step(
         .label_style((FONT, 14))
         .draw()
         .map_err(plot_err)?;
-    for (i, (name, s)) in stats.iter().enumerate() {
+    for (i, (name, s, first)) in stats.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
+        let x = |t: usize| (t + first) as f64;
         let upper: Vec<(f64, f64)> = s
             .iter()
             .enumerate()
-            .map(|(t, (m, sd))| ((t + 1) as f64, m + sd))
+            .map(|(t, (m, sd))| (x(t), m + sd))
             .collect();
         let lower: Vec<(f64, f64)> = s
             .iter()
             .enumerate()
             .rev()
-            .map(|(t, (m, sd))| ((t + 1) as f64, (m - sd).max(0.0)))
+            .map(|(t, (m, sd))| (x(t), (m - sd).max(0.0)))
             .collect();
         let band: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
         chart
@@ -107,7 +121,7 @@ pub fn error_per_step(
             .map_err(plot_err)?;
         chart
             .draw_series(LineSeries::new(
-                s.iter().enumerate().map(|(t, (m, _))| ((t + 1) as f64, *m)),
+                s.iter().enumerate().map(|(t, (m, _))| (x(t), *m)),
                 color.stroke_width(2),
             ))
             .map_err(plot_err)?
@@ -483,7 +497,7 @@ mod tests {
             &dir.join("a.png"),
             "error",
             "m",
-            &[("lim 4", &runs), ("lim 8", &runs)],
+            &[("lim 4", &runs, 0), ("lim 8", &runs, 1)],
         )
         .unwrap();
         start_vs_end(&dir.join("b.png"), "scatter", &start, &end).unwrap();

@@ -610,16 +610,14 @@ pub fn run(
             let thesis: Vec<Vec<f64>> = thesis_errors
                 .iter()
                 .find(|(w, _)| *w == world.name())
-                .map(|(_, e)| {
-                    e.iter()
-                        .map(|r| r.iter().skip(1).copied().collect())
-                        .collect()
-                })
+                .map(|(_, e)| e.to_vec())
                 .unwrap_or_default();
             let label = format!("global, K = {}", r.hypotheses);
-            let mut series: Vec<(&str, &[Vec<f64>])> = vec![(label.as_str(), &r.errors)];
+            // Global records start after the first step; the thesis runs at
+            // their start.
+            let mut series: Vec<(&str, &[Vec<f64>], usize)> = vec![(label.as_str(), &r.errors, 1)];
             if !thesis.is_empty() {
-                series.push(("thesis mode, lim = 8", &thesis));
+                series.push(("thesis mode, lim = 8", &thesis, 0));
             }
             crate::report::plots::error_per_step(
                 &out.join(format!("global_localization_{}_error.png", world.name())),

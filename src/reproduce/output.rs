@@ -136,18 +136,21 @@ fn start_end_figures(
     Ok(())
 }
 
-/// Figs. 6/10: error per step, mean +- 1 SD, one band per labelled series.
+/// Figs. 6/10: error per step, mean +- 1 SD, one band per labelled series
+/// of runs whose entry 0 is the start.
 pub fn error_per_step(
     dir: &Path,
     stem: &str,
     title: &str,
     series: &[(&str, &[Vec<f64>])],
 ) -> Result<()> {
+    let from_start: Vec<(&str, &[Vec<f64>], usize)> =
+        series.iter().map(|(l, r)| (*l, *r, 0)).collect();
     plots::error_per_step(
         &dir.join(format!("{stem}_error.png")),
         &format!("{title}: error per step"),
         "error (m)",
-        series,
+        &from_start,
     )
 }
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job on a fresh machine: builds aifnav and runs the thesis
-# reproduction on the built-in worlds (quick profile: ~15 min on 2 cores).
+# reproduction on the built-in worlds (quick profile: ~24 min measured on a
+# loaded 2-core machine, ~8 of them the global-mode section).
 # Models, CSVs, figures and report.md go to runs/quick (or $1); further
 # arguments go to `aifnav reproduce` (e.g. --profile thesis).
 set -euo pipefail

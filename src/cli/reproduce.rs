@@ -13,7 +13,7 @@ use clap::Args;
 /// `report.md`.
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
-    /// `quick` (~15 min on 2 cores: fewer training samples/epochs, the
+    /// `quick` (~24 min on a loaded 2-core machine: fewer training samples/epochs, the
     /// thesis' experiment counts), `thesis` (the thesis' training too;
     /// hours) or `tiny` (seconds; a smoke test, numbers meaningless).
     #[arg(long, default_value = "quick", value_parser = parse_profile)]

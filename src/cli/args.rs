@@ -173,3 +173,20 @@ mod tests {
         assert_eq!(c.global.hypotheses, 16);
     }
 }
+
+/// What every single-run subcommand (`localize`, `navigate`) takes.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    /// Model bank directory (from `aifnav train` or `aifnav reproduce`).
+    #[arg(long, default_value = "models")]
+    pub models: std::path::PathBuf,
+    /// Built-in world or world file.
+    #[arg(long, default_value = "squares")]
+    pub world: String,
+    /// Number of steps.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub steps: u32,
+    /// Write an animated GIF of camera frame | prediction | error.
+    #[arg(long)]
+    pub gif: Option<std::path::PathBuf>,
+}

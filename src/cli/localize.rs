@@ -1,8 +1,6 @@
 //! `aifnav localize`: one localization run (thesis sec. 3.2) with a
 //! per-step table and an optional GIF.
 
-use std::path::PathBuf;
-
 use aifnav::report::animation::RunAnimation;
 use aifnav_agent::{Agent, InferenceMode};
 use aifnav_env::{Frame, RenderQuality, Renderer, Scene};
@@ -10,19 +8,13 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use super::args::{
-    AgentArgs, load_models, load_world, parse_xy_yaw, pose_in, with_models_calibration,
+    AgentArgs, RunArgs, load_models, load_world, parse_xy_yaw, pose_in, with_models_calibration,
 };
 
 /// Localize from one camera frame by perceptual inference (eqs. 3-4), or
 /// from anywhere in the area with `--mode global` (the 95% ellipse per step).
 #[derive(Debug, Args)]
 pub struct LocalizeArgs {
-    /// Model bank directory (from `aifnav train` or `aifnav reproduce`).
-    #[arg(long, default_value = "models")]
-    models: PathBuf,
-    /// Built-in world or world file.
-    #[arg(long, default_value = "squares")]
-    world: String,
     /// True pose `X,Y[,YAW]`: the frame observed is rendered there.
     #[arg(long, value_parser = parse_xy_yaw, allow_hyphen_values = true)]
     truth: (f64, f64, Option<f64>),
@@ -30,25 +22,21 @@ pub struct LocalizeArgs {
     /// cover of the whole area instead).
     #[arg(long, value_parser = parse_xy_yaw, allow_hyphen_values = true, default_value = "0,0")]
     start: (f64, f64, Option<f64>),
-    /// Number of steps.
-    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..=100_000))]
-    steps: u32,
-    /// Write an animated GIF of camera frame | prediction | error.
-    #[arg(long)]
-    gif: Option<PathBuf>,
+    #[command(flatten)]
+    run: RunArgs,
     #[command(flatten)]
     agent: AgentArgs,
 }
 
 /// Runs `aifnav localize`.
 pub fn run(a: LocalizeArgs) -> Result<()> {
-    let world = load_world(&a.world)?;
-    let bank = load_models(&a.models)?;
+    let world = load_world(&a.run.world)?;
+    let bank = load_models(&a.run.models)?;
     let mut config = a.agent.resolve()?;
     if let Some(c) = world.class_index() {
         config.initial_context = c;
     }
-    let config = with_models_calibration(config, &a.models, &bank);
+    let config = with_models_calibration(config, &a.run.models, &bank);
     let mut agent = Agent::new(bank.agent_models()?, config)?;
     let mut scene = Scene::new(&world);
     let truth = pose_in(&world, a.truth);
@@ -57,7 +45,7 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
     let mut frame = renderer.new_frame();
     renderer.render(&scene, &truth, &mut frame);
     agent.reset([a.start.0, a.start.1])?;
-    let mut anim = a.gif.as_ref().map(|_| RunAnimation::new(3));
+    let mut anim = a.run.gif.as_ref().map(|_| RunAnimation::new(3));
     // The covariance columns appear when the agent reports one (global
     // mode, or the thesis mode with `uncertainty = true` in the config).
     let uncertainty = agent.config().mode == InferenceMode::Global || agent.config().uncertainty;
@@ -72,7 +60,7 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
         );
     }
     println!();
-    for _ in 0..a.steps {
+    for _ in 0..a.run.steps {
         let rec = agent.step_with_truth(&frame, None, [truth.x, truth.y])?;
         print!(
             "{:>5} {:>9.3} {:>9.3} {:>9.3} {:>10.5} {:>12.4} {:>4}",
@@ -99,7 +87,7 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
             anim.push(&frame, &prediction_frame(p)?);
         }
     }
-    if let (Some(anim), Some(path)) = (anim, &a.gif) {
+    if let (Some(anim), Some(path)) = (anim, &a.run.gif) {
         anim.save(path)?;
         println!("wrote {}", path.display());
     }

@@ -1,46 +1,34 @@
 //! `aifnav navigate`: one navigation run by active inference (thesis
 //! sec. 3.3) with a per-step table and an optional GIF.
 
-use std::path::PathBuf;
-
 use aifnav::report::animation::RunAnimation;
 use aifnav_agent::{Agent, Goal};
 use aifnav_env::{Pose, RenderQuality, Renderer, Scene};
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::args::{AgentArgs, load_models, load_world, parse_xy_yaw, pose_in};
+use super::args::{AgentArgs, RunArgs, load_models, load_world, parse_xy_yaw, pose_in};
 use super::localize::prediction_frame;
 
 /// Navigate to the pose whose camera frame is the goal (eqs. 5-7).
 #[derive(Debug, Args)]
 pub struct NavigateArgs {
-    /// Model bank directory.
-    #[arg(long, default_value = "models")]
-    models: PathBuf,
-    /// Built-in world or world file.
-    #[arg(long, default_value = "squares")]
-    world: String,
     /// Start pose `X,Y[,YAW]` (belief and action start here, as in the thesis).
     #[arg(long, value_parser = parse_xy_yaw, allow_hyphen_values = true)]
     start: (f64, f64, Option<f64>),
     /// Goal pose `X,Y`: its rendered frame is the attractor image.
     #[arg(long, value_parser = parse_xy_yaw, allow_hyphen_values = true)]
     goal: (f64, f64, Option<f64>),
-    /// Number of steps.
-    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..=100_000))]
-    steps: u32,
-    /// Write an animated GIF of camera frame | prediction | error.
-    #[arg(long)]
-    gif: Option<PathBuf>,
+    #[command(flatten)]
+    run: RunArgs,
     #[command(flatten)]
     agent: AgentArgs,
 }
 
 /// Runs `aifnav navigate`.
 pub fn run(a: NavigateArgs) -> Result<()> {
-    let world = load_world(&a.world)?;
-    let bank = load_models(&a.models)?;
+    let world = load_world(&a.run.world)?;
+    let bank = load_models(&a.run.models)?;
     let mut config = a.agent.resolve()?;
     if let Some(c) = world.class_index() {
         config.initial_context = c;
@@ -57,12 +45,12 @@ pub fn run(a: NavigateArgs) -> Result<()> {
     let goal_image = Goal::new(&goal_frame)?;
     agent.reset([start.x, start.y])?;
     let mut frame = renderer.new_frame();
-    let mut anim = a.gif.as_ref().map(|_| RunAnimation::new(3));
+    let mut anim = a.run.gif.as_ref().map(|_| RunAnimation::new(3));
     println!(
         "{:>5} {:>8} {:>8} {:>9} {:>9} {:>10} {:>10}",
         "step", "x", "y", "belief_x", "belief_y", "to_goal_m", "goal_mse"
     );
-    for _ in 0..a.steps {
+    for _ in 0..a.run.steps {
         let pose = scene.pose();
         renderer.render(&scene, &pose, &mut frame);
         let rec = agent.step(&frame, Some(&goal_image))?;
@@ -85,7 +73,7 @@ pub fn run(a: NavigateArgs) -> Result<()> {
             anim.push(&frame, &prediction_frame(pred)?);
         }
     }
-    if let (Some(anim), Some(path)) = (anim, &a.gif) {
+    if let (Some(anim), Some(path)) = (anim, &a.run.gif) {
         anim.save(path)?;
         println!("wrote {}", path.display());
     }

@@ -63,7 +63,8 @@
 //! `o - g(mu_d) ~ J (mu - mu_d)`, and preconditioning by
 //! `(J^T J / Sigma_o)^-1` gives `Delta a = mu_d - mu = clip(mu_g - mu)`. So
 //! the robot moves along the straight line from its belief to the goal's,
-//! `max_move_m` per step, and stops at the goal. It is integrated as eq. 7
+//! `max_move_m` per step, and stops at the goal (no move within
+//! [`GlobalConfig::arrive_m`] of it). It is integrated as eq. 7
 //! with `dt = 1`: `a += Delta a` (clipped to the action bounds) in
 //! `Absolute` mode, the offset `Delta a` (clipped to `max_delta`) in `Delta`
 //! mode. For the first [`GlobalConfig::settle_steps`] steps `Delta a = 0`
@@ -1162,6 +1163,10 @@ impl Agent {
             d = [0.0, 0.0];
         }
         let len_m = (d[0] * w).hypot(d[1] * h);
+        // Arrived: stop (see `GlobalConfig::arrive_m`).
+        if len_m < gcfg.arrive_m {
+            d = [0.0, 0.0];
+        }
         if len_m > gcfg.max_move_m {
             let s = gcfg.max_move_m / len_m;
             d = [d[0] * s, d[1] * s];

@@ -51,11 +51,17 @@ pub struct GlobalConfig {
     /// Navigation: steps of perception before the first move (the belief
     /// must have found the robot before it can steer it).
     pub settle_steps: usize,
+    /// Navigation: no move while the belief is closer than this to the
+    /// goal's, metres (the robot has arrived; it then stops instead of
+    /// chasing millimetre jitter of the beliefs, and an unchanged frame costs
+    /// no relinearisation). 0 = always move.
+    pub arrive_m: f64,
 }
 
 impl Default for GlobalConfig {
     /// 32 hypotheses, seed 0, default LM and resampling, 20 goal steps,
-    /// moves of at most 2 m after 10 steps of perception.
+    /// moves of at most 2 m after 10 steps of perception, arrived within
+    /// 1 cm.
     fn default() -> Self {
         Self {
             hypotheses: 32,
@@ -65,13 +71,14 @@ impl Default for GlobalConfig {
             goal_steps: 20,
             max_move_m: 2.0,
             settle_steps: 10,
+            arrive_m: 0.01,
         }
     }
 }
 
 impl GlobalConfig {
-    /// Checks `hypotheses >= 1`, the LM and resampling parameters, and
-    /// `max_move_m` finite and `> 0`.
+    /// Checks `hypotheses >= 1`, the LM and resampling parameters,
+    /// `max_move_m` finite and `> 0` and `arrive_m` finite and `>= 0`.
     pub fn validate(&self) -> Result<()> {
         if self.hypotheses == 0 {
             return Err(AgentError::Invalid("global.hypotheses must be >= 1".into()));
@@ -82,6 +89,12 @@ impl GlobalConfig {
             return Err(AgentError::Invalid(format!(
                 "global.max_move_m must be finite and > 0, got {}",
                 self.max_move_m
+            )));
+        }
+        if !(self.arrive_m.is_finite() && self.arrive_m >= 0.0) {
+            return Err(AgentError::Invalid(format!(
+                "global.arrive_m must be finite and >= 0, got {}",
+                self.arrive_m
             )));
         }
         Ok(())

@@ -6,6 +6,7 @@
 pub use aifnav_agent as agent;
 pub use aifnav_env as env;
 
+pub mod fuzz_entry;
 pub mod report;
 pub mod reproduce;
 pub mod training;

@@ -41,10 +41,24 @@ def test_wrapped_env_passes_the_passive_checker_without_warnings(env_id: str) ->
     env.close()
 
 
-def test_stable_baselines3_check_env(env_id: str) -> None:
+# The default spaces, the thesis' absolute action (the RL baseline's setting,
+# examples/rl_baseline) and the 3-component turning action.
+SB3_VARIANTS: list[dict[str, object]] = [{}, {"action_mode": "pose"}, {"turn": True}]
+
+
+@pytest.mark.parametrize("variant", SB3_VARIANTS, ids=["default", "pose", "turn"])
+def test_stable_baselines3_check_env(env_id: str, variant: dict[str, object]) -> None:
+    """SB3's checker, with its warnings as errors, on every registered id."""
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    env = gym.make(env_id, **MAKE_KWARGS[env_id])
+    env = gym.make(env_id, **MAKE_KWARGS[env_id], **variant)
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)
         sb3_checker.check_env(env.unwrapped, warn=True)
     env.close()
+
+
+def test_the_checked_ids_are_every_registered_aifnav_id() -> None:
+    """The `env_id` fixture behind the checks covers Gymnasium's whole
+    registry of aifnav ids (a newly registered id is checked too)."""
+    registered = {i for i in gym.registry if i.startswith("aifnav/")}
+    assert registered == set(MAKE_KWARGS)

@@ -1,0 +1,150 @@
+"""Command line of the RL baseline comparison (``python examples/rl_baseline``)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shlex
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from .evaluation import NEAR_M, evaluate
+from .model_bank import REPO, ensure_bank
+from .pairs import ENV_ID, make_pairs, read_pairs, write_pairs
+from .policies import AgentPolicy, RandomPolicy
+from .ppo_training import PPOSettings, train_ppo
+from .report import Row, table, write_curve_csv, write_json, write_markdown, write_plot
+
+__all__ = ["main", "DEFAULT_STEPS"]
+
+#: The default PPO budget: with the agents' evaluations the whole run stays
+#: within 30 minutes on the project's 2-core machine (see the README).
+DEFAULT_STEPS = 100_000
+
+#: Every env of the comparison uses the thesis' absolute (pose) action.
+ENV_KWARGS = {"action_mode": "pose"}
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """The arguments (see ``--help``)."""
+    p = argparse.ArgumentParser(
+        prog="python examples/rl_baseline",
+        description=f"PPO (stable-baselines3) vs the active-inference agent vs a random policy on {ENV_ID}, "
+        "on the same fixed (start, goal) pairs.",
+    )
+    p.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="PPO training env steps (default %(default)s)")
+    p.add_argument("--out", type=Path, default=REPO / "runs" / "rl", help="output directory (default runs/rl)")
+    p.add_argument("--models", type=Path, default=REPO / "runs" / "quick" / "models",
+                   help="the agent's model bank (default runs/quick/models); without a bank.json there, "
+                   "the squares decoder is trained into OUT/agent-models and its wall time counted")
+    p.add_argument("--train-profile", default="quick", help="aifnav train profile when training the bank")
+    p.add_argument("--pairs", type=Path, help="read the (start, goal) pairs from this file instead of drawing them")
+    p.add_argument("--pairs-count", type=int, default=50)
+    p.add_argument("--pairs-seed", type=int, default=10_000, help="pair k is the env's reset(seed=SEED + k)")
+    p.add_argument("--seed", type=int, default=0, help="PPO and random-policy seed")
+    p.add_argument("--num-envs", type=int, default=8)
+    p.add_argument("--n-steps", type=int, default=256, help="PPO rollout length per env")
+    p.add_argument("--batch-size", type=int, default=256)
+    p.add_argument("--n-epochs", type=int, default=4)
+    p.add_argument("--eval-every", type=int, default=10_000, help="env steps between learning-curve points")
+    p.add_argument("--checkpoint-every", type=int, default=25_000, help="env steps between checkpoints")
+    p.add_argument("--vec-env", choices=("native", "dummy"), default="native",
+                   help="native: aifnav's Rust vector env through an SB3 adapter; dummy: SB3's DummyVecEnv")
+    p.add_argument("--no-global", action="store_true", help="skip the agent's global mode row")
+    p.add_argument("--hypotheses", type=int, default=32, help="global mode: hypotheses K")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    a = p.parse_args(argv)
+    for name in ("steps", "pairs_count", "num_envs", "n_steps", "batch_size", "n_epochs", "eval_every",
+                 "checkpoint_every", "hypotheses"):
+        if getattr(a, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be >= 1")
+    return a
+
+
+def _load() -> str:
+    try:
+        return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "n/a"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs the comparison and writes the outputs; returns the exit code."""
+    a = parse_args(argv)
+    t_start = time.perf_counter()
+    started = datetime.now(timezone.utc)
+    load_start = _load()
+    a.out.mkdir(parents=True, exist_ok=True)
+
+    pairs = read_pairs(a.pairs) if a.pairs else make_pairs(a.pairs_count, a.pairs_seed)
+    write_pairs(a.out / "pairs.json", pairs)
+
+    models = a.models if (a.models / "bank.json").is_file() else a.out / "agent-models"
+    bank = ensure_bank(models, a.train_profile)
+    bank_note = (f"{bank.frames} rendered frames; trained now ({a.train_profile}, incl. cargo build)"
+                 if bank.trained_now else f"{bank.frames} rendered frames; {', '.join(bank.models)} (reused)")
+
+    rows: list[Row] = []
+    print("evaluating: random", flush=True)
+    rows.append(Row(evaluate("random", RandomPolicy(a.seed), pairs, ENV_KWARGS), 0.0, 0, "-"))
+    print("evaluating: agent (thesis)", flush=True)
+    thesis = evaluate("agent (thesis)", AgentPolicy(bank.path), pairs, ENV_KWARGS)
+    rows.append(Row(thesis, bank.seconds, bank.frames, bank_note))
+    if not a.no_global:
+        print(f"evaluating: agent (global, K = {a.hypotheses})", flush=True)
+        policy = AgentPolicy(bank.path, mode="global", **{"global": {"hypotheses": a.hypotheses}})
+        glob = evaluate(f"agent (global, K = {a.hypotheses})", policy, pairs, ENV_KWARGS)
+        rows.append(Row(glob, bank.seconds, bank.frames, bank_note))
+
+    settings = PPOSettings(
+        steps=a.steps, num_envs=a.num_envs, n_steps=a.n_steps, batch_size=a.batch_size, n_epochs=a.n_epochs,
+        seed=a.seed, eval_every=a.eval_every, checkpoint_every=a.checkpoint_every, vec_env=a.vec_env,
+    )
+    print(f"training PPO for {a.steps} env steps ({a.vec_env} vec env, {a.num_envs} envs)", flush=True)
+    ppo = train_ppo(settings, pairs, ENV_KWARGS, a.out, progress=not a.no_progress)
+    final = ppo.curve[-1][1]
+    rows.insert(0, Row(final, ppo.seconds, ppo.env_steps, f"{ppo.env_steps} env steps"))
+
+    total = time.perf_counter() - t_start
+    load_end = _load()
+    rate = ppo.env_steps / max(ppo.seconds, 1e-9)
+    command = "python examples/rl_baseline " + " ".join(shlex.quote(x) for x in (argv if argv is not None else sys.argv[1:]))
+    intro = (
+        f"`{command}` on {started:%Y-%m-%d %H:%M} UTC, {platform.machine()} with {os.cpu_count()} cores "
+        f"(shared: load average 1/5/15 min {load_start} at the start, {load_end} at the end), "
+        f"total wall time {total:.0f} s ({total / 60:.1f} min). "
+        f"{len(pairs)} fixed (start, goal) pairs of `{ENV_ID}` (`action_mode=\"pose\"`, the thesis' absolute "
+        f"action; seeds {pairs[0].seed}..{pairs[-1].seed}, in `pairs.json`), at most 100 steps each; an episode ends "
+        "when the robot is within 0.25 m of the goal (the env's success)."
+    )
+    notes = [
+        f"success <= 0.25 m: the episode ended within the env's success radius; final <= {NEAR_M:g} m: the distance "
+        "when the episode ended; steps to success: steps of the successful episodes.",
+        f"PPO: stable-baselines3 `MultiInputPolicy` (NatureCNN on `image` and on `goal`), {a.num_envs} envs x "
+        f"{a.n_steps} steps per rollout, batch {a.batch_size}, {a.n_epochs} epochs, lr 3e-4, gamma 0.99, seed {a.seed}, "
+        f"torch {__import__('torch').__version__} on 1 thread; {a.vec_env} vec env; the row is the final model "
+        f"(deterministic actions), no model selection. Training: {ppo.seconds:.0f} s wall for {ppo.env_steps} env steps "
+        f"({rate:.0f} env steps/s incl. the updates), not counting the {len(ppo.curve)} learning-curve evaluations "
+        f"({ppo.curve_seconds:.0f} s).",
+        f"native vec env: {ppo.autoreset_steps} of the {ppo.env_steps} training env steps were next-step autoreset "
+        "steps whose action the env ignored (see `sb3_vec_env.py`).",
+        "agent (thesis): `aifnav.Agent` with the thesis parameters (Sigma_o = 5000, absolute action), belief and "
+        "action started at the true start pose (the thesis' protocol: privileged information PPO does not get).",
+        "agent (global): `mode=\"global\"` (the project's beyond-the-thesis mode): beliefs from a cover of the whole "
+        "area, not from the true start; perception-only steps hold the robot in place.",
+        f"agent training cost: the bank's models ({', '.join(bank.models)}): wall time as recorded in their files "
+        "(or measured now), and their rendered training frames (train + validation) in place of env steps.",
+        "random: uniform actions in [-1, 1]^2 (teleports to uniform targets).",
+    ]
+    write_curve_csv(a.out / "learning_curve.csv", [(s, ev) for s, ev in ppo.curve])
+    write_json(a.out / "results.json", rows, {"command": command, "started": started.isoformat(), "total_seconds": total,
+                                              "load_start": load_start, "load_end": load_end, "ppo_env_steps_per_s": rate})
+    write_plot(a.out / "rl_comparison.png", rows, ppo.curve)
+    write_markdown(a.out / "rl_comparison.md", rows, intro, notes)
+    print(table(rows))
+    print(f"wrote {a.out}/rl_comparison.md, rl_comparison.png, learning_curve.csv, results.json, pairs.json "
+          f"({total:.0f} s)")
+    return 0

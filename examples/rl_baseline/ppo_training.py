@@ -1,0 +1,171 @@
+"""PPO (stable-baselines3, ``MultiInputPolicy``) on the native vector env,
+with checkpoints, a progress bar and an evaluation learning curve."""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
+
+from .evaluation import Evaluation, evaluate
+from .pairs import ENV_ID, Pair
+from .policies import SB3Policy
+from .sb3_vec_env import NativeVecEnv
+
+__all__ = ["PPOSettings", "PPOTraining", "make_vec_env", "train_ppo"]
+
+
+@dataclass(frozen=True)
+class PPOSettings:
+    """PPO's budget and hyperparameters (SB3 defaults except where a
+    2-core CPU budget needs smaller rollouts and fewer epochs)."""
+
+    steps: int
+    num_envs: int = 8
+    n_steps: int = 256
+    batch_size: int = 256
+    n_epochs: int = 4
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    seed: int = 0
+    #: Env steps between learning-curve evaluations (on the fixed pairs).
+    eval_every: int = 10_000
+    #: Env steps between checkpoints.
+    checkpoint_every: int = 25_000
+    #: ``native`` (:class:`NativeVecEnv`) or ``dummy`` (SB3's DummyVecEnv
+    #: over ``gymnasium.make`` envs, exact same-step autoreset).
+    vec_env: str = "native"
+
+
+@dataclass
+class PPOTraining:
+    """What training measured."""
+
+    model: Any
+    #: Wall time of ``learn`` minus the learning-curve evaluations, seconds.
+    seconds: float
+    #: Env steps of training (SB3's ``num_timesteps``).
+    env_steps: int
+    #: Of these, native autoreset steps whose action was ignored.
+    autoreset_steps: int
+    #: ``(env_steps, Evaluation)`` per learning-curve point (the last one is
+    #: the final model).
+    curve: list[tuple[int, Evaluation]] = field(default_factory=list)
+    #: Wall time of the learning-curve evaluations, seconds.
+    curve_seconds: float = 0.0
+
+
+def make_vec_env(kind: str, num_envs: int, env_kwargs: dict[str, Any]) -> VecEnv:
+    """The training VecEnv (see :class:`PPOSettings.vec_env`)."""
+    if kind == "native":
+        return NativeVecEnv(num_envs, world="squares", **env_kwargs)
+    if kind == "dummy":
+        import gymnasium as gym
+
+        return DummyVecEnv([lambda: gym.make(ENV_ID, **env_kwargs) for _ in range(num_envs)])
+    raise ValueError(f"vec_env = {kind!r}: expected 'native' or 'dummy'")
+
+
+class _LearningCurve(BaseCallback):
+    """Evaluates the deterministic policy on the pairs at the start, at the
+    first rollout start after every ``every`` env steps (the policy has then
+    been updated on all the steps so far) and at the end."""
+
+    def __init__(self, pairs: list[Pair], env_kwargs: dict[str, Any], every: int, out: PPOTraining) -> None:
+        super().__init__()
+        self.pairs, self.env_kwargs, self.every, self.out = pairs, env_kwargs, every, out
+        self._next = 0
+
+    def _evaluate(self) -> None:
+        t0 = time.perf_counter()
+        ev = evaluate("PPO", SB3Policy(self.model), self.pairs, self.env_kwargs)
+        self.out.curve_seconds += time.perf_counter() - t0
+        if self.out.curve and self.out.curve[-1][0] == self.num_timesteps:
+            self.out.curve[-1] = (self.num_timesteps, ev)
+        else:
+            self.out.curve.append((self.num_timesteps, ev))
+        self._next = self.num_timesteps + self.every
+
+    def _on_training_start(self) -> None:
+        self._evaluate()
+
+    def _on_rollout_start(self) -> None:
+        if self.num_timesteps >= self._next:
+            self._evaluate()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        self._evaluate()
+
+
+class _TextProgress(BaseCallback):
+    """A progress line every 5% (when tqdm or rich is missing)."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__()
+        self.total, self._next, self._t0 = total, 0, 0.0
+
+    def _on_training_start(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next:
+            rate = self.num_timesteps / max(time.perf_counter() - self._t0, 1e-9)
+            print(f"PPO {self.num_timesteps}/{self.total} env steps ({rate:.0f}/s)", flush=True)
+            self._next += max(self.total // 20, 1)
+        return True
+
+
+def _has_progress_bar() -> bool:
+    return all(importlib.util.find_spec(m) is not None for m in ("tqdm", "rich"))
+
+
+def train_ppo(
+    settings: PPOSettings, pairs: list[Pair], env_kwargs: dict[str, Any], out_dir: Path, progress: bool = True
+) -> PPOTraining:
+    """Trains PPO for ``settings.steps`` env steps; checkpoints go to
+    ``out_dir/checkpoints``, the final model to ``out_dir/ppo_final.zip``."""
+    torch.set_num_threads(1)
+    venv = make_vec_env(settings.vec_env, settings.num_envs, env_kwargs)
+    venv.seed(settings.seed)
+    model = PPO(
+        "MultiInputPolicy",
+        VecMonitor(venv),
+        n_steps=settings.n_steps,
+        batch_size=settings.batch_size,
+        n_epochs=settings.n_epochs,
+        learning_rate=settings.learning_rate,
+        gamma=settings.gamma,
+        seed=settings.seed,
+        device="cpu",
+        verbose=0,
+    )
+    result = PPOTraining(model=model, seconds=0.0, env_steps=0, autoreset_steps=0)
+    callbacks: list[BaseCallback] = [
+        CheckpointCallback(
+            save_freq=max(settings.checkpoint_every // settings.num_envs, 1),
+            save_path=str(out_dir / "checkpoints"),
+            name_prefix="ppo",
+        ),
+        _LearningCurve(pairs, env_kwargs, settings.eval_every, result),
+    ]
+    bar = progress and _has_progress_bar()
+    if progress and not bar:
+        callbacks.append(_TextProgress(settings.steps))
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=settings.steps, callback=CallbackList(callbacks), progress_bar=bar)
+    result.seconds = time.perf_counter() - t0 - result.curve_seconds
+    result.env_steps = int(model.num_timesteps)
+    result.autoreset_steps = getattr(venv, "autoreset_steps", 0)
+    model.save(out_dir / "ppo_final.zip")
+    venv.close()
+    return result

@@ -1,0 +1,113 @@
+"""The RL baseline comparison (examples/rl_baseline): the SB3 adapter over the
+native vector env, the fixed pairs, and a tiny end-to-end run. Skipped
+without the `rl` extra (stable-baselines3, torch, matplotlib)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("matplotlib")
+
+import aifnav  # noqa: E402
+from conftest import REPO  # noqa: E402
+
+sys.path.insert(0, str(REPO / "examples"))
+
+from rl_baseline.cli import main  # noqa: E402
+from rl_baseline.pairs import make_pairs, read_pairs, write_pairs  # noqa: E402
+from rl_baseline.sb3_vec_env import NativeVecEnv  # noqa: E402
+
+
+def test_adapter_gives_sb3_dones_terminal_observations_and_ignores_autoreset_actions() -> None:
+    """Against the native env stepped alongside with the same actions: an
+    ended sub-env is `done` with its terminal observation (and the truncation
+    flag) in its info, the next step is the native autoreset (reward 0, the
+    new episode's first frame), and the counter counts those steps."""
+    kw = {"success_radius": 4.0, "max_episode_steps": 6}
+    adapter = NativeVecEnv(3, world="squares", **kw)
+    native = aifnav.AifnavVectorEnv(num_envs=3, world="squares", task="navigation", **kw)
+    adapter.seed(7)
+    obs = adapter.reset()
+    ref, _ = native.reset(seed=7)
+    assert all(np.array_equal(obs[k], ref[k]) for k in ("image", "goal"))
+    rng = np.random.default_rng(0)
+    pending = np.zeros(3, bool)
+    ends = autoresets = truncations = 0
+    for _ in range(30):
+        actions = rng.uniform(-1, 1, (3, 2)).astype(np.float32)
+        obs, rewards, dones, infos = adapter.step(actions)
+        ref, ref_r, te, tr, _ = native.step(actions)
+        assert all(np.array_equal(obs[k], ref[k]) for k in ("image", "goal"))
+        np.testing.assert_allclose(rewards, ref_r, rtol=1e-6)
+        assert rewards.dtype == np.float32 and isinstance(infos, list) and len(infos) == 3
+        np.testing.assert_array_equal(dones, te | tr)
+        for i in range(3):
+            if pending[i]:
+                assert rewards[i] == 0.0 and not dones[i] and infos[i]["step"] == 0
+                autoresets += 1
+            if dones[i]:
+                assert np.array_equal(infos[i]["terminal_observation"]["image"], ref["image"][i])
+                assert infos[i]["TimeLimit.truncated"] == bool(tr[i] and not te[i])
+                truncations += infos[i]["TimeLimit.truncated"]
+                ends += 1
+            else:
+                assert "terminal_observation" not in infos[i]
+        pending = dones
+    assert ends >= 6 and truncations >= 1
+    assert adapter.autoreset_steps == autoresets and adapter.native_steps == 90
+    assert adapter.get_attr("num_envs") == [3, 3, 3] and adapter.env_is_wrapped(object) == [False] * 3
+
+
+def test_pairs_are_seeded_and_round_trip(tmp_path: Path) -> None:
+    a, b = make_pairs(5, 123), make_pairs(5, 123)
+    assert a == b and len({p.start for p in a}) == 5
+    assert make_pairs(1, 124)[0] == a[1]
+    for p in a:
+        assert np.hypot(p.start[0] - p.goal[0], p.start[1] - p.goal[1]) >= 0.25
+        assert all(-8 <= v <= 8 for v in (*p.start, *p.goal))
+    write_pairs(tmp_path / "pairs.json", a)
+    assert read_pairs(tmp_path / "pairs.json") == a
+    (tmp_path / "other.json").write_text(json.dumps({"format": "x"}))
+    with pytest.raises(ValueError, match="not an"):
+        read_pairs(tmp_path / "other.json")
+
+
+def test_tiny_comparison_writes_the_table_plot_and_curve(tmp_path: Path) -> None:
+    """End to end on an untrained model bank (the loading and evaluation
+    path, not the agent's accuracy) with a few hundred PPO steps."""
+    bank = tmp_path / "bank"
+    aifnav._core.write_untrained_bank(bank, ["squares"], classifier=False, seed=0)
+    out = tmp_path / "out"
+    argv = [
+        "--steps", "128", "--num-envs", "2", "--n-steps", "32", "--batch-size", "32", "--n-epochs", "1",
+        "--pairs-count", "2", "--eval-every", "64", "--checkpoint-every", "64", "--hypotheses", "2",
+        "--models", str(bank), "--out", str(out), "--no-progress",
+    ]
+    assert main(argv) == 0
+    for name in ("rl_comparison.md", "rl_comparison.png", "learning_curve.csv", "results.json", "pairs.json",
+                 "ppo_final.zip"):
+        assert (out / name).stat().st_size > 0, name
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["ppo_128_steps.zip", "ppo_64_steps.zip"]
+    md = (out / "rl_comparison.md").read_text()
+    policies = [line.split("|")[1].strip() for line in md.splitlines() if line.startswith("| ") and "---" not in line]
+    assert policies == ["policy", "PPO", "random", "agent (thesis)", "agent (global, K = 2)"]
+    with (out / "learning_curve.csv").open() as f:
+        curve = list(csv.DictReader(f))
+    assert [int(r["env_steps"]) for r in curve] == [0, 64, 128]
+    rows = json.loads((out / "results.json").read_text())["rows"]
+    assert [r["episodes"] for r in rows] == [2, 2, 2, 2]
+    for r in rows:
+        assert len(r["final_distances_m"]) == 2 and all(d >= 0 for d in r["final_distances_m"])
+        assert 0 <= r["success_025"] <= r["success_1m"] <= 1
+        assert 0 < r["eval_env_steps"] <= 200
+    assert rows[0]["train_steps"] == 128 and rows[1]["train_steps"] == 0
+    # the untrained bank records no training
+    assert rows[2]["train_seconds"] == 0.0
+    assert read_pairs(out / "pairs.json") == make_pairs(2, 10_000)

@@ -10,6 +10,8 @@ mod localize;
 mod navigate;
 mod render;
 mod reproduce;
+mod run_digest;
+mod soak;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -39,6 +41,9 @@ enum Command {
     Context(context::ContextArgs),
     /// The whole thesis reproduction: models, every experiment, figures, report.md.
     Reproduce(reproduce::ReproduceArgs),
+    /// Long runs of the env or the agent loop, sampling RSS and steps/s.
+    #[command(subcommand)]
+    Soak(soak::SoakCommand),
 }
 
 /// Runs the parsed command line.
@@ -51,5 +56,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Navigate(a) => navigate::run(a),
         Command::Context(a) => context::run(a),
         Command::Reproduce(a) => reproduce::run(a),
+        Command::Soak(c) => soak::run(c),
     }
 }

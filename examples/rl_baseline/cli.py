@@ -11,21 +11,21 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from .agent_runs import evaluate_agents, start_agent_worker
 from .evaluation import NEAR_M, evaluate
 from .model_bank import REPO, ensure_bank
-from .pairs import ENV_ID, make_pairs, read_pairs, write_pairs
-from .policies import AgentPolicy, RandomPolicy
+from .pairs import ENV_ID, ENV_KWARGS, make_pairs, read_pairs, write_pairs
+from .policies import RandomPolicy
 from .ppo_training import PPOSettings, train_ppo
 from .report import Row, table, write_curve_csv, write_json, write_markdown, write_plot
+from .vec_env_bench import bench_vec_envs
 
 __all__ = ["main", "DEFAULT_STEPS"]
 
 #: The default PPO budget: with the agents' evaluations the whole run stays
 #: within 30 minutes on the project's 2-core machine (see the README).
-DEFAULT_STEPS = 100_000
+DEFAULT_STEPS = 60_000
 
-#: Every env of the comparison uses the thesis' absolute (pose) action.
-ENV_KWARGS = {"action_mode": "pose"}
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -56,6 +56,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--no-global", action="store_true", help="skip the agent's global mode row")
     p.add_argument("--hypotheses", type=int, default=32, help="global mode: hypotheses K")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--sequential", action="store_true",
+                   help="evaluate the agent before PPO's training instead of in a second process alongside it")
+    p.add_argument("--bench-vec-env", action="store_true",
+                   help="only measure env steps/s of the native and dummy VecEnvs (random actions) and exit")
     a = p.parse_args(argv)
     for name in ("steps", "pairs_count", "num_envs", "n_steps", "batch_size", "n_epochs", "eval_every",
                  "checkpoint_every", "hypotheses"):
@@ -74,6 +78,11 @@ def _load() -> str:
 def main(argv: list[str] | None = None) -> int:
     """Runs the comparison and writes the outputs; returns the exit code."""
     a = parse_args(argv)
+    if a.bench_vec_env:
+        best = bench_vec_envs(a.num_envs, ENV_KWARGS)
+        print(f"best of 3, {a.num_envs} envs, {platform.machine()} x {os.cpu_count()} cores, "
+              + ", ".join(f"{k} {v:.0f} env steps/s" for k, v in best.items()))
+        return 0
     t_start = time.perf_counter()
     started = datetime.now(timezone.utc)
     load_start = _load()
@@ -90,14 +99,11 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[Row] = []
     print("evaluating: random", flush=True)
     rows.append(Row(evaluate("random", RandomPolicy(a.seed), pairs, ENV_KWARGS), 0.0, 0, "-"))
-    print("evaluating: agent (thesis)", flush=True)
-    thesis = evaluate("agent (thesis)", AgentPolicy(bank.path), pairs, ENV_KWARGS)
-    rows.append(Row(thesis, bank.seconds, bank.frames, bank_note))
-    if not a.no_global:
-        print(f"evaluating: agent (global, K = {a.hypotheses})", flush=True)
-        policy = AgentPolicy(bank.path, mode="global", **{"global": {"hypotheses": a.hypotheses}})
-        glob = evaluate(f"agent (global, K = {a.hypotheses})", policy, pairs, ENV_KWARGS)
-        rows.append(Row(glob, bank.seconds, bank.frames, bank_note))
+    hypotheses = None if a.no_global else a.hypotheses
+    if a.sequential:
+        agents = evaluate_agents(bank.path, pairs, hypotheses)
+    else:
+        pool, pending = start_agent_worker(bank.path, pairs, hypotheses)
 
     settings = PPOSettings(
         steps=a.steps, num_envs=a.num_envs, n_steps=a.n_steps, batch_size=a.batch_size, n_epochs=a.n_epochs,
@@ -105,6 +111,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"training PPO for {a.steps} env steps ({a.vec_env} vec env, {a.num_envs} envs)", flush=True)
     ppo = train_ppo(settings, pairs, ENV_KWARGS, a.out, progress=not a.no_progress)
+    if not a.sequential:
+        print("waiting for the agent's evaluations", flush=True)
+        agents = pending.result()
+        pool.shutdown()
+    rows.extend(Row(ev, bank.seconds, bank.frames, bank_note) for ev in agents)
     final = ppo.curve[-1][1]
     rows.insert(0, Row(final, ppo.seconds, ppo.env_steps, f"{ppo.env_steps} env steps"))
 
@@ -128,7 +139,10 @@ def main(argv: list[str] | None = None) -> int:
         f"torch {__import__('torch').__version__} on 1 thread; {a.vec_env} vec env; the row is the final model "
         f"(deterministic actions), no model selection. Training: {ppo.seconds:.0f} s wall for {ppo.env_steps} env steps "
         f"({rate:.0f} env steps/s incl. the updates), not counting the {len(ppo.curve)} learning-curve evaluations "
-        f"({ppo.curve_seconds:.0f} s).",
+        f"({ppo.curve_seconds:.0f} s). "
+        + ("The agent's evaluations ran before it, in the same process."
+           if a.sequential else
+           "The agent's evaluations ran at the same time in a second process, on one thread (RAYON_NUM_THREADS=1)."),
         f"native vec env: {ppo.autoreset_steps} of the {ppo.env_steps} training env steps were next-step autoreset "
         "steps whose action the env ignored (see `sb3_vec_env.py`).",
         "agent (thesis): `aifnav.Agent` with the thesis parameters (Sigma_o = 5000, absolute action), belief and "

@@ -10,10 +10,12 @@ import gymnasium as gym
 
 import aifnav  # noqa: F401  (registers the ids)
 
-__all__ = ["ENV_ID", "Pair", "make_pairs", "read_pairs", "write_pairs"]
+__all__ = ["ENV_ID", "ENV_KWARGS", "Pair", "make_pairs", "read_pairs", "write_pairs"]
 
 #: The navigation env of the comparison.
 ENV_ID = "aifnav/SquaresNav-v0"
+#: Every env of the comparison uses the thesis' absolute (pose) action.
+ENV_KWARGS: dict[str, object] = {"action_mode": "pose"}
 _FORMAT = "aifnav-rl-pairs-1"
 
 

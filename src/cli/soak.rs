@@ -129,7 +129,10 @@ impl Sampler {
                     std::fs::create_dir_all(dir)
                         .with_context(|| format!("creating {}", dir.display()))?;
                 }
-                Some(csv::Writer::from_path(p).with_context(|| format!("creating {}", p.display()))?)
+                Some(
+                    csv::Writer::from_path(p)
+                        .with_context(|| format!("creating {}", p.display()))?,
+                )
             }
             None => None,
         };
@@ -342,11 +345,7 @@ fn soak_agent(a: &AgentSoakArgs) -> Result<()> {
 
 /// Resets the env (seeded the first time) and the agent's belief to the
 /// start pose, as in the thesis' navigation runs; returns the goal image.
-fn start_episode(
-    env: &mut aifnav_env::Env,
-    agent: &mut Agent,
-    seed: Option<u64>,
-) -> Result<Goal> {
+fn start_episode(env: &mut aifnav_env::Env, agent: &mut Agent, seed: Option<u64>) -> Result<Goal> {
     env.reset_in_place(seed, ResetOptions::default())?;
     let start = env.info().pose;
     agent.reset([start.x, start.y])?;

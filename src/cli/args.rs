@@ -1,8 +1,10 @@
 //! Argument parsers shared by several subcommands.
 
-use aifnav_env::{Pose, World};
+use aifnav_env::world::MAX_COORD;
+use aifnav_env::{Pose, World, WorldError};
 
-/// Parses `X,Y` or `X,Y,YAW` (metres, radians); a missing yaw is `None`.
+/// Parses `X,Y` or `X,Y,YAW` (metres, radians; each finite within
+/// `+-MAX_COORD`, the world-file limit); a missing yaw is `None`.
 pub fn parse_xy_yaw(s: &str) -> Result<(f64, f64, Option<f64>), String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if !(2..=3).contains(&parts.len()) {
@@ -16,6 +18,9 @@ pub fn parse_xy_yaw(s: &str) -> Result<(f64, f64, Option<f64>), String> {
         if !x.is_finite() {
             return Err(format!("`{s}`: `{p}` is not finite"));
         }
+        if x.abs() > MAX_COORD {
+            return Err(format!("`{s}`: `{p}` is beyond +-{MAX_COORD}"));
+        }
         v.push(x);
     }
     Ok((v[0], v[1], v.get(2).copied()))
@@ -26,9 +31,46 @@ pub fn pose_in(world: &World, xy: (f64, f64, Option<f64>)) -> Pose {
     Pose::new(xy.0, xy.1, xy.2.unwrap_or(world.spec().start_yaw))
 }
 
-/// A built-in world name or a world file path.
+/// A built-in world name or a world file path. The error is one line (the
+/// I/O reason is part of the world error's message, so it is not chained
+/// again) and a missing file also names the built-in worlds.
 pub fn load_world(name_or_path: &str) -> anyhow::Result<World> {
-    Ok(World::builtin_or_file(name_or_path)?)
+    World::builtin_or_file(name_or_path).map_err(|e| match &e {
+        WorldError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
+            anyhow::anyhow!(
+                "{e} (nor is it a built-in world: {})",
+                aifnav_env::world::BUILTIN_WORLDS.join(", ")
+            )
+        }
+        _ => anyhow::anyhow!("{e}"),
+    })
+}
+
+/// Parses a finite number `> 0` (variances, `dt`).
+pub fn parse_positive(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!("{v} must be finite and > 0")),
+        Err(_) => Err(format!("`{s}` is not a number")),
+    }
+}
+
+/// Parses a finite number `>= 0` (`beta`).
+pub fn parse_non_negative(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        Ok(v) => Err(format!("{v} must be finite and >= 0")),
+        Err(_) => Err(format!("`{s}` is not a number")),
+    }
+}
+
+/// Parses a count of at least 1 (epochs, memory length).
+pub fn parse_count(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(0) => Err("must be >= 1".to_string()),
+        Ok(v) => Ok(v),
+        Err(e) => Err(format!("`{s}`: {e}")),
+    }
 }
 
 /// Agent parameters: a config file (TOML or JSON `AgentConfig`) and flags
@@ -39,26 +81,26 @@ pub struct AgentArgs {
     #[arg(long)]
     pub config: Option<std::path::PathBuf>,
     /// Sensory variance Sigma_o (thesis 5000; its localization runs used 1000).
-    #[arg(long)]
+    #[arg(long, value_parser = parse_positive, allow_negative_numbers = true)]
     pub sigma_o: Option<f64>,
     /// Attractor variance Sigma_mu (thesis 1000).
-    #[arg(long)]
+    #[arg(long, value_parser = parse_positive, allow_negative_numbers = true)]
     pub sigma_mu: Option<f64>,
     /// Attractor weight beta (thesis 1).
-    #[arg(long)]
+    #[arg(long, value_parser = parse_non_negative, allow_negative_numbers = true)]
     pub beta: Option<f64>,
     /// Euler step dt (thesis 0.02).
-    #[arg(long)]
+    #[arg(long, value_parser = parse_positive, allow_negative_numbers = true)]
     pub dt: Option<f64>,
-    /// Context memory length n (thesis 10).
-    #[arg(long)]
-    pub memory: Option<usize>,
+    /// Context memory length n (thesis 10; at most 2^20).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=aifnav_agent::agent::MAX_MEMORY as i64), allow_negative_numbers = true)]
+    pub memory: Option<u32>,
     /// Inference mode: `thesis` (eqs. 3-7, the default) or `global`
     /// (multi-hypothesis Levenberg-Marquardt from anywhere, issue 7).
     #[arg(long, value_parser = parse_mode)]
     pub mode: Option<aifnav_agent::InferenceMode>,
     /// Global mode: number of hypotheses K (default 32).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=4096), allow_negative_numbers = true)]
     pub hypotheses: Option<u32>,
 }
 
@@ -105,7 +147,7 @@ impl AgentArgs {
             c.dt = v;
         }
         if let Some(v) = self.memory {
-            c.memory = v;
+            c.memory = v as usize;
         }
         if let Some(m) = self.mode {
             c.mode = m;

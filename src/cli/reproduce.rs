@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use aifnav::reproduce::ExperimentSizes;
+use aifnav::reproduce::global_only::{self, GlobalOnlyConfig};
 use aifnav::reproduce::pipeline::{self, ReproduceConfig};
 use aifnav_agent::profile::Profile;
 use anyhow::Context;
@@ -35,7 +36,7 @@ pub struct ReproduceArgs {
     #[arg(long)]
     no_cache: bool,
     /// Override the profile's decoder epochs.
-    #[arg(long)]
+    #[arg(long, value_parser = super::args::parse_count)]
     epochs: Option<usize>,
     /// Worker threads; default: all cores.
     #[arg(long)]
@@ -43,6 +44,21 @@ pub struct ReproduceArgs {
     /// Hide the progress bars.
     #[arg(long)]
     quiet: bool,
+    /// Run only one section: `global` (the global-mode section and the
+    /// thesis mode's lim-8 comparison, on the models of `--models`; no
+    /// training).
+    #[arg(long, value_parser = ["global"])]
+    only: Option<String>,
+    /// With `--only global`: the model bank directory (default
+    /// `<out>/models`). Any subset of the built-in worlds' decoders, with or
+    /// without a classifier.
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// With `--only global`: the K's of the global localization experiment
+    /// (comma separated) instead of the profile's (quick: 32; thesis:
+    /// 16,32,64).
+    #[arg(long, value_delimiter = ',')]
+    hypotheses: Option<Vec<usize>>,
 }
 
 fn parse_profile(s: &str) -> Result<Profile, String> {
@@ -59,6 +75,31 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         Profile::Thesis => vec!["squares".into(), "circles".into()],
         _ => vec!["squares".into()],
     });
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = a.threads {
+        pool = pool.num_threads(t.max(1));
+    }
+    let pool = pool.build().context("building the thread pool")?;
+    if a.only.is_some() {
+        let cfg = GlobalOnlyConfig {
+            profile: a.profile,
+            sizes,
+            models: a.models.clone().unwrap_or_else(|| a.out.join("models")),
+            out: a.out.clone(),
+            seed: a.seed,
+            experiment_worlds: worlds,
+            hypotheses: a.hypotheses.clone(),
+        };
+        pool.install(|| global_only::run(&cfg))?;
+        println!("report: {}", a.out.join("report.md").display());
+        return Ok(());
+    }
+    if a.models.is_some() || a.hypotheses.is_some() {
+        anyhow::bail!(
+            "--models and --hypotheses go with --only global (the full reproduction trains or \
+             reuses <out>/models)"
+        );
+    }
     let cfg = ReproduceConfig {
         profile: a.profile,
         sizes,
@@ -69,11 +110,6 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         progress: !a.quiet,
         decoder_epochs: a.epochs,
     };
-    let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(t) = a.threads {
-        pool = pool.num_threads(t.max(1));
-    }
-    let pool = pool.build().context("building the thread pool")?;
     pool.install(|| pipeline::run(&cfg))?;
     println!("report: {}", a.out.join("report.md").display());
     Ok(())

@@ -41,10 +41,10 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Override the profile's number of decoder epochs.
-    #[arg(long)]
+    #[arg(long, value_parser = super::args::parse_count)]
     epochs: Option<usize>,
     /// Override the profile's maximum number of classifier epochs.
-    #[arg(long)]
+    #[arg(long, value_parser = super::args::parse_count)]
     classifier_epochs: Option<usize>,
     /// Train the classifier for all its epochs instead of stopping at the
     /// first epoch with 100% validation accuracy (the thesis' rule). With

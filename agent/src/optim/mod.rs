@@ -5,6 +5,7 @@
 //! update runs on raw slices and writes each parameter back once.
 
 pub mod adam;
+pub mod param_epoch;
 pub mod schedule;
 pub mod sgd;
 
@@ -41,6 +42,7 @@ pub(crate) fn apply(
             crate::ops::with_slice(g, |g| update(i, p, g))
         })??;
         var.set(&Tensor::from_vec(new, var.shape(), var.device())?)?;
+        param_epoch::bump();
     }
     Ok(())
 }

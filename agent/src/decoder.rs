@@ -9,6 +9,8 @@
 //! [`crate::ops`]; inference (`predict`, `vjp`, `jacobian`) runs the same
 //! kernels directly on the weights without building a graph.
 
+use std::sync::{Arc, Mutex};
+
 use candle_core::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
 
@@ -20,8 +22,9 @@ use crate::ops::bias_relu::bias_act;
 use crate::ops::conv_transpose2d::ConvTSpec;
 use crate::ops::conv2d::ConvSpec;
 use crate::ops::dropout::{MaskMul, mask_mul};
-use crate::ops::linear::LinearSpec;
-use crate::ops::storage_slice;
+use crate::ops::linear::{self, LinearSpec};
+use crate::ops::{gemv, storage_slice};
+use crate::optim::param_epoch;
 
 /// Architecture tag stored in checkpoints.
 pub const DECODER_ARCH: &str = "aifnav-decoder-v1: Linear(2,1024)-ReLU-Linear(1024,3200)-ReLU-\
@@ -86,6 +89,18 @@ fn decoder_layers() -> Vec<Layer> {
 pub struct Decoder {
     layers: Vec<Layer>,
     params: ParamSet,
+    /// Shared by clones (which share the parameters too).
+    transposed: Arc<Mutex<TransposedLinear>>,
+}
+
+/// Transposed copies of the fully connected weights for the small-batch
+/// inference kernels (one per layer, empty for the convolutions), tagged
+/// with the [`param_epoch`] they were made at: any parameter write makes
+/// them stale and the next small-batch call rebuilds them.
+#[derive(Debug, Default)]
+struct TransposedLinear {
+    epoch: Option<u64>,
+    weights: Arc<Vec<Vec<f32>>>,
 }
 
 impl Decoder {
@@ -94,7 +109,11 @@ impl Decoder {
         let layers = decoder_layers();
         let specs: Vec<_> = layers.iter().flat_map(Layer::param_specs).collect();
         let params = ParamSet::pytorch_default(&specs, rng)?;
-        Ok(Self { layers, params })
+        Ok(Self {
+            layers,
+            params,
+            transposed: Arc::default(),
+        })
     }
 
     /// The trainable parameters.
@@ -147,12 +166,73 @@ impl Decoder {
         Ok(f(&slices))
     }
 
+    /// The transposed fully connected weights for a batch of `n` samples,
+    /// if the small-batch kernels apply to it (see [`TransposedLinear`]).
+    fn transposed_for(&self, n: usize, ws: &[&[f32]]) -> Option<Arc<Vec<Vec<f32>>>> {
+        if n > gemv::MAX_BATCH {
+            return None;
+        }
+        // Read before deriving, so a concurrent write leaves a stale tag.
+        let epoch = param_epoch::current();
+        let mut cache = self
+            .transposed
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if cache.epoch != Some(epoch) {
+            let weights = self
+                .layers
+                .iter()
+                .enumerate()
+                .map(|(i, layer)| match layer.kind {
+                    LayerKind::Linear(s) => linear::transpose(ws[2 * i], s.out, s.inp),
+                    _ => Vec::new(),
+                })
+                .collect();
+            *cache = TransposedLinear {
+                epoch: Some(epoch),
+                weights: Arc::new(weights),
+            };
+        }
+        Some(cache.weights.clone())
+    }
+
+    /// Raw inference forward of layer `i` on `n` samples; fully connected
+    /// layers run on their transposed weight when `wt` is given.
+    /// With `bias`, the layer's own bias and activation are applied.
+    fn layer_forward(
+        &self,
+        i: usize,
+        n: usize,
+        x: &[f32],
+        (ws, wt): (&[&[f32]], Option<&[Vec<f32>]>),
+        bias: bool,
+    ) -> Vec<f32> {
+        let layer = &self.layers[i];
+        let (b, relu) = if bias {
+            (Some(ws[2 * i + 1]), layer.relu)
+        } else {
+            (None, false)
+        };
+        match (layer.kind, wt) {
+            (LayerKind::Linear(s), Some(wt)) => {
+                linear::forward_small_t(&LinearSpec { batch: n, ..s }, x, &wt[i], b, relu)
+            }
+            _ => layer.forward_raw(n, x, ws[2 * i], b, relu),
+        }
+    }
+
     /// Raw forward keeping every activation: `acts[0] = mu`, `acts[i+1]` is
     /// the output of layer `i`.
-    fn raw_activations(&self, ws: &[&[f32]], k: usize, mu: Vec<f32>) -> Vec<Vec<f32>> {
+    fn raw_activations(
+        &self,
+        ws: &[&[f32]],
+        wt: Option<&[Vec<f32>]>,
+        k: usize,
+        mu: Vec<f32>,
+    ) -> Vec<Vec<f32>> {
         let mut acts = vec![mu];
-        for (i, layer) in self.layers.iter().enumerate() {
-            let y = layer.forward_raw(k, &acts[i], ws[2 * i], Some(ws[2 * i + 1]), layer.relu);
+        for i in 0..self.layers.len() {
+            let y = self.layer_forward(i, k, &acts[i], (ws, wt), true);
             acts.push(y);
         }
         acts
@@ -373,9 +453,11 @@ impl GenerativeModel for Decoder {
         let k = check_mu(mu)?;
         let mu = flat(mu)?;
         let out = self.with_weights(|ws| {
+            let wt = self.transposed_for(k, ws);
+            let wt = wt.as_deref().map(Vec::as_slice);
             let mut x = mu;
-            for (i, layer) in self.layers.iter().enumerate() {
-                x = layer.forward_raw(k, &x, ws[2 * i], Some(ws[2 * i + 1]), layer.relu);
+            for i in 0..self.layers.len() {
+                x = self.layer_forward(i, k, &x, (ws, wt), true);
             }
             x
         })?;
@@ -393,10 +475,26 @@ impl GenerativeModel for Decoder {
         }
         let (mu, e) = (flat(mu)?, flat(&e.to_dtype(candle_core::DType::F32)?)?);
         let g = self.with_weights(|ws| {
-            let acts = self.raw_activations(ws, k, mu);
+            let wt = self.transposed_for(k, ws);
+            let wt = wt.as_deref().map(Vec::as_slice);
+            let acts = self.raw_activations(ws, wt, k, mu);
             let mut g = e;
             for (i, layer) in self.layers.iter().enumerate().rev() {
-                g = layer.backward_input_raw(k, ws[2 * i], &acts[i + 1], &g);
+                g = match (layer.kind, wt) {
+                    // The input is a ReLU output: only its active entries
+                    // need a gradient (the next step masks the rest).
+                    (LayerKind::Linear(s), Some(wt)) if i > 0 && self.layers[i - 1].relu => {
+                        linear::input_grad_small_t(
+                            &LinearSpec { batch: k, ..s },
+                            &wt[i],
+                            &acts[i + 1],
+                            &g,
+                            layer.relu,
+                            &acts[i],
+                        )
+                    }
+                    _ => layer.backward_input_raw(k, ws[2 * i], &acts[i + 1], &g),
+                };
             }
             g
         })?;
@@ -413,9 +511,11 @@ impl GenerativeModel for Decoder {
         x.extend((0..k).flat_map(|_| [1.0f32, 0.0]));
         x.extend((0..k).flat_map(|_| [0.0f32, 1.0]));
         let x = self.with_weights(|ws| {
+            let wt = self.transposed_for(3 * k, ws);
+            let wt = wt.as_deref().map(Vec::as_slice);
             let mut x = x;
             for (i, layer) in self.layers.iter().enumerate() {
-                let mut y = layer.forward_raw(3 * k, &x, ws[2 * i], None, false);
+                let mut y = self.layer_forward(i, 3 * k, &x, (ws, wt), false);
                 let ol = layer.out_len();
                 let plane = ol / layer.channels();
                 let (primal, tangents) = y.split_at_mut(k * ol);
@@ -606,6 +706,53 @@ mod tests {
                 1e-5,
                 name,
             );
+        }
+    }
+
+    #[test]
+    fn single_hypothesis_paths_match_autograd_and_follow_weight_updates() {
+        // Batch 1 runs the fully connected layers on the cached transposed
+        // weights (jacobian: 3 columns); after an optimizer step the cache
+        // must be rebuilt, so every check runs before and after one.
+        let d = decoder();
+        let mu = Tensor::from_vec(vec![0.42f32, 0.61], (1, 2), &Device::Cpu).unwrap();
+        let e = crate::ops::tests_util::rand_tensor(&[1, 3, 80, 80], 10);
+        let mut opt = crate::optim::Sgd::new(d.params().vars(), 0.5, 0.0);
+        for round in 0..2 {
+            let mv = Var::from_tensor(&mu).unwrap();
+            let graph = d.forward_t(&mv, None).unwrap();
+            assert_close(&d.predict(&mu).unwrap(), &graph, 1e-5, "predict");
+            let g = (&graph * &e)
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .backward()
+                .unwrap();
+            let want = g.get(&mv).unwrap();
+            assert_close(&d.vjp(&mu, &e).unwrap(), want, 1e-5, "vjp");
+            let (img, j) = d.jacobian(&mu).unwrap();
+            assert_close(&img, &graph, 1e-5, "jacobian primal");
+            let jte = j
+                .transpose(1, 2)
+                .unwrap()
+                .matmul(&e.reshape((1, 19200, 1)).unwrap())
+                .unwrap()
+                .reshape((1, 2))
+                .unwrap();
+            assert_close(&jte, want, 1e-5, "J^T e");
+            if round == 0 {
+                let loss = crate::ops::mse::mse(&d.forward_t(&mu, None).unwrap(), &e).unwrap();
+                crate::optim::Optimizer::step(&mut opt, &loss.backward().unwrap()).unwrap();
+                let moved = (d.forward_t(&mu, None).unwrap() - &graph)
+                    .unwrap()
+                    .abs()
+                    .unwrap()
+                    .max_all()
+                    .unwrap()
+                    .to_scalar::<f32>()
+                    .unwrap();
+                assert!(moved > 1e-4, "the step must change the prediction");
+            }
         }
     }
 

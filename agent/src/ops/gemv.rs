@@ -33,6 +33,69 @@ pub fn axpy_rows(g: &[f32], batch: usize, out: usize, w: &[f32], inp: usize, y: 
     axpy_rows_generic(g, batch, out, w, inp, y);
 }
 
+/// [`dot_rows`] restricted to the outputs `(s, o)` with `active[s, o] > 0`;
+/// the other entries of `y` are left as they are.
+///
+/// With `w` the transposed weight of a layer whose input went through a
+/// ReLU, this computes only the input-gradient entries the ReLU lets through
+/// (and reads only their weight rows).
+pub fn dot_rows_where(
+    x: &[f32],
+    batch: usize,
+    inp: usize,
+    w: &[f32],
+    out: usize,
+    active: &[f32],
+    y: &mut [f32],
+) {
+    assert!(x.len() >= batch * inp && w.len() >= out * inp && y.len() >= batch * out);
+    assert!(active.len() >= batch * out);
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { dot_rows_where_avx2(x, batch, inp, w, out, active, y) };
+        return;
+    }
+    dot_rows_where_generic(x, batch, inp, w, out, active, y);
+}
+
+#[inline(always)]
+fn dot_rows_where_generic(
+    x: &[f32],
+    batch: usize,
+    inp: usize,
+    w: &[f32],
+    out: usize,
+    active: &[f32],
+    y: &mut [f32],
+) {
+    for o in 0..out {
+        if (0..batch).all(|s| active[s * out + o] <= 0.0) {
+            continue;
+        }
+        let row = &w[o * inp..(o + 1) * inp];
+        for s in 0..batch {
+            if active[s * out + o] > 0.0 {
+                y[s * out + o] += dot(row, &x[s * inp..(s + 1) * inp]);
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn dot_rows_where_avx2(
+    x: &[f32],
+    batch: usize,
+    inp: usize,
+    w: &[f32],
+    out: usize,
+    active: &[f32],
+    y: &mut [f32],
+) {
+    dot_rows_where_generic(x, batch, inp, w, out, active, y);
+}
+
 #[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     // 32 independent lanes so the compiler vectorises without reassociating.
@@ -103,6 +166,22 @@ mod tests {
         dot_rows(&x, batch, inp, &w, out, &mut y);
         let mut dx = vec![0.0f32; batch * inp];
         axpy_rows(&g, batch, out, &w, inp, &mut dx);
+        // Only where `active > 0`, the rest untouched (NaN stays NaN).
+        let active: Vec<f32> = (0..batch * out).map(|i| (i % 3) as f32 - 0.5).collect();
+        let mut ys = vec![f32::NAN; batch * out];
+        for (v, a) in ys.iter_mut().zip(&active) {
+            if *a > 0.0 {
+                *v = 1.0;
+            }
+        }
+        dot_rows_where(&x, batch, inp, &w, out, &active, &mut ys);
+        for (i, (v, a)) in ys.iter().zip(&active).enumerate() {
+            if *a > 0.0 {
+                assert_eq!(*v, y[i], "where {i}");
+            } else {
+                assert!(v.is_nan(), "where {i} touched");
+            }
+        }
         for s in 0..batch {
             for o in 0..out {
                 let want: f32 = 1.0

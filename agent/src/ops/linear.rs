@@ -57,6 +57,69 @@ pub fn forward(s: &LinearSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu:
     y
 }
 
+/// [`forward`] for a batch of at most [`gemv::MAX_BATCH`] from the
+/// transposed weight `wt` (`inp x out`): `y[s, :] = b + sum_i x[s, i] wt[i, :]`
+/// skips the weight rows of zero inputs, which after a ReLU are about half,
+/// so it reads about half the weight where [`forward`] reads all of it.
+pub fn forward_small_t(
+    s: &LinearSpec,
+    x: &[f32],
+    wt: &[f32],
+    bias: Option<&[f32]>,
+    relu: bool,
+) -> Vec<f32> {
+    assert!(x.len() == s.batch * s.inp && wt.len() == s.out * s.inp);
+    let mut y = vec![0.0f32; s.batch * s.out];
+    if let Some(b) = bias {
+        for row in y.chunks_exact_mut(s.out) {
+            row.copy_from_slice(b);
+        }
+    }
+    gemv::axpy_rows(x, s.batch, s.inp, wt, s.out, &mut y);
+    if relu {
+        for v in &mut y {
+            *v = v.max(0.0);
+        }
+    }
+    y
+}
+
+/// The input gradient of [`forward`] (small batch, transposed weight `wt`),
+/// computed only where `active > 0` and zero elsewhere. Pass the layer's
+/// input as `active` when that input is a ReLU output: the gradient of the
+/// other entries is masked by that ReLU anyway.
+pub fn input_grad_small_t(
+    s: &LinearSpec,
+    wt: &[f32],
+    res: &[f32],
+    grad: &[f32],
+    relu: bool,
+    active: &[f32],
+) -> Vec<f32> {
+    let mut g = vec![0.0f32; s.batch * s.out];
+    masked_grad(grad, res, relu, &mut g);
+    let mut dx = vec![0.0f32; s.batch * s.inp];
+    gemv::dot_rows_where(&g, s.batch, s.out, wt, s.inp, active, &mut dx);
+    dx
+}
+
+/// `w` (`rows x cols`, row-major) transposed, in cache-sized blocks.
+pub fn transpose(w: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    assert!(w.len() == rows * cols);
+    const B: usize = 32;
+    let mut t = vec![0.0f32; rows * cols];
+    for r0 in (0..rows).step_by(B) {
+        for c0 in (0..cols).step_by(B) {
+            for r in r0..(r0 + B).min(rows) {
+                for c in c0..(c0 + B).min(cols) {
+                    t[c * rows + r] = w[r * cols + c];
+                }
+            }
+        }
+    }
+    t
+}
+
 /// Backward of [`forward`] given its output `res` and the output gradient.
 pub fn backward(
     s: &LinearSpec,
@@ -214,6 +277,41 @@ mod tests {
     use super::*;
     use crate::ops::tests_util::{assert_close, rand_tensor};
     use candle_core::Var;
+
+    #[test]
+    fn transposed_small_batch_kernels_match_the_gemm_path() {
+        // Odd sizes; inputs with exact zeros (a ReLU output) and negatives.
+        for &(batch, inp, out) in &[(1, 37, 29), (3, 64, 50), (8, 5, 3)] {
+            let s = LinearSpec { batch, inp, out };
+            let x: Vec<f32> = (0..batch * inp)
+                .map(|i| ((i as f32 * 0.77).sin() - 0.3).max(0.0))
+                .collect();
+            let w: Vec<f32> = (0..out * inp).map(|i| (i as f32 * 0.31).cos()).collect();
+            let b: Vec<f32> = (0..out).map(|i| (i as f32 * 0.9).sin()).collect();
+            let grad: Vec<f32> = (0..batch * out).map(|i| (i as f32 * 0.43).sin()).collect();
+            let wt = transpose(&w, out, inp);
+            for relu in [true, false] {
+                let want = forward(&s, &x, &w, Some(&b), relu);
+                let got = forward_small_t(&s, &x, &wt, Some(&b), relu);
+                let scale = want.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+                for (g, w) in got.iter().zip(&want) {
+                    assert!((g - w).abs() <= 1e-5 * scale, "forward {s:?}");
+                }
+                let need = Need {
+                    x: true,
+                    w: false,
+                    b: false,
+                };
+                let full = backward(&s, &x, &w, &want, &grad, relu, need).dx.unwrap();
+                let part = input_grad_small_t(&s, &wt, &want, &grad, relu, &x);
+                let scale = full.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+                for ((p, f), xv) in part.iter().zip(&full).zip(&x) {
+                    let want = if *xv > 0.0 { *f } else { 0.0 };
+                    assert!((p - want).abs() <= 1e-5 * scale, "input grad {s:?}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn matches_stock_linear() {

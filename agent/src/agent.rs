@@ -13,7 +13,9 @@
 //!
 //! Beliefs are kept in normalised coordinates (`[0, 1]^2` over the area, the
 //! thesis' `(p + 8) / 16`) in `f64`; [`Agent::reset`] and the records also
-//! speak metres. Beliefs are not clipped (thesis-facts).
+//! speak metres. Beliefs are not clipped (thesis-facts), but a thesis-mode
+//! update that would carry a belief more than [`MAX_BELIEF_EXCURSION`] area
+//! extents beyond the area is treated as diverged (see "Non-finite guard").
 //!
 //! # Actions
 //! - [`ActionMode::Absolute`] (the thesis): the action `a` is an absolute
@@ -73,14 +75,22 @@
 //! filter), so they track the robot.
 //!
 //! # Non-finite guard
-//! A hypothesis whose free energy, rate or new belief is not finite keeps its
-//! previous belief and is listed in [`Health::nonfinite_hypotheses`]; a
-//! non-finite action rate leaves the action unchanged; non-finite classifier
-//! logits leave the context memory unchanged. Nothing non-finite enters the
-//! state. Non-finite *inputs* (a tensor observation or goal) are
-//! [`AgentError::Invalid`]. A step that returns an `Err` (bad input, a
-//! failing model) leaves the agent's state, context memory included,
-//! unchanged.
+//! A hypothesis whose free energy, rate (the gradient `J^T e`) or new belief
+//! is not finite keeps its previous belief and is listed in
+//! [`Health::nonfinite_hypotheses`]; in thesis mode, one whose finite new
+//! belief would leave the box of [`MAX_BELIEF_EXCURSION`] area extents around
+//! the area keeps its previous belief and is listed in
+//! [`Health::diverged_hypotheses`] (the global mode bounds its beliefs by
+//! `lm.bounds` and resamples non-finite hypotheses instead). Neither kind is
+//! reported as the best belief while another hypothesis is healthy. A
+//! non-finite action rate leaves the action unchanged
+//! ([`Health::nonfinite_action`], no action returned); non-finite
+//! classifier logits leave the context memory unchanged. Nothing non-finite
+//! enters the state, so a NaN never reaches the next step's belief.
+//! Non-finite *inputs* (a tensor observation or goal, a reset position) and
+//! reset beliefs beyond the excursion box are [`AgentError::Invalid`]. A step
+//! that returns an `Err` (bad input, a failing model) leaves the agent's
+//! state, context memory included, unchanged.
 
 use std::sync::Arc;
 
@@ -99,6 +109,18 @@ use crate::uncertainty::{self, Calibration, Ellipse, Mat2};
 
 /// Longest context memory accepted (the window is allocated up front).
 pub const MAX_MEMORY: usize = 1 << 20;
+
+/// How far a belief may go beyond the area, in area extents per axis: a
+/// normalised coordinate must stay within `[-M, 1 + M]` (with the thesis'
+/// 16 m area, 160 m beyond its edge). Reset beliefs beyond it are refused;
+/// thesis-mode updates beyond it are discarded as diverged.
+pub const MAX_BELIEF_EXCURSION: f64 = 10.0;
+
+/// Whether a normalised belief lies within the excursion box.
+fn within_excursion(u: [f64; 2]) -> bool {
+    u.iter()
+        .all(|v| (-MAX_BELIEF_EXCURSION..=1.0 + MAX_BELIEF_EXCURSION).contains(v))
+}
 
 /// How the action of eqs. 6-7 is handed to the world.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -509,7 +531,8 @@ pub struct HypothesisRecord {
     pub mse: f64,
     /// Distance in metres of `belief_m` to the true pose, when given.
     pub pose_error_m: Option<f64>,
-    /// `false` when the update was non-finite and discarded.
+    /// `false` when the update was non-finite (or, thesis mode, diverged)
+    /// and discarded.
     pub finite: bool,
     /// Global mode: replaced by a fresh cover point this step (`belief` is
     /// the new point).
@@ -533,11 +556,18 @@ pub struct ContextRecord {
     pub ratios: Vec<f64>,
 }
 
-/// Which parts of a step were non-finite and discarded.
+/// Which parts of a step were non-finite (or diverged) and discarded: the
+/// error state of a step record. [`Health::is_ok`] is `false` when anything
+/// was.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Health {
-    /// Hypotheses whose update was discarded.
+    /// Hypotheses whose update was discarded because its free energy, its
+    /// gradient (the belief rate) or its new belief was not finite.
     pub nonfinite_hypotheses: Vec<usize>,
+    /// Thesis mode: hypotheses whose finite update would have left the
+    /// [`MAX_BELIEF_EXCURSION`] box; the previous belief was kept.
+    #[serde(default)]
+    pub diverged_hypotheses: Vec<usize>,
     /// The action rate was non-finite; the action was not updated.
     pub nonfinite_action: bool,
     /// The classifier logits were non-finite; the memory was not updated.
@@ -547,7 +577,10 @@ pub struct Health {
 impl Health {
     /// `true` when nothing was discarded.
     pub fn is_ok(&self) -> bool {
-        self.nonfinite_hypotheses.is_empty() && !self.nonfinite_action && !self.nonfinite_classifier
+        self.nonfinite_hypotheses.is_empty()
+            && self.diverged_hypotheses.is_empty()
+            && !self.nonfinite_action
+            && !self.nonfinite_classifier
     }
 }
 
@@ -753,6 +786,9 @@ impl Agent {
 
     /// Starts a run with `K >= 1` belief hypotheses (metres) and the action
     /// at `action_m` (metres, clipped to the action bounds).
+    ///
+    /// Errors ([`AgentError::Invalid`]) on no hypotheses, a non-finite
+    /// position, or a belief beyond the [`MAX_BELIEF_EXCURSION`] box.
     pub fn reset_hypotheses(&mut self, beliefs_m: &[[f64; 2]], action_m: [f64; 2]) -> Result<()> {
         if beliefs_m.is_empty() {
             return Err(AgentError::Invalid(
@@ -766,7 +802,15 @@ impl Agent {
         {
             return Err(AgentError::Invalid(format!("non-finite position {b:?}")));
         }
-        self.mu = beliefs_m.iter().map(|b| self.normalize(*b)).collect();
+        let mu: Vec<[f64; 2]> = beliefs_m.iter().map(|b| self.normalize(*b)).collect();
+        if let Some(i) = mu.iter().position(|u| !within_excursion(*u)) {
+            return Err(AgentError::Invalid(format!(
+                "belief {:?} m is more than {MAX_BELIEF_EXCURSION} area extents outside the area {:?}",
+                beliefs_m[i],
+                self.models.area.as_array()
+            )));
+        }
+        self.mu = mu;
         let [lo, hi] = self.config.action_bounds;
         let a = self.normalize(action_m);
         self.action = [a[0].clamp(lo, hi), a[1].clamp(lo, hi)];
@@ -892,13 +936,17 @@ impl Agent {
         let mut mu = self.mu.clone();
         for (i, (m, r)) in mu.iter_mut().zip(&rates).enumerate() {
             let next = free_energy::euler(*m, *r, self.params.dt);
-            if eval.free_energy[i].total.is_finite() && is_finite2(*r) && is_finite2(next) {
-                *m = next;
-            } else {
+            if !(eval.free_energy[i].total.is_finite() && is_finite2(*r) && is_finite2(next)) {
                 health.nonfinite_hypotheses.push(i);
+            } else if !within_excursion(next) {
+                health.diverged_hypotheses.push(i);
+            } else {
+                *m = next;
             }
         }
-        let finite = |i: usize| !health.nonfinite_hypotheses.contains(&i);
+        let finite = |i: usize| {
+            !health.nonfinite_hypotheses.contains(&i) && !health.diverged_hypotheses.contains(&i)
+        };
         let best = (0..mu.len())
             .filter(|&i| finite(i))
             .min_by(|&a, &b| {

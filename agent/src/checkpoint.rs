@@ -18,7 +18,7 @@ use crate::decoder::{DECODER_ARCH, Decoder};
 use crate::error::{AgentError, Result};
 use crate::init::ParamSet;
 use crate::profile::Profile;
-use crate::safetensors_io::{Entry, read_file, write_file};
+use crate::safetensors_io::{Entry, read_file, read_json_text, write_file};
 
 /// Version tag of the checkpoint format.
 pub const FORMAT: &str = "aifnav-checkpoint-1";
@@ -135,8 +135,7 @@ fn identity(meta: &CheckpointMeta) -> HashMap<String, String> {
 /// Reads and checks the JSON metadata of a checkpoint.
 pub fn read_meta(stem: &Path, kind: ModelKind) -> Result<CheckpointMeta> {
     let (_, json) = paths(stem);
-    let text =
-        std::fs::read_to_string(&json).map_err(|e| file_err(&json, format!("cannot read: {e}")))?;
+    let text = read_json_text(&json)?;
     let meta: CheckpointMeta =
         serde_json::from_str(&text).map_err(|e| file_err(&json, format!("bad metadata: {e}")))?;
     if meta.format != FORMAT {
@@ -196,6 +195,13 @@ fn load_weights(stem: &Path, params: &ParamSet, meta: &CheckpointMeta) -> Result
         let v = t
             .to_f32()
             .map_err(|m| file_err(&weights, format!("tensor `{name}`: {m}")))?;
+        let bad = v.iter().filter(|x| !x.is_finite()).count();
+        if bad > 0 {
+            return Err(file_err(
+                &weights,
+                format!("tensor `{name}` has {bad} non-finite values (NaN or infinite weights)"),
+            ));
+        }
         map.insert(name, Tensor::from_vec(v, t.dims, &Device::Cpu)?);
     }
     params.load_map(&map, &weights.display().to_string())

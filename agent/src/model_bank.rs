@@ -184,8 +184,7 @@ impl ModelBank {
     /// classifier's classes are the decoders' worlds.
     pub fn load(dir: &Path) -> Result<Self> {
         let path = dir.join(INDEX);
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| file_err(&path, format!("cannot read: {e}")))?;
+        let text = crate::safetensors_io::read_json_text(&path)?;
         let index: Index =
             serde_json::from_str(&text).map_err(|e| file_err(&path, format!("bad index: {e}")))?;
         if index.format != INDEX_FORMAT {

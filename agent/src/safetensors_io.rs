@@ -2,6 +2,7 @@
 //! failure (missing, truncated, corrupt) to [`AgentError::File`].
 
 use std::collections::HashMap;
+use std::io::Read;
 use std::path::Path;
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
@@ -121,9 +122,45 @@ pub fn write_file(path: &Path, entries: &[Entry], meta: HashMap<String, String>)
         .map_err(|e| file_err(path, format!("cannot rename from temporary file: {e}")))
 }
 
-/// Reads every tensor and the metadata of a safetensors file.
+/// Largest safetensors file [`read_file`] accepts (1 GiB; a thesis decoder
+/// is about 30 MB, a cached dataset of 10,000 frames about 200 MB).
+pub const MAX_SAFETENSORS_BYTES: u64 = 1 << 30;
+
+/// Largest JSON file (checkpoint metadata, bank index) the loaders accept.
+pub const MAX_JSON_BYTES: u64 = 1 << 20;
+
+/// Reads a whole file of at most `limit` bytes: a larger (or endless) file is
+/// an [`AgentError::File`] before anything is allocated for it.
+pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>> {
+    let file =
+        std::fs::File::open(path).map_err(|e| file_err(path, format!("cannot read: {e}")))?;
+    let mut bytes = Vec::new();
+    file.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| file_err(path, format!("cannot read: {e}")))?;
+    if bytes.len() as u64 > limit {
+        return Err(file_err(
+            path,
+            format!("file exceeds the limit of {limit} bytes"),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// Reads a UTF-8 text file of at most [`MAX_JSON_BYTES`].
+pub fn read_json_text(path: &Path) -> Result<String> {
+    String::from_utf8(read_bounded(path, MAX_JSON_BYTES)?).map_err(|e| {
+        file_err(
+            path,
+            format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+        )
+    })
+}
+
+/// Reads every tensor and the metadata of a safetensors file (at most
+/// [`MAX_SAFETENSORS_BYTES`]).
 pub fn read_file(path: &Path) -> Result<(HashMap<String, RawTensor>, HashMap<String, String>)> {
-    let bytes = std::fs::read(path).map_err(|e| file_err(path, format!("cannot read: {e}")))?;
+    let bytes = read_bounded(path, MAX_SAFETENSORS_BYTES)?;
     let st = SafeTensors::deserialize(&bytes).map_err(|e| {
         file_err(
             path,

@@ -37,9 +37,17 @@
 //!
 //! Axes: x right, y forward (towards the thesis wall), z up; metres and
 //! radians. A cylinder's axis is its local z. Unknown keys are errors.
+//!
+//! Limits (each a [`WorldError`], never a panic or an allocation failure):
+//! at most [`MAX_WORLD_BYTES`] of UTF-8 text, at least one and at most
+//! [`MAX_OBJECTS`] objects (a world without objects is refused: every
+//! camera frame would be the same, so nothing could be localized),
+//! coordinates finite within [`MAX_COORD`], sizes `> 0`, `class_index` at
+//! most [`MAX_CLASS_INDEX`].
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
+use std::io::Read;
 use std::path::Path;
 
 use crate::error::WorldError;
@@ -51,6 +59,14 @@ pub const MAX_OBJECTS: usize = 4096;
 pub const MAX_COORD: f64 = 1.0e5;
 /// Largest output image side, in pixels.
 pub const MAX_OUTPUT_PX: u32 = 1024;
+/// Largest world description accepted, in bytes (4 MiB: about 20 times
+/// the text of [`MAX_OBJECTS`] objects). Checked before parsing, so an
+/// absurd file (or an endless one such as `/dev/zero`) fails at once
+/// instead of exhausting memory.
+pub const MAX_WORLD_BYTES: usize = 4 << 20;
+/// Largest context class index a world may declare (a class indexes the
+/// decoder bank, which holds one slot per class up to the largest).
+pub const MAX_CLASS_INDEX: usize = 1023;
 
 /// An RGB colour, 0-255 per channel.
 pub type Rgb = [u8; 3];
@@ -292,10 +308,17 @@ impl World {
     pub fn from_file(path: impl AsRef<Path>) -> Result<World, WorldError> {
         let path = path.as_ref();
         let origin = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| WorldError::Io {
+        let io = |source| WorldError::Io {
             origin: origin.clone(),
             source,
-        })?;
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        // Read at most one byte past the limit: endless files end here too.
+        let mut bytes = Vec::new();
+        file.take(MAX_WORLD_BYTES as u64 + 1)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        check_size(bytes.len(), &origin)?;
         let text = String::from_utf8(bytes).map_err(|e| WorldError::NotUtf8 {
             origin: origin.clone(),
             valid_up_to: e.utf8_error().valid_up_to(),
@@ -309,6 +332,7 @@ impl World {
 
     /// Parses and validates a world description; `origin` names it in errors.
     pub fn from_str(text: &str, format: WorldFormat, origin: &str) -> Result<World, WorldError> {
+        check_size(text.len(), origin)?;
         let spec: WorldSpec = match format {
             WorldFormat::Toml => parse_toml(text, origin)?,
             WorldFormat::Json => parse_json(text, origin)?,
@@ -366,6 +390,18 @@ impl World {
     }
 }
 
+/// Refuses descriptions over [`MAX_WORLD_BYTES`].
+fn check_size(len: usize, origin: &str) -> Result<(), WorldError> {
+    if len > MAX_WORLD_BYTES {
+        return Err(WorldError::Invalid {
+            origin: origin.to_string(),
+            field: ".".to_string(),
+            message: format!("the description exceeds the limit of {MAX_WORLD_BYTES} bytes"),
+        });
+    }
+    Ok(())
+}
+
 fn parse_toml<T: DeserializeOwned>(text: &str, origin: &str) -> Result<T, WorldError> {
     let de = toml::Deserializer::parse(text).map_err(|e| WorldError::Parse {
         origin: origin.to_string(),
@@ -414,6 +450,14 @@ fn validate(spec: &WorldSpec, origin: &str) -> Result<(), WorldError> {
 
     if spec.name.trim().is_empty() {
         return Err(bad("name".into(), "must not be empty".into()));
+    }
+    if let Some(c) = spec.class_index
+        && c > MAX_CLASS_INDEX
+    {
+        return Err(bad(
+            "class_index".into(),
+            format!("{c} exceeds the limit of {MAX_CLASS_INDEX}"),
+        ));
     }
     finite("start_yaw", &[spec.start_yaw])?;
     for (axis, r) in [("area.x", spec.area.x), ("area.y", spec.area.y)] {

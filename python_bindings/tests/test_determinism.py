@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -86,3 +90,38 @@ def test_time_limit_and_own_limit_agree() -> None:
         env.reset(seed=0)
         flags = [env.step(np.zeros(2, np.float32))[3] for _ in range(5)]
         assert flags == [False] * 4 + [True]
+
+
+SOAK = Path(__file__).resolve().parents[1] / "soak.py"
+
+
+def soak_digest(threads: int, *args: str) -> str:
+    """Runs ``soak.py ... --digest`` in a fresh process with ``threads`` rayon threads."""
+    env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
+    out = subprocess.run(
+        [sys.executable, str(SOAK), *args, "--digest"], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    lines = [line for line in out.stdout.splitlines() if line.startswith("digest: ")]
+    assert len(lines) == 1, out.stdout
+    return lines[0].removeprefix("digest: ")
+
+
+def assert_same_across_processes_and_threads(*args: str) -> None:
+    two = soak_digest(2, *args)
+    assert soak_digest(2, *args) == two, "two processes differ"
+    assert soak_digest(1, *args) == two, "RAYON_NUM_THREADS=1 vs 2 differ"
+    assert soak_digest(2, *args, "--seed", "1") != two, "another seed gives the same digest"
+
+
+def test_env_is_bit_identical_across_processes_and_threads() -> None:
+    assert_same_across_processes_and_threads("env", "--steps", "250")
+
+
+def test_vector_env_is_bit_identical_across_processes_and_threads() -> None:
+    assert_same_across_processes_and_threads("env", "--vector", "4", "--steps", "400")
+
+
+def test_agent_beliefs_are_bit_identical_across_processes_and_threads(tmp_path: Path) -> None:
+    aifnav._core.write_untrained_bank(tmp_path, ["squares", "circles"], seed=3)
+    assert_same_across_processes_and_threads("agent", "--models", str(tmp_path), "--steps", "20")

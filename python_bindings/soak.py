@@ -121,7 +121,7 @@ def feed(digest: Any, *arrays: Any) -> None:
 def soak_env(args: argparse.Namespace) -> None:
     env = gym.make(args.env_id)
     digest = hashlib.blake2b(digest_size=16) if args.digest else None
-    table = action_table(args.seed, int(np.prod(env.action_space.shape)))
+    table = action_table(args.seed, gym.spaces.flatdim(env.action_space))
     obs, info = env.reset(seed=args.seed)
     sampler = Sampler(f"env (gymnasium.make({args.env_id!r}))", args.steps, args.interval, args.csv)
     for step in range(1, args.steps + 1):
@@ -141,7 +141,7 @@ def soak_vector(args: argparse.Namespace) -> None:
     n = args.vector
     envs = gym.make_vec(args.env_id, num_envs=n, vectorization_mode="vector_entry_point")
     digest = hashlib.blake2b(digest_size=16) if args.digest else None
-    table = action_table(args.seed, n * int(np.prod(envs.single_action_space.shape)))
+    table = action_table(args.seed, n * gym.spaces.flatdim(envs.single_action_space))
     envs.reset(seed=args.seed)
     sampler = Sampler(f"env (gymnasium.make_vec({args.env_id!r}, {n}))", args.steps, args.interval, args.csv)
     done, batch = 0, 0
@@ -180,7 +180,7 @@ def soak_agent(args: argparse.Namespace) -> None:
             raise RuntimeError("the agent returned no env action (needs action_mode='absolute')")
         obs, reward, terminated, truncated, info = env.step(action)
         if digest is not None:
-            feed(digest, np.asarray(rec["belief_m"], np.float64), np.float64([rec["mse"], rec["free_energy"]["total"]]), action, info["pose"], np.float64(reward), obs["image"])
+            feed(digest, np.asarray(rec["belief_m"], np.float64), np.asarray([rec["mse"], rec["free_energy"]["total"]], np.float64), action, info["pose"], np.float64(reward), obs["image"])
         if terminated or truncated:
             episodes += 1
             obs = start(None)

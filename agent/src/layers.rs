@@ -5,7 +5,8 @@
 use candle_core::Tensor;
 
 use crate::ops::conv_transpose2d::{self as convt, ConvTSpec};
-use crate::ops::conv2d::{self as conv, ConvSpec, Need};
+use crate::ops::conv2d::{self as conv, ConvSpec};
+use crate::ops::layer_op::{Grads, Need};
 use crate::ops::linear::{self as lin, LinearSpec};
 
 /// What a layer computes (shapes with batch 1; the batch is set per call).
@@ -155,7 +156,7 @@ impl Layer {
         res: &[f32],
         grad: &[f32],
         need: Need,
-    ) -> crate::ops::conv2d::Grads {
+    ) -> Grads {
         match self.kind {
             LayerKind::Linear(s) => lin::backward(
                 &LinearSpec { batch: n, ..s },

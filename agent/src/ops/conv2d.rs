@@ -1,13 +1,14 @@
 //! 2-D convolution (square kernel, stride, zero padding) with fused bias and
 //! ReLU: im2col + one GEMM per sample, parallel over the batch.
 
-use candle_core::{CpuStorage, CustomOp3, Layout, Shape, Tensor};
+use candle_core::Tensor;
 use rayon::prelude::*;
 
 use super::bias_relu::{add_bias_grad, add_into, bias_act, masked_grad};
 use super::gemm::{MatRef, matmul};
 use super::im2col::{Patch, col2im_add, im2col};
-use super::{chunk_len, cpu_slice, storage_slice, threads, with_scratch};
+use super::layer_op::{self, Grads, LayerKernel, Need};
+use super::{chunk_len, threads, with_scratch};
 
 /// Shape of a convolution: input `(batch, c_in, h, w)`, weight
 /// `(c_out, c_in, k, k)`, output `(batch, c_out, oh, ow)`.
@@ -29,28 +30,6 @@ pub struct ConvSpec {
     pub stride: usize,
     /// Zero padding.
     pub pad: usize,
-}
-
-/// Which gradients a backward pass must produce.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Need {
-    /// Gradient of the input.
-    pub x: bool,
-    /// Gradient of the weight.
-    pub w: bool,
-    /// Gradient of the bias.
-    pub b: bool,
-}
-
-/// Gradients from a backward pass (`None` where not requested).
-#[derive(Debug, Default)]
-pub struct Grads {
-    /// Input gradient.
-    pub dx: Option<Vec<f32>>,
-    /// Weight gradient.
-    pub dw: Option<Vec<f32>>,
-    /// Bias gradient.
-    pub db: Option<Vec<f32>>,
 }
 
 impl ConvSpec {
@@ -248,105 +227,54 @@ pub struct Conv2dOp {
     pub relu: bool,
 }
 
-fn spec_of(op: &Conv2dOp, x: &[usize], w: &[usize]) -> candle_core::Result<ConvSpec> {
-    if x.len() != 4 || w.len() != 4 || w[1] != x[1] || w[2] != w[3] {
-        candle_core::bail!("conv2d: bad shapes x {x:?}, w {w:?}");
-    }
-    if x[2] + 2 * op.pad < w[2] || x[3] + 2 * op.pad < w[2] {
-        candle_core::bail!("conv2d: kernel {w:?} larger than padded input {x:?}");
-    }
-    Ok(ConvSpec {
-        batch: x[0],
-        c_in: x[1],
-        h: x[2],
-        w: x[3],
-        c_out: w[0],
-        k: w[2],
-        stride: op.stride,
-        pad: op.pad,
-    })
-}
+impl LayerKernel for Conv2dOp {
+    type Spec = ConvSpec;
 
-impl CustomOp3 for Conv2dOp {
     fn name(&self) -> &'static str {
         "aifnav-conv2d"
     }
 
-    fn cpu_fwd(
-        &self,
-        s1: &CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-        s3: &CpuStorage,
-        l3: &Layout,
-    ) -> candle_core::Result<(CpuStorage, Shape)> {
-        let s = spec_of(self, l1.dims(), l2.dims())?;
-        let b = cpu_slice(s3, l3)?;
-        if b.len() != s.c_out {
-            candle_core::bail!(
-                "conv2d: bias has {} elements, expected {}",
-                b.len(),
-                s.c_out
-            );
+    fn spec(&self, x: &[usize], w: &[usize]) -> candle_core::Result<ConvSpec> {
+        if x.len() != 4 || w.len() != 4 || w[1] != x[1] || w[2] != w[3] {
+            candle_core::bail!("conv2d: bad shapes x {x:?}, w {w:?}");
         }
-        let out = forward(
-            &s,
-            cpu_slice(s1, l1)?,
-            cpu_slice(s2, l2)?,
-            Some(b),
-            self.relu,
-        );
-        let shape = Shape::from((s.batch, s.c_out, s.oh(), s.ow()));
-        Ok((CpuStorage::F32(out), shape))
+        if x[2] + 2 * self.pad < w[2] || x[3] + 2 * self.pad < w[2] {
+            candle_core::bail!("conv2d: kernel {w:?} larger than padded input {x:?}");
+        }
+        Ok(ConvSpec {
+            batch: x[0],
+            c_in: x[1],
+            h: x[2],
+            w: x[3],
+            c_out: w[0],
+            k: w[2],
+            stride: self.stride,
+            pad: self.pad,
+        })
     }
 
-    fn bwd(
+    fn out_dims(&self, s: &ConvSpec) -> Vec<usize> {
+        vec![s.batch, s.c_out, s.oh(), s.ow()]
+    }
+
+    fn bias_len(&self, s: &ConvSpec) -> usize {
+        s.c_out
+    }
+
+    fn forward(&self, s: &ConvSpec, x: &[f32], w: &[f32], b: &[f32]) -> Vec<f32> {
+        forward(s, x, w, Some(b), self.relu)
+    }
+
+    fn backward(
         &self,
-        x: &Tensor,
-        w: &Tensor,
-        b: &Tensor,
-        res: &Tensor,
-        grad: &Tensor,
-    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
-        let need = Need {
-            x: x.track_op(),
-            w: w.track_op(),
-            b: b.track_op(),
-        };
-        let s = spec_of(self, x.dims(), w.dims())?;
-        let (x, w, res, grad) = (
-            x.contiguous()?,
-            w.contiguous()?,
-            res.contiguous()?,
-            grad.contiguous()?,
-        );
-        let g = {
-            let (xs, xl) = x.storage_and_layout();
-            let (ws, wl) = w.storage_and_layout();
-            let (rs, rl) = res.storage_and_layout();
-            let (gs, gl) = grad.storage_and_layout();
-            backward(
-                &s,
-                storage_slice(&xs, xl)?,
-                storage_slice(&ws, wl)?,
-                storage_slice(&rs, rl)?,
-                storage_slice(&gs, gl)?,
-                self.relu,
-                need,
-            )
-        };
-        let dev = x.device();
-        let dx =
-            g.dx.map(|v| Tensor::from_vec(v, x.shape(), dev))
-                .transpose()?;
-        let dw =
-            g.dw.map(|v| Tensor::from_vec(v, w.shape(), dev))
-                .transpose()?;
-        let db =
-            g.db.map(|v| Tensor::from_vec(v, s.c_out, dev))
-                .transpose()?;
-        Ok((dx, dw, db))
+        s: &ConvSpec,
+        x: &[f32],
+        w: &[f32],
+        res: &[f32],
+        grad: &[f32],
+        need: Need,
+    ) -> Grads {
+        backward(s, x, w, res, grad, self.relu, need)
     }
 }
 
@@ -359,36 +287,7 @@ pub fn conv2d(
     pad: usize,
     relu: bool,
 ) -> candle_core::Result<Tensor> {
-    x.contiguous()?
-        .apply_op3_no_bwd_or(w, b, Conv2dOp { stride, pad, relu })
-}
-
-/// Applies a custom op with autograd when any argument is tracked, and
-/// without building a graph otherwise.
-pub(crate) trait ApplyOp3 {
-    /// See the trait docs.
-    fn apply_op3_no_bwd_or<C: 'static + CustomOp3 + Send + Sync>(
-        &self,
-        b: &Tensor,
-        c: &Tensor,
-        op: C,
-    ) -> candle_core::Result<Tensor>;
-}
-
-impl ApplyOp3 for Tensor {
-    fn apply_op3_no_bwd_or<C: 'static + CustomOp3 + Send + Sync>(
-        &self,
-        b: &Tensor,
-        c: &Tensor,
-        op: C,
-    ) -> candle_core::Result<Tensor> {
-        let (b, c) = (b.contiguous()?, c.contiguous()?);
-        if self.track_op() || b.track_op() || c.track_op() {
-            self.apply_op3(&b, &c, op)
-        } else {
-            self.apply_op3_no_bwd(&b, &c, &op)
-        }
-    }
+    layer_op::apply(Conv2dOp { stride, pad, relu }, x, w, b)
 }
 
 #[cfg(test)]

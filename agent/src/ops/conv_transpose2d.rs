@@ -2,14 +2,14 @@
 //! output padding) with fused bias and ReLU: one GEMM per sample into
 //! columns, then col2im.
 
-use candle_core::{CpuStorage, CustomOp3, Layout, Shape, Tensor};
+use candle_core::Tensor;
 use rayon::prelude::*;
 
-use super::bias_relu::{add_bias_grad, add_into, bias_act, masked_grad};
-use super::conv2d::{ApplyOp3, Grads, Need};
+use super::bias_relu::{add_bias_grad, add_into, masked_grad};
 use super::gemm::{MatRef, matmul};
-use super::im2col::{Patch, col2im_add, im2col};
-use super::{chunk_len, cpu_slice, storage_slice, threads, with_scratch};
+use super::im2col::{Patch, col2im_bias_act, im2col};
+use super::layer_op::{self, Grads, LayerKernel, Need};
+use super::{chunk_len, threads, with_scratch};
 
 /// Shape of a transposed convolution: input `(batch, c_in, h, w)`, weight
 /// `(c_in, c_out, k, k)` (PyTorch's and candle's layout), output
@@ -84,7 +84,7 @@ pub fn forward(s: &ConvTSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: 
     let p = s.patch();
     let (rows, hw) = (p.col_rows(), s.h * s.w);
     debug_assert_eq!(p.col_cols(), hw);
-    let (il, ol, oplane) = (s.in_len(), s.out_len(), s.oh() * s.ow());
+    let (il, ol) = (s.in_len(), s.out_len());
     assert!(x.len() == s.batch * il && w.len() == s.w_len());
     let mut out = vec![0.0f32; s.batch * ol];
     let cl = chunk_len(s.batch);
@@ -105,8 +105,7 @@ pub fn forward(s: &ConvTSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: 
                         false,
                         gt,
                     );
-                    col2im_add(&p, &*col, o);
-                    bias_act(o, bias, oplane, relu);
+                    col2im_bias_act(&p, &*col, o, bias, relu);
                 }
             });
         });
@@ -235,105 +234,54 @@ pub struct ConvTranspose2dOp {
     pub relu: bool,
 }
 
-fn spec_of(op: &ConvTranspose2dOp, x: &[usize], w: &[usize]) -> candle_core::Result<ConvTSpec> {
-    if x.len() != 4 || w.len() != 4 || w[0] != x[1] || w[2] != w[3] {
-        candle_core::bail!("conv_transpose2d: bad shapes x {x:?}, w {w:?}");
-    }
-    if x[2] == 0 || x[3] == 0 || (x[2] - 1) * op.stride + w[2] < 2 * op.pad + 1 {
-        candle_core::bail!("conv_transpose2d: empty output for x {x:?}, w {w:?}");
-    }
-    Ok(ConvTSpec {
-        batch: x[0],
-        c_in: x[1],
-        h: x[2],
-        w: x[3],
-        c_out: w[1],
-        k: w[2],
-        stride: op.stride,
-        pad: op.pad,
-    })
-}
+impl LayerKernel for ConvTranspose2dOp {
+    type Spec = ConvTSpec;
 
-impl CustomOp3 for ConvTranspose2dOp {
     fn name(&self) -> &'static str {
         "aifnav-conv-transpose2d"
     }
 
-    fn cpu_fwd(
-        &self,
-        s1: &CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-        s3: &CpuStorage,
-        l3: &Layout,
-    ) -> candle_core::Result<(CpuStorage, Shape)> {
-        let s = spec_of(self, l1.dims(), l2.dims())?;
-        let b = cpu_slice(s3, l3)?;
-        if b.len() != s.c_out {
-            candle_core::bail!(
-                "conv_transpose2d: bias has {} elements, expected {}",
-                b.len(),
-                s.c_out
-            );
+    fn spec(&self, x: &[usize], w: &[usize]) -> candle_core::Result<ConvTSpec> {
+        if x.len() != 4 || w.len() != 4 || w[0] != x[1] || w[2] != w[3] {
+            candle_core::bail!("conv_transpose2d: bad shapes x {x:?}, w {w:?}");
         }
-        let out = forward(
-            &s,
-            cpu_slice(s1, l1)?,
-            cpu_slice(s2, l2)?,
-            Some(b),
-            self.relu,
-        );
-        let shape = Shape::from((s.batch, s.c_out, s.oh(), s.ow()));
-        Ok((CpuStorage::F32(out), shape))
+        if x[2] == 0 || x[3] == 0 || (x[2] - 1) * self.stride + w[2] < 2 * self.pad + 1 {
+            candle_core::bail!("conv_transpose2d: empty output for x {x:?}, w {w:?}");
+        }
+        Ok(ConvTSpec {
+            batch: x[0],
+            c_in: x[1],
+            h: x[2],
+            w: x[3],
+            c_out: w[1],
+            k: w[2],
+            stride: self.stride,
+            pad: self.pad,
+        })
     }
 
-    fn bwd(
+    fn out_dims(&self, s: &ConvTSpec) -> Vec<usize> {
+        vec![s.batch, s.c_out, s.oh(), s.ow()]
+    }
+
+    fn bias_len(&self, s: &ConvTSpec) -> usize {
+        s.c_out
+    }
+
+    fn forward(&self, s: &ConvTSpec, x: &[f32], w: &[f32], b: &[f32]) -> Vec<f32> {
+        forward(s, x, w, Some(b), self.relu)
+    }
+
+    fn backward(
         &self,
-        x: &Tensor,
-        w: &Tensor,
-        b: &Tensor,
-        res: &Tensor,
-        grad: &Tensor,
-    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
-        let need = Need {
-            x: x.track_op(),
-            w: w.track_op(),
-            b: b.track_op(),
-        };
-        let s = spec_of(self, x.dims(), w.dims())?;
-        let (x, w, res, grad) = (
-            x.contiguous()?,
-            w.contiguous()?,
-            res.contiguous()?,
-            grad.contiguous()?,
-        );
-        let g = {
-            let (xs, xl) = x.storage_and_layout();
-            let (ws, wl) = w.storage_and_layout();
-            let (rs, rl) = res.storage_and_layout();
-            let (gs, gl) = grad.storage_and_layout();
-            backward(
-                &s,
-                storage_slice(&xs, xl)?,
-                storage_slice(&ws, wl)?,
-                storage_slice(&rs, rl)?,
-                storage_slice(&gs, gl)?,
-                self.relu,
-                need,
-            )
-        };
-        let dev = x.device();
-        let dx =
-            g.dx.map(|v| Tensor::from_vec(v, x.shape(), dev))
-                .transpose()?;
-        let dw =
-            g.dw.map(|v| Tensor::from_vec(v, w.shape(), dev))
-                .transpose()?;
-        let db =
-            g.db.map(|v| Tensor::from_vec(v, s.c_out, dev))
-                .transpose()?;
-        Ok((dx, dw, db))
+        s: &ConvTSpec,
+        x: &[f32],
+        w: &[f32],
+        res: &[f32],
+        grad: &[f32],
+        need: Need,
+    ) -> Grads {
+        backward(s, x, w, res, grad, self.relu, need)
     }
 }
 
@@ -346,8 +294,7 @@ pub fn conv_transpose2d(
     pad: usize,
     relu: bool,
 ) -> candle_core::Result<Tensor> {
-    x.contiguous()?
-        .apply_op3_no_bwd_or(w, b, ConvTranspose2dOp { stride, pad, relu })
+    layer_op::apply(ConvTranspose2dOp { stride, pad, relu }, x, w, b)
 }
 
 #[cfg(test)]

@@ -1,13 +1,13 @@
 //! Fully connected layer `relu?(x W^T + b)` with the fused epilogue, one GEMM
 //! per pass (the batch is the GEMM's row dimension).
 
-use candle_core::{CpuStorage, CustomOp3, Layout, Shape, Tensor};
+use candle_core::Tensor;
 
 use super::bias_relu::masked_grad;
-use super::conv2d::{ApplyOp3, Grads, Need};
 use super::gemm::{MatRef, matmul};
 use super::gemv;
-use super::{cpu_slice, storage_slice, threads};
+use super::layer_op::{self, Grads, LayerKernel, Need};
+use super::threads;
 
 /// Shape of a linear layer: input `(batch, inp)`, weight `(out, inp)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -184,92 +184,48 @@ pub struct LinearOp {
     pub relu: bool,
 }
 
-fn spec_of(x: &[usize], w: &[usize]) -> candle_core::Result<LinearSpec> {
-    match (x, w) {
-        (&[batch, inp], &[out, inp2]) if inp == inp2 => Ok(LinearSpec { batch, inp, out }),
-        _ => candle_core::bail!("linear: bad shapes x {x:?}, w {w:?}"),
-    }
-}
+impl LayerKernel for LinearOp {
+    type Spec = LinearSpec;
 
-impl CustomOp3 for LinearOp {
     fn name(&self) -> &'static str {
         "aifnav-linear"
     }
 
-    fn cpu_fwd(
-        &self,
-        s1: &CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-        s3: &CpuStorage,
-        l3: &Layout,
-    ) -> candle_core::Result<(CpuStorage, Shape)> {
-        let s = spec_of(l1.dims(), l2.dims())?;
-        let b = cpu_slice(s3, l3)?;
-        if b.len() != s.out {
-            candle_core::bail!("linear: bias has {} elements, expected {}", b.len(), s.out);
+    fn spec(&self, x: &[usize], w: &[usize]) -> candle_core::Result<LinearSpec> {
+        match (x, w) {
+            (&[batch, inp], &[out, inp2]) if inp == inp2 => Ok(LinearSpec { batch, inp, out }),
+            _ => candle_core::bail!("linear: bad shapes x {x:?}, w {w:?}"),
         }
-        let y = forward(
-            &s,
-            cpu_slice(s1, l1)?,
-            cpu_slice(s2, l2)?,
-            Some(b),
-            self.relu,
-        );
-        Ok((CpuStorage::F32(y), Shape::from((s.batch, s.out))))
     }
 
-    fn bwd(
+    fn out_dims(&self, s: &LinearSpec) -> Vec<usize> {
+        vec![s.batch, s.out]
+    }
+
+    fn bias_len(&self, s: &LinearSpec) -> usize {
+        s.out
+    }
+
+    fn forward(&self, s: &LinearSpec, x: &[f32], w: &[f32], b: &[f32]) -> Vec<f32> {
+        forward(s, x, w, Some(b), self.relu)
+    }
+
+    fn backward(
         &self,
-        x: &Tensor,
-        w: &Tensor,
-        b: &Tensor,
-        res: &Tensor,
-        grad: &Tensor,
-    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
-        let need = Need {
-            x: x.track_op(),
-            w: w.track_op(),
-            b: b.track_op(),
-        };
-        let s = spec_of(x.dims(), w.dims())?;
-        let (x, w, res, grad) = (
-            x.contiguous()?,
-            w.contiguous()?,
-            res.contiguous()?,
-            grad.contiguous()?,
-        );
-        let g = {
-            let (xs, xl) = x.storage_and_layout();
-            let (ws, wl) = w.storage_and_layout();
-            let (rs, rl) = res.storage_and_layout();
-            let (gs, gl) = grad.storage_and_layout();
-            backward(
-                &s,
-                storage_slice(&xs, xl)?,
-                storage_slice(&ws, wl)?,
-                storage_slice(&rs, rl)?,
-                storage_slice(&gs, gl)?,
-                self.relu,
-                need,
-            )
-        };
-        let dev = x.device();
-        let dx =
-            g.dx.map(|v| Tensor::from_vec(v, x.shape(), dev))
-                .transpose()?;
-        let dw =
-            g.dw.map(|v| Tensor::from_vec(v, w.shape(), dev))
-                .transpose()?;
-        let db = g.db.map(|v| Tensor::from_vec(v, s.out, dev)).transpose()?;
-        Ok((dx, dw, db))
+        s: &LinearSpec,
+        x: &[f32],
+        w: &[f32],
+        res: &[f32],
+        grad: &[f32],
+        need: Need,
+    ) -> Grads {
+        backward(s, x, w, res, grad, self.relu, need)
     }
 }
 
 /// `relu?(x W^T + b)` on candle tensors, differentiable.
 pub fn linear(x: &Tensor, w: &Tensor, b: &Tensor, relu: bool) -> candle_core::Result<Tensor> {
-    x.contiguous()?.apply_op3_no_bwd_or(w, b, LinearOp { relu })
+    layer_op::apply(LinearOp { relu }, x, w, b)
 }
 
 #[cfg(test)]

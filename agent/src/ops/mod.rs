@@ -18,6 +18,7 @@ pub mod dropout;
 pub mod gemm;
 pub mod gemv;
 pub mod im2col;
+pub mod layer_op;
 pub mod linear;
 pub mod maxpool;
 pub mod mse;

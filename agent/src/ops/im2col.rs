@@ -135,6 +135,67 @@ pub fn col2im_add(p: &Patch, col: &[f32], img: &mut [f32]) {
     }
 }
 
+/// `img = relu?(col2im(col) + bias)` (overwriting `img`), output by output
+/// row: each image row is split into its `stride` phases (the columns
+/// `x = n * stride + r`), to which every kernel column adds a contiguous,
+/// vectorisable run of `col`; the phases are then interleaved with the bias
+/// and ReLU applied. Each output element sums its terms in the same order
+/// as [`col2im_add`] followed by the bias, so the results are identical.
+pub fn col2im_bias_act(p: &Patch, col: &[f32], img: &mut [f32], bias: Option<&[f32]>, relu: bool) {
+    let (oh, ow, s) = (p.oh(), p.ow(), p.stride);
+    let ncol = oh * ow;
+    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * ncol);
+    // Phase r holds the row's columns x = n * s + r, n < plen(r).
+    let plen = |r: usize| if r < p.w { (p.w - r).div_ceil(s) } else { 0 };
+    let stride_len = p.w.div_ceil(s);
+    let mut phases = vec![0.0f32; s * stride_len];
+    let pad = p.pad as isize;
+    for c in 0..p.c {
+        let b = bias.map_or(0.0, |b| b[c]);
+        for y in 0..p.h {
+            phases.fill(0.0);
+            for ki in 0..p.k {
+                let t = (y + p.pad) as isize - ki as isize;
+                if t < 0 || t as usize % s != 0 || t as usize / s >= oh {
+                    continue;
+                }
+                let i = t as usize / s;
+                for kj in 0..p.k {
+                    let off = kj as isize - pad;
+                    let (q, r) = (
+                        off.div_euclid(s as isize),
+                        off.rem_euclid(s as isize) as usize,
+                    );
+                    let len = plen(r) as isize;
+                    let j0 = (-q).max(0);
+                    let j1 = (ow as isize).min(len - q);
+                    if j0 >= j1 {
+                        continue;
+                    }
+                    let row = (c * p.k + ki) * p.k + kj;
+                    let src = &col[row * ncol + i * ow..row * ncol + (i + 1) * ow];
+                    let src = &src[j0 as usize..j1 as usize];
+                    let d0 = r * stride_len + (j0 + q) as usize;
+                    for (d, v) in phases[d0..d0 + src.len()].iter_mut().zip(src) {
+                        *d += v;
+                    }
+                }
+            }
+            let dst = &mut img[(c * p.h + y) * p.w..(c * p.h + y + 1) * p.w];
+            if s == 1 {
+                for (d, v) in dst.iter_mut().zip(&phases) {
+                    *d = if relu { (v + b).max(0.0) } else { v + b };
+                }
+            } else {
+                for (x, d) in dst.iter_mut().enumerate() {
+                    let v = phases[(x % s) * stride_len + x / s] + b;
+                    *d = if relu { v.max(0.0) } else { v };
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -160,6 +221,38 @@ mod tests {
             }
         }
         col
+    }
+
+    #[test]
+    fn col2im_bias_act_equals_col2im_then_bias_and_relu() {
+        for &(h, w, k, stride, pad) in &[
+            (10, 10, 4, 2, 1),
+            (9, 7, 4, 2, 1),
+            (7, 6, 3, 1, 1),
+            (11, 8, 5, 3, 2),
+            (6, 9, 2, 2, 0),
+        ] {
+            let p = Patch {
+                c: 3,
+                h,
+                w,
+                k,
+                stride,
+                pad,
+            };
+            let col: Vec<f32> = (0..p.col_rows() * p.col_cols())
+                .map(|i| (i as f32 * 0.37).sin())
+                .collect();
+            let bias = [0.3f32, -0.2, 0.05];
+            for relu in [true, false] {
+                let mut want = vec![0.0f32; 3 * h * w];
+                col2im_add(&p, &col, &mut want);
+                super::super::bias_relu::bias_act(&mut want, Some(&bias), h * w, relu);
+                let mut got = vec![f32::NAN; 3 * h * w];
+                col2im_bias_act(&p, &col, &mut got, Some(&bias), relu);
+                assert_eq!(got, want, "{p:?} relu {relu}");
+            }
+        }
     }
 
     #[test]

@@ -247,7 +247,8 @@ impl Decoder {
 /// backward: activations, the dropout mask, and the parameter gradients.
 #[derive(Debug, Default)]
 struct FusedState {
-    /// `acts[0]` is mu, `acts[i + 1]` the output of layer `i`.
+    /// `acts[0]` is mu, `acts[i + 1]` the output of layer `i`, for every
+    /// layer but the last (whose output candle keeps and passes to `bwd`).
     acts: Vec<Vec<f32>>,
     /// The input of the last layer after dropout, if dropout is on.
     masked: Option<Vec<f32>>,
@@ -302,7 +303,9 @@ impl candle_core::CustomOp1 for DecoderTrainOp {
                 (acts, masked)
             })
             .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
-        let out = inputs[last + 1].clone();
+        // The output goes to candle, which hands it back to `bwd` as `res`.
+        let mut inputs = inputs;
+        let out = inputs.pop().unwrap_or_default();
         let mut st = self.state.lock().expect("fused state lock");
         st.acts = inputs;
         st.masked = outputs;
@@ -315,19 +318,23 @@ impl candle_core::CustomOp1 for DecoderTrainOp {
     fn bwd(
         &self,
         arg: &Tensor,
-        _res: &Tensor,
+        res: &Tensor,
         grad: &Tensor,
     ) -> candle_core::Result<Option<Tensor>> {
         let k = arg.dim(0)?;
         let last = self.decoder.layers.len() - 1;
-        let mut g = crate::ops::to_vec(grad)?;
+        let (res, grad) = (res.contiguous()?, grad.contiguous()?);
+        let (rs, rl) = res.storage_and_layout();
+        let (gs, gl) = grad.storage_and_layout();
+        let (res_last, grad_last) = (storage_slice(&rs, rl)?, storage_slice(&gs, gl)?);
+        let mut g: Vec<f32> = Vec::new();
         let mut st = self.state.lock().expect("fused state lock");
         let st = &mut *st;
         let mut grads: Vec<Option<Vec<f32>>> = vec![None; 2 * self.decoder.layers.len()];
         self.decoder
             .with_weights(|ws| {
                 for (i, layer) in self.decoder.layers.iter().enumerate().rev() {
-                    let need = crate::ops::conv2d::Need {
+                    let need = crate::ops::layer_op::Need {
                         x: i > 0,
                         w: true,
                         b: true,
@@ -336,7 +343,12 @@ impl candle_core::CustomOp1 for DecoderTrainOp {
                         (Some(m), true) => m.as_slice(),
                         _ => st.acts[i].as_slice(),
                     };
-                    let r = layer.backward_raw(k, x, ws[2 * i], &st.acts[i + 1], &g, need);
+                    let (y, gy) = if i == last {
+                        (res_last, grad_last)
+                    } else {
+                        (st.acts[i + 1].as_slice(), g.as_slice())
+                    };
+                    let r = layer.backward_raw(k, x, ws[2 * i], y, gy, need);
                     grads[2 * i] = r.dw;
                     grads[2 * i + 1] = r.db;
                     g = r.dx.unwrap_or_default();

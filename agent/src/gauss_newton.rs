@@ -207,6 +207,26 @@ fn linearise_rows(
     Ok((out, preds))
 }
 
+/// LM from `start` (one belief per observation row of `obs`, or all
+/// against one shared observation) for `steps` steps: the linearisation at
+/// the starts and the final state. From the true poses this is the local
+/// optimum of the decoder next to the truth, the one a successful global
+/// search converges to (calibration and the bias floor use it).
+pub fn refine(
+    model: &dyn GenerativeModel,
+    start: &[[f64; 2]],
+    obs: &Tensor,
+    params: &LmParams,
+    steps: usize,
+) -> Result<(Vec<Linearisation>, LmState)> {
+    let mut lm = LmState::new(model, start, obs, params)?;
+    let initial = lm.linearisations().to_vec();
+    for _ in 0..steps {
+        lm.step(model, params)?;
+    }
+    Ok((initial, lm))
+}
+
 /// Solves the damped system `(H + lambda D) delta = g` with `D = diag(H)`
 /// (floored so a rank-deficient `H` stays solvable); `[0, 0]` when it is
 /// singular or not finite.
@@ -253,6 +273,7 @@ pub struct LmState {
     nu: Vec<f64>,
     obs: Vec<f32>,
     shared: bool,
+    rows: usize,
 }
 
 impl LmState {
@@ -274,6 +295,7 @@ impl LmState {
             nu: vec![2.0; mu.len()],
             obs: obs_rows(obs)?,
             shared: obs.dim(0)? == 1,
+            rows: mu.len(),
         })
     }
 
@@ -289,6 +311,7 @@ impl LmState {
             return Ok(false);
         }
         let (lin, predictions) = linearise_rows(model, &self.mu, &o, shared)?;
+        self.rows += self.mu.len();
         self.lin = lin;
         self.predictions = predictions;
         self.obs = o;
@@ -313,6 +336,7 @@ impl LmState {
             .map(|m| [m[0] + shift[0], m[1] + shift[1]])
             .collect();
         let (lin, predictions) = linearise_rows(model, &mu, &o, shared)?;
+        self.rows += mu.len();
         self.mu = mu;
         self.lin = lin;
         self.predictions = predictions;
@@ -372,6 +396,7 @@ impl LmState {
             let cand: Vec<[f64; 2]> = active.iter().map(|&h| candidates[h]).collect();
             let o = self.gather(model, &active);
             let (lin, preds) = linearise_rows(model, &cand, &o, self.shared)?;
+            self.rows += cand.len();
             for ((&h, l), p) in active.iter().zip(lin).zip(preds) {
                 trial[h] = Some((l, p));
             }
@@ -435,6 +460,7 @@ impl LmState {
         }
         let o = self.gather(model, idx);
         let (lin, preds) = linearise_rows(model, new_mu, &o, self.shared)?;
+        self.rows += new_mu.len();
         for (j, &i) in idx.iter().enumerate() {
             self.mu[i] = new_mu[j];
             self.lin[i] = lin[j];
@@ -474,6 +500,13 @@ impl LmState {
     /// The damping of every hypothesis.
     pub fn lambdas(&self) -> &[f64] {
         &self.lambda
+    }
+
+    /// Decoder rows (beliefs through [`GenerativeModel::jacobian`]) spent so
+    /// far, the initial linearisation included: the real work, since
+    /// converged hypotheses cost no row in a step.
+    pub fn decoder_rows(&self) -> usize {
+        self.rows
     }
 
     /// Index of the lowest-error finite hypothesis (first on ties; 0 if none

@@ -36,6 +36,10 @@ pub struct StepCost {
     pub cpu_ms_per_step: Option<f64>,
     /// `cpu_ms_per_step / K`.
     pub cpu_ms_per_hypothesis_step: Option<f64>,
+    /// Mean decoder rows (beliefs through the Jacobian) per step: at most
+    /// `K` plus the resampled ones, fewer once hypotheses have converged
+    /// (they cost no row).
+    pub rows_per_step: f64,
 }
 
 /// Nanoseconds the calling thread has spent on a CPU, if known.
@@ -65,12 +69,14 @@ pub fn step_cost(
             let mut mh = MultiHypothesis::new(model, obs, &cfg, None)?;
             mh.step(model, obs)?;
             let mut t = Vec::with_capacity(steps);
+            let rows0 = mh.state().decoder_rows();
             let cpu0 = thread_cpu_ns();
             for _ in 0..steps {
                 let s = Instant::now();
                 mh.step(model, obs)?;
                 t.push(s.elapsed().as_secs_f64() * 1e3);
             }
+            let rows = (mh.state().decoder_rows() - rows0) as f64 / steps as f64;
             let cpu = cpu0
                 .zip(thread_cpu_ns())
                 .map(|(a, b)| b.saturating_sub(a) as f64 / 1e6 / steps as f64);
@@ -83,6 +89,7 @@ pub fn step_cost(
                 ms_per_hypothesis_step: ms / k as f64,
                 cpu_ms_per_step: cpu,
                 cpu_ms_per_hypothesis_step: cpu.map(|c| c / k as f64),
+                rows_per_step: rows,
             })
         })
         .collect()
@@ -110,10 +117,11 @@ pub fn localization_cost(
                 ..*config
             };
             let mut t = Vec::with_capacity(repeats);
+            let mut rows = 0;
             let cpu0 = thread_cpu_ns();
             for _ in 0..repeats {
                 let s = Instant::now();
-                localize(model, obs, &cfg, steps)?;
+                rows += localize(model, obs, &cfg, steps)?.state().decoder_rows();
                 t.push(s.elapsed().as_secs_f64() * 1e3 / steps as f64);
             }
             let cpu = cpu0
@@ -128,6 +136,7 @@ pub fn localization_cost(
                 ms_per_hypothesis_step: ms / k as f64,
                 cpu_ms_per_step: cpu,
                 cpu_ms_per_hypothesis_step: cpu.map(|c| c / k as f64),
+                rows_per_step: rows as f64 / (repeats * steps) as f64,
             })
         })
         .collect()

@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::Observation;
 use crate::error::{AgentError, Result};
-use crate::gauss_newton::{Linearisation, LmParams, LmState};
+use crate::gauss_newton::{Linearisation, LmParams, refine};
 use crate::models::GenerativeModel;
 
 /// A 2x2 matrix, row-major.
@@ -365,10 +365,7 @@ pub fn calibration_samples(
             .collect::<Result<Vec<_>>>()?;
         let batch = Tensor::cat(&rows, 0)?;
         let start: Vec<[f64; 2]> = truth.iter().map(|t| area.normalize(t[0], t[1])).collect();
-        let mut lm = LmState::new(model, &start, &batch, &config.lm)?;
-        for _ in 0..config.steps {
-            lm.step(model, &config.lm)?;
-        }
+        let (_, lm) = refine(model, &start, &batch, &config.lm, config.steps)?;
         for (h, t) in truth.iter().enumerate() {
             let (x, y) = area.denormalize(lm.beliefs()[h][0], lm.beliefs()[h][1]);
             let cov = noise

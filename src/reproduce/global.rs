@@ -42,6 +42,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::ExperimentSizes;
+use super::bias_floor::{FloorRun, floor_runs};
+use super::localization::frames_tensor;
 use super::navigation::{self, NavigationResult, NavigationSpec};
 use super::sampling::free_position;
 
@@ -49,6 +51,9 @@ use super::sampling::free_position;
 pub const TOL_TIGHT_M: f64 = 0.10;
 /// The thesis-style success radius, metres.
 pub const TOL_M: f64 = 0.25;
+
+/// Global navigation steps of the quick profile (see [`GlobalSpec::new`]).
+pub const QUICK_NAVIGATION_STEPS: usize = 40;
 
 /// Sizes and settings of the global-mode experiments.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -74,6 +79,10 @@ pub struct GlobalSpec {
 impl GlobalSpec {
     /// The settings of a profile: K = 32 (quick), K in {16, 32, 64}
     /// (thesis), K = 8 and few frames (tiny); run counts from `sizes`.
+    /// Quick navigation runs [`QUICK_NAVIGATION_STEPS`] steps instead of
+    /// `sizes.navigation_steps`: the global agent arrives within about 25
+    /// (10 of perception, then at most 2 m per step across the 16 m area)
+    /// and stands still after; the thesis profile keeps the full count.
     pub fn new(profile: Profile, sizes: &ExperimentSizes) -> Self {
         let (hypotheses, navigation_hypotheses, calibration_frames, cost_steps) = match profile {
             Profile::Tiny => (vec![8], 8, 8, 2),
@@ -87,7 +96,10 @@ impl GlobalSpec {
             localization_runs: sizes.localization_runs,
             localization_steps: sizes.localization_steps.min(20),
             navigation_runs: sizes.navigation_runs,
-            navigation_steps: sizes.navigation_steps,
+            navigation_steps: match profile {
+                Profile::Quick => sizes.navigation_steps.min(QUICK_NAVIGATION_STEPS),
+                _ => sizes.navigation_steps,
+            },
             cost_steps,
         }
     }
@@ -308,6 +320,9 @@ pub struct GlobalLocalizationResult {
     pub cpu_ms_per_hypothesis_step: Option<f64>,
     /// One core, steady state ([`step_cost`] in a 1-thread pool).
     pub one_core: Option<StepCost>,
+    /// Each run's answer against the decoder's optimum next to the truth
+    /// ([`super::bias_floor`]).
+    pub floor: Vec<FloorRun>,
 }
 
 /// The headline numbers of a [`GlobalLocalizationResult`].
@@ -401,6 +416,24 @@ pub fn localization(
         }
         _ => None,
     };
+    let n: usize = models.decoders[0].image_shape().iter().product();
+    let found_m: Vec<[f64; 2]> = records
+        .iter()
+        .map(|r| r.last().map_or([f64::NAN; 2], |l| l.belief_m))
+        .collect();
+    let found_sq: Vec<f64> = records
+        .iter()
+        .map(|r| r.last().map_or(f64::NAN, |l| l.mse * n as f64))
+        .collect();
+    let floor = floor_runs(
+        models.decoders[0].as_ref(),
+        world.area(),
+        &frames_tensor(&frames)?,
+        &truth,
+        &found_m,
+        &found_sq,
+        &config.global.lm,
+    )?;
     let inside_95 = records
         .iter()
         .zip(&truth)
@@ -440,6 +473,7 @@ pub fn localization(
         wall_ms_per_hypothesis_step: seconds * 1e3 * threads as f64 / hyp_steps,
         cpu_ms_per_hypothesis_step: cpu.map(|c| c as f64 / 1e6 / hyp_steps),
         one_core,
+        floor,
     })
 }
 
@@ -516,6 +550,51 @@ pub fn write_localization_csv(path: &Path, r: &GlobalLocalizationResult) -> Resu
     Ok(())
 }
 
+#[derive(Serialize)]
+struct FloorRow {
+    run: usize,
+    truth_x: f64,
+    truth_y: f64,
+    found_x: f64,
+    found_y: f64,
+    floor_x: f64,
+    floor_y: f64,
+    found_error_m: f64,
+    floor_error_m: f64,
+    found_to_floor_m: f64,
+    found_sq_error: f64,
+    floor_sq_error: f64,
+    truth_sq_error: f64,
+    verdict: &'static str,
+}
+
+/// `<stem>_floor.csv`: one row per run, its answer against the floor
+/// ([`super::bias_floor`]).
+pub fn write_floor_csv(path: &Path, r: &GlobalLocalizationResult) -> Result<()> {
+    let mut w = csv::Writer::from_path(path).with_context(|| path.display().to_string())?;
+    for (run, f) in r.floor.iter().enumerate() {
+        let found = r.beliefs[run].last().copied().unwrap_or([f64::NAN; 2]);
+        w.serialize(FloorRow {
+            run,
+            truth_x: r.truth[run][0],
+            truth_y: r.truth[run][1],
+            found_x: found[0],
+            found_y: found[1],
+            floor_x: f.floor_m[0],
+            floor_y: f.floor_m[1],
+            found_error_m: r.errors[run].last().copied().unwrap_or(f64::NAN),
+            floor_error_m: f.floor_error_m,
+            found_to_floor_m: f.found_to_floor_m,
+            found_sq_error: f.found_sq_error,
+            floor_sq_error: f.floor_sq_error,
+            truth_sq_error: f.truth_sq_error,
+            verdict: f.verdict.name(),
+        })?;
+    }
+    w.flush().with_context(|| path.display().to_string())?;
+    Ok(())
+}
+
 /// Runs the three experiments in every experiment world and writes their
 /// CSVs and figures into `out` (see the module docs). `thesis_errors`
 /// gives, per world, the thesis mode's lim-8 camera localization errors
@@ -571,10 +650,9 @@ pub fn run(
                 spec.cost_steps,
                 seed.wrapping_add(800),
             )?;
-            write_localization_csv(
-                &out.join(format!("global_localization_{}_k{k}.csv", world.name())),
-                &r,
-            )?;
+            let stem = format!("global_localization_{}_k{k}", world.name());
+            write_localization_csv(&out.join(format!("{stem}.csv")), &r)?;
+            write_floor_csv(&out.join(format!("{stem}_floor.csv")), &r)?;
             eprintln!(
                 "global localization, {}, K = {k}: {:.1} s",
                 world.name(),
@@ -707,8 +785,10 @@ mod tests {
         assert_eq!(s.localization_steps, 20);
         assert_eq!(s.hypotheses, vec![32]);
         assert_eq!(s.localization_runs, 100);
+        assert_eq!((s.navigation_runs, s.navigation_steps), (50, 40));
         let t = GlobalSpec::new(Profile::Thesis, &ExperimentSizes::THESIS);
         assert_eq!(t.hypotheses, vec![16, 32, 64]);
+        assert_eq!((t.navigation_runs, t.navigation_steps), (50, 100));
         let tiny = GlobalSpec::new(Profile::Tiny, &ExperimentSizes::TINY);
         assert_eq!(tiny.localization_steps, 5);
     }

@@ -2,8 +2,10 @@
 //! thesis' Results section on the env's rendered frames, with CSVs, figures
 //! and a report.
 
+pub mod bias_floor;
 pub mod context_switch;
 pub mod global;
+pub mod global_only;
 pub mod localization;
 pub mod navigation;
 pub mod output;

@@ -46,7 +46,7 @@ pub struct ReproduceConfig {
 }
 
 /// The thesis' lims (half-widths of the start area, metres).
-const LIMS: [f64; 2] = [4.0, 8.0];
+pub(super) const LIMS: [f64; 2] = [4.0, 8.0];
 
 /// Runs the whole reproduction and returns the report it wrote.
 pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
@@ -106,34 +106,21 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
 
     // 2. Localization.
     let t = Instant::now();
-    let loc_params = FreeEnergyParams {
-        sigma_o: 1000.0,
-        ..FreeEnergyParams::default()
-    };
     let mut localizations = Vec::new();
     for name in &cfg.experiment_worlds {
         let (world, decoder) = world_and_decoder(&worlds, &models, name)?;
         for source in [ObservationSource::Camera, ObservationSource::Synthetic] {
             let mut pair = Vec::new();
             for (i, lim) in LIMS.into_iter().enumerate() {
-                let spec = LocalizationSpec {
-                    lim,
-                    runs: cfg.sizes.localization_runs,
-                    steps: cfg.sizes.localization_steps,
+                pair.push(thesis_localization(
+                    &cfg.out,
+                    world,
+                    decoder.as_ref(),
+                    &cfg.sizes,
                     source,
-                    params: loc_params,
-                    seed: cfg.seed.wrapping_add(100 + i as u64),
-                };
-                let r = localization::run(world, decoder.as_ref(), &spec)?;
-                let stem = format!("localization_{}_{}_lim{lim}", world.name(), source.name());
-                let title = format!(
-                    "localization, {} ({}), lim = {lim}",
-                    world.name(),
-                    source.name()
-                );
-                output::localization(&cfg.out, &stem, &title, world.area(), &r)?;
-                eprintln!("{title}: {:.1} s", r.seconds);
-                pair.push(r);
+                    (i, lim),
+                    cfg.seed,
+                )?);
             }
             let stem = format!("localization_{}_{}", world.name(), source.name());
             output::error_per_step(
@@ -155,19 +142,14 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
         let single = AgentModels::single(decoder.clone(), models.area);
         let mut pair = Vec::new();
         for (i, lim) in LIMS.into_iter().enumerate() {
-            let spec = NavigationSpec {
-                lim,
-                runs: cfg.sizes.navigation_runs,
-                steps: cfg.sizes.navigation_steps,
-                config: AgentConfig::thesis(),
-                seed: cfg.seed.wrapping_add(200 + i as u64),
-            };
-            let r = navigation::run(world, &single, &spec)?;
-            let stem = format!("navigation_{}_lim{lim}", world.name());
-            let title = format!("navigation, {}, lim = {lim}", world.name());
-            output::navigation(&cfg.out, &stem, &title, world.area(), &r)?;
-            eprintln!("{title}: {:.1} s", r.seconds);
-            pair.push(r);
+            pair.push(thesis_navigation(
+                &cfg.out,
+                world,
+                &single,
+                &cfg.sizes,
+                (i, lim),
+                cfg.seed,
+            )?);
         }
         output::error_per_step(
             &cfg.out,
@@ -256,6 +238,66 @@ fn run_global(
     )
 }
 
+/// One thesis-mode localization experiment (lim number `i` of [`LIMS`],
+/// its seed offset) with its CSV and figures in `out`.
+pub(super) fn thesis_localization(
+    out: &Path,
+    world: &World,
+    decoder: &dyn GenerativeModel,
+    sizes: &ExperimentSizes,
+    source: ObservationSource,
+    (i, lim): (usize, f64),
+    seed: u64,
+) -> Result<localization::LocalizationResult> {
+    let spec = LocalizationSpec {
+        lim,
+        runs: sizes.localization_runs,
+        steps: sizes.localization_steps,
+        source,
+        // The thesis' localization runs used Sigma_o = 1000.
+        params: FreeEnergyParams {
+            sigma_o: 1000.0,
+            ..FreeEnergyParams::default()
+        },
+        seed: seed.wrapping_add(100 + i as u64),
+    };
+    let r = localization::run(world, decoder, &spec)?;
+    let stem = format!("localization_{}_{}_lim{lim}", world.name(), source.name());
+    let title = format!(
+        "localization, {} ({}), lim = {lim}",
+        world.name(),
+        source.name()
+    );
+    output::localization(out, &stem, &title, world.area(), &r)?;
+    eprintln!("{title}: {:.1} s", r.seconds);
+    Ok(r)
+}
+
+/// One thesis-mode navigation experiment (lim number `i` of [`LIMS`]) with
+/// its CSV and figures in `out`.
+pub(super) fn thesis_navigation(
+    out: &Path,
+    world: &World,
+    models: &AgentModels,
+    sizes: &ExperimentSizes,
+    (i, lim): (usize, f64),
+    seed: u64,
+) -> Result<navigation::NavigationResult> {
+    let spec = NavigationSpec {
+        lim,
+        runs: sizes.navigation_runs,
+        steps: sizes.navigation_steps,
+        config: AgentConfig::thesis(),
+        seed: seed.wrapping_add(200 + i as u64),
+    };
+    let r = navigation::run(world, models, &spec)?;
+    let stem = format!("navigation_{}_lim{lim}", world.name());
+    let title = format!("navigation, {}, lim = {lim}", world.name());
+    output::navigation(out, &stem, &title, world.area(), &r)?;
+    eprintln!("{title}: {:.1} s", r.seconds);
+    Ok(r)
+}
+
 fn world_and_decoder<'a>(
     worlds: &'a [World],
     models: &AgentModels,
@@ -268,7 +310,7 @@ fn world_and_decoder<'a>(
     Ok((&worlds[class], models.decoders[class].clone()))
 }
 
-fn trained_lines(bank: &ModelBank, trained: &[TrainedModel]) -> Vec<TrainedModel> {
+pub(super) fn trained_lines(bank: &ModelBank, trained: &[TrainedModel]) -> Vec<TrainedModel> {
     if !trained.is_empty() {
         return trained.to_vec();
     }

@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use aifnav_agent::profile::Profile;
 
+use super::bias_floor::summarize_floor;
 use super::context_switch::ContextSwitchResult;
 use super::global::{GlobalResult, share, summarize};
 use super::localization::LocalizationResult;
@@ -113,6 +114,52 @@ fn finals(errors: &[Vec<f64>]) -> Summary {
     )
 }
 
+/// What `aifnav reproduce --only global` shows: section 6 on a given model
+/// bank, next to the thesis mode's lim-8 experiments on the same decoders.
+#[derive(Debug, Clone)]
+pub struct GlobalReport {
+    /// Training profile of the experiment sizes.
+    pub profile: Profile,
+    /// Seed.
+    pub seed: u64,
+    /// The model bank directory.
+    pub models_dir: String,
+    /// The bank's training summaries.
+    pub trained: Vec<TrainedModel>,
+    /// The thesis mode's lim-8 camera localization, per world.
+    pub localizations: Vec<LocalizationResult>,
+    /// The thesis mode's lim-8 navigation, per world.
+    pub navigations: Vec<NavigationResult>,
+    /// Section 6.
+    pub global: GlobalResult,
+    /// Wall time per part.
+    pub timings: Vec<Timing>,
+}
+
+/// The markdown of the `--only global` `report.md`.
+pub fn render_global(r: &GlobalReport) -> String {
+    let mut md = Markdown::new();
+    md.heading(
+        1,
+        &format!(
+            "aifnav: global mode on `{}` (experiment sizes of profile `{}`)",
+            r.models_dir, r.profile
+        ),
+    );
+    md.paragraph(&format!(
+        "Only the global-mode section (issue 7) of `aifnav reproduce`, on the model bank in \
+         `{}` (reused, not trained), seed {}. Its calibration is fitted for these decoders \
+         (or reused only when the file beside them was fitted on the same decoder, frames and \
+         seed). The thesis-mode column is the thesis' lim-8 camera localization and navigation \
+         with the same decoders and seeds as in the full reproduction.",
+        r.models_dir, r.seed
+    ));
+    models_table(&mut md, &r.trained);
+    global_section(&mut md, &r.localizations, &r.navigations, &r.global);
+    timings_table(&mut md, &r.timings);
+    md.as_str().to_string()
+}
+
 /// The markdown of `report.md`.
 pub fn render(r: &Report) -> String {
     let mut md = Markdown::new();
@@ -132,37 +179,7 @@ pub fn render(r: &Report) -> String {
         }
     ));
 
-    md.heading(2, "Models");
-    let rows: Vec<Vec<String>> = r
-        .trained
-        .iter()
-        .map(|t| {
-            let s = &t.summary;
-            let quality = match s.val_accuracy {
-                Some(a) => format!("val accuracy {} (thesis 100%)", pct(a)),
-                None => format!("val MSE {:.4} (thesis 0.0069)", s.final_val_loss),
-            };
-            vec![
-                t.name.clone(),
-                format!("{} / {}", s.train_samples, s.val_samples),
-                s.epochs.to_string(),
-                format!("{:.4}", s.final_train_loss),
-                quality,
-                format!("{:.0}", s.seconds),
-            ]
-        })
-        .collect();
-    md.table(
-        &[
-            "model",
-            "train / val samples",
-            "epochs",
-            "final train loss",
-            "validation",
-            "s",
-        ],
-        &rows,
-    );
+    models_table(&mut md, &r.trained);
 
     md.heading(2, "1. Sensory predictions (fig. 5)");
     md.image(
@@ -310,17 +327,55 @@ pub fn render(r: &Report) -> String {
     md.image("memory ratio per step", "context_switch.png");
 
     if let Some(g) = &r.global {
-        global_section(&mut md, r, g);
+        global_section(&mut md, &r.localizations, &r.navigations, g);
     }
 
+    timings_table(&mut md, &r.timings);
+    md.as_str().to_string()
+}
+
+/// The `Models` section: one row per trained (or reused) model.
+fn models_table(md: &mut Markdown, trained: &[TrainedModel]) {
+    md.heading(2, "Models");
+    let rows: Vec<Vec<String>> = trained
+        .iter()
+        .map(|t| {
+            let s = &t.summary;
+            let quality = match s.val_accuracy {
+                Some(a) => format!("val accuracy {} (thesis 100%)", pct(a)),
+                None => format!("val MSE {:.4} (thesis 0.0069)", s.final_val_loss),
+            };
+            vec![
+                t.name.clone(),
+                format!("{} / {}", s.train_samples, s.val_samples),
+                s.epochs.to_string(),
+                format!("{:.4}", s.final_train_loss),
+                quality,
+                format!("{:.0}", s.seconds),
+            ]
+        })
+        .collect();
+    md.table(
+        &[
+            "model",
+            "train / val samples",
+            "epochs",
+            "final train loss",
+            "validation",
+            "s",
+        ],
+        &rows,
+    );
+}
+
+/// The `Wall time` section.
+fn timings_table(md: &mut Markdown, timings: &[Timing]) {
     md.heading(2, "Wall time");
-    let rows: Vec<Vec<String>> = r
-        .timings
+    let rows: Vec<Vec<String>> = timings
         .iter()
         .map(|t| vec![t.part.clone(), format!("{:.1}", t.seconds)])
         .collect();
     md.table(&["part", "s"], &rows);
-    md.as_str().to_string()
 }
 
 fn yes_no(met: bool) -> String {
@@ -331,9 +386,14 @@ fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or("-".into(), |v| format!("{v:.digits$}"))
 }
 
-/// Section 6: the global mode next to the thesis mode's lim-8 numbers and
-/// the issue's targets.
-fn global_section(md: &mut Markdown, r: &Report, g: &GlobalResult) {
+/// Section 6: the global mode next to the thesis mode's lim-8 numbers (of
+/// `localizations` and `navigations`, when run) and the issue's targets.
+fn global_section(
+    md: &mut Markdown,
+    localizations: &[LocalizationResult],
+    navigations: &[NavigationResult],
+    g: &GlobalResult,
+) {
     md.heading(2, "6. Beyond the thesis: global mode");
     md.paragraph(&format!(
         "Issue 7: K beliefs from a low-discrepancy cover of the whole area (lim = 8), batched \
@@ -352,7 +412,7 @@ fn global_section(md: &mut Markdown, r: &Report, g: &GlobalResult) {
         g.spec.navigation_runs,
         g.spec.navigation_steps,
         g.spec.navigation_hypotheses,
-        r.localizations.first().map_or(0, |l| l.spec.steps),
+        localizations.first().map_or(0, |l| l.spec.steps),
     ));
 
     md.heading(3, "Calibration");
@@ -387,12 +447,10 @@ fn global_section(md: &mut Markdown, r: &Report, g: &GlobalResult) {
 
     for (wi, cal) in g.calibrations.iter().enumerate() {
         let world = &cal.world;
-        let thesis_loc = r
-            .localizations
+        let thesis_loc = localizations
             .iter()
             .find(|l| &l.world == world && l.spec.lim == 8.0 && l.spec.source.name() == "camera");
-        let thesis_nav = r
-            .navigations
+        let thesis_nav = navigations
             .iter()
             .find(|n| &n.world == world && n.spec.lim == 8.0);
         let thesis_sum = thesis_loc.map(|l| {
@@ -556,6 +614,50 @@ fn global_section(md: &mut Markdown, r: &Report, g: &GlobalResult) {
                 met.join(", ")
             ));
         }
+        md.heading(4, "Inference or decoder");
+        md.paragraph(&format!(
+            "The floor of a run is the local optimum of the free energy next to the truth (LM \
+             from the true pose, {} steps): the answer of an exact minimiser that finds the right \
+             basin, so its distance to the truth is the decoder's own bias there. A run is *at \
+             the floor* when its answer is within {} m of it; an *inference miss* when the floor \
+             fits the frame better but the search ended elsewhere; a *decoder ambiguity* when \
+             the answer fits better than the floor although it is elsewhere. Per-run values: \
+             `global_localization_{world}_k<K>_floor.csv`.",
+            super::bias_floor::FLOOR_STEPS,
+            super::bias_floor::SAME_BASIN_M
+        ));
+        let rows: Vec<Vec<String>> = globals
+            .iter()
+            .map(|l| {
+                let f = summarize_floor(&l.floor);
+                let s = l.summary();
+                vec![
+                    l.hypotheses.to_string(),
+                    format!("{:.4}", f.floor_median_m),
+                    pct(f.floor_within_0_10),
+                    pct(f.floor_within_0_25),
+                    format!("{:.4}", s.median),
+                    pct(s.within_0_10),
+                    pct(f.at_floor),
+                    pct(f.inference_miss),
+                    pct(f.decoder_ambiguity),
+                ]
+            })
+            .collect();
+        md.table(
+            &[
+                "K",
+                "floor median error (m)",
+                "floor within 0.10 m",
+                "floor within 0.25 m",
+                "found median error (m)",
+                "found within 0.10 m",
+                "at the floor",
+                "inference misses",
+                "decoder ambiguities",
+            ],
+            &rows,
+        );
         md.heading(4, "Cost per step");
         md.paragraph(
             "The runs go in parallel over the worker threads (the decoder's kernels are \

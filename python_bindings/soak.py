@@ -59,32 +59,36 @@ class Sampler:
 
     def __init__(self, what: str, total: int, interval: int, csv_path: str | None) -> None:
         self.total, self.interval = total, interval
-        self.samples: list[tuple[int, float, float, float]] = []
+        #: (step, elapsed_s, steps_per_s, cpu_s, steps_per_cpu_s, rss_mib)
+        self.samples: list[tuple[int, float, float, float, float, float]] = []
         self._file: TextIO | None = None
         self._csv: Any = None
         if csv_path:
             os.makedirs(os.path.dirname(csv_path) or ".", exist_ok=True)
             self._file = open(csv_path, "w", newline="")
             self._csv = csv.writer(self._file)
-            self._csv.writerow(["step", "elapsed_s", "steps_per_s", "rss_mib"])
+            self._csv.writerow(["step", "elapsed_s", "steps_per_s", "cpu_s", "steps_per_cpu_s", "rss_mib"])
         print(f"machine: {os.cpu_count()} cores (os.cpu_count), {cpu_model()}")
         print(f"soak {what}: {total} steps, RAYON_NUM_THREADS={os.environ.get('RAYON_NUM_THREADS', 'unset')}")
-        print(f"{'step':>10} {'elapsed_s':>10} {'steps_per_s':>12} {'rss_mib':>9}")
+        print(f"{'step':>10} {'elapsed_s':>10} {'steps_per_s':>12} {'cpu_s':>9} {'steps_per_cpu_s':>16} {'rss_mib':>9}")
         self.t0 = self.last_t = time.perf_counter()
+        self.last_cpu = time.process_time()
         self.last_step = 0
         self.record(0)
 
     def record(self, step: int) -> None:
-        now = time.perf_counter()
-        dt = now - self.last_t
-        rate = (step - self.last_step) / dt if step > self.last_step and dt > 0 else math.nan
-        row = (step, now - self.t0, rate, rss_mib())
-        print(f"{row[0]:>10} {row[1]:>10.1f} {row[2]:>12.1f} {row[3]:>9.1f}", flush=True)
+        now, cpu = time.perf_counter(), time.process_time()
+
+        def rate(dt: float) -> float:
+            return (step - self.last_step) / dt if step > self.last_step and dt > 0 else math.nan
+
+        row = (step, now - self.t0, rate(now - self.last_t), cpu, rate(cpu - self.last_cpu), rss_mib())
+        print(f"{row[0]:>10} {row[1]:>10.1f} {row[2]:>12.1f} {row[3]:>9.1f} {row[4]:>16.1f} {row[5]:>9.1f}", flush=True)
         if self._csv is not None and self._file is not None:
-            self._csv.writerow([row[0], f"{row[1]:.3f}", f"{row[2]:.3f}", f"{row[3]:.3f}"])
+            self._csv.writerow([row[0], *(f"{v:.3f}" for v in row[1:])])
             self._file.flush()
         self.samples.append(row)
-        self.last_step, self.last_t = step, now
+        self.last_step, self.last_t, self.last_cpu = step, now, cpu
 
     def tick(self, step: int) -> None:
         """Call after every step (``step`` counts from 1)."""
@@ -95,13 +99,16 @@ class Sampler:
         first, last = self.samples[0], self.samples[-1]
         print(f"steps: {last[0]}")
         print(f"seconds: {last[1]:.1f}")
+        print(f"cpu_seconds: {last[3] - first[3]:.1f}")
         print(f"steps_per_s_mean: {last[0] / last[1]:.1f}")
-        print(f"rss_start_mib: {first[3]:.1f}")
-        print(f"rss_end_mib: {last[3]:.1f}")
-        print(f"rss_max_mib: {max(s[3] for s in self.samples):.1f}")
+        print(f"rss_start_mib: {first[5]:.1f}")
+        print(f"rss_end_mib: {last[5]:.1f}")
+        print(f"rss_max_mib: {max(s[5] for s in self.samples):.1f}")
         if len(self.samples) > 1:
             print(f"steps_per_s_first: {self.samples[1][2]:.1f}")
             print(f"steps_per_s_last: {last[2]:.1f}")
+            print(f"steps_per_cpu_s_first: {self.samples[1][4]:.1f}")
+            print(f"steps_per_cpu_s_last: {last[4]:.1f}")
         if digest is not None:
             print(f"digest: {digest.hexdigest()}")
         if self._file is not None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import shlex
@@ -17,7 +18,7 @@ from .model_bank import REPO, ensure_bank
 from .pairs import ENV_ID, ENV_KWARGS, make_pairs, read_pairs, write_pairs
 from .policies import RandomPolicy
 from .ppo_training import PPOSettings, train_ppo
-from .report import Row, table, write_curve_csv, write_json, write_markdown, write_plot
+from .report import Row, curve_points, read_curve_csv, table, write_curve_csv, write_json, write_markdown, write_plot
 from .vec_env_bench import bench_vec_envs
 
 __all__ = ["main", "DEFAULT_STEPS"]
@@ -58,6 +59,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--sequential", action="store_true",
                    help="evaluate the agent before PPO's training instead of in a second process alongside it")
+    p.add_argument("--resume", type=Path, metavar="RUN_DIR",
+                   help="continue the PPO of an earlier run's output directory (its ppo_final.zip, with its "
+                   "hyperparameters) for --steps more env steps; its training time and learning curve are carried over")
     p.add_argument("--bench-vec-env", action="store_true",
                    help="only measure env steps/s of the native and dummy VecEnvs (random actions) and exit")
     a = p.parse_args(argv)
@@ -109,19 +113,29 @@ def main(argv: list[str] | None = None) -> int:
         steps=a.steps, num_envs=a.num_envs, n_steps=a.n_steps, batch_size=a.batch_size, n_epochs=a.n_epochs,
         seed=a.seed, eval_every=a.eval_every, checkpoint_every=a.checkpoint_every, vec_env=a.vec_env,
     )
+    prior_seconds, prior_steps, prior_points = 0.0, 0, []
+    if a.resume is not None:
+        prior = json.loads((a.resume / "results.json").read_text())["rows"][0]
+        prior_seconds, prior_steps = float(prior["train_seconds"]), int(prior["train_steps"])
+        prior_points = read_curve_csv(a.resume / "learning_curve.csv")
+        print(f"resuming PPO from {a.resume} ({prior_steps} env steps, {prior_seconds:.0f} s)", flush=True)
     print(f"training PPO for {a.steps} env steps ({a.vec_env} vec env, {a.num_envs} envs)", flush=True)
-    ppo = train_ppo(settings, pairs, ENV_KWARGS, a.out, progress=not a.no_progress)
+    ppo = train_ppo(settings, pairs, ENV_KWARGS, a.out, progress=not a.no_progress,
+                    resume=a.resume / "ppo_final.zip" if a.resume is not None else None)
+    points = curve_points(ppo.curve)
+    # The resumed model's first evaluation repeats the earlier run's last point.
+    points = [p for p in prior_points if p.env_steps < points[0].env_steps] + points
     if not a.sequential:
         print("waiting for the agent's evaluations", flush=True)
         agents = pending.result()
         pool.shutdown()
     rows.extend(Row(ev, bank.seconds, bank.frames, bank_note) for ev in agents)
     final = ppo.curve[-1][1]
-    rows.insert(0, Row(final, ppo.seconds, ppo.env_steps, f"{ppo.env_steps} env steps"))
+    rows.insert(0, Row(final, prior_seconds + ppo.seconds, ppo.env_steps, f"{ppo.env_steps} env steps"))
 
     total = time.perf_counter() - t_start
     load_end = _load()
-    rate = ppo.env_steps / max(ppo.seconds, 1e-9)
+    rate = (ppo.env_steps - prior_steps) / max(ppo.seconds, 1e-9)
     command = "python examples/rl_baseline " + " ".join(shlex.quote(x) for x in (argv if argv is not None else sys.argv[1:]))
     intro = (
         f"`{command}` on {started:%Y-%m-%d %H:%M} UTC, {platform.machine()} with {os.cpu_count()} cores "
@@ -137,13 +151,18 @@ def main(argv: list[str] | None = None) -> int:
         f"PPO: stable-baselines3 `MultiInputPolicy` (NatureCNN on `image` and on `goal`), {a.num_envs} envs x "
         f"{a.n_steps} steps per rollout, batch {a.batch_size}, {a.n_epochs} epochs, lr 3e-4, gamma 0.99, seed {a.seed}, "
         f"torch {__import__('torch').__version__} on 1 thread; {a.vec_env} vec env; the row is the final model "
-        f"(deterministic actions), no model selection. Training: {ppo.seconds:.0f} s wall for {ppo.env_steps} env steps "
+        f"(deterministic actions), no model selection. "
+        + (f"Resumed from `{a.resume}` ({prior_steps} env steps, {prior_seconds:.0f} s of training; its learning curve "
+           f"up to there), then trained {ppo.env_steps - prior_steps} more env steps on other training seeds. "
+           if a.resume is not None else "")
+        + f"Training{' (this run)' if a.resume is not None else ''}: {ppo.seconds:.0f} s wall for "
+        f"{ppo.env_steps - prior_steps} env steps "
         f"({rate:.0f} env steps/s incl. the updates), not counting the {len(ppo.curve)} learning-curve evaluations "
         f"({ppo.curve_seconds:.0f} s). "
         + ("The agent's evaluations ran before it, in the same process."
            if a.sequential else
            "The agent's evaluations ran at the same time in a second process, on one thread (RAYON_NUM_THREADS=1)."),
-        f"native vec env: {ppo.autoreset_steps} of the {ppo.env_steps} training env steps were next-step autoreset "
+        f"native vec env: {ppo.autoreset_steps} of the {ppo.env_steps - prior_steps} training env steps{' of this run' if a.resume is not None else ''} were next-step autoreset "
         "steps whose action the env ignored (see `sb3_vec_env.py`).",
         "agent (thesis): `aifnav.Agent` with the thesis parameters (Sigma_o = 5000, absolute action), belief and "
         "action started at the true start pose (the thesis' protocol: privileged information PPO does not get).",
@@ -153,10 +172,10 @@ def main(argv: list[str] | None = None) -> int:
         "(or measured now), and their rendered training frames (train + validation) in place of env steps.",
         "random: uniform actions in [-1, 1]^2 (teleports to uniform targets).",
     ]
-    write_curve_csv(a.out / "learning_curve.csv", [(s, ev) for s, ev in ppo.curve])
+    write_curve_csv(a.out / "learning_curve.csv", points)
     write_json(a.out / "results.json", rows, {"command": command, "started": started.isoformat(), "total_seconds": total,
                                               "load_start": load_start, "load_end": load_end, "ppo_env_steps_per_s": rate})
-    write_plot(a.out / "rl_comparison.png", rows, ppo.curve)
+    write_plot(a.out / "rl_comparison.png", rows, points)
     write_markdown(a.out / "rl_comparison.md", rows, intro, notes)
     print(table(rows))
     print(f"wrote {a.out}/rl_comparison.md, rl_comparison.png, learning_curve.csv, results.json, pairs.json "

@@ -130,25 +130,36 @@ def _has_progress_bar() -> bool:
 
 
 def train_ppo(
-    settings: PPOSettings, pairs: list[Pair], env_kwargs: dict[str, Any], out_dir: Path, progress: bool = True
+    settings: PPOSettings,
+    pairs: list[Pair],
+    env_kwargs: dict[str, Any],
+    out_dir: Path,
+    progress: bool = True,
+    resume: Path | None = None,
 ) -> PPOTraining:
-    """Trains PPO for ``settings.steps`` env steps; checkpoints go to
-    ``out_dir/checkpoints``, the final model to ``out_dir/ppo_final.zip``."""
+    """Trains PPO for ``settings.steps`` env steps (with ``resume``, a saved
+    model, that many more, with the model's own hyperparameters);
+    checkpoints go to ``out_dir/checkpoints``, the final model to
+    ``out_dir/ppo_final.zip``."""
     torch.set_num_threads(1)
     venv = make_vec_env(settings.vec_env, settings.num_envs, env_kwargs)
-    venv.seed(settings.seed)
-    model = PPO(
-        "MultiInputPolicy",
-        VecMonitor(venv),
-        n_steps=settings.n_steps,
-        batch_size=settings.batch_size,
-        n_epochs=settings.n_epochs,
-        learning_rate=settings.learning_rate,
-        gamma=settings.gamma,
-        seed=settings.seed,
-        device="cpu",
-        verbose=0,
-    )
+    # A resumed run draws other training episodes than the run it extends.
+    venv.seed(settings.seed + (1_000 if resume is not None else 0))
+    if resume is not None:
+        model = PPO.load(resume, env=VecMonitor(venv), device="cpu")
+    else:
+        model = PPO(
+            "MultiInputPolicy",
+            VecMonitor(venv),
+            n_steps=settings.n_steps,
+            batch_size=settings.batch_size,
+            n_epochs=settings.n_epochs,
+            learning_rate=settings.learning_rate,
+            gamma=settings.gamma,
+            seed=settings.seed,
+            device="cpu",
+            verbose=0,
+        )
     result = PPOTraining(model=model, seconds=0.0, env_steps=0, autoreset_steps=0)
     callbacks: list[BaseCallback] = [
         CheckpointCallback(
@@ -162,7 +173,8 @@ def train_ppo(
     if progress and not bar:
         callbacks.append(_TextProgress(settings.steps))
     t0 = time.perf_counter()
-    model.learn(total_timesteps=settings.steps, callback=CallbackList(callbacks), progress_bar=bar)
+    model.learn(total_timesteps=settings.steps, callback=CallbackList(callbacks), progress_bar=bar,
+                reset_num_timesteps=resume is None)
     result.seconds = time.perf_counter() - t0 - result.curve_seconds
     result.env_steps = int(model.num_timesteps)
     result.autoreset_steps = getattr(venv, "autoreset_steps", 0)

@@ -12,7 +12,36 @@ from typing import Any
 
 from .evaluation import NEAR_M, Evaluation
 
-__all__ = ["Row", "write_curve_csv", "write_markdown", "write_plot", "write_json"]
+__all__ = ["CurvePoint", "Row", "curve_points", "read_curve_csv", "write_curve_csv", "write_markdown", "write_plot",
+           "write_json"]
+
+_CURVE_COLUMNS = ["env_steps", "success_025", "success_1m", "final_mean_m", "final_median_m"]
+
+
+@dataclass(frozen=True)
+class CurvePoint:
+    """One learning-curve point: PPO's evaluation after ``env_steps``."""
+
+    env_steps: int
+    success_025: float
+    success_1m: float
+    final_mean_m: float
+    final_median_m: float
+
+
+def curve_points(curve: list[tuple[int, Evaluation]]) -> list[CurvePoint]:
+    """The points of ``(env_steps, Evaluation)`` pairs."""
+    out = []
+    for steps, ev in curve:
+        s = ev.summary()
+        out.append(CurvePoint(steps, s["success_025"], s["success_1m"], s["final_mean_m"], s["final_median_m"]))
+    return out
+
+
+def read_curve_csv(path: Path) -> list[CurvePoint]:
+    """The points of a :func:`write_curve_csv` file."""
+    with path.open(newline="") as f:
+        return [CurvePoint(int(r["env_steps"]), *(float(r[c]) for c in _CURVE_COLUMNS[1:])) for r in csv.DictReader(f)]
 
 
 @dataclass(frozen=True)
@@ -39,15 +68,14 @@ def _steps(ev: Evaluation) -> str:
     return f"{s['steps_to_success_median']:g} ({s['steps_to_success_mean']:.1f})"
 
 
-def write_curve_csv(path: Path, curve: list[tuple[int, Evaluation]]) -> None:
+def write_curve_csv(path: Path, points: list[CurvePoint]) -> None:
     """One row per learning-curve point."""
     with path.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["env_steps", "success_025", "success_1m", "final_mean_m", "final_median_m"])
-        for steps, ev in curve:
-            s = ev.summary()
-            w.writerow([steps, f"{s['success_025']:.4f}", f"{s['success_1m']:.4f}",
-                        f"{s['final_mean_m']:.4f}", f"{s['final_median_m']:.4f}"])
+        w.writerow(_CURVE_COLUMNS)
+        for p in points:
+            w.writerow([p.env_steps, f"{p.success_025:.4f}", f"{p.success_1m:.4f}",
+                        f"{p.final_mean_m:.4f}", f"{p.final_median_m:.4f}"])
 
 
 def write_json(path: Path, rows: list[Row], meta: dict[str, Any]) -> None:
@@ -91,7 +119,7 @@ def write_markdown(path: Path, rows: list[Row], intro: str, notes: list[str]) ->
     path.write_text(text)
 
 
-def write_plot(path: Path, rows: list[Row], curve: list[tuple[int, Evaluation]]) -> None:
+def write_plot(path: Path, rows: list[Row], points: list[CurvePoint]) -> None:
     """Left: PPO's evaluation success vs env steps, the other policies as
     horizontal lines. Right: the final-distance distribution of every
     policy (empirical CDF)."""
@@ -101,9 +129,9 @@ def write_plot(path: Path, rows: list[Row], curve: list[tuple[int, Evaluation]])
     import matplotlib.pyplot as plt
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(12, 5.5))
-    xs = [s for s, _ in curve]
-    left.plot(xs, [100 * ev.success_rate() for _, ev in curve], "o-", color="C0", label="PPO, <= 0.25 m")
-    left.plot(xs, [100 * ev.near_rate() for _, ev in curve], "s--", color="C0", alpha=0.6,
+    xs = [p.env_steps for p in points]
+    left.plot(xs, [100 * p.success_025 for p in points], "o-", color="C0", label="PPO, <= 0.25 m")
+    left.plot(xs, [100 * p.success_1m for p in points], "s--", color="C0", alpha=0.6,
               label=f"PPO, final <= {NEAR_M:g} m")
     for k, r in enumerate(rows):
         if r.evaluation.name == "PPO":

@@ -40,13 +40,19 @@ def classifier(n=2):
 
 
 def median_ms(iters, f):
+    """Median wall ms of `iters` runs after one warm-up, and the mean
+    thread-CPU ms (with one torch thread the ops run on this thread, so on a
+    loaded machine this is the fair figure next to `aifnav bench models`'
+    cpu column)."""
     f()
     times = []
+    cpu0 = time.thread_time()
     for _ in range(max(iters, 1)):
         t = time.perf_counter()
         f()
         times.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(times)
+    cpu = (time.thread_time() - cpu0) * 1e3 / max(iters, 1)
+    return statistics.median(times), cpu
 
 
 def main():
@@ -100,11 +106,24 @@ def main():
         sgd.step()
 
     ctrain = median_ms(a.train_iters, cstep)
-    print(f"PyTorch {torch.__version__} ({a.threads} thread(s); median wall time)")
-    print(f"forward_b1_ms: {fwd1:.3f}")
-    print(f"vjp_b1_ms: {vjp1:.3f}")
-    print(f"train_step_b200_ms: {train:.1f}")
-    print(f"classifier_train_step_b200_ms: {ctrain:.1f}")
+    print(
+        f"PyTorch {torch.__version__} ({a.threads} thread(s)); wall: median wall time; "
+        "cpu: mean time this thread spent on a CPU (1 thread only)"
+    )
+    rows = [
+        ("decoder forward, batch 1", fwd1),
+        ("decoder VJP J^T e, batch 1", vjp1),
+        ("decoder Adam training step, batch 200", train),
+        ("classifier SGD training step, batch 200", ctrain),
+    ]
+    print(f"{'measurement':<44} {'wall ms':>10} {'cpu ms':>10}")
+    for name, (wall, cpu) in rows:
+        cpu_s = f"{cpu:.3f}" if a.threads == 1 else "-"
+        print(f"{name:<44} {wall:>10.3f} {cpu_s:>10}")
+    print(f"forward_b1_ms: {fwd1[0]:.3f}")
+    print(f"vjp_b1_ms: {vjp1[0]:.3f}")
+    print(f"train_step_b200_ms: {train[0]:.1f}")
+    print(f"classifier_train_step_b200_ms: {ctrain[0]:.1f}")
 
 
 if __name__ == "__main__":

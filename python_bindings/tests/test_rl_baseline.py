@@ -79,18 +79,25 @@ def test_pairs_are_seeded_and_round_trip(tmp_path: Path) -> None:
         read_pairs(tmp_path / "other.json")
 
 
-def test_tiny_comparison_writes_the_table_plot_and_curve(tmp_path: Path) -> None:
+TINY = ["--num-envs", "2", "--n-steps", "32", "--batch-size", "32", "--n-epochs", "1", "--pairs-count", "2",
+        "--eval-every", "64", "--checkpoint-every", "64", "--hypotheses", "2", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """A 128-step comparison on an untrained model bank: (bank, out dir)."""
+    tmp = tmp_path_factory.mktemp("rl")
+    bank = tmp / "bank"
+    aifnav._core.write_untrained_bank(bank, ["squares"], classifier=False, seed=0)
+    out = tmp / "out"
+    assert main(["--steps", "128", "--models", str(bank), "--out", str(out), *TINY]) == 0
+    return bank, out
+
+
+def test_tiny_comparison_writes_the_table_plot_and_curve(tiny_run: tuple[Path, Path]) -> None:
     """End to end on an untrained model bank (the loading and evaluation
     path, not the agent's accuracy) with a few hundred PPO steps."""
-    bank = tmp_path / "bank"
-    aifnav._core.write_untrained_bank(bank, ["squares"], classifier=False, seed=0)
-    out = tmp_path / "out"
-    argv = [
-        "--steps", "128", "--num-envs", "2", "--n-steps", "32", "--batch-size", "32", "--n-epochs", "1",
-        "--pairs-count", "2", "--eval-every", "64", "--checkpoint-every", "64", "--hypotheses", "2",
-        "--models", str(bank), "--out", str(out), "--no-progress",
-    ]
-    assert main(argv) == 0
+    _, out = tiny_run
     for name in ("rl_comparison.md", "rl_comparison.png", "learning_curve.csv", "results.json", "pairs.json",
                  "ppo_final.zip"):
         assert (out / name).stat().st_size > 0, name
@@ -111,3 +118,17 @@ def test_tiny_comparison_writes_the_table_plot_and_curve(tmp_path: Path) -> None
     # the untrained bank records no training
     assert rows[2]["train_seconds"] == 0.0
     assert read_pairs(out / "pairs.json") == make_pairs(2, 10_000)
+
+
+def test_resume_continues_the_earlier_runs_ppo(tiny_run: tuple[Path, Path], tmp_path: Path) -> None:
+    bank, first = tiny_run
+    out = tmp_path / "resumed"
+    argv = ["--steps", "64", "--resume", str(first), "--models", str(bank), "--out", str(out), "--no-global",
+            "--sequential", *TINY]
+    assert main(argv) == 0
+    with (out / "learning_curve.csv").open() as f:
+        assert [int(r["env_steps"]) for r in csv.DictReader(f)] == [0, 64, 128, 192]
+    before = json.loads((first / "results.json").read_text())["rows"][0]
+    after = json.loads((out / "results.json").read_text())["rows"][0]
+    assert after["train_steps"] == 192 and after["train_seconds"] > before["train_seconds"]
+    assert "Resumed from" in (out / "rl_comparison.md").read_text()

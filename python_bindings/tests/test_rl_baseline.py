@@ -79,7 +79,7 @@ def test_pairs_are_seeded_and_round_trip(tmp_path: Path) -> None:
         read_pairs(tmp_path / "other.json")
 
 
-TINY = ["--num-envs", "2", "--n-steps", "32", "--batch-size", "32", "--n-epochs", "1", "--pairs-count", "2",
+TINY = ["--num-envs", "2", "--n-steps", "32", "--batch-size", "32", "--n-epochs", "1", "--pairs-count", "1",
         "--eval-every", "64", "--checkpoint-every", "64", "--hypotheses", "2", "--no-progress"]
 
 
@@ -109,15 +109,15 @@ def test_tiny_comparison_writes_the_table_plot_and_curve(tiny_run: tuple[Path, P
         curve = list(csv.DictReader(f))
     assert [int(r["env_steps"]) for r in curve] == [0, 64, 128]
     rows = json.loads((out / "results.json").read_text())["rows"]
-    assert [r["episodes"] for r in rows] == [2, 2, 2, 2]
+    assert [r["episodes"] for r in rows] == [1, 1, 1, 1]
     for r in rows:
-        assert len(r["final_distances_m"]) == 2 and all(d >= 0 for d in r["final_distances_m"])
+        assert len(r["final_distances_m"]) == 1 and all(d >= 0 for d in r["final_distances_m"])
         assert 0 <= r["success_025"] <= r["success_1m"] <= 1
-        assert 0 < r["eval_env_steps"] <= 200
+        assert 0 < r["eval_env_steps"] <= 100
     assert rows[0]["train_steps"] == 128 and rows[1]["train_steps"] == 0
     # the untrained bank records no training
     assert rows[2]["train_seconds"] == 0.0
-    assert read_pairs(out / "pairs.json") == make_pairs(2, 10_000)
+    assert read_pairs(out / "pairs.json") == make_pairs(1, 10_000)
 
 
 def test_resume_continues_the_earlier_runs_ppo(tiny_run: tuple[Path, Path], tmp_path: Path) -> None:

@@ -101,12 +101,27 @@ pub fn rss_mib() -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// CPU time this process has used (all threads), seconds: utime + stime of
+/// `/proc/self/stat` (10 ms resolution); NaN where unavailable. On a shared
+/// machine steps per CPU-second tracks the code's cost better than wall time.
+pub fn process_cpu_seconds() -> f64 {
+    let parse = || -> Option<f64> {
+        let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+        // Fields after the parenthesised command name; utime, stime are 14, 15.
+        let f: Vec<&str> = s[s.rfind(')')? + 2..].split_whitespace().collect();
+        Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+    };
+    parse().unwrap_or(f64::NAN)
+}
+
 /// One sample of the run.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 struct Sample {
     step: u64,
     elapsed_s: f64,
     steps_per_s: f64,
+    cpu_s: f64,
+    steps_per_cpu_s: f64,
     rss_mib: f64,
 }
 
@@ -115,7 +130,7 @@ struct Sampler {
     total: u64,
     interval: u64,
     t0: Instant,
-    last: (u64, Instant),
+    last: (u64, Instant, f64),
     samples: Vec<Sample>,
     csv: Option<csv::Writer<std::fs::File>>,
 }
@@ -146,15 +161,15 @@ impl Sampler {
             rayon::current_num_threads()
         );
         println!(
-            "{:>10} {:>10} {:>12} {:>9}",
-            "step", "elapsed_s", "steps_per_s", "rss_mib"
+            "{:>10} {:>10} {:>12} {:>9} {:>16} {:>9}",
+            "step", "elapsed_s", "steps_per_s", "cpu_s", "steps_per_cpu_s", "rss_mib"
         );
         let now = Instant::now();
         let mut s = Sampler {
             total: opts.steps,
             interval,
             t0: now,
-            last: (0, now),
+            last: (0, now, process_cpu_seconds()),
             samples: Vec::new(),
             csv,
         };
@@ -163,35 +178,39 @@ impl Sampler {
     }
 
     fn record(&mut self, step: u64, now: Instant) -> Result<()> {
-        let (last_step, last_t) = self.last;
-        let dt = now.duration_since(last_t).as_secs_f64();
-        let steps_per_s = if step > last_step && dt > 0.0 {
-            (step - last_step) as f64 / dt
-        } else {
-            f64::NAN
+        let (last_step, last_t, last_cpu) = self.last;
+        let cpu = process_cpu_seconds();
+        let rate = |dt: f64| {
+            if step > last_step && dt > 0.0 {
+                (step - last_step) as f64 / dt
+            } else {
+                f64::NAN
+            }
         };
         let s = Sample {
             step,
             elapsed_s: now.duration_since(self.t0).as_secs_f64(),
-            steps_per_s,
+            steps_per_s: rate(now.duration_since(last_t).as_secs_f64()),
+            cpu_s: cpu,
+            steps_per_cpu_s: rate(cpu - last_cpu),
             rss_mib: rss_mib(),
         };
         println!(
-            "{:>10} {:>10.1} {:>12.1} {:>9.1}",
-            s.step, s.elapsed_s, s.steps_per_s, s.rss_mib
+            "{:>10} {:>10.1} {:>12.1} {:>9.1} {:>16.1} {:>9.1}",
+            s.step, s.elapsed_s, s.steps_per_s, s.cpu_s, s.steps_per_cpu_s, s.rss_mib
         );
         if let Some(w) = &mut self.csv {
             w.serialize(s)?;
             w.flush()?;
         }
         self.samples.push(s);
-        self.last = (step, now);
+        self.last = (step, now, cpu);
         Ok(())
     }
 
     /// Call after every step (`step` counts from 1).
     fn tick(&mut self, step: u64) -> Result<()> {
-        if step % self.interval == 0 || step == self.total {
+        if step.is_multiple_of(self.interval) || step == self.total {
             self.record(step, Instant::now())?;
         }
         Ok(())
@@ -200,7 +219,10 @@ impl Sampler {
     fn finish(self, digest: Option<RunDigest>) {
         let first = self.samples.first().copied();
         let last = self.samples.last().copied();
-        let rates: Vec<f64> = self.samples[1..].iter().map(|s| s.steps_per_s).collect();
+        let rates: Vec<(f64, f64)> = self.samples[1..]
+            .iter()
+            .map(|s| (s.steps_per_s, s.steps_per_cpu_s))
+            .collect();
         let max_rss = self
             .samples
             .iter()
@@ -209,14 +231,17 @@ impl Sampler {
         if let (Some(first), Some(last)) = (first, last) {
             println!("steps: {}", last.step);
             println!("seconds: {:.1}", last.elapsed_s);
+            println!("cpu_seconds: {:.1}", last.cpu_s - first.cpu_s);
             println!("steps_per_s_mean: {:.1}", last.step as f64 / last.elapsed_s);
             println!("rss_start_mib: {:.1}", first.rss_mib);
             println!("rss_end_mib: {:.1}", last.rss_mib);
             println!("rss_max_mib: {max_rss:.1}");
         }
         if let (Some(f), Some(l)) = (rates.first(), rates.last()) {
-            println!("steps_per_s_first: {f:.1}");
-            println!("steps_per_s_last: {l:.1}");
+            println!("steps_per_s_first: {:.1}", f.0);
+            println!("steps_per_s_last: {:.1}", l.0);
+            println!("steps_per_cpu_s_first: {:.1}", f.1);
+            println!("steps_per_cpu_s_last: {:.1}", l.1);
         }
         if let Some(d) = digest {
             println!("digest: {}", d.hex());

@@ -24,6 +24,16 @@ _Obs = Union[_Frame, dict[str, _Frame]]
 _PoseLike = Union[Sequence[float], NDArray[Any]]
 _ActionLike = Union[Sequence[float], NDArray[Any]]
 
+class InternalError(RuntimeError):
+    """A bug in aifnav's Rust code (a panic) surfaced as an exception instead
+    of aborting: the env or agent that raised it needs a successful ``reset``
+    before its next use."""
+
+def _debug_panic(message: str = ..., guarded: bool = True) -> None:
+    """Test hook (not API): panics on purpose. ``guarded=True`` raises
+    :class:`InternalError` (the guard every env and agent call runs behind),
+    ``guarded=False`` pyo3's ``PanicException`` (a ``BaseException``)."""
+
 def builtin_worlds() -> list[str]:
     """The names of the built-in worlds (``squares``, ``circles``, ``two_walls``)."""
 
@@ -108,6 +118,9 @@ class CoreEnv:
         upscaled ``scale`` times (nearest neighbour)."""
     def render_at(self, pose: _PoseLike) -> _Frame:
         """What the camera would see at ``pose`` without moving the robot."""
+    def _debug_panic(self) -> None:
+        """Test hook (not API): panics inside the guarded env, which raises
+        :class:`InternalError` now and on every call until a ``reset``."""
 
 class CoreVectorEnv:
     """``num_envs`` Rust environments stepped in parallel (rayon) with

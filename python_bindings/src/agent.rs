@@ -1,8 +1,9 @@
 //! [`PyAgent`] (`aifnav.Agent`): the free-energy agent of `aifnav-agent` on
 //! a model bank directory written by `aifnav train`.
 
+use std::convert::Infallible;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use aifnav_agent::checkpoint::{ModelKind, TrainingSummary, WorldInfo, new_meta};
 use aifnav_agent::classifier::Classifier;
@@ -21,7 +22,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::action::extract_numbers;
 use crate::config::load_world;
-use crate::errors::poisoned;
+use crate::errors::Guarded;
 
 /// Largest context-memory window `Agent.load` accepts (the thesis uses a
 /// few dozen steps).
@@ -120,7 +121,7 @@ fn point(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<[f64; 2]> {
 /// ```
 #[pyclass(name = "Agent", module = "aifnav._core", frozen)]
 pub struct PyAgent {
-    agent: Mutex<Agent>,
+    agent: Guarded<Agent>,
     shape: [usize; 3],
     area: Area,
     worlds: Vec<String>,
@@ -204,7 +205,7 @@ impl PyAgent {
         Ok(PyAgent {
             shape: [h, w, c],
             area,
-            agent: Mutex::new(agent),
+            agent: Guarded::new(agent, "agent"),
             worlds,
             classifier,
         })
@@ -237,8 +238,8 @@ impl PyAgent {
 
     /// The reported belief `[x, y]` in metres.
     #[getter]
-    fn belief(&self) -> PyResult<(f64, f64)> {
-        let b = self.agent.lock().map_err(|_| poisoned())?.belief_m();
+    fn belief(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
+        let Ok(b) = self.agent.run(py, |a| Ok::<_, Infallible>(a.belief_m()))?;
         Ok((b[0], b[1]))
     }
 
@@ -273,13 +274,11 @@ impl PyAgent {
             }
         };
         let action = action.map(|a| point(a, "action")).transpose()?;
-        py.detach(|| {
-            let mut agent = self.agent.lock().map_err(|_| None)?;
-            agent
-                .reset_hypotheses(&beliefs, action.unwrap_or(beliefs[0]))
-                .map_err(Some)
-        })
-        .map_err(|e| e.map_or_else(poisoned, agent_err))
+        // A reset also repairs an agent broken by an internal error.
+        let action = action.unwrap_or(beliefs[0]);
+        self.agent
+            .recover(py, |agent| agent.reset_hypotheses(&beliefs, action))?
+            .map_err(agent_err)
     }
 
     /// One step on the camera frame `obs` (`(80, 80, 3)` uint8, or a
@@ -317,17 +316,16 @@ impl PyAgent {
             .map(|g| frame_from_py(&g, "goal", self.shape))
             .transpose()?;
         let truth = truth.map(|t| point(t, "truth")).transpose()?;
-        let record: StepRecord = py
-            .detach(|| {
-                let goal = goal.as_ref().map(Goal::new).transpose().map_err(Some)?;
-                let mut agent = self.agent.lock().map_err(|_| None)?;
+        let record: StepRecord = self
+            .agent
+            .run(py, |agent| {
+                let goal = goal.as_ref().map(Goal::new).transpose()?;
                 match truth {
                     Some(t) => agent.step_with_truth(&frame, goal.as_ref(), t),
                     None => agent.step(&frame, goal.as_ref()),
                 }
-                .map_err(Some)
-            })
-            .map_err(|e| e.map_or_else(poisoned, agent_err))?;
+            })?
+            .map_err(agent_err)?;
         let value = serde_json::to_value(&record)
             .map_err(|e| PyRuntimeError::new_err(format!("step record: {e}")))?;
         let d = to_py(py, &value)?.cast_into::<PyDict>()?;

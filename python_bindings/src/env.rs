@@ -1,8 +1,8 @@
 //! [`CoreEnv`]: one Rust [`Env`] behind a Python class.
 
-use std::sync::Mutex;
+use std::convert::Infallible;
 
-use aifnav_env::{Env, Info, Pose, ResetOptions, Task};
+use aifnav_env::{Env, EnvError, Info, Pose, ResetOptions, Task};
 use numpy::ndarray::Array3;
 use numpy::{IntoPyArray, PyArray3};
 use pyo3::exceptions::PyValueError;
@@ -11,8 +11,8 @@ use pyo3::types::PyDict;
 
 use crate::action::{extract_action, extract_numbers};
 use crate::config::EnvArgs;
-use crate::errors::{env_err, poisoned};
-use crate::info::info_dict;
+use crate::errors::{Guarded, env_err};
+use crate::info::{info_dict, observation, truncated_at_limit};
 
 /// Largest integer upscaling factor of `render`.
 pub const MAX_RENDER_SCALE: usize = 16;
@@ -102,7 +102,7 @@ fn snapshot(env: &Env, info: Info) -> Snapshot {
 /// and like `TimeLimit` also flags `truncated` when the last step terminates.
 #[pyclass(module = "aifnav._core", frozen)]
 pub struct CoreEnv {
-    env: Mutex<Env>,
+    env: Guarded<Env>,
     limit: Option<usize>,
     nav: bool,
     dim: usize,
@@ -116,16 +116,11 @@ pub struct CoreEnv {
 
 impl CoreEnv {
     fn observation<'py>(&self, py: Python<'py>, s: Snapshot) -> PyResult<Bound<'py, PyAny>> {
-        let image = frame_array(py, self.shape, s.image);
-        match s.goal {
-            Some(goal) if self.nav => {
-                let d = PyDict::new(py);
-                d.set_item("image", image)?;
-                d.set_item("goal", frame_array(py, self.shape, goal))?;
-                Ok(d.into_any())
-            }
-            _ => Ok(image.into_any()),
-        }
+        let goal = s
+            .goal
+            .filter(|_| self.nav)
+            .map(|g| frame_array(py, self.shape, g).into_any());
+        observation(py, frame_array(py, self.shape, s.image).into_any(), goal)
     }
 }
 
@@ -180,7 +175,7 @@ impl CoreEnv {
             area: w.area().as_array(),
             world_name: w.name().to_string(),
             world_class: w.class_index(),
-            env: Mutex::new(env),
+            env: Guarded::new(env, "environment"),
         })
     }
 
@@ -267,14 +262,15 @@ impl CoreEnv {
             goal,
             world: None,
         };
-        let s = py
-            .detach(|| {
-                let mut env = self.env.lock().map_err(|_| None)?;
-                env.reset_in_place(seed, opts).map_err(Some)?;
+        // A reset also repairs an env broken by an internal error.
+        let s = self
+            .env
+            .recover(py, |env| {
+                env.reset_in_place(seed, opts)?;
                 let info = env.info();
-                Ok(snapshot(&env, info))
-            })
-            .map_err(|e: Option<_>| e.map_or_else(poisoned, env_err))?;
+                Ok::<_, EnvError>(snapshot(env, info))
+            })?
+            .map_err(env_err)?;
         let info = info_dict(py, &s.info, self.radius)?;
         Ok((self.observation(py, s)?, info))
     }
@@ -283,16 +279,16 @@ impl CoreEnv {
     /// `(observation, reward, terminated, truncated, info)`.
     fn step<'py>(&self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<StepOutput<'py>> {
         let a = extract_action(action, self.dim)?;
-        let (s, reward, terminated, truncated) = py
-            .detach(|| {
-                let mut env = self.env.lock().map_err(|_| None)?;
-                let action = env.action_from_normalized(&a).map_err(Some)?;
-                let t = env.step_in_place(action).map_err(Some)?;
-                let truncated =
-                    t.truncated || (t.terminated && self.limit.is_some_and(|l| t.info.step >= l));
-                Ok((snapshot(&env, t.info), t.reward, t.terminated, truncated))
-            })
-            .map_err(|e: Option<_>| e.map_or_else(poisoned, env_err))?;
+        let limit = self.limit;
+        let (s, reward, terminated, truncated) = self
+            .env
+            .run(py, |env| {
+                let action = env.action_from_normalized(&a)?;
+                let t = env.step_in_place(action)?;
+                let truncated = truncated_at_limit(t.truncated, t.terminated, t.info.step, limit);
+                Ok::<_, EnvError>((snapshot(env, t.info), t.reward, t.terminated, truncated))
+            })?
+            .map_err(env_err)?;
         let info = info_dict(py, &s.info, self.radius)?;
         Ok((
             self.observation(py, s)?,
@@ -309,13 +305,10 @@ impl CoreEnv {
     fn render<'py>(&self, py: Python<'py>, scale: usize) -> PyResult<Bound<'py, PyArray3<u8>>> {
         check_scale(scale)?;
         let [h, w, _] = self.shape;
-        let (shape, bytes) = py
-            .detach(|| {
-                let env = self.env.lock().ok()?;
-                let goal = env.goal_frame().map(|f| f.as_bytes());
-                Some(compose(h, w, env.frame().as_bytes(), goal, scale))
-            })
-            .ok_or_else(poisoned)?;
+        let Ok((shape, bytes)) = self.env.run(py, |env| {
+            let goal = env.goal_frame().map(|f| f.as_bytes());
+            Ok::<_, Infallible>(compose(h, w, env.frame().as_bytes(), goal, scale))
+        })?;
         Ok(frame_array(py, shape, bytes))
     }
 
@@ -332,15 +325,22 @@ impl CoreEnv {
                 "pose {p:?} has a non-finite component"
             )));
         }
-        let bytes = py
-            .detach(|| {
-                let mut env = self.env.lock().ok()?;
-                let mut frame = aifnav_env::Frame::new(self.shape[1], self.shape[0]);
-                env.render_at(&p, &mut frame);
-                Some(frame.into_vec())
-            })
-            .ok_or_else(poisoned)?;
+        let shape = self.shape;
+        let Ok(bytes) = self.env.run(py, |env| {
+            let mut frame = aifnav_env::Frame::new(shape[1], shape[0]);
+            env.render_at(&p, &mut frame);
+            Ok::<_, Infallible>(frame.into_vec())
+        })?;
         Ok(frame_array(py, self.shape, bytes))
+    }
+
+    /// Test hook (not API): panics inside the guarded env, so that it
+    /// raises `InternalError` now and on every call until a `reset`.
+    fn _debug_panic(&self, py: Python<'_>) -> PyResult<()> {
+        let Ok(()) = self.env.run(py, |_env| -> Result<(), Infallible> {
+            panic!("deliberate panic inside the environment (test hook)")
+        })?;
+        Ok(())
     }
 
     fn __repr__(&self) -> String {

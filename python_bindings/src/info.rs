@@ -1,13 +1,46 @@
-//! `info` dictionaries: one per step for a single env, and the batched
-//! Gymnasium 1.x form (`key` -> array over envs, plus a `_key` mask) for the
-//! vector env, with the same dtypes `SyncVectorEnv` would produce from the
-//! single-env infos.
+//! What a reset or step hands to Python besides the frame arrays, shared by
+//! [`crate::CoreEnv`] and [`crate::CoreVectorEnv`]: the observation (the
+//! frame, or in navigation the `{"image", "goal"}` dict), the `truncated`
+//! flag of the env's own limit, and the `info` dictionaries: one per step
+//! for a single env, and the batched Gymnasium 1.x form (`key` -> array
+//! over envs, plus a `_key` mask) for the vector env, with the same dtypes
+//! `SyncVectorEnv` would produce from the single-env infos.
 
 use aifnav_env::{Info, Pose};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+
+/// The observation: `image` alone, or `{"image": image, "goal": goal}`
+/// when there is a goal (navigation).
+pub fn observation<'py>(
+    py: Python<'py>,
+    image: Bound<'py, PyAny>,
+    goal: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    match goal {
+        Some(goal) => {
+            let d = PyDict::new(py);
+            d.set_item("image", image)?;
+            d.set_item("goal", goal)?;
+            Ok(d.into_any())
+        }
+        None => Ok(image),
+    }
+}
+
+/// `truncated` as Python sees it: the env's own truncation, and like
+/// Gymnasium's `TimeLimit` also a terminating step that reaches the limit
+/// `limit` (`None`: no limit of the env's own).
+pub fn truncated_at_limit(
+    truncated: bool,
+    terminated: bool,
+    step: usize,
+    limit: Option<usize>,
+) -> bool {
+    truncated || (terminated && limit.is_some_and(|l| step >= l))
+}
 
 fn pose_array<'py>(py: Python<'py>, p: &Pose) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, &[p.x, p.y, p.yaw])

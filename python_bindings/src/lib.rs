@@ -10,12 +10,14 @@
 //! Conventions of every binding:
 //! - every bad input is a Python exception (`ValueError`, `TypeError`,
 //!   `FileNotFoundError`, `RuntimeError`) naming the problem, never a panic;
+//!   a panic (a bug) inside an env or agent call is `InternalError`, a
+//!   `RuntimeError`, and a `reset` repairs the object ([`errors`]);
 //! - every returned array is freshly allocated (Gymnasium's checker rejects
 //!   shared buffers);
 //! - the GIL is released (`Python::detach`) while the Rust side steps or
 //!   renders, and the Rust state sits behind a mutex that is only ever
-//!   locked while detached, so concurrent calls from several Python threads
-//!   serialise instead of deadlocking.
+//!   locked while detached ([`errors::Guarded`]), so concurrent calls from
+//!   several Python threads serialise instead of deadlocking.
 
 use pyo3::prelude::*;
 
@@ -41,6 +43,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreVectorEnv>()?;
     m.add_function(wrap_pyfunction!(bench::bench_rust_steps, m)?)?;
     m.add_function(wrap_pyfunction!(config::builtin_worlds, m)?)?;
+    m.add("InternalError", m.py().get_type::<errors::InternalError>())?;
+    m.add_function(wrap_pyfunction!(errors::_debug_panic, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("MAX_NUM_ENVS", vector::MAX_NUM_ENVS)?;
     m.add("MAX_RENDER_SCALE", env::MAX_RENDER_SCALE)?;

@@ -1,8 +1,8 @@
 //! [`CoreVectorEnv`]: the Rust rayon [`VectorEnv`] behind a Python class.
 
-use std::sync::Mutex;
+use std::convert::Infallible;
 
-use aifnav_env::{Info, Task, VectorEnv};
+use aifnav_env::{EnvError, Info, Task, VectorEnv};
 use numpy::ndarray::{Array1, Array4};
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::PyValueError;
@@ -12,8 +12,8 @@ use pyo3::types::PyDict;
 use crate::action::extract_batch;
 use crate::config::EnvArgs;
 use crate::env::{check_scale, compose, frame_array};
-use crate::errors::{env_err, poisoned};
-use crate::info::batch_info_dict;
+use crate::errors::{Guarded, env_err};
+use crate::info::{batch_info_dict, observation, truncated_at_limit};
 
 /// Largest number of sub-envs (a guard against absurd allocations).
 pub const MAX_NUM_ENVS: usize = 4096;
@@ -37,7 +37,7 @@ fn batch(v: &VectorEnv, limit: Option<usize>) -> Batch {
         .iter()
         .zip(v.terminated())
         .zip(v.infos())
-        .map(|((&tr, &te), info)| tr || (te && limit.is_some_and(|l| info.step >= l)))
+        .map(|((&tr, &te), info)| truncated_at_limit(tr, te, info.step, limit))
         .collect();
     Batch {
         obs: v.observations().to_vec(),
@@ -56,7 +56,7 @@ fn batch(v: &VectorEnv, limit: Option<usize>) -> Batch {
 /// contiguous array over the batch. The GIL is released while stepping.
 #[pyclass(module = "aifnav._core", frozen)]
 pub struct CoreVectorEnv {
-    venv: Mutex<VectorEnv>,
+    venv: Guarded<VectorEnv>,
     n: usize,
     limit: Option<usize>,
     nav: bool,
@@ -75,18 +75,9 @@ impl CoreVectorEnv {
                 .into_pyarray(py)
                 .into_any()
         };
-        let image = frames(b.obs);
-        let obs = match b.goals {
-            Some(goals) if self.nav => {
-                let d = PyDict::new(py);
-                d.set_item("image", image)?;
-                d.set_item("goal", frames(goals))?;
-                d.into_any()
-            }
-            _ => image,
-        };
+        let goals = b.goals.filter(|_| self.nav).map(frames);
         Ok((
-            obs,
+            observation(py, frames(b.obs), goals)?,
             Array1::from_vec(b.rewards).into_pyarray(py),
             PyArray1::from_vec(py, b.terminated),
             PyArray1::from_vec(py, b.truncated),
@@ -167,7 +158,7 @@ impl CoreVectorEnv {
             dim: venv.action_dim(),
             shape: venv.frame_shape(),
             radius: builder.env_config().success_radius,
-            venv: Mutex::new(venv),
+            venv: Guarded::new(venv, "vector environment"),
         })
     }
 
@@ -210,13 +201,14 @@ impl CoreVectorEnv {
         seed: Option<u64>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
         let limit = self.limit;
-        let b = py
-            .detach(|| {
-                let mut v = self.venv.lock().map_err(|_| None)?;
-                v.reset(seed).map_err(Some)?;
-                Ok(batch(&v, limit))
-            })
-            .map_err(|e: Option<_>| e.map_or_else(poisoned, env_err))?;
+        // A reset also repairs a vector env broken by an internal error.
+        let b = self
+            .venv
+            .recover(py, |v| {
+                v.reset(seed)?;
+                Ok::<_, EnvError>(batch(v, limit))
+            })?
+            .map_err(env_err)?;
         let (obs, _, _, _, infos) = self.outputs(py, b)?;
         Ok((obs, infos))
     }
@@ -227,13 +219,13 @@ impl CoreVectorEnv {
     fn step<'py>(&self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<Outputs<'py>> {
         let a = extract_batch(actions, self.n, self.dim)?;
         let limit = self.limit;
-        let b = py
-            .detach(|| {
-                let mut v = self.venv.lock().map_err(|_| None)?;
-                v.step(&a).map_err(Some)?;
-                Ok(batch(&v, limit))
-            })
-            .map_err(|e: Option<_>| e.map_or_else(poisoned, env_err))?;
+        let b = self
+            .venv
+            .run(py, |v| {
+                v.step(&a)?;
+                Ok::<_, EnvError>(batch(v, limit))
+            })?
+            .map_err(env_err)?;
         self.outputs(py, b)
     }
 
@@ -242,20 +234,17 @@ impl CoreVectorEnv {
     fn render<'py>(&self, py: Python<'py>, scale: usize) -> PyResult<Vec<Bound<'py, PyAny>>> {
         check_scale(scale)?;
         let [h, w, _] = self.shape;
-        let frames = py
-            .detach(|| {
-                let v = self.venv.lock().ok()?;
-                Some(
-                    v.envs()
-                        .iter()
-                        .map(|e| {
-                            let goal = e.goal_frame().map(|f| f.as_bytes());
-                            compose(h, w, e.frame().as_bytes(), goal, scale)
-                        })
-                        .collect::<Vec<_>>(),
-                )
-            })
-            .ok_or_else(poisoned)?;
+        let Ok(frames) = self.venv.run(py, |v| {
+            Ok::<_, Infallible>(
+                v.envs()
+                    .iter()
+                    .map(|e| {
+                        let goal = e.goal_frame().map(|f| f.as_bytes());
+                        compose(h, w, e.frame().as_bytes(), goal, scale)
+                    })
+                    .collect::<Vec<_>>(),
+            )
+        })?;
         Ok(frames
             .into_iter()
             .map(|(shape, bytes)| frame_array(py, shape, bytes).into_any())

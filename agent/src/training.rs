@@ -303,6 +303,7 @@ pub fn decoder_step(
     target: &Tensor,
     rng: &mut ChaCha8Rng,
 ) -> Result<f32> {
+    crate::ops::heap_retention::retain_freed_memory();
     let (pred, pass) = decoder.forward_fused(mu, Some(rng))?;
     let loss = crate::ops::mse::mse(&pred, target)?;
     let mut grads = loss.backward()?;
@@ -319,6 +320,7 @@ pub fn classifier_step(
     images: &Tensor,
     labels: &Tensor,
 ) -> Result<f32> {
+    crate::ops::heap_retention::retain_freed_memory();
     let logits = classifier.forward_t(images)?;
     let loss = candle_nn::loss::cross_entropy(&logits, labels)?;
     let grads = loss.backward()?;

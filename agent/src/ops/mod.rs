@@ -17,6 +17,7 @@ pub mod conv_transpose2d;
 pub mod dropout;
 pub mod gemm;
 pub mod gemv;
+pub mod heap_retention;
 pub mod im2col;
 pub mod layer_op;
 pub mod linear;

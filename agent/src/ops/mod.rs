@@ -23,6 +23,7 @@ pub mod layer_op;
 pub mod linear;
 pub mod maxpool;
 pub mod mse;
+pub mod sample_group;
 
 use candle_core::{CpuStorage, Layout, Storage, Tensor};
 

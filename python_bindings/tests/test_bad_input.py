@@ -124,6 +124,31 @@ def _squares_json() -> dict[str, Any]:
 
 
 _SQUARES_JSON = _squares_json()
+
+
+def _huge_batch(c: Ctx) -> object:
+    big = c.tmp / "big.toml"
+    big.write_text(c.squares_with("output_px = [80, 80]", "output_px = [1024, 1024]"))
+    return AifnavVectorEnv(num_envs=4096, world=big)
+
+
+def _step_after_end() -> object:
+    env = AifnavEnv(world="squares", task="navigation", action_mode="pose")
+    env.reset(seed=0, options={"pose": [0.0, 0.0], "goal": [0.0, 0.5]})
+    _, _, terminated, _, _ = env.step(np.array([0.0, 0.5 / 8], F32))
+    assert terminated is True
+    return env.step(_Z2)
+
+
+def _pillar_env(c: Ctx, task: str = "localization") -> AifnavEnv:
+    text = (c.worlds / "squares.toml").read_text() + (
+        '\n[[objects]]\nname = "pillar"\nshape = "box"\ncenter = [2.0, 2.0, 0.5]\n'
+        "size = [1.0, 1.0, 1.0]\nrgb = [10, 10, 10]\n"
+    )
+    path = c.tmp / "pillar.toml"
+    path.write_text(text)
+    return AifnavEnv(world=path, task=task)
+
 _Z2 = np.zeros(2, F32)
 
 CASES: list[Case] = [
@@ -182,7 +207,7 @@ CASES: list[Case] = [
     Case("reset_goal_outside", "reset", "goal (90, 0)", ValueError, "outside", lambda c: c.env.reset(seed=1, options={"goal": [90.0, 0.0]})),
     Case("reset_goal_in_object", "reset", "goal inside a pillar", ValueError, "pillar", lambda c: _pillar_env(c, "navigation").reset(options={"goal": [2.2, 1.9]})),
     Case("reset_goal_localization", "reset", "a goal for a localization env", ValueError, "navigation", lambda c: AifnavEnv().reset(options={"goal": [0.0, 0.0]})),
-    Case("reset_seed_str", "reset", "`seed='zero'`", TypeError, "seed", lambda c: c.env.reset(seed="zero")),  # type: ignore[arg-type]
+    Case("reset_seed_str", "reset", "`seed='zero'`", gym.error.Error, "Seed must be a python integer", lambda c: c.env.reset(seed="zero")),  # type: ignore[arg-type]
     Case("render_at_nan", "reset", "`render_at([nan, 0])`", ValueError, "non-finite", lambda c: c.env.render_at([np.nan, 0.0])),
     # ---- constructor arguments
     Case("arg_task", "constructor", "`task='flying'`", ValueError, "task", lambda c: AifnavEnv(task="flying")),
@@ -240,30 +265,6 @@ CASES: list[Case] = [
     Case("model_meta_other_architecture", "model file", "decoder JSON of another architecture", ValueError, "is not this build's", lambda c: _edit_meta(c, lambda m: _set(m, "architecture", "resnet-50"))),
     Case("model_meta_missing", "model file", "no decoder JSON", FileNotFoundError, "decoder-squares.json", lambda c: ((c.bank / "decoder-squares.json").unlink(), aifnav.Agent.load(c.bank))),
 ]
-
-
-def _huge_batch(c: Ctx) -> object:
-    big = c.tmp / "big.toml"
-    big.write_text(c.squares_with("output_px = [80, 80]", "output_px = [1024, 1024]"))
-    return AifnavVectorEnv(num_envs=4096, world=big)
-
-
-def _step_after_end() -> object:
-    env = AifnavEnv(world="squares", task="navigation", action_mode="pose")
-    env.reset(seed=0, options={"pose": [0.0, 0.0], "goal": [0.0, 0.5]})
-    _, _, terminated, _, _ = env.step(np.array([0.0, 0.5 / 8], F32))
-    assert terminated is True
-    return env.step(_Z2)
-
-
-def _pillar_env(c: Ctx, task: str = "localization") -> AifnavEnv:
-    text = (c.worlds / "squares.toml").read_text() + (
-        '\n[[objects]]\nname = "pillar"\nshape = "box"\ncenter = [2.0, 2.0, 0.5]\n'
-        "size = [1.0, 1.0, 1.0]\nrgb = [10, 10, 10]\n"
-    )
-    path = c.tmp / "pillar.toml"
-    path.write_text(text)
-    return AifnavEnv(world=path, task=task)
 
 
 @pytest.fixture(scope="module")

@@ -257,45 +257,52 @@ impl Fixture {
 
     /// Proof that `layer` still works after a case.
     fn check_usable(&mut self, layer: Layer) -> Result<(), String> {
-        let r: Outcome = (|| match layer {
-            Layer::Action | Layer::Pose | Layer::EnvConfig => {
-                self.env.reset(Some(0), ResetOptions::default())?;
-                let a = self.env.action_from_normalized(&[0.5, -0.5])?;
-                self.env.step(a)?;
-                Ok(())
-            }
-            Layer::WorldFile => {
-                let w = World::from_str(
-                    &World::builtin("circles")?.to_toml(),
-                    WorldFormat::Toml,
-                    "ok.toml",
-                )?;
-                let opts = ResetOptions {
-                    world: Some(w),
-                    ..Default::default()
-                };
-                self.env.reset(Some(1), opts)?;
-                self.env.step(Action::Goto { x: 1.0, y: 1.0 })?;
-                Ok(())
-            }
-            Layer::ModelFile => {
-                let bank = ModelBank::load(&self.bank)?;
-                let mut agent = Agent::new(bank.agent_models()?, AgentConfig::thesis())?;
-                agent.reset([0.0, 0.0])?;
-                Ok(())
-            }
-            Layer::AgentConfig | Layer::AgentInput => {
-                let m = blob();
-                self.agent.reset([1.0, -1.0])?;
-                let r = self.agent.step(&view(&m, [0.0, 0.0]), None)?;
-                if !r.health.is_ok() {
-                    return Err(Failure::Cli(0, format!("unhealthy step {:?}", r.health)));
+        self.use_layer(layer)
+            .map_err(|e| format!("not usable afterwards: {} ({e})", kind(&e)))
+    }
+
+    /// A valid use of `layer`.
+    fn use_layer(&mut self, layer: Layer) -> Outcome {
+        {
+            match layer {
+                Layer::Action | Layer::Pose | Layer::EnvConfig => {
+                    self.env.reset(Some(0), ResetOptions::default())?;
+                    let a = self.env.action_from_normalized(&[0.5, -0.5])?;
+                    self.env.step(a)?;
+                    Ok(())
                 }
-                Ok(())
+                Layer::WorldFile => {
+                    let w = World::from_str(
+                        &World::builtin("circles")?.to_toml(),
+                        WorldFormat::Toml,
+                        "ok.toml",
+                    )?;
+                    let opts = ResetOptions {
+                        world: Some(w),
+                        ..Default::default()
+                    };
+                    self.env.reset(Some(1), opts)?;
+                    self.env.step(Action::Goto { x: 1.0, y: 1.0 })?;
+                    Ok(())
+                }
+                Layer::ModelFile => {
+                    let bank = ModelBank::load(&self.bank)?;
+                    let mut agent = Agent::new(bank.agent_models()?, AgentConfig::thesis())?;
+                    agent.reset([0.0, 0.0])?;
+                    Ok(())
+                }
+                Layer::AgentConfig | Layer::AgentInput => {
+                    let m = blob();
+                    self.agent.reset([1.0, -1.0])?;
+                    let r = self.agent.step(&view(&m, [0.0, 0.0]), None)?;
+                    if !r.health.is_ok() {
+                        return Err(Failure::Cli(0, format!("unhealthy step {:?}", r.health)));
+                    }
+                    Ok(())
+                }
+                Layer::Cli => Ok(()),
             }
-            Layer::Cli => Ok(()),
-        })();
-        r.map_err(|e| format!("not usable afterwards: {} ({e})", kind(&e)))
+        }
     }
 }
 
@@ -320,7 +327,13 @@ fn cli(args: &[&str]) -> Outcome {
 fn localize(fx: &Fixture, extra: &[&str]) -> Outcome {
     let models = fx.bank.display().to_string();
     let mut args = vec![
-        "localize", "--models", &models, "--truth", "0,0", "--steps", "1",
+        "localize",
+        "--models",
+        models.as_str(),
+        "--truth",
+        "0,0",
+        "--steps",
+        "1",
     ];
     args.extend_from_slice(extra);
     cli(&args)
@@ -1048,7 +1061,7 @@ fn cases() -> Vec<Case> {
             "`bank.json` = `{not json`",
             "AgentError::File",
             "bank.json: bad index",
-            |fx| with_bank_file(fx, "bank.json", Some(b"{not json"))
+            |fx| with_bank_file(fx, "bank.json", Some(&b"{not json"[..]))
         ),
         case!(
             "bank_wrong_format",
@@ -1059,7 +1072,7 @@ fn cases() -> Vec<Case> {
             |fx| with_bank_file(
                 fx,
                 "bank.json",
-                Some(br#"{"format": "other-2", "decoders": [], "classifier": null}"#)
+                Some(&br#"{"format": "other-2", "decoders": [], "classifier": null}"#[..])
             )
         ),
         case!(
@@ -1087,7 +1100,7 @@ fn cases() -> Vec<Case> {
             |fx| with_bank_file(
                 fx,
                 "decoder-squares.safetensors",
-                Some(&u64::MAX.to_le_bytes())
+                Some(&u64::MAX.to_le_bytes()[..])
             )
         ),
         case!(
@@ -1153,7 +1166,7 @@ fn cases() -> Vec<Case> {
             "`decoder-squares.json` = `{ not json`",
             "AgentError::File",
             "bad metadata",
-            |fx| with_bank_file(fx, "decoder-squares.json", Some(b"{ not json"))
+            |fx| with_bank_file(fx, "decoder-squares.json", Some(&b"{ not json"[..]))
         ),
         case!(
             "meta_unknown_field",

@@ -5,16 +5,19 @@
 //!   trimmed where they interpenetrate (the static visibility rule).
 //! - [`coverage`]: exact area coverage by signed-area accumulation.
 //! - [`raster`]: the per-frame analytic rasteriser (`Fast`, `Default`) and
-//!   its per-pixel depth test.
+//!   its per-pixel depth test; [`span`]: its vectorised compositing kernel.
 //! - [`filter`]: the filter that matches the thesis' bilinear pipeline.
 //! - [`reference`]: supersampled rapier ray casting (`Reference`).
+//! - [`cpu`]: run-time choice of AVX2 copies of the hot loops.
 
 pub mod coverage;
+pub mod cpu;
 pub mod filter;
 pub mod model;
 pub mod polyhedron;
 pub mod raster;
 pub mod reference;
+pub mod span;
 
 #[cfg(test)]
 mod tests;

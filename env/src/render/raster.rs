@@ -41,8 +41,9 @@
 //! analytic-AA seam error, a few levels).
 
 use super::coverage::Coverage;
-use super::filter::{PipelineFilter, finish};
+use super::filter::{Backdrop, PipelineFilter, finish, scratch_len};
 use super::model::{LOD_SIDES, Mesh, SceneModel};
+use super::span::{self, Depth, Fragment, MAX_DEPTH_PLANES, Pixels};
 use crate::camera::Camera;
 use crate::frame::Frame;
 
@@ -58,9 +59,6 @@ const DEPTH_BLEND: f32 = 1e-3;
 
 /// Largest radial error allowed for cylinder polygons, output pixels.
 const CYLINDER_TOLERANCE_PX: f32 = 0.02;
-
-/// Most depth planes per mesh used in the depth test.
-const MAX_DEPTH_PLANES: usize = 12;
 
 /// The camera in f32, as the hot loops use it.
 #[derive(Debug, Clone, Copy)]
@@ -117,20 +115,6 @@ impl Cam {
     }
 }
 
-/// Inverse depth of a mesh across the screen: `min` of affine functions
-/// `a x + b y + c` (those that are positive).
-#[derive(Debug, Clone, Copy)]
-struct Depth {
-    n: usize,
-    /// The mesh's inverse-depth range: the entry point lies within it, so
-    /// extrapolated planes outside the silhouette are clamped to it.
-    lo: f32,
-    hi: f32,
-    a: [f32; MAX_DEPTH_PLANES],
-    b: [f32; MAX_DEPTH_PLANES],
-    c: [f32; MAX_DEPTH_PLANES],
-}
-
 /// A mesh to draw this frame.
 #[derive(Debug, Clone, Copy)]
 struct Item {
@@ -150,14 +134,19 @@ pub struct Raster {
     alpha: Vec<f32>,
     /// Inverse depths of the current span (scratch).
     inv: Vec<f32>,
+    /// Pixel-centre x coordinates `0.5, 1.5, ...` of a row.
+    xs: Vec<f32>,
     /// A row of full coverage (point sampling).
     ones: Vec<f32>,
     /// Inverse depth of the front-most fragment per pixel (0: none).
     depth: Vec<f32>,
-    /// Premultiplied colour (0-255), HWC, composited in place and then
-    /// filtered; and a scratch image of the same size.
+    /// Premultiplied colour (0-255) as three planes (R, G, B, each `w * h`,
+    /// row-major), composited in place and then filtered; and a scratch
+    /// image of the same size.
     image: Vec<f32>,
     tmp: Vec<f32>,
+    /// The colour behind each row (ground, background or their blend).
+    backdrop: Vec<[f32; 3]>,
     cam_verts: Vec<[f32; 3]>,
     proj: Vec<[f32; 2]>,
     stamp: Vec<u32>,
@@ -177,10 +166,12 @@ impl Raster {
             cov: Coverage::new(w, h),
             alpha: vec![0.0; w * h],
             inv: vec![0.0; w],
+            xs: (0..w).map(|x| x as f32 + 0.5).collect(),
             ones: vec![1.0; w],
             depth: vec![0.0; w * h],
             image: vec![0.0; 3 * w * h],
-            tmp: vec![0.0; 3 * w * h],
+            tmp: vec![0.0; scratch_len(w, h)],
+            backdrop: vec![[0.0; 3]; h],
             cam_verts: vec![[0.0; 3]; max_verts],
             proj: vec![[0.0; 2]; max_verts],
             stamp: vec![0; max_verts],
@@ -192,8 +183,8 @@ impl Raster {
         }
     }
 
-    /// The HWC float image and its scratch (`3 * w * h` each), for other
-    /// renderers that share the final filter.
+    /// The planar float image (R, G, B planes of `w * h`) and the scratch
+    /// of [`finish`], for other renderers that share the final filter.
     pub fn image_mut(&mut self) -> (&mut [f32], &mut [f32]) {
         (&mut self.image, &mut self.tmp)
     }
@@ -231,22 +222,18 @@ impl Raster {
             } else {
                 0.0
             };
-            let l =
-                std::array::from_fn::<f32, 3, _>(|i| gf * ground[i] + (1.0 - gf) * background[i]);
-            let a = &self.alpha[y * self.w..(y + 1) * self.w];
-            let row = &mut self.image[3 * y * self.w..3 * (y + 1) * self.w];
-            for (v, &a) in row.chunks_exact_mut(3).zip(a) {
-                let t = 1.0 - a;
-                v[0] += t * l[0];
-                v[1] += t * l[1];
-                v[2] += t * l[2];
-            }
+            self.backdrop[y] = std::array::from_fn(|i| gf * ground[i] + (1.0 - gf) * background[i]);
         }
+        let backdrop = Backdrop {
+            alpha: &self.alpha,
+            rows: &self.backdrop,
+        };
         finish(
             &mut self.image,
             &mut self.tmp,
             self.w,
             self.h,
+            Some(backdrop),
             filter,
             out.as_bytes_mut(),
         );
@@ -452,68 +439,28 @@ impl Raster {
 
     /// Drains the coverage buffer into the colour buffer with the depth test.
     fn composite(&mut self, rgb: [f32; 3], d: &Depth, antialias: bool) {
-        let w = self.w;
-        let (image, pa, depth, inv) = (
-            &mut self.image,
-            &mut self.alpha,
-            &mut self.depth,
-            &mut self.inv,
-        );
+        let (w, n) = (self.w, self.w * self.h);
+        let (rp, rest) = self.image.split_at_mut(n);
+        let (gp, bp) = rest.split_at_mut(n);
+        let (pa, depth, inv, xs) = (&mut self.alpha, &mut self.depth, &mut self.inv, &self.xs);
         // The blend band in inverse depth: DEPTH_BLEND relative to the
         // mesh's farthest point (a per-mesh constant keeps a division out
         // of the loop; nearer parts get a relatively narrower band).
-        let blend = 0.5 / (DEPTH_BLEND * d.lo.max(1e-12));
+        let frag = Fragment {
+            depth: d,
+            rgb,
+            blend: 0.5 / (DEPTH_BLEND * d.lo.max(1e-12)),
+        };
         let mut span = |r: usize, x0: usize, alphas: &[f32]| {
-            let x1 = x0 + alphas.len();
-            let y = r as f32 + 0.5;
-            let inv = &mut inv[..x1 - x0];
-            // Entry inverse depth: min over the planes of their positive
-            // values, clamped to the mesh's range (branch-free, vectorisable).
-            let x0f = x0 as f32 + 0.5;
-            let (a, c) = (d.a[0], d.b[0] * y + d.c[0]);
-            for (k, v) in inv.iter_mut().enumerate() {
-                let p = a * (x0f + k as f32) + c;
-                *v = if p > 0.0 { p } else { f32::INFINITY };
-            }
-            for i in 1..d.n {
-                let (a, c) = (d.a[i], d.b[i] * y + d.c[i]);
-                for (k, v) in inv.iter_mut().enumerate() {
-                    let p = a * (x0f + k as f32) + c;
-                    *v = v.min(if p > 0.0 { p } else { f32::INFINITY });
-                }
-            }
-            for v in inv.iter_mut() {
-                *v = v.clamp(d.lo, d.hi);
-            }
-            let range = r * w + x0..r * w + x1;
-            let it = image[3 * range.start..3 * range.end]
-                .chunks_exact_mut(3)
-                .zip(&mut pa[range.clone()])
-                .zip(&mut depth[range])
-                .zip(inv.iter().zip(alphas));
-            for (((px, va), wd), (&iv, &alpha)) in it {
-                let alpha = if alpha > 0.9999 { 1.0 } else { alpha };
-                if *va == 0.0 {
-                    // Nothing here yet: over and under agree.
-                    px[0] = alpha * rgb[0];
-                    px[1] = alpha * rgb[1];
-                    px[2] = alpha * rgb[2];
-                    *va = alpha;
-                    *wd = if alpha > 0.0 { iv } else { *wd };
-                    continue;
-                }
-                // Nearer: over what is there; farther: under it. Within a
-                // relative depth band of DEPTH_BLEND the two blend, so the
-                // frame stays continuous when an order flips in a pixel.
-                let o = ((iv - *wd) * blend + 0.5).clamp(0.0, 1.0);
-                let s = o * alpha + (1.0 - o) * (1.0 - *va) * alpha;
-                let t = 1.0 - o * alpha;
-                px[0] = s * rgb[0] + t * px[0];
-                px[1] = s * rgb[1] + t * px[1];
-                px[2] = s * rgb[2] + t * px[2];
-                *va = s + t * *va;
-                *wd = if alpha > 0.0 { wd.max(iv) } else { *wd };
-            }
+            let range = r * w + x0..r * w + x0 + alphas.len();
+            let px = Pixels {
+                r: &mut rp[range.clone()],
+                g: &mut gp[range.clone()],
+                b: &mut bp[range.clone()],
+                alpha: &mut pa[range.clone()],
+                depth: &mut depth[range],
+            };
+            span::composite(&frag, r as f32 + 0.5, &xs[x0..], alphas, inv, px);
         };
         if antialias {
             self.cov.drain(&mut span);

@@ -54,8 +54,9 @@ pub fn trace(
     }
 }
 
-/// Renders the reference frame into `out`, using `planes` (the HWC float
-/// image) and `tmp` (same size) as scratch.
+/// Renders the reference frame into `out`, using `planes` (the planar float
+/// image: R, G, B planes of `w * h`) and `tmp` (of
+/// [`super::filter::scratch_len`]) as scratch.
 pub fn render(
     scene: &Scene,
     cam: &Camera,
@@ -83,9 +84,9 @@ pub fn render(
                 }
             }
             for k in 0..3 {
-                planes[3 * (y * w + x) + k] = sum[k] * inv;
+                planes[k * w * h + y * w + x] = sum[k] * inv;
             }
         }
     }
-    finish(planes, tmp, w, h, Some(filter), out.as_bytes_mut());
+    finish(planes, tmp, w, h, None, Some(filter), out.as_bytes_mut());
 }

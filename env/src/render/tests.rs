@@ -383,3 +383,53 @@ fn thesis_fidelity_claim_under_the_documented_camera() {
         "{row:?} {cols:?}"
     );
 }
+
+/// The poses of [`frames_equal_the_previous_renderer`] (headings as the
+/// decimals the hash was recorded with: 1.5708 is not exactly pi/2).
+#[allow(clippy::approx_constant)]
+const REGRESSION_POSES: [(&str, f64, f64, f64); 21] = [
+    ("squares", 0.0, 0.0, 1.5708),
+    ("squares", -6.5, 7.5, 1.5708),
+    ("squares", 5.0, -7.0, 2.2),
+    ("squares", -7.5, 3.0, 0.6),
+    ("squares", 1.2, 7.6, 1.5708),
+    ("squares", 0.3, 7.8, 1.2),
+    ("squares", 7.9, 7.9, 2.5),
+    ("squares", -3.0, -3.0, -1.0),
+    ("circles", -3.211, 6.513, 1.5708),
+    ("circles", 4.0, -5.0, 1.5708),
+    ("circles", 7.5, 7.5, 2.6),
+    ("circles", 0.0, 7.7, 1.5708),
+    ("circles", -1.0, 7.75, 1.9),
+    ("circles", 2.0, 3.0, 0.3),
+    ("two_walls", 1.0, 2.0, 0.0),
+    ("two_walls", -2.0, -7.0, -1.5708),
+    ("two_walls", 6.0, 1.0, 2.356),
+    ("two_walls", -7.0, -7.5, -2.4),
+    ("two_walls", 0.0, 7.6, 1.5708),
+    ("two_walls", 0.0, -7.6, -1.5708),
+    ("two_walls", 3.0, -2.0, 3.0),
+];
+
+/// FNV-1a (64 bit) of the `Default` then `Fast` frame of every pose of
+/// [`REGRESSION_POSES`], as rendered before the planar, vectorised
+/// compositing and filter (interleaved scalar loops, commit afe2b41).
+const PREVIOUS_RENDERER_HASH: u64 = 0xfdd7_09d3_5d42_42a8;
+
+/// The vectorised renderer (planar buffers, fused backdrop and filter,
+/// AVX2 copies) does the previous renderer's arithmetic in the same order:
+/// its frames are bit-identical (max abs difference 0) at 21 poses over the
+/// three worlds, near walls and far, both qualities.
+#[test]
+fn frames_equal_the_previous_renderer() {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for (world, x, y, yaw) in REGRESSION_POSES {
+        let sc = scene(world);
+        for q in [RenderQuality::Default, RenderQuality::Fast] {
+            for &b in render(&sc, q, Pose::new(x, y, yaw)).as_bytes() {
+                h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    assert_eq!(h, PREVIOUS_RENDERER_HASH, "{h:#x}");
+}

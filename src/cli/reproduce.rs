@@ -44,10 +44,11 @@ pub struct ReproduceArgs {
     /// Hide the progress bars.
     #[arg(long)]
     quiet: bool,
-    /// Run only one section: `global` (the global-mode section and the
-    /// thesis mode's lim-8 comparison, on the models of `--models`; no
-    /// training).
-    #[arg(long, value_parser = ["global"])]
+    /// Run only one section, on the models of `--models` (no training):
+    /// `global` (the global-mode section and the thesis mode's lim-8
+    /// comparison) or `global-localization` (only its calibration and
+    /// localization experiments).
+    #[arg(long, value_parser = ["global", "global-localization"])]
     only: Option<String>,
     /// With `--only global`: the model bank directory (default
     /// `<out>/models`). Any subset of the built-in worlds' decoders, with or
@@ -59,6 +60,10 @@ pub struct ReproduceArgs {
     /// 16,32,64).
     #[arg(long, value_delimiter = ',')]
     hypotheses: Option<Vec<usize>>,
+    /// With `--only global*`: the K's of the one-core cost table (comma
+    /// separated; default: those of the localization experiment).
+    #[arg(long, value_delimiter = ',')]
+    cost_hypotheses: Option<Vec<usize>>,
 }
 
 fn parse_profile(s: &str) -> Result<Profile, String> {
@@ -89,14 +94,16 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
             seed: a.seed,
             experiment_worlds: worlds,
             hypotheses: a.hypotheses.clone(),
+            cost_hypotheses: a.cost_hypotheses.clone(),
+            localization_only: a.only.as_deref() == Some("global-localization"),
         };
         pool.install(|| global_only::run(&cfg))?;
         println!("report: {}", a.out.join("report.md").display());
         return Ok(());
     }
-    if a.models.is_some() || a.hypotheses.is_some() {
+    if a.models.is_some() || a.hypotheses.is_some() || a.cost_hypotheses.is_some() {
         anyhow::bail!(
-            "--models and --hypotheses go with --only global (the full reproduction trains or \
+            "--models, --hypotheses and --cost-hypotheses go with --only global (the full reproduction trains or \
              reuses <out>/models)"
         );
     }

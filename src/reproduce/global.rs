@@ -46,6 +46,7 @@ use super::bias_floor::{FloorRun, floor_runs};
 use super::localization::frames_tensor;
 use super::navigation::{self, NavigationResult, NavigationSpec};
 use super::sampling::free_position;
+use super::stopwatch::process_cpu_ns;
 
 /// The localization success radius, metres.
 pub const TOL_TIGHT_M: f64 = 0.10;
@@ -68,12 +69,16 @@ pub struct GlobalSpec {
     pub localization_runs: usize,
     /// Localization steps (the target: <= 20).
     pub localization_steps: usize,
-    /// Navigation runs (50).
+    /// Navigation runs (50; 0 = no navigation experiment).
     pub navigation_runs: usize,
     /// Navigation steps (100).
     pub navigation_steps: usize,
     /// Steps timed by the one-core cost measurement.
     pub cost_steps: usize,
+    /// The `K`s of the one-core cost table ([`step_cost`] on the first test
+    /// frame; default: [`GlobalSpec::hypotheses`]). Cheap: a way to report
+    /// the cost of `K`s whose localization experiment is not run.
+    pub cost_hypotheses: Vec<usize>,
 }
 
 impl GlobalSpec {
@@ -90,7 +95,6 @@ impl GlobalSpec {
             _ => (vec![32], 32, 200, 10),
         };
         Self {
-            hypotheses,
             navigation_hypotheses,
             calibration_frames,
             localization_runs: sizes.localization_runs,
@@ -101,6 +105,8 @@ impl GlobalSpec {
                 _ => sizes.navigation_steps,
             },
             cost_steps,
+            cost_hypotheses: hypotheses.clone(),
+            hypotheses,
         }
     }
 }
@@ -276,17 +282,6 @@ pub fn calibrate_world(
         reused: false,
         seconds: t0.elapsed().as_secs_f64(),
     })
-}
-
-/// CPU time of every thread of this process so far, nanoseconds (Linux
-/// schedstat; `None` elsewhere).
-fn process_cpu_ns() -> Option<u64> {
-    let mut total = 0u64;
-    for task in std::fs::read_dir("/proc/self/task").ok()? {
-        let s = std::fs::read_to_string(task.ok()?.path().join("schedstat")).ok()?;
-        total += s.split_whitespace().next()?.parse::<u64>().ok()?;
-    }
-    Some(total)
 }
 
 /// What one global localization experiment (one `K`) measured.
@@ -509,6 +504,9 @@ pub struct GlobalResult {
     pub localizations: Vec<GlobalLocalizationResult>,
     /// One per world.
     pub navigations: Vec<NavigationResult>,
+    /// Per world: the one-core cost of every `K` of
+    /// [`GlobalSpec::cost_hypotheses`].
+    pub costs: Vec<(String, Vec<StepCost>)>,
 }
 
 #[derive(Serialize)]
@@ -616,6 +614,7 @@ pub fn run(
         calibrations: Vec::new(),
         localizations: Vec::new(),
         navigations: Vec::new(),
+        costs: Vec::new(),
     };
     for &(world, class) in worlds {
         let entry = entries
@@ -707,10 +706,33 @@ pub fn run(
                 &series,
             )?;
         }
+        if spec.cost_steps > 0 && !spec.cost_hypotheses.is_empty() {
+            // The first test frame of the localization experiment.
+            let (frames, _) = render_poses(world, 1, seed.wrapping_add(800))?;
+            let obs = Observation::from(&frames[0]).to_tensor()?;
+            let config = global_config(1, vec![cal.calibration.clone()]);
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+            let costs = pool.install(|| {
+                step_cost(
+                    decoder.as_ref(),
+                    &obs,
+                    &config.global,
+                    &spec.cost_hypotheses,
+                    spec.cost_steps,
+                )
+            })?;
+            result.costs.push((world.name().to_string(), costs));
+        }
+        let calibration = cal.calibration.clone();
+        result.calibrations.push(cal);
+        result.localizations.extend(per_k);
+        if spec.navigation_runs == 0 {
+            continue;
+        }
         let nav = navigation(
             world,
             &single,
-            &cal.calibration,
+            &calibration,
             spec.navigation_hypotheses,
             spec.navigation_runs,
             spec.navigation_steps,
@@ -725,8 +747,6 @@ pub fn run(
         super::output::navigation(out, &stem, &title, world.area(), &nav)?;
         super::output::error_per_step(out, &stem, &title, &[("global", &nav.errors)])?;
         eprintln!("{title}: {:.1} s", nav.seconds);
-        result.calibrations.push(cal);
-        result.localizations.extend(per_k);
         result.navigations.push(nav);
     }
     Ok(result)

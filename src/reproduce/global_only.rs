@@ -3,10 +3,11 @@
 //! decoder), next to the thesis mode's lim-8 localization and navigation on
 //! the same decoders and seeds as the full reproduction. The bank may hold
 //! any subset of the built-in worlds' decoders, with or without a
-//! classifier: the experiments use one world's decoder at a time.
+//! classifier: the experiments use one world's decoder at a time. With
+//! [`GlobalOnlyConfig::localization_only`] only the calibration and the
+//! global localization run.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use aifnav_agent::AgentModels;
 use aifnav_agent::model_bank::ModelBank;
@@ -19,6 +20,7 @@ use super::global::{self, GlobalSpec};
 use super::localization::ObservationSource;
 use super::pipeline::{LIMS, thesis_localization, thesis_navigation, trained_lines};
 use super::report::{self, GlobalReport, Timing};
+use super::stopwatch::Stopwatch;
 
 /// What `--only global` needs.
 #[derive(Debug, Clone)]
@@ -38,6 +40,11 @@ pub struct GlobalOnlyConfig {
     pub experiment_worlds: Vec<String>,
     /// The `K`s of the localization experiment instead of the profile's.
     pub hypotheses: Option<Vec<usize>>,
+    /// The `K`s of the one-core cost table instead of the localization's.
+    pub cost_hypotheses: Option<Vec<usize>>,
+    /// Only the calibration and the global localization: no thesis-mode
+    /// comparison, no navigation (the cheap way to evaluate a new decoder).
+    pub localization_only: bool,
 }
 
 /// The worlds of the bank's decoders (index = class) and the experiment
@@ -84,22 +91,22 @@ pub fn bank_worlds(
 
 /// Runs the global section on `cfg.models` and writes its report.
 pub fn run(cfg: &GlobalOnlyConfig) -> Result<GlobalReport> {
-    let t_all = Instant::now();
+    let t_all = Stopwatch::start();
     std::fs::create_dir_all(&cfg.out).with_context(|| cfg.out.display().to_string())?;
-    let t = Instant::now();
+    let t = Stopwatch::start();
     let bank = ModelBank::load(&cfg.models)
         .with_context(|| format!("loading the model bank in {}", cfg.models.display()))?;
     let (worlds, classes) = bank_worlds(&bank, &cfg.models, &cfg.experiment_worlds)?;
     let area = bank.area()?;
     let decoders = bank.generative_models()?;
-    let mut timings = vec![Timing::new("models (loaded)", t)];
+    let mut timings = vec![Timing::new("models (loaded)", &t)];
 
     // The thesis mode at lim 8 on the same decoders, for the comparison.
-    let t = Instant::now();
+    let t = Stopwatch::start();
     let lim8 = (LIMS.len() - 1, LIMS[LIMS.len() - 1]);
     let mut localizations = Vec::new();
     let mut navigations = Vec::new();
-    for &c in &classes {
+    for &c in classes.iter().filter(|_| !cfg.localization_only) {
         localizations.push(thesis_localization(
             &cfg.out,
             &worlds[c],
@@ -118,15 +125,25 @@ pub fn run(cfg: &GlobalOnlyConfig) -> Result<GlobalReport> {
             cfg.seed,
         )?);
     }
-    timings.push(Timing::new("thesis mode, lim 8", t));
+    timings.push(Timing::new("thesis mode, lim 8", &t));
 
-    let t = Instant::now();
+    let t = Stopwatch::start();
     let mut spec = GlobalSpec::new(cfg.profile, &cfg.sizes);
     if let Some(ks) = &cfg.hypotheses {
         if ks.is_empty() || ks.contains(&0) {
             bail!("--hypotheses needs K >= 1, got {ks:?}");
         }
         spec.hypotheses = ks.clone();
+        spec.cost_hypotheses = ks.clone();
+    }
+    if let Some(ks) = &cfg.cost_hypotheses {
+        if ks.contains(&0) {
+            bail!("--cost-hypotheses needs K >= 1, got {ks:?}");
+        }
+        spec.cost_hypotheses = ks.clone();
+    }
+    if cfg.localization_only {
+        spec.navigation_runs = 0;
     }
     let chosen: Vec<(&World, usize)> = classes.iter().map(|&c| (&worlds[c], c)).collect();
     let thesis: Vec<(&str, &[Vec<f64>])> = localizations
@@ -143,8 +160,8 @@ pub fn run(cfg: &GlobalOnlyConfig) -> Result<GlobalReport> {
         cfg.seed,
         &thesis,
     )?;
-    timings.push(Timing::new("global mode", t));
-    timings.push(Timing::new("total", t_all));
+    timings.push(Timing::new("global mode", &t));
+    timings.push(Timing::new("total", &t_all));
     let report = GlobalReport {
         profile: cfg.profile,
         seed: cfg.seed,

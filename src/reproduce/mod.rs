@@ -13,6 +13,7 @@ pub mod pipeline;
 pub mod report;
 pub mod sampling;
 pub mod stats;
+pub mod stopwatch;
 
 use serde::Serialize;
 

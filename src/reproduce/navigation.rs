@@ -8,8 +8,6 @@
 //! Runs are independent and run in parallel (rayon), each with its own
 //! [`Agent`], scene and renderer.
 
-use std::time::Instant;
-
 use aifnav_agent::{Agent, AgentConfig, AgentModels, Goal};
 use aifnav_env::{Pose, RenderQuality, Renderer, Scene, World};
 use anyhow::Result;
@@ -19,6 +17,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::sampling::free_position;
+use super::stopwatch::Stopwatch;
 
 /// One navigation experiment.
 #[derive(Debug, Clone, Serialize)]
@@ -56,6 +55,8 @@ pub struct NavigationResult {
     pub nonfinite_steps: usize,
     /// Wall time, seconds.
     pub seconds: f64,
+    /// Process CPU time, seconds (all threads), when known.
+    pub cpu_seconds: Option<f64>,
 }
 
 struct Run {
@@ -109,7 +110,7 @@ fn one_run(
 /// Runs one navigation experiment in `world` (the models' decoder of the
 /// world's class is used; without a classifier, `config.initial_context`).
 pub fn run(world: &World, models: &AgentModels, spec: &NavigationSpec) -> Result<NavigationResult> {
-    let t0 = Instant::now();
+    let t0 = Stopwatch::start();
     let scene = Scene::new(world);
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let mut start = Vec::with_capacity(spec.runs);
@@ -142,6 +143,7 @@ pub fn run(world: &World, models: &AgentModels, spec: &NavigationSpec) -> Result
         errors,
         start,
         goal,
-        seconds: t0.elapsed().as_secs_f64(),
+        seconds: t0.seconds(),
+        cpu_seconds: t0.cpu_seconds(),
     })
 }

@@ -3,7 +3,6 @@
 //! CSVs, figures and `report.md`.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use aifnav_agent::dataset::{EnvSource, sample};
 use aifnav_agent::model_bank::ModelBank;
@@ -20,6 +19,7 @@ use super::localization::{self, LocalizationSpec, ObservationSource};
 use super::navigation::{self, NavigationSpec};
 use super::report::{self, ClassificationResult, PredictionResult, Report, Timing};
 use super::sampling::free_position;
+use super::stopwatch::Stopwatch;
 use super::{ExperimentSizes, output};
 use crate::report::plots;
 use crate::training::{TrainRequest, TrainedModel, bank_matches, train_bank};
@@ -50,13 +50,13 @@ pub(super) const LIMS: [f64; 2] = [4.0, 8.0];
 
 /// Runs the whole reproduction and returns the report it wrote.
 pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
-    let t_all = Instant::now();
+    let t_all = Stopwatch::start();
     std::fs::create_dir_all(&cfg.out).with_context(|| cfg.out.display().to_string())?;
     let worlds = vec![World::builtin("squares")?, World::builtin("circles")?];
     let mut timings = Vec::new();
 
     // Models.
-    let t = Instant::now();
+    let t = Stopwatch::start();
     let mut spec = cfg.profile.spec();
     if let Some(e) = cfg.decoder_epochs {
         spec.decoder_epochs = e;
@@ -90,22 +90,22 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
         } else {
             "training"
         },
-        t,
+        &t,
     ));
     let models = bank.agent_models()?;
 
     // 1. Sensory predictions (fig. 5).
-    let t = Instant::now();
+    let t = Stopwatch::start();
     let predictions = sensory_predictions(&cfg.out, &worlds, &models, cfg.seed)?;
-    timings.push(Timing::new("sensory predictions", t));
+    timings.push(Timing::new("sensory predictions", &t));
 
     // 4. Classification on fresh held-out frames.
-    let t = Instant::now();
+    let t = Stopwatch::start();
     let classification = classification(&bank, &worlds, cfg)?;
-    timings.push(Timing::new("classification", t));
+    timings.push(Timing::new("classification", &t));
 
     // 2. Localization.
-    let t = Instant::now();
+    let t = Stopwatch::start();
     let mut localizations = Vec::new();
     for name in &cfg.experiment_worlds {
         let (world, decoder) = world_and_decoder(&worlds, &models, name)?;
@@ -132,10 +132,10 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
             localizations.extend(pair);
         }
     }
-    timings.push(Timing::new("localization", t));
+    timings.push(Timing::new("localization", &t));
 
     // 3. Navigation.
-    let t = Instant::now();
+    let t = Stopwatch::start();
     let mut navigations = Vec::new();
     for name in &cfg.experiment_worlds {
         let (world, decoder) = world_and_decoder(&worlds, &models, name)?;
@@ -159,10 +159,10 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
         )?;
         navigations.extend(pair);
     }
-    timings.push(Timing::new("navigation", t));
+    timings.push(Timing::new("navigation", &t));
 
     // 5. Context switch (fig. 14).
-    let t = Instant::now();
+    let t = Stopwatch::start();
     let two_walls = World::builtin("two_walls")?;
     let switch = context_switch::run(
         &two_walls,
@@ -175,14 +175,14 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
         },
     )?;
     output::context_switch(&cfg.out, &switch, &["env 0 (squares)", "env 1 (circles)"])?;
-    timings.push(Timing::new("context switch", t));
+    timings.push(Timing::new("context switch", &t));
 
     // 6. Beyond the thesis (issue 7): the global mode at lim = 8.
-    let t = Instant::now();
+    let t = Stopwatch::start();
     let global = run_global(cfg, &bank, &models_dir, &worlds, &models, &localizations)?;
-    timings.push(Timing::new("global mode", t));
+    timings.push(Timing::new("global mode", &t));
 
-    timings.push(Timing::new("total", t_all));
+    timings.push(Timing::new("total", &t_all));
     let report = Report {
         profile: cfg.profile,
         seed: cfg.seed,

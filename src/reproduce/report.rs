@@ -1,7 +1,5 @@
 //! `report.md`: every experiment's numbers next to the thesis'.
 
-use std::time::Instant;
-
 use aifnav_agent::profile::Profile;
 
 use super::bias_floor::summarize_floor;
@@ -10,24 +8,28 @@ use super::global::{GlobalResult, share, summarize};
 use super::localization::LocalizationResult;
 use super::navigation::NavigationResult;
 use super::stats::Summary;
+use super::stopwatch::Stopwatch;
 use crate::report::markdown::Markdown;
 use crate::training::TrainedModel;
 
-/// Wall time of one part of the reproduction.
+/// Wall and CPU time of one part of the reproduction.
 #[derive(Debug, Clone)]
 pub struct Timing {
     /// Part name.
     pub part: String,
-    /// Seconds.
+    /// Wall seconds.
     pub seconds: f64,
+    /// Process CPU seconds (all threads), when known.
+    pub cpu_seconds: Option<f64>,
 }
 
 impl Timing {
     /// The time since `start`.
-    pub fn new(part: &str, start: Instant) -> Self {
+    pub fn new(part: &str, start: &Stopwatch) -> Self {
         Self {
             part: part.to_string(),
-            seconds: start.elapsed().as_secs_f64(),
+            seconds: start.seconds(),
+            cpu_seconds: start.cpu_seconds(),
         }
     }
 }
@@ -371,11 +373,22 @@ fn models_table(md: &mut Markdown, trained: &[TrainedModel]) {
 /// The `Wall time` section.
 fn timings_table(md: &mut Markdown, timings: &[Timing]) {
     md.heading(2, "Wall time");
+    md.paragraph(
+        "CPU: this process' CPU seconds over all threads (on a shared machine the wall time \
+         also counts other jobs; on an idle 2-core machine a part that keeps both cores busy \
+         takes about CPU / 2).",
+    );
     let rows: Vec<Vec<String>> = timings
         .iter()
-        .map(|t| vec![t.part.clone(), format!("{:.1}", t.seconds)])
+        .map(|t| {
+            vec![
+                t.part.clone(),
+                format!("{:.1}", t.seconds),
+                opt(t.cpu_seconds, 1),
+            ]
+        })
         .collect();
-    md.table(&["part", "s"], &rows);
+    md.table(&["part", "wall s", "CPU s"], &rows);
 }
 
 fn yes_no(met: bool) -> String {
@@ -571,7 +584,8 @@ fn global_section(
             let s = finals(&n.errors);
             md.paragraph(&format!(
                 "Global navigation, {world}: final distance to the goal mean {:.3} m (SD {:.3}), \
-                 median {:.3} m, {} within 0.25 m, {} within 1 m ({} runs x {} steps, {:.0} s).",
+                 median {:.3} m, {} within 0.25 m, {} within 1 m ({} runs x {} steps, {:.0} s wall, \
+                 {} s CPU).",
                 s.mean,
                 s.sd,
                 s.median,
@@ -579,7 +593,8 @@ fn global_section(
                 pct(s.within_1),
                 n.spec.runs,
                 n.spec.steps,
-                n.seconds
+                n.seconds,
+                opt(n.cpu_seconds, 0)
             ));
         }
         if let Some(m) = main {
@@ -695,6 +710,38 @@ fn global_section(
             ],
             &rows,
         );
+        if let Some((_, costs)) = g.costs.iter().find(|(w, _)| w == world) {
+            md.paragraph(
+                "One core per K (steady state: `step_cost` in a 1-thread pool on the first test \
+                 frame, after one warm-up step). Rows: decoder rows actually evaluated per step \
+                 (converged hypotheses cost none; resampled ones are new rows). Thread CPU is \
+                 the fairer number on a shared machine.",
+            );
+            let rows: Vec<Vec<String>> = costs
+                .iter()
+                .map(|c| {
+                    vec![
+                        c.hypotheses.to_string(),
+                        c.steps.to_string(),
+                        format!("{:.2}", c.ms_per_step),
+                        format!("{:.3}", c.ms_per_hypothesis_step),
+                        opt(c.cpu_ms_per_hypothesis_step, 3),
+                        format!("{:.1}", c.rows_per_step),
+                    ]
+                })
+                .collect();
+            md.table(
+                &[
+                    "K",
+                    "steps timed",
+                    "ms / step",
+                    "ms / hyp-step",
+                    "thread CPU ms / hyp-step",
+                    "decoder rows / step",
+                ],
+                &rows,
+            );
+        }
         md.image(
             &format!("{world}: global vs thesis mode, error per step"),
             &format!("global_localization_{world}_error.png"),

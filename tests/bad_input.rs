@@ -1910,13 +1910,15 @@ fn global_mode_keeps_every_belief_finite_under_faults() {
             );
         }
         assert!(
-            flagged > 0,
-            "{fault:?}: the faulty region was visited and flagged"
-        );
-        assert!(
             agent.belief()[0] <= 0.6,
             "{fault:?}: the reported belief is healthy"
         );
+        // NaN images and gradients are flagged; an `f32::MAX` image is a
+        // finite (huge) error in the f64 linearisation: a bad hypothesis,
+        // outranked, not a non-finite one.
+        if !matches!(fault, Fault::PredictHuge) {
+            assert!(flagged > 0, "{fault:?}: the faulty region was flagged");
+        }
     }
 }
 

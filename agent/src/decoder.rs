@@ -97,10 +97,20 @@ pub struct Decoder {
 /// inference kernels (one per layer, empty for the convolutions), tagged
 /// with the [`param_epoch`] they were made at: any parameter write makes
 /// them stale and the next small-batch call rebuilds them.
-#[derive(Debug, Default)]
+#[derive(Default)]
 struct TransposedLinear {
     epoch: Option<u64>,
     weights: Arc<Vec<Vec<f32>>>,
+}
+
+impl std::fmt::Debug for TransposedLinear {
+    // The weights are millions of floats: show only what they are.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TransposedLinear")
+            .field("epoch", &self.epoch)
+            .field("layers", &self.weights.len())
+            .finish()
+    }
 }
 
 impl Decoder {

@@ -22,6 +22,10 @@ pub struct EnvBenchArgs {
     /// Seed of the pose set.
     #[arg(long, default_value_t = 7)]
     seed: u64,
+    /// Skip the Fast timing and the Reference comparison (time Default only,
+    /// e.g. under a profiler).
+    #[arg(long)]
+    default_only: bool,
 }
 
 /// SplitMix64: a tiny seeded generator, enough for a reproducible pose set.
@@ -150,8 +154,17 @@ pub fn run(a: EnvBenchArgs) -> anyhow::Result<()> {
         px[0],
         px[1]
     );
-    let (fast, fast_cpu) = time_quality(&scenes, &poses, RenderQuality::Fast, a.frames);
+    let (fast, fast_cpu) = if a.default_only {
+        (f64::NAN, None)
+    } else {
+        time_quality(&scenes, &poses, RenderQuality::Fast, a.frames)
+    };
     let (default, default_cpu) = time_quality(&scenes, &poses, RenderQuality::Default, a.frames);
+    if a.default_only {
+        println!("default: {default:.0} frames/s, {default_cpu:.0?} frames per thread CPU-second");
+        println!("frames_per_second: {default:.0}");
+        return Ok(());
+    }
     // Reference: one frame per pose of a subset, spread over the set.
     let nref = a.reference_poses.clamp(1, poses.len());
     let subset: Vec<(usize, Pose)> = (0..nref).map(|i| poses[i * poses.len() / nref]).collect();

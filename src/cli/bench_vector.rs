@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use aifnav_env::{EnvBuilder, VectorEnv, World};
+use aifnav_env::{EnvBuilder, Pose, Renderer, Scene, VectorEnv, World};
 use anyhow::Context;
 use clap::Args;
 use rand::{Rng, SeedableRng};
@@ -28,12 +28,17 @@ pub struct VectorBenchArgs {
     world: String,
 }
 
+/// Poses kept per measurement for the render-only comparison.
+const KEPT_POSES: usize = 4096;
+
+/// Env-steps/s of `n` envs on `threads` threads, and (a sample of) the poses
+/// the envs visited.
 fn steps_per_second(
     builder: &EnvBuilder,
     n: usize,
     threads: usize,
     seconds: f64,
-) -> anyhow::Result<f64> {
+) -> anyhow::Result<(f64, Vec<Pose>)> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -52,15 +57,41 @@ fn steps_per_second(
         }
         let (t0, budget) = (Instant::now(), Duration::from_secs_f64(seconds));
         let mut batches = 0usize;
+        let mut poses = Vec::with_capacity(KEPT_POSES);
         while t0.elapsed() < budget {
             actions
                 .iter_mut()
                 .for_each(|a| *a = rng.random_range(-1.0..=1.0));
             venv.step(&actions)?;
             batches += 1;
+            if poses.len() < KEPT_POSES {
+                poses.extend(venv.infos().iter().map(|i| i.pose));
+            }
         }
-        Ok((batches * n) as f64 / t0.elapsed().as_secs_f64())
+        Ok(((batches * n) as f64 / t0.elapsed().as_secs_f64(), poses))
     })
+}
+
+/// Frames/s of rendering `poses` alone (one thread, the env's renderer):
+/// the ceiling of the env-step rate on the same trajectory.
+fn render_only_rate(builder: &EnvBuilder, poses: &[Pose]) -> f64 {
+    let scene = Scene::new(builder.world());
+    let mut renderer = Renderer::new(&scene, builder.env_config().quality);
+    let mut frame = renderer.new_frame();
+    let t0 = Instant::now();
+    for p in poses {
+        renderer.render(&scene, p, &mut frame);
+    }
+    poses.len() as f64 / t0.elapsed().as_secs_f64()
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .unwrap_or_default()
+        .split_whitespace()
+        .take(3)
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// Runs `aifnav bench vector`.
@@ -74,6 +105,7 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
     let builder = EnvBuilder::new(World::builtin_or_file(&a.world)?);
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     println!("machine: {cores} cores (nproc), {}", cpu_model());
+    println!("load average at the start: {}", load_average());
     println!(
         "VectorEnv env-steps/s (localization, delta actions, default quality, {} s each)",
         a.seconds
@@ -85,14 +117,18 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
     if a.threads.len() >= 2 {
         header += &format!(" {:>9}", "scaling");
     }
+    header += &format!(" {:>13} {:>11}", "render-only/s", "step/render");
     println!("{header}");
     let mut last_scaling = f64::NAN;
     for &n in &a.envs {
-        let rates = a
+        let runs = a
             .threads
             .iter()
             .map(|&t| steps_per_second(&builder, n, t, a.seconds))
-            .collect::<anyhow::Result<Vec<f64>>>()?;
+            .collect::<anyhow::Result<Vec<(f64, Vec<Pose>)>>>()?;
+        let rates: Vec<f64> = runs.iter().map(|r| r.0).collect();
+        // The first thread count's trajectory, rendered alone.
+        let render = render_only_rate(&builder, &runs[0].1);
         let mut line = format!("{n:>6}");
         for r in &rates {
             line += &format!(" {r:>14.0}");
@@ -101,8 +137,13 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
             last_scaling = rates[rates.len() - 1] / rates[0];
             line += &format!(" {last_scaling:>8.2}x");
         }
+        line += &format!(" {render:>13.0} {:>11.2}", rates[0] / render);
         println!("{line}");
     }
+    println!(
+        "render-only/s: the same trajectory's poses (first thread count) rendered alone on one thread; step/render: the first column over it"
+    );
+    println!("load average at the end: {}", load_average());
     println!("vector_scaling_largest_batch: {last_scaling:.2}");
     Ok(())
 }

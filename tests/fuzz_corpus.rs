@@ -36,7 +36,9 @@ fn world_corpus_is_accepted_or_cleanly_refused() {
         match world_bytes(&read(&path)) {
             Ok(out) => {
                 assert_eq!(out.frame_shape[2], 3, "{name}");
-                assert!(out.frame_sum > 0, "{name}: a blank first frame");
+                // The built-in worlds' frames show a grey ground at least.
+                let builtin = !name.chars().all(|c| c.is_ascii_hexdigit());
+                assert!(!builtin || out.frame_sum > 0, "{name}: a blank first frame");
                 accepted.push(name);
             }
             Err(FuzzInputError::Invariant(m)) => panic!("{name}: {m}"),

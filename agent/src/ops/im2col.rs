@@ -179,7 +179,7 @@ pub fn col2im_bias_act(
             phases.fill(0.0);
             for ki in 0..p.k {
                 let t = (y + p.pad) as isize - ki as isize;
-                if t < 0 || t as usize % s != 0 || t as usize / s >= oh {
+                if t < 0 || !(t as usize).is_multiple_of(s) || t as usize / s >= oh {
                     continue;
                 }
                 let i = t as usize / s;

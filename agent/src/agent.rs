@@ -110,6 +110,10 @@ use crate::uncertainty::{self, Calibration, Ellipse, Mat2};
 /// Longest context memory accepted (the window is allocated up front).
 pub const MAX_MEMORY: usize = 1 << 20;
 
+/// Most belief hypotheses a config may ask for (`global.hypotheses`; each
+/// is a decoder evaluation per step, and they are allocated up front).
+pub const MAX_HYPOTHESES: usize = 1 << 16;
+
 /// How far a belief may go beyond the area, in area extents per axis: a
 /// normalised coordinate must stay within `[-M, 1 + M]` (with the thesis'
 /// 16 m area, 160 m beyond its edge). Reset beliefs beyond it are refused;
@@ -314,8 +318,8 @@ impl AgentConfig {
 
     /// Checks every value: variances and `dt` finite and `> 0`, `beta`
     /// finite and `>= 0`, `memory >= 1`, finite bounds with `lo < hi`,
-    /// `max_delta` finite and `> 0`, the global parameters and every
-    /// calibration.
+    /// `max_delta` finite and `> 0`, the global parameters (at most
+    /// [`MAX_HYPOTHESES`] hypotheses) and every calibration.
     pub fn validate(&self) -> Result<()> {
         self.params().validate()?;
         if self.memory == 0 || self.memory > MAX_MEMORY {
@@ -337,6 +341,12 @@ impl AgentConfig {
             )));
         }
         self.global.validate()?;
+        if self.global.hypotheses > MAX_HYPOTHESES {
+            return Err(AgentError::Invalid(format!(
+                "global.hypotheses = {} exceeds the limit of {MAX_HYPOTHESES}",
+                self.global.hypotheses
+            )));
+        }
         for c in &self.calibration {
             c.validate()?;
         }

@@ -134,6 +134,15 @@ pub const MAX_JSON_BYTES: u64 = 1 << 20;
 pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>> {
     let file =
         std::fs::File::open(path).map_err(|e| file_err(path, format!("cannot read: {e}")))?;
+    // The stated size first (a huge file fails without being read), then at
+    // most one byte past the limit (files without a size, e.g. pipes).
+    let len = file.metadata().map(|m| m.len()).unwrap_or(0);
+    if len > limit {
+        return Err(file_err(
+            path,
+            format!("file of {len} bytes exceeds the limit of {limit} bytes"),
+        ));
+    }
     let mut bytes = Vec::new();
     file.take(limit + 1)
         .read_to_end(&mut bytes)

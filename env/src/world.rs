@@ -313,6 +313,11 @@ impl World {
             source,
         };
         let file = std::fs::File::open(path).map_err(io)?;
+        // The stated size first (a huge file fails without being read).
+        check_size(
+            usize::try_from(file.metadata().map_err(io)?.len()).unwrap_or(usize::MAX),
+            &origin,
+        )?;
         // Read at most one byte past the limit: endless files end here too.
         let mut bytes = Vec::new();
         file.take(MAX_WORLD_BYTES as u64 + 1)

@@ -4,11 +4,10 @@
 use candle_core::Tensor;
 use rayon::prelude::*;
 
-use super::bias_relu::{add_bias_grad, add_into, masked_grad};
+use super::bias_relu::{add_bias_grad, add_into, bias_act, masked_grad};
 use super::gemm::{MatRef, matmul};
-use super::im2col::{Patch, col2im_add_ld, im2col_ld};
+use super::im2col::{Patch, col2im_add, im2col};
 use super::layer_op::{self, Grads, LayerKernel, Need};
-use super::sample_group;
 use super::{chunk_len, threads, with_scratch};
 
 /// Shape of a convolution: input `(batch, c_in, h, w)`, weight
@@ -78,9 +77,6 @@ impl ConvSpec {
 }
 
 /// `relu?(conv(x, w) + bias)`, `(batch, c_out, oh, ow)` row-major.
-///
-/// Samples run in groups ([`sample_group`]): the im2col columns of a group
-/// side by side, one GEMM, then the epilogue writes each sample back.
 pub fn forward(s: &ConvSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: bool) -> Vec<f32> {
     let p = s.patch();
     let (rows, plane) = (p.col_rows(), p.col_cols());
@@ -88,37 +84,31 @@ pub fn forward(s: &ConvSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: b
     assert!(x.len() == s.batch * il && w.len() == s.w_len());
     let mut out = vec![0.0f32; s.batch * ol];
     let cl = chunk_len(s.batch);
-    let gl = sample_group::group_len(rows * plane, cl);
     let gt = if s.batch >= threads() { 1 } else { threads() };
     out.par_chunks_mut(cl * ol)
         .zip(x.par_chunks(cl * il))
         .for_each(|(oc, xc)| {
-            with_scratch(rows * plane * gl, s.c_out * plane * gl, |col, dst| {
-                for (og, xg) in oc.chunks_mut(gl * ol).zip(xc.chunks(gl * il)) {
-                    let n = xg.len() / il;
-                    let ld = n * plane;
-                    for (j, xs) in xg.chunks(il).enumerate() {
-                        im2col_ld(&p, xs, &mut col[j * plane..], ld);
-                    }
+            with_scratch(rows * plane, 0, |col, _| {
+                for (o, xs) in oc.chunks_mut(ol).zip(xc.chunks(il)) {
+                    im2col(&p, xs, col);
                     matmul(
-                        dst,
+                        o,
                         s.c_out,
-                        ld,
+                        plane,
                         rows,
                         MatRef::rows(w, rows),
-                        MatRef::rows(&col[..rows * ld], ld),
+                        MatRef::rows(&*col, plane),
                         false,
                         gt,
                     );
-                    sample_group::scatter_bias_act(dst, n, s.c_out, plane, og, bias, relu);
+                    bias_act(o, bias, plane, relu);
                 }
             });
         });
     out
 }
 
-/// Backward of [`forward`] given its output `res` and the output gradient
-/// (grouped like the forward: one GEMM per group for each gradient).
+/// Backward of [`forward`] given its output `res` and the output gradient.
 pub fn backward(
     s: &ConvSpec,
     x: &[f32],
@@ -133,7 +123,6 @@ pub fn backward(
     let (il, ol) = (s.in_len(), s.out_len());
     assert!(res.len() == s.batch * ol && grad.len() == s.batch * ol);
     let cl = chunk_len(s.batch);
-    let gl = sample_group::group_len(rows * plane, cl);
     let nchunks = s.batch.div_ceil(cl);
     let gt = if s.batch >= threads() { 1 } else { threads() };
     let mut dx = if need.x {
@@ -160,56 +149,47 @@ pub fn backward(
             } else {
                 Vec::new()
             };
-            let mut masked = vec![0.0f32; ol];
-            with_scratch(s.c_out * plane * gl, rows * plane * gl, |g, col| {
-                let (c0, c1) = (ci * cl, ((ci + 1) * cl).min(s.batch));
-                for n0 in (c0..c1).step_by(gl) {
-                    let n = gl.min(c1 - n0);
-                    let ld = n * plane;
-                    // g (c_out x ld): the masked output gradients side by side.
-                    for j in 0..n {
-                        let r = (n0 + j) * ol..(n0 + j + 1) * ol;
-                        masked_grad(&grad[r.clone()], &res[r], relu, &mut masked);
-                        if need.b {
-                            add_bias_grad(&masked, plane, &mut db);
-                        }
-                        for (c, row) in masked.chunks_exact(plane).enumerate() {
-                            g[c * ld + j * plane..c * ld + (j + 1) * plane].copy_from_slice(row);
-                        }
+            with_scratch(ol, rows * plane, |g, col| {
+                let n0 = ci * cl;
+                let n1 = (n0 + cl).min(s.batch);
+                for n in n0..n1 {
+                    masked_grad(
+                        &grad[n * ol..(n + 1) * ol],
+                        &res[n * ol..(n + 1) * ol],
+                        relu,
+                        g,
+                    );
+                    if need.b {
+                        add_bias_grad(&*g, plane, &mut db);
                     }
                     if need.w {
-                        for j in 0..n {
-                            let xs = &x[(n0 + j) * il..(n0 + j + 1) * il];
-                            im2col_ld(&p, xs, &mut col[j * plane..], ld);
-                        }
-                        // dW (c_out x rows) += g (c_out x ld) * col^T
+                        im2col(&p, &x[n * il..(n + 1) * il], col);
+                        // dW (c_out x rows) += g (c_out x plane) * col^T
                         matmul(
                             &mut dw,
                             s.c_out,
                             rows,
-                            ld,
-                            MatRef::rows(&g[..s.c_out * ld], ld),
-                            MatRef::rows_t(&col[..rows * ld], ld),
+                            plane,
+                            MatRef::rows(&*g, plane),
+                            MatRef::rows_t(&*col, plane),
                             true,
                             gt,
                         );
                     }
                     if let Some(dxc) = dxc.as_deref_mut() {
-                        // dcol (rows x ld) = W^T * g, then scatter back.
+                        // dcol (rows x plane) = W^T * g, then scatter back.
                         matmul(
                             col,
                             rows,
-                            ld,
+                            plane,
                             s.c_out,
                             MatRef::rows_t(w, rows),
-                            MatRef::rows(&g[..s.c_out * ld], ld),
+                            MatRef::rows(&*g, plane),
                             false,
                             gt,
                         );
-                        for j in 0..n {
-                            let off = (n0 + j - c0) * il;
-                            col2im_add_ld(&p, &col[j * plane..], ld, &mut dxc[off..off + il]);
-                        }
+                        let off = (n - n0) * il;
+                        col2im_add(&p, &*col, &mut dxc[off..off + il]);
                     }
                 }
             });

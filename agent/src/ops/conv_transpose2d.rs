@@ -7,9 +7,8 @@ use rayon::prelude::*;
 
 use super::bias_relu::{add_bias_grad, add_into, masked_grad};
 use super::gemm::{MatRef, matmul};
-use super::im2col::{Patch, col2im_bias_act, im2col_ld};
+use super::im2col::{Patch, col2im_bias_act, im2col};
 use super::layer_op::{self, Grads, LayerKernel, Need};
-use super::sample_group;
 use super::{chunk_len, threads, with_scratch};
 
 /// Shape of a transposed convolution: input `(batch, c_in, h, w)`, weight
@@ -81,9 +80,6 @@ impl ConvTSpec {
 }
 
 /// `relu?(conv_transpose(x, w) + bias)`, `(batch, c_out, oh, ow)` row-major.
-///
-/// Samples run in groups ([`sample_group`]): the inputs of a group side by
-/// side, one GEMM into columns, then col2im with the epilogue per sample.
 pub fn forward(s: &ConvTSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: bool) -> Vec<f32> {
     let p = s.patch();
     let (rows, hw) = (p.col_rows(), s.h * s.w);
@@ -92,43 +88,31 @@ pub fn forward(s: &ConvTSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: 
     assert!(x.len() == s.batch * il && w.len() == s.w_len());
     let mut out = vec![0.0f32; s.batch * ol];
     let cl = chunk_len(s.batch);
-    let gl = sample_group::group_len(rows * hw, cl);
     let gt = if s.batch >= threads() { 1 } else { threads() };
     out.par_chunks_mut(cl * ol)
         .zip(x.par_chunks(cl * il))
         .for_each(|(oc, xc)| {
-            with_scratch(rows * hw * gl, s.c_in * hw * gl, |col, xbuf| {
-                for (og, xg) in oc.chunks_mut(gl * ol).zip(xc.chunks(gl * il)) {
-                    let n = xg.len() / il;
-                    let ld = n * hw;
-                    let xm: &[f32] = if n == 1 {
-                        xg
-                    } else {
-                        sample_group::gather(xg, n, s.c_in, hw, xbuf);
-                        &xbuf[..s.c_in * ld]
-                    };
-                    // col (rows x ld) = W^T (rows x c_in) * x (c_in x ld)
+            with_scratch(rows * hw, 0, |col, _| {
+                for (o, xs) in oc.chunks_mut(ol).zip(xc.chunks(il)) {
+                    // col (rows x hw) = W^T (rows x c_in) * x (c_in x hw)
                     matmul(
                         col,
                         rows,
-                        ld,
+                        hw,
                         s.c_in,
                         MatRef::rows_t(w, rows),
-                        MatRef::rows(xm, ld),
+                        MatRef::rows(xs, hw),
                         false,
                         gt,
                     );
-                    for (j, o) in og.chunks_mut(ol).enumerate() {
-                        col2im_bias_act(&p, &col[j * hw..], ld, o, bias, relu);
-                    }
+                    col2im_bias_act(&p, &*col, o, bias, relu);
                 }
             });
         });
     out
 }
 
-/// Backward of [`forward`] given its output `res` and the output gradient
-/// (grouped like the forward: one GEMM per group for each gradient).
+/// Backward of [`forward`] given its output `res` and the output gradient.
 pub fn backward(
     s: &ConvTSpec,
     x: &[f32],
@@ -143,7 +127,6 @@ pub fn backward(
     let (il, ol, oplane) = (s.in_len(), s.out_len(), s.oh() * s.ow());
     assert!(res.len() == s.batch * ol && grad.len() == s.batch * ol);
     let cl = chunk_len(s.batch);
-    let gl = sample_group::group_len(rows * hw, cl);
     let nchunks = s.batch.div_ceil(cl);
     let gt = if s.batch >= threads() { 1 } else { threads() };
     let mut dx = if need.x {
@@ -170,53 +153,50 @@ pub fn backward(
             } else {
                 Vec::new()
             };
-            // x of a group side by side (for dW), dx of a group (for dx).
-            let mut xbuf = vec![0.0f32; if need.w { s.c_in * hw * gl } else { 0 }];
-            let mut dxbuf = vec![0.0f32; if need.x { s.c_in * hw * gl } else { 0 }];
-            with_scratch(ol, rows * hw * gl, |g, col| {
-                let (c0, c1) = (ci * cl, ((ci + 1) * cl).min(s.batch));
-                for n0 in (c0..c1).step_by(gl) {
-                    let n = gl.min(c1 - n0);
-                    let ld = n * hw;
-                    for j in 0..n {
-                        let r = (n0 + j) * ol..(n0 + j + 1) * ol;
-                        masked_grad(&grad[r.clone()], &res[r], relu, g);
-                        if need.b {
-                            add_bias_grad(&*g, oplane, &mut db);
-                        }
-                        if need.w || need.x {
-                            // dcol (rows x ld), this sample's block = im2col(g)
-                            im2col_ld(&p, &*g, &mut col[j * hw..], ld);
-                        }
+            with_scratch(ol, rows * hw, |g, col| {
+                let n0 = ci * cl;
+                let n1 = (n0 + cl).min(s.batch);
+                for n in n0..n1 {
+                    masked_grad(
+                        &grad[n * ol..(n + 1) * ol],
+                        &res[n * ol..(n + 1) * ol],
+                        relu,
+                        g,
+                    );
+                    if need.b {
+                        add_bias_grad(&*g, oplane, &mut db);
                     }
+                    if !(need.w || need.x) {
+                        continue;
+                    }
+                    // dcol (rows x hw) = im2col(g)
+                    im2col(&p, &*g, col);
                     if need.w {
-                        // dW (c_in x rows) += x (c_in x ld) * dcol^T
-                        sample_group::gather(&x[n0 * il..(n0 + n) * il], n, s.c_in, hw, &mut xbuf);
+                        // dW (c_in x rows) += x (c_in x hw) * dcol^T
                         matmul(
                             &mut dw,
                             s.c_in,
                             rows,
-                            ld,
-                            MatRef::rows(&xbuf[..s.c_in * ld], ld),
-                            MatRef::rows_t(&col[..rows * ld], ld),
+                            hw,
+                            MatRef::rows(&x[n * il..(n + 1) * il], hw),
+                            MatRef::rows_t(&*col, hw),
                             true,
                             gt,
                         );
                     }
                     if let Some(dxc) = dxc.as_deref_mut() {
-                        // dx (c_in x ld) = W (c_in x rows) * dcol
+                        // dx (c_in x hw) = W (c_in x rows) * dcol
+                        let off = (n - n0) * il;
                         matmul(
-                            &mut dxbuf,
+                            &mut dxc[off..off + il],
                             s.c_in,
-                            ld,
+                            hw,
                             rows,
                             MatRef::rows(w, rows),
-                            MatRef::rows(&col[..rows * ld], ld),
+                            MatRef::rows(&*col, hw),
                             false,
                             gt,
                         );
-                        let off = (n0 - c0) * il;
-                        sample_group::scatter(&dxbuf, n, s.c_in, hw, &mut dxc[off..off + n * il]);
                     }
                 }
             });

@@ -66,16 +66,9 @@ impl Patch {
 
 /// Fills `col` (`col_rows x col_cols`) from `img` (`c x h x w`).
 pub fn im2col(p: &Patch, img: &[f32], col: &mut [f32]) {
-    im2col_ld(p, img, col, p.col_cols());
-}
-
-/// [`im2col`] into a `col` whose rows are `ld >= col_cols` apart (a block of
-/// a wider matrix).
-pub fn im2col_ld(p: &Patch, img: &[f32], col: &mut [f32], ld: usize) {
     let (oh, ow, s) = (p.oh(), p.ow(), p.stride);
     let ncol = oh * ow;
-    assert!(ld >= ncol && img.len() >= p.c * p.h * p.w);
-    assert!(col.len() >= (p.col_rows() - 1) * ld + ncol);
+    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * ncol);
     for c in 0..p.c {
         let plane = &img[c * p.h * p.w..(c + 1) * p.h * p.w];
         for ki in 0..p.k {
@@ -83,7 +76,7 @@ pub fn im2col_ld(p: &Patch, img: &[f32], col: &mut [f32], ld: usize) {
             for kj in 0..p.k {
                 let (jlo, jhi) = p.valid(kj, p.w, ow);
                 let row = (c * p.k + ki) * p.k + kj;
-                let dst = &mut col[row * ld..row * ld + ncol];
+                let dst = &mut col[row * ncol..(row + 1) * ncol];
                 for i in 0..oh {
                     let d = &mut dst[i * ow..(i + 1) * ow];
                     if i < ilo || i >= ihi || jlo >= jhi {
@@ -109,15 +102,9 @@ pub fn im2col_ld(p: &Patch, img: &[f32], col: &mut [f32], ld: usize) {
 
 /// Adds the adjoint of [`im2col`] of `col` into `img` (`img += col2im(col)`).
 pub fn col2im_add(p: &Patch, col: &[f32], img: &mut [f32]) {
-    col2im_add_ld(p, col, p.col_cols(), img);
-}
-
-/// [`col2im_add`] from a `col` whose rows are `ld >= col_cols` apart.
-pub fn col2im_add_ld(p: &Patch, col: &[f32], ld: usize, img: &mut [f32]) {
     let (oh, ow, s) = (p.oh(), p.ow(), p.stride);
     let ncol = oh * ow;
-    assert!(ld >= ncol && img.len() >= p.c * p.h * p.w);
-    assert!(col.len() >= (p.col_rows() - 1) * ld + ncol);
+    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * ncol);
     for c in 0..p.c {
         let plane = &mut img[c * p.h * p.w..(c + 1) * p.h * p.w];
         for ki in 0..p.k {
@@ -128,7 +115,7 @@ pub fn col2im_add_ld(p: &Patch, col: &[f32], ld: usize, img: &mut [f32]) {
                     continue;
                 }
                 let row = (c * p.k + ki) * p.k + kj;
-                let srcrow = &col[row * ld..row * ld + ncol];
+                let srcrow = &col[row * ncol..(row + 1) * ncol];
                 for i in ilo..ihi {
                     let d = &mut plane[(i * s + ki - p.pad) * p.w..];
                     let src = &srcrow[i * ow + jlo..i * ow + jhi];
@@ -154,20 +141,10 @@ pub fn col2im_add_ld(p: &Patch, col: &[f32], ld: usize, img: &mut [f32]) {
 /// vectorisable run of `col`; the phases are then interleaved with the bias
 /// and ReLU applied. Each output element sums its terms in the same order
 /// as [`col2im_add`] followed by the bias, so the results are identical.
-///
-/// The rows of `col` are `ld >= col_cols` apart.
-pub fn col2im_bias_act(
-    p: &Patch,
-    col: &[f32],
-    ld: usize,
-    img: &mut [f32],
-    bias: Option<&[f32]>,
-    relu: bool,
-) {
+pub fn col2im_bias_act(p: &Patch, col: &[f32], img: &mut [f32], bias: Option<&[f32]>, relu: bool) {
     let (oh, ow, s) = (p.oh(), p.ow(), p.stride);
     let ncol = oh * ow;
-    assert!(ld >= ncol && img.len() >= p.c * p.h * p.w);
-    assert!(col.len() >= (p.col_rows() - 1) * ld + ncol);
+    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * ncol);
     // Phase r holds the row's columns x = n * s + r, n < plen(r).
     let plen = |r: usize| if r < p.w { (p.w - r).div_ceil(s) } else { 0 };
     let stride_len = p.w.div_ceil(s);
@@ -196,7 +173,7 @@ pub fn col2im_bias_act(
                         continue;
                     }
                     let row = (c * p.k + ki) * p.k + kj;
-                    let src = &col[row * ld + i * ow..row * ld + (i + 1) * ow];
+                    let src = &col[row * ncol + i * ow..row * ncol + (i + 1) * ow];
                     let src = &src[j0 as usize..j1 as usize];
                     let d0 = r * stride_len + (j0 + q) as usize;
                     for (d, v) in phases[d0..d0 + src.len()].iter_mut().zip(src) {
@@ -208,17 +185,6 @@ pub fn col2im_bias_act(
             if s == 1 {
                 for (d, v) in dst.iter_mut().zip(&phases) {
                     *d = if relu { (v + b).max(0.0) } else { v + b };
-                }
-            } else if s == 2 {
-                let (even, odd) = phases.split_at(stride_len);
-                let mut pairs = dst.chunks_exact_mut(2);
-                for ((d, e), o) in (&mut pairs).zip(even).zip(odd) {
-                    d[0] = if relu { (e + b).max(0.0) } else { e + b };
-                    d[1] = if relu { (o + b).max(0.0) } else { o + b };
-                }
-                if let Some(d) = pairs.into_remainder().first_mut() {
-                    let v = even[p.w / 2] + b;
-                    *d = if relu { v.max(0.0) } else { v };
                 }
             } else {
                 for (x, d) in dst.iter_mut().enumerate() {
@@ -283,30 +249,8 @@ mod tests {
                 col2im_add(&p, &col, &mut want);
                 super::super::bias_relu::bias_act(&mut want, Some(&bias), h * w, relu);
                 let mut got = vec![f32::NAN; 3 * h * w];
-                col2im_bias_act(&p, &col, p.col_cols(), &mut got, Some(&bias), relu);
+                col2im_bias_act(&p, &col, &mut got, Some(&bias), relu);
                 assert_eq!(got, want, "{p:?} relu {relu}");
-                // The same block inside a wider matrix (row stride ld).
-                let (nc, ld) = (p.col_cols(), p.col_cols() + 5);
-                let mut wide = vec![f32::NAN; p.col_rows() * ld];
-                for (r, row) in col.chunks_exact(nc).enumerate() {
-                    wide[r * ld + 2..r * ld + 2 + nc].copy_from_slice(row);
-                }
-                let mut got = vec![f32::NAN; 3 * h * w];
-                col2im_bias_act(&p, &wide[2..], ld, &mut got, Some(&bias), relu);
-                assert_eq!(got, want, "{p:?} relu {relu} ld");
-                let mut add = vec![0.0f32; 3 * h * w];
-                col2im_add_ld(&p, &wide[2..], ld, &mut add);
-                let mut add1 = vec![0.0f32; 3 * h * w];
-                col2im_add(&p, &col, &mut add1);
-                assert_eq!(add, add1, "{p:?} col2im_add_ld");
-                let img: Vec<f32> = (0..3 * h * w).map(|i| (i as f32 * 0.21).cos()).collect();
-                let mut c1 = vec![0.0f32; col.len()];
-                im2col(&p, &img, &mut c1);
-                let mut cw = wide.clone();
-                im2col_ld(&p, &img, &mut cw[2..], ld);
-                for (r, row) in c1.chunks_exact(nc).enumerate() {
-                    assert_eq!(&cw[r * ld + 2..r * ld + 2 + nc], row, "{p:?} im2col_ld");
-                }
             }
         }
     }

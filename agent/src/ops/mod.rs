@@ -23,7 +23,6 @@ pub mod layer_op;
 pub mod linear;
 pub mod maxpool;
 pub mod mse;
-pub mod sample_group;
 
 use candle_core::{CpuStorage, Layout, Storage, Tensor};
 

@@ -17,7 +17,6 @@ use aifnav::agent::checkpoint::{self, ModelKind, TrainingSummary, WorldInfo, new
 use aifnav::agent::classifier::Classifier;
 use aifnav::agent::decoder::Decoder;
 use aifnav::agent::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
-use aifnav::agent::profile::Profile;
 use aifnav::agent::safetensors_io::{Entry, read_file, write_file};
 use aifnav::agent::{
     Agent, AgentConfig, AgentError, AgentModels, GenerativeModel, Goal, InferenceMode,
@@ -149,17 +148,7 @@ struct Fixture {
 }
 
 fn summary() -> TrainingSummary {
-    TrainingSummary {
-        profile: Profile::Tiny,
-        seed: 0,
-        epochs: 0,
-        train_samples: 0,
-        val_samples: 0,
-        final_train_loss: 0.0,
-        final_val_loss: 0.0,
-        val_accuracy: None,
-        seconds: 0.0,
-    }
+    TrainingSummary::untrained(0)
 }
 
 fn world_info(name: &str, class: usize) -> WorldInfo {

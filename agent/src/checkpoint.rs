@@ -69,6 +69,24 @@ pub struct TrainingSummary {
     pub seconds: f64,
 }
 
+impl TrainingSummary {
+    /// The summary of freshly initialised, untrained weights (tests,
+    /// benchmarks and bindings that build a bank without training).
+    pub fn untrained(seed: u64) -> Self {
+        Self {
+            profile: Profile::Tiny,
+            seed,
+            epochs: 0,
+            train_samples: 0,
+            val_samples: 0,
+            final_train_loss: 0.0,
+            final_val_loss: 0.0,
+            val_accuracy: None,
+            seconds: 0.0,
+        }
+    }
+}
+
 /// The JSON metadata of a checkpoint.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -246,7 +246,6 @@ impl ModelBank {
 mod tests {
     use super::*;
     use crate::checkpoint::{ModelKind, TrainingSummary, WorldInfo, new_meta};
-    use crate::profile::Profile;
     use candle_core::{Device, Tensor};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -264,17 +263,7 @@ mod tests {
     }
 
     fn summary() -> TrainingSummary {
-        TrainingSummary {
-            profile: Profile::Tiny,
-            seed: 0,
-            epochs: 0,
-            train_samples: 0,
-            val_samples: 0,
-            final_train_loss: 0.0,
-            final_val_loss: 0.0,
-            val_accuracy: None,
-            seconds: 0.0,
-        }
+        TrainingSummary::untrained(0)
     }
 
     fn decoder(name: &str, class: usize) -> DecoderEntry {

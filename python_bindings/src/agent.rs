@@ -9,7 +9,6 @@ use aifnav_agent::checkpoint::{ModelKind, TrainingSummary, WorldInfo, new_meta};
 use aifnav_agent::classifier::Classifier;
 use aifnav_agent::decoder::Decoder;
 use aifnav_agent::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
-use aifnav_agent::profile::Profile;
 use aifnav_agent::{Agent, AgentAction, AgentConfig, AgentError, Goal, StepRecord};
 use aifnav_env::{Area, Frame};
 use numpy::prelude::*;
@@ -386,17 +385,7 @@ pub fn write_untrained_bank(
                 fingerprint: "untrained".into(),
             })
             .collect();
-        let summary = TrainingSummary {
-            profile: Profile::Tiny,
-            seed,
-            epochs: 0,
-            train_samples: 0,
-            val_samples: 0,
-            final_train_loss: 0.0,
-            final_val_loss: 0.0,
-            val_accuracy: None,
-            seconds: 0.0,
-        };
+        let summary = TrainingSummary::untrained(seed);
         let mut bank = ModelBank::new();
         for info in &infos {
             let decoder = Decoder::new(&mut rng)?;

@@ -161,7 +161,8 @@ pub fn run(a: EnvBenchArgs) -> anyhow::Result<()> {
     };
     let (default, default_cpu) = time_quality(&scenes, &poses, RenderQuality::Default, a.frames);
     if a.default_only {
-        println!("default: {default:.0} frames/s, {default_cpu:.0?} frames per thread CPU-second");
+        let cpu = default_cpu.map_or_else(|| "-".to_owned(), |c| format!("{c:.0}"));
+        println!("default: {default:.0} frames/s, {cpu} frames per thread CPU-second");
         println!("frames_per_second: {default:.0}");
         return Ok(());
     }

@@ -7,6 +7,10 @@ cd "$(dirname "$0")/.."
 # shellcheck source=python_env.sh
 source scripts/python_env.sh
 
+# rustfmt and clippy are rustup components a minimal toolchain lacks.
+cargo fmt --version >/dev/null 2>&1 || rustup component add rustfmt
+cargo clippy --version >/dev/null 2>&1 || rustup component add clippy
+
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy"

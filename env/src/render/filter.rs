@@ -270,29 +270,28 @@ fn filter_plane(p: &mut [f32], tmp: &mut [f32], w: usize, h: usize, f: &Pipeline
     for c in 0..3 {
         for y in 0..h {
             for x in 0..w {
-                let (mut s, mut wsum) = ((1.0 - 2.0 * f.ax) * p[at(x, y, c)], 1.0 - 2.0 * f.ax);
-                for nx in [x.wrapping_sub(1), x + 1] {
-                    if nx < w {
-                        s += f.ax * p[at(nx, y, c)];
-                        wsum += f.ax;
-                    }
-                }
-                tmp[at(x, y, c)] = s / wsum;
+                tmp[at(x, y, c)] = tap3(f.ax, w, x, |nx| p[at(nx, y, c)]);
             }
         }
         for y in 0..h {
             for x in 0..w {
-                let (mut s, mut wsum) = ((1.0 - 2.0 * f.ay) * tmp[at(x, y, c)], 1.0 - 2.0 * f.ay);
-                for ny in [y.wrapping_sub(1), y + 1] {
-                    if ny < h {
-                        s += f.ay * tmp[at(x, ny, c)];
-                        wsum += f.ay;
-                    }
-                }
-                p[at(x, y, c)] = s / wsum;
+                p[at(x, y, c)] = tap3(f.ay, h, y, |ny| tmp[at(x, ny, c)]);
             }
         }
     }
+}
+
+/// One 3-tap `[a, 1 - 2a, a]` sample at `i` of a line of `n` values read by
+/// `value`, renormalised where a neighbour falls off the edge.
+fn tap3(a: f32, n: usize, i: usize, value: impl Fn(usize) -> f32) -> f32 {
+    let (mut s, mut wsum) = ((1.0 - 2.0 * a) * value(i), 1.0 - 2.0 * a);
+    for j in [i.wrapping_sub(1), i + 1] {
+        if j < n {
+            s += a * value(j);
+            wsum += a;
+        }
+    }
+    s / wsum
 }
 
 #[cfg(test)]

@@ -433,3 +433,47 @@ fn frames_equal_the_previous_renderer() {
     }
     assert_eq!(h, PREVIOUS_RENDERER_HASH, "{h:#x}");
 }
+
+/// FNV-1a (64 bit) of the `Default` then `Fast` frame of each of 3,000
+/// seeded random poses (1,000 per world, any heading, valid poses only), as
+/// rendered at commit 2e841f8, before the streamed filter, the occlusion
+/// skip and the vertical-edge accumulation.
+const SEEDED_POSES_HASH: u64 = 0x63de_06dd_14fa_faff;
+
+/// The optimised renderer is bit-identical to commit 2e841f8's on many
+/// poses (near walls, far, grazing views), not just the hand-picked ones.
+#[test]
+fn frames_equal_the_previous_renderer_at_seeded_poses() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2026);
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut frames = 0;
+    for world in ["squares", "circles", "two_walls"] {
+        let sc = scene(world);
+        let area = *sc.area();
+        let mut renderers =
+            [RenderQuality::Default, RenderQuality::Fast].map(|q| Renderer::new(&sc, q));
+        let mut f = renderers[0].new_frame();
+        let mut n = 0;
+        while n < 1000 {
+            let p = Pose::new(
+                rng.random_range(area.x[0]..=area.x[1]),
+                rng.random_range(area.y[0]..=area.y[1]),
+                rng.random_range(-PI..PI),
+            );
+            if sc.check_pose(p).is_err() {
+                continue;
+            }
+            n += 1;
+            for r in &mut renderers {
+                r.render(&sc, &p, &mut f);
+                for &b in f.as_bytes() {
+                    h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+                }
+                frames += 1;
+            }
+        }
+    }
+    assert_eq!(frames, 6000);
+    assert_eq!(h, SEEDED_POSES_HASH, "{h:#x}");
+}

@@ -12,6 +12,7 @@ Usage::
     python python_bindings/soak.py env   [--steps 1000000] [--env-id aifnav/SquaresNav-v0] [--csv runs/soak/env_py.csv]
     python python_bindings/soak.py env   --vector 4   # gymnasium.make_vec(..., "vector_entry_point")
     python python_bindings/soak.py agent [--steps 100000] [--models runs/quick/models]
+    python python_bindings/soak.py agent --mode global --hypotheses 32   # issue 7 multi-hypothesis mode
 """
 
 from __future__ import annotations
@@ -165,7 +166,10 @@ def soak_vector(args: argparse.Namespace) -> None:
 
 
 def soak_agent(args: argparse.Namespace) -> None:
-    agent = aifnav.Agent.load(args.models)
+    config: dict[str, Any] = {}
+    if args.mode == "global":
+        config = {"mode": "global", "global": {"hypotheses": args.hypotheses}}
+    agent = aifnav.Agent.load(args.models, **config)
     env = gym.make(args.env_id, action_mode="pose")
     digest = hashlib.blake2b(digest_size=16) if args.digest else None
     nonfinite = episodes = 0
@@ -188,6 +192,11 @@ def soak_agent(args: argparse.Namespace) -> None:
         obs, reward, terminated, truncated, info = env.step(action)
         if digest is not None:
             feed(digest, np.asarray(rec["belief_m"], np.float64), np.asarray([rec["mse"], rec["free_energy"]["total"]], np.float64), action, info["pose"], np.float64(reward), obs["image"])
+            # global mode: every hypothesis and the Laplace covariance too
+            for h in rec["hypotheses"]:
+                feed(digest, np.asarray(h["belief_m"], np.float64))
+            if rec["covariance_m"] is not None:
+                feed(digest, np.asarray(rec["covariance_m"], np.float64))
         if terminated or truncated:
             episodes += 1
             obs = start(None)
@@ -205,6 +214,8 @@ def main() -> None:
     p.add_argument("--env-id", default="aifnav/SquaresNav-v0")
     p.add_argument("--vector", type=int, default=0, help="env: N >= 1 steps gymnasium.make_vec with N sub-envs")
     p.add_argument("--models", default="runs/quick/models", help="agent: model bank directory")
+    p.add_argument("--mode", choices=["thesis", "global"], default="thesis", help="agent: inference mode")
+    p.add_argument("--hypotheses", type=int, default=32, help="agent, global mode: hypotheses K")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--csv", default=None, help="also write the samples to this CSV")
     p.add_argument("--digest", action="store_true", help="print a hash of every observation, pose, reward, belief")

@@ -156,5 +156,21 @@ fn training_difference_is_bounded_and_agent_beliefs_are_bit_identical() {
         "--interval",
         "30",
     ]);
+    // Global mode (issue 7): K hypotheses as one batch through the decoder,
+    // Levenberg-Marquardt steps, resampling and the Laplace covariance.
+    assert_deterministic(&[
+        "soak",
+        "agent",
+        "--models",
+        models,
+        "--mode",
+        "global",
+        "--hypotheses",
+        "8",
+        "--steps",
+        "30",
+        "--interval",
+        "30",
+    ]);
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -354,6 +354,14 @@ fn soak_agent(a: &AgentSoakArgs) -> Result<()> {
             d.f64s(&rec.action.map_or([f64::NAN; 2], |x| x.target_m([p.x, p.y])));
             d.f64s(&[p.x, p.y, p.yaw, t.reward]);
             d.u64(rec.context.active as u64);
+            // Global mode: every hypothesis and the Laplace covariance too.
+            for h in &rec.hypotheses {
+                d.f64s(&h.belief_m);
+                d.f64s(&[h.free_energy.energy(), h.mse]);
+            }
+            if let Some(c) = rec.covariance_m {
+                d.f64s(&[c[0][0], c[0][1], c[1][0], c[1][1]]);
+            }
             d.bytes(env.frame().as_bytes());
         }
         if t.terminated || t.truncated {

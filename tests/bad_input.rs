@@ -1604,6 +1604,20 @@ fn cases() -> Vec<Case> {
             |_| cli(&["localize", "--models", "/nonexistent", "--truth", "0,0"])
         ),
         case!(
+            "cli_world_without_decoder",
+            Cli,
+            "`localize --world` a world of context class 2 on a bank with classes 0-1",
+            "exit 1",
+            "is context class 2, but the model bank in",
+            |fx| {
+                let p = fx.file("class2.toml");
+                let squares = include_str!("../env/worlds/squares.toml");
+                let text = squares.replace("class_index = 0", "class_index = 2");
+                std::fs::write(&p, text).unwrap();
+                localize(fx, &["--world", p.to_str().unwrap()])
+            }
+        ),
+        case!(
             "cli_config_unknown_key",
             Cli,
             "`--config` file with `colour = 1`",

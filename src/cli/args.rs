@@ -187,6 +187,37 @@ pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_agent::model_
     })
 }
 
+/// Starts the agent in the context of `world` (its class index), as the
+/// thesis does; refuses a world the bank in `dir` has no decoder for, naming
+/// what the bank has and how to train the missing one.
+pub fn set_world_context(
+    config: &mut aifnav_agent::AgentConfig,
+    world: &World,
+    bank: &aifnav_agent::model_bank::ModelBank,
+    dir: &std::path::Path,
+) -> anyhow::Result<()> {
+    let Some(class) = world.class_index() else {
+        return Ok(());
+    };
+    let decoders = bank.decoders()?;
+    if class >= decoders.len() {
+        let have: Vec<String> = decoders
+            .iter()
+            .enumerate()
+            .map(|(i, d)| format!("`{}` (class {i})", d.meta.worlds[0].name))
+            .collect();
+        anyhow::bail!(
+            "world `{}` is context class {class}, but the model bank in {} has decoders only for {}; train one with `aifnav train --world {} --out DIR`",
+            world.name(),
+            dir.display(),
+            have.join(", "),
+            world.name()
+        );
+    }
+    config.initial_context = class;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,7 +8,8 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use super::args::{
-    AgentArgs, RunArgs, load_models, load_world, parse_xy_yaw, pose_in, with_models_calibration,
+    AgentArgs, RunArgs, load_models, load_world, parse_xy_yaw, pose_in, set_world_context,
+    with_models_calibration,
 };
 
 /// Localize from one camera frame by perceptual inference (eqs. 3-4), or
@@ -33,9 +34,7 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
     let world = load_world(&a.run.world)?;
     let bank = load_models(&a.run.models)?;
     let mut config = a.agent.resolve()?;
-    if let Some(c) = world.class_index() {
-        config.initial_context = c;
-    }
+    set_world_context(&mut config, &world, &bank, &a.run.models)?;
     let config = with_models_calibration(config, &a.run.models, &bank);
     let mut agent = Agent::new(bank.agent_models()?, config)?;
     let mut scene = Scene::new(&world);

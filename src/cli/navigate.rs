@@ -7,7 +7,9 @@ use aifnav_env::{Pose, RenderQuality, Renderer, Scene};
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::args::{AgentArgs, RunArgs, load_models, load_world, parse_xy_yaw, pose_in};
+use super::args::{
+    AgentArgs, RunArgs, load_models, load_world, parse_xy_yaw, pose_in, set_world_context,
+};
 use super::localize::prediction_frame;
 
 /// Navigate to the pose whose camera frame is the goal (eqs. 5-7).
@@ -30,9 +32,7 @@ pub fn run(a: NavigateArgs) -> Result<()> {
     let world = load_world(&a.run.world)?;
     let bank = load_models(&a.run.models)?;
     let mut config = a.agent.resolve()?;
-    if let Some(c) = world.class_index() {
-        config.initial_context = c;
-    }
+    set_world_context(&mut config, &world, &bank, &a.run.models)?;
     let mut agent = Agent::new(bank.agent_models()?, config)?;
     let mut scene = Scene::new(&world);
     let start = pose_in(&world, a.start);

@@ -16,7 +16,7 @@ use clap::{Args, Subcommand};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::args::{AgentArgs, load_models, load_world};
+use super::args::{AgentArgs, load_models, load_world, set_world_context};
 use super::bench_env::cpu_model;
 use super::run_digest::RunDigest;
 
@@ -328,9 +328,7 @@ fn soak_agent(a: &AgentSoakArgs) -> Result<()> {
     let world = load_world(&opts.world)?;
     let bank = load_models(&a.models)?;
     let mut config = a.agent.resolve()?;
-    if let Some(c) = world.class_index() {
-        config.initial_context = c;
-    }
+    set_world_context(&mut config, &world, &bank, &a.models)?;
     let mut agent = Agent::new(bank.agent_models()?, config)?;
     let mut env = EnvBuilder::new(world).task(Task::Navigation).build()?;
     let mut digest = opts.digest.then(RunDigest::default);

@@ -33,6 +33,11 @@ pub struct ModelsArgs {
     /// Timed repetitions of the batch-200 training steps (median reported).
     #[arg(long, default_value_t = 5)]
     train_iters: usize,
+    /// Time only the rows whose name contains this text (e.g. "batch 1",
+    /// "Jacobian", "Adam"), for profiling one kernel; the summary lines
+    /// then print only the figures that were timed.
+    #[arg(long)]
+    only: Option<String>,
 }
 
 /// Nanoseconds this thread has spent on a CPU (Linux schedstat), if known.
@@ -90,6 +95,12 @@ pub fn run(a: ModelsArgs) -> anyhow::Result<()> {
     pool.install(|| bench(&a))
 }
 
+const FWD1: &str = "decoder forward, batch 1";
+const VJP1: &str = "decoder VJP J^T e, batch 1";
+const JAC1: &str = "decoder Jacobian (forward mode), batch 1";
+const TRAIN: &str = "decoder Adam training step, batch 200";
+const CTRAIN: &str = "classifier SGD training step, batch 200";
+
 fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let decoder = Decoder::new(&mut rng)?;
@@ -98,31 +109,70 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
     let mu64 = uniform(&mut rng, &[64, 2])?;
     let e64 = uniform(&mut rng, &[64, 3, 80, 80])?;
 
-    let fwd1 = time_ms(a.iters, || Ok(decoder.predict(&mu1).map(drop)?))?;
-    let vjp1 = time_ms(a.iters, || Ok(decoder.vjp(&mu1, &e1).map(drop)?))?;
-    let jac1 = time_ms(a.iters, || Ok(decoder.jacobian(&mu1).map(drop)?))?;
-    let it64 = a.iters.div_ceil(10);
-    let per = |t: Timing| Timing {
-        wall: t.wall / 64.0,
-        cpu: t.cpu.map(|c| c / 64.0),
-    };
-    let fwd64 = per(time_ms(it64, || Ok(decoder.predict(&mu64).map(drop)?))?);
-    let vjp64 = per(time_ms(it64, || Ok(decoder.vjp(&mu64, &e64).map(drop)?))?);
-
     let mu200 = uniform(&mut rng, &[200, 2])?;
     let img200 = uniform(&mut rng, &[200, 3, 80, 80])?;
-    let mut adam = Adam::new(decoder.params().vars(), 1e-3);
-    let mut drop_rng = ChaCha8Rng::seed_from_u64(1);
-    let train = time_ms(a.train_iters, || {
-        decoder_step(&decoder, &mut adam, &mu200, &img200, &mut drop_rng)?;
-        Ok(())
-    })?;
-
     let classifier = Classifier::new(2, &mut rng)?;
     let labels: Vec<u32> = (0..200).map(|i| (i % 2) as u32).collect();
     let labels = Tensor::from_vec(labels, 200, &Device::Cpu)?;
+    let mut adam = Adam::new(decoder.params().vars(), 1e-3);
+    let mut drop_rng = ChaCha8Rng::seed_from_u64(1);
     let mut sgd = Sgd::new(classifier.params().vars(), 1e-3, 0.9);
-    let ctrain = time_ms(a.train_iters, || {
+
+    let it64 = a.iters.div_ceil(10);
+    let wanted = |name: &str| a.only.as_deref().is_none_or(|o| name.contains(o));
+    // (name, target, timing per call or per hypothesis), in print order.
+    let mut rows: Vec<(&str, Option<f64>, Timing)> = Vec::new();
+    let mut row = |name: &'static str,
+                   target: Option<f64>,
+                   per: f64,
+                   iters: usize,
+                   f: &mut dyn FnMut() -> anyhow::Result<()>|
+     -> anyhow::Result<()> {
+        if wanted(name) {
+            let t = time_ms(iters, f)?;
+            let t = Timing {
+                wall: t.wall / per,
+                cpu: t.cpu.map(|c| c / per),
+            };
+            rows.push((name, target, t));
+        }
+        Ok(())
+    };
+    row(FWD1, Some(1.0), 1.0, a.iters, &mut || {
+        Ok(decoder.predict(&mu1).map(drop)?)
+    })?;
+    row(VJP1, Some(4.0), 1.0, a.iters, &mut || {
+        Ok(decoder.vjp(&mu1, &e1).map(drop)?)
+    })?;
+    row(JAC1, Some(4.0), 1.0, a.iters, &mut || {
+        Ok(decoder.jacobian(&mu1).map(drop)?)
+    })?;
+    row(
+        "decoder forward, batch 64, per hypothesis",
+        None,
+        64.0,
+        it64,
+        &mut || Ok(decoder.predict(&mu64).map(drop)?),
+    )?;
+    row(
+        "decoder VJP, batch 64, per hypothesis",
+        None,
+        64.0,
+        it64,
+        &mut || Ok(decoder.vjp(&mu64, &e64).map(drop)?),
+    )?;
+    row(
+        "decoder Jacobian, batch 64, per hypothesis",
+        None,
+        64.0,
+        it64,
+        &mut || Ok(decoder.jacobian(&mu64).map(drop)?),
+    )?;
+    row(TRAIN, Some(486.0), 1.0, a.train_iters, &mut || {
+        decoder_step(&decoder, &mut adam, &mu200, &img200, &mut drop_rng)?;
+        Ok(())
+    })?;
+    row(CTRAIN, Some(336.0), 1.0, a.train_iters, &mut || {
         classifier_step(&classifier, &mut sgd, &img200, &labels)?;
         Ok(())
     })?;
@@ -136,20 +186,7 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
         "{:<44} {:>10} {:>10} {:>10}",
         "measurement", "wall ms", "cpu ms", "target"
     );
-    let rows = [
-        ("decoder forward, batch 1", fwd1, Some(1.0)),
-        ("decoder VJP J^T e, batch 1", vjp1, Some(4.0)),
-        ("decoder Jacobian (forward mode), batch 1", jac1, Some(4.0)),
-        ("decoder forward, batch 64, per hypothesis", fwd64, None),
-        ("decoder VJP, batch 64, per hypothesis", vjp64, None),
-        ("decoder Adam training step, batch 200", train, Some(486.0)),
-        (
-            "classifier SGD training step, batch 200",
-            ctrain,
-            Some(336.0),
-        ),
-    ];
-    for (name, t, target) in rows {
+    for (name, target, t) in &rows {
         let target = target.map_or("-".to_string(), |t| format!("{t:.1}"));
         let cpu = match t.cpu {
             Some(c) if a.threads == 1 => format!("{c:.3}"),
@@ -157,9 +194,16 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
         };
         println!("{name:<44} {:>10.3} {cpu:>10} {target:>10}", t.wall);
     }
-    println!("forward_b1_ms: {:.3}", fwd1.wall);
-    println!("vjp_b1_ms: {:.3}", vjp1.wall);
-    println!("train_step_b200_ms: {:.1}", train.wall);
-    println!("classifier_train_step_b200_ms: {:.1}", ctrain.wall);
+    let figure = |name: &str| rows.iter().find(|r| r.0 == name).map(|r| r.2.wall);
+    for (label, name, digits) in [
+        ("forward_b1_ms", FWD1, 3),
+        ("vjp_b1_ms", VJP1, 3),
+        ("train_step_b200_ms", TRAIN, 1),
+        ("classifier_train_step_b200_ms", CTRAIN, 1),
+    ] {
+        if let Some(v) = figure(name) {
+            println!("{label}: {v:.digits$}");
+        }
+    }
     Ok(())
 }

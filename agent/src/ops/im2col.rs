@@ -141,7 +141,26 @@ pub fn col2im_add(p: &Patch, col: &[f32], img: &mut [f32]) {
 /// vectorisable run of `col`; the phases are then interleaved with the bias
 /// and ReLU applied. Each output element sums its terms in the same order
 /// as [`col2im_add`] followed by the bias, so the results are identical.
+/// Runs compiled for AVX2 when the CPU has it (same results: Rust never
+/// fuses or reorders float operations on its own).
 pub fn col2im_bias_act(p: &Patch, col: &[f32], img: &mut [f32], bias: Option<&[f32]>, relu: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if super::has_avx2_fma() {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { col2im_bias_act_avx2(p, col, img, bias, relu) };
+        return;
+    }
+    col2im_bias_act_impl(p, col, img, bias, relu);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn col2im_bias_act_avx2(p: &Patch, col: &[f32], img: &mut [f32], bias: Option<&[f32]>, relu: bool) {
+    col2im_bias_act_impl(p, col, img, bias, relu);
+}
+
+#[inline(always)]
+fn col2im_bias_act_impl(p: &Patch, col: &[f32], img: &mut [f32], bias: Option<&[f32]>, relu: bool) {
     let (oh, ow, s) = (p.oh(), p.ow(), p.stride);
     let ncol = oh * ow;
     assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * ncol);
@@ -150,41 +169,68 @@ pub fn col2im_bias_act(p: &Patch, col: &[f32], img: &mut [f32], bias: Option<&[f
     let stride_len = p.w.div_ceil(s);
     let mut phases = vec![0.0f32; s * stride_len];
     let pad = p.pad as isize;
+    // Kernel column kj adds col[.., j0..j1] to the phase run starting at d0:
+    // (kj, j0, j1, d0) for every kj with a non-empty run.
+    let kj_runs: Vec<(usize, usize, usize, usize)> = (0..p.k)
+        .filter_map(|kj| {
+            let off = kj as isize - pad;
+            let (q, r) = (
+                off.div_euclid(s as isize),
+                off.rem_euclid(s as isize) as usize,
+            );
+            let len = plen(r) as isize;
+            let j0 = (-q).max(0);
+            let j1 = (ow as isize).min(len - q);
+            (j0 < j1).then(|| {
+                let d0 = r * stride_len + (j0 + q) as usize;
+                (kj, j0 as usize, j1 as usize, d0)
+            })
+        })
+        .collect();
+    // Image row y gets kernel row ki from col row i, for the pairs
+    // ki_rows[ki_start[y]..ki_start[y + 1]] (ki ascending).
+    let mut ki_rows: Vec<(usize, usize)> = Vec::with_capacity(p.h * p.k);
+    let mut ki_start = Vec::with_capacity(p.h + 1);
+    for y in 0..p.h {
+        ki_start.push(ki_rows.len());
+        for ki in 0..p.k {
+            let t = (y + p.pad) as isize - ki as isize;
+            if t >= 0 && (t as usize).is_multiple_of(s) && (t as usize) / s < oh {
+                ki_rows.push((ki, t as usize / s));
+            }
+        }
+    }
+    ki_start.push(ki_rows.len());
     for c in 0..p.c {
         let b = bias.map_or(0.0, |b| b[c]);
         for y in 0..p.h {
             phases.fill(0.0);
-            for ki in 0..p.k {
-                let t = (y + p.pad) as isize - ki as isize;
-                if t < 0 || !(t as usize).is_multiple_of(s) || t as usize / s >= oh {
-                    continue;
-                }
-                let i = t as usize / s;
-                for kj in 0..p.k {
-                    let off = kj as isize - pad;
-                    let (q, r) = (
-                        off.div_euclid(s as isize),
-                        off.rem_euclid(s as isize) as usize,
-                    );
-                    let len = plen(r) as isize;
-                    let j0 = (-q).max(0);
-                    let j1 = (ow as isize).min(len - q);
-                    if j0 >= j1 {
-                        continue;
-                    }
+            for &(ki, i) in &ki_rows[ki_start[y]..ki_start[y + 1]] {
+                for &(kj, j0, j1, d0) in &kj_runs {
                     let row = (c * p.k + ki) * p.k + kj;
-                    let src = &col[row * ncol + i * ow..row * ncol + (i + 1) * ow];
-                    let src = &src[j0 as usize..j1 as usize];
-                    let d0 = r * stride_len + (j0 + q) as usize;
+                    let at = row * ncol + i * ow;
+                    let src = &col[at + j0..at + j1];
                     for (d, v) in phases[d0..d0 + src.len()].iter_mut().zip(src) {
                         *d += v;
                     }
                 }
             }
             let dst = &mut img[(c * p.h + y) * p.w..(c * p.h + y + 1) * p.w];
+            let act = |v: f32| if relu { (v + b).max(0.0) } else { v + b };
             if s == 1 {
                 for (d, v) in dst.iter_mut().zip(&phases) {
-                    *d = if relu { (v + b).max(0.0) } else { v + b };
+                    *d = act(*v);
+                }
+            } else if s == 2 {
+                // x = 2n is phase 0 entry n, x = 2n + 1 phase 1 entry n.
+                let (even, odd) = phases.split_at(stride_len);
+                let mut pairs = dst.chunks_exact_mut(2);
+                for ((d, e), o) in (&mut pairs).zip(even).zip(odd) {
+                    d[0] = act(*e);
+                    d[1] = act(*o);
+                }
+                if let [last] = pairs.into_remainder() {
+                    *last = act(even[p.w / 2]);
                 }
             } else {
                 for (x, d) in dst.iter_mut().enumerate() {

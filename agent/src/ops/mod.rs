@@ -62,6 +62,13 @@ pub(crate) fn to_vec(t: &Tensor) -> candle_core::Result<Vec<f32>> {
     with_slice(t, <[f32]>::to_vec)
 }
 
+/// Whether the CPU has AVX2 and FMA, for the kernels compiled for them and
+/// chosen at run time (std caches the answer).
+#[cfg(target_arch = "x86_64")]
+pub(crate) fn has_avx2_fma() -> bool {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+}
+
 /// Number of threads of the current rayon pool (what the kernels may use).
 pub(crate) fn threads() -> usize {
     rayon::current_num_threads().max(1)

@@ -211,8 +211,11 @@ impl Coverage {
     /// Visits the coverage row by row, then clears what it read:
     /// `visit(row, x0, alphas)` gets the covered fraction of pixels
     /// `x0..x0 + alphas.len()` (the row's edge cells by prefix sum, the
-    /// interior between them as the constant running sum).
-    pub fn drain(&mut self, mut visit: impl FnMut(usize, usize, &[f32])) {
+    /// interior between them as the constant running sum). Each span is
+    /// widened with zero coverage to start and end at multiples of `align`
+    /// (or at the row's end), for kernels that work in chunks.
+    pub fn drain(&mut self, align: usize, mut visit: impl FnMut(usize, usize, &[f32])) {
+        let align = align.max(1);
         let (r0, r1) = self.rows;
         self.rows = (usize::MAX, 0);
         if r0 >= r1 {
@@ -262,7 +265,10 @@ impl Coverage {
             }
             let (x0, x1) = (iv[0].lo.min(wi) as usize, next.min(wi) as usize);
             if x1 > x0 {
-                visit(r, x0, &alphas[x0..x1]);
+                let (p0, p1) = (x0 - x0 % align, x1.next_multiple_of(align).min(self.width));
+                alphas[p0..x0].fill(0.0);
+                alphas[x1..p1].fill(0.0);
+                visit(r, p0, &alphas[p0..p1]);
             }
         }
     }
@@ -326,7 +332,7 @@ mod tests {
             c.line(poly[i], poly[(i + 1) % poly.len()]);
         }
         let mut out = vec![0.0; w * h];
-        c.drain(|r, x0, a| {
+        c.drain(1, |r, x0, a| {
             for (k, &a) in a.iter().enumerate() {
                 out[r * w + x0 + k] += a;
             }

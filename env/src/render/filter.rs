@@ -77,9 +77,10 @@ pub struct Backdrop<'a> {
     pub rows: &'a [[f32; 3]],
 }
 
-/// Scratch length [`finish`] needs for a `w x h` image.
+/// Scratch length [`finish`] needs for a `w x h` image (the plain filter of
+/// degenerate sizes needs a whole image; the streamed one a window of rows).
 pub fn scratch_len(w: usize, h: usize) -> usize {
-    3 * w * (h + 1)
+    (3 * w * h).max(13 * w + 2)
 }
 
 /// Composites `backdrop` under a planar float image (R, G, B planes of
@@ -87,11 +88,12 @@ pub fn scratch_len(w: usize, h: usize) -> usize {
 /// `filter` (none: unfiltered) and writes it rounded into HWC bytes. `tmp`
 /// holds at least [`scratch_len`] values; `image` may be overwritten.
 ///
-/// Two fused passes, each a contiguous loop over one plane's rows (LLVM
-/// vectorises them; they are compiled for AVX2 too, see [`super::cpu`]):
-/// backdrop + horizontal filter into `tmp`, then vertical filter + rounding
-/// + interleaving into bytes, row by row. The arithmetic per value is that
-///   of the plain per-pixel filter, in the same order.
+/// One streamed pass over the rows (LLVM vectorises the row loops; they are
+/// compiled for AVX2 too, see [`super::cpu`]): per row, backdrop +
+/// horizontal filter into a three-row window of the scratch, then the
+/// vertical filter of the row before + rounding + interleaving into bytes,
+/// so the intermediate image never leaves the L1 cache. The arithmetic per
+/// value is that of the plain per-pixel filter, in the same order.
 pub fn finish(
     image: &mut [f32],
     tmp: &mut [f32],
@@ -136,12 +138,9 @@ fn finish_plain(
 ) {
     let plane = w * h;
     let n = 3 * plane;
-    let (tmp, rows) = tmp[..scratch_len(w, h)].split_at_mut(n);
+    let tmp = &mut tmp[..scratch_len(w, h)];
     match filter {
-        Some(f) if w >= 2 && h >= 2 => {
-            horizontal(&image[..n], backdrop, &mut tmp[..n], w, h, rows, f.ax);
-            vertical_store(&tmp[..n], &mut out[..n], w, h, rows, f.ay);
-        }
+        Some(f) if w >= 2 && h >= 2 => streamed(&image[..n], backdrop, tmp, w, h, f, &mut out[..n]),
         _ => {
             if let Some(b) = backdrop {
                 for c in 0..3 {
@@ -190,76 +189,91 @@ fn store(image: &[f32], plane: usize, out: &mut [u8]) {
     }
 }
 
-/// `[a, 1-2a, a]` along every row of the three planes of `src` (with the
-/// backdrop composited under it first, in `row`) into `dst`, truncated and
-/// renormalised at the row ends (`w >= 2`).
+/// Backdrop, `[ax, 1-2ax, ax]` along the rows and `[ay, 1-2ay, ay]` along
+/// the columns (both truncated and renormalised at the ends; `w, h >= 2`),
+/// rounded into HWC bytes, one row at a time. `tmp` holds the horizontally
+/// filtered rows `y - 1, y, y + 1` (three planes each) and one padded row.
 #[inline(always)]
-fn horizontal(
-    src: &[f32],
+fn streamed(
+    image: &[f32],
     backdrop: Option<Backdrop<'_>>,
-    dst: &mut [f32],
+    tmp: &mut [f32],
     w: usize,
     h: usize,
-    row: &mut [f32],
-    a: f32,
+    f: &PipelineFilter,
+    out: &mut [u8],
 ) {
-    let m = 1.0 - 2.0 * a;
-    let edge = 1.0 / (a + m);
-    let row = &mut row[..w];
-    for (i, (s, d)) in src.chunks_exact(w).zip(dst.chunks_exact_mut(w)).enumerate() {
-        let s = match backdrop {
-            Some(b) => {
-                let (c, y) = (i / h, i % h);
-                row.copy_from_slice(s);
-                under(row, &b.alpha[y * w..(y + 1) * w], b.rows[y][c]);
-                &*row
+    let plane = w * h;
+    let (window, rest) = tmp.split_at_mut(9 * w);
+    let (padded, rows) = rest.split_at_mut(w + 2);
+    let rows = &mut rows[..3 * w];
+    // Window slot of row y: 3 w values (R, G, B) at (y % 3) * 3 w.
+    let slot = |y: usize| (y % 3) * 3 * w;
+    for y in 0..=h {
+        if y < h {
+            let s = slot(y);
+            for c in 0..3 {
+                let src = &image[c * plane + y * w..c * plane + (y + 1) * w];
+                let row = &mut padded[1..=w];
+                row.copy_from_slice(src);
+                if let Some(b) = backdrop {
+                    under(row, &b.alpha[y * w..(y + 1) * w], b.rows[y][c]);
+                }
+                horizontal_row(padded, &mut window[s + c * w..s + (c + 1) * w], f.ax);
             }
-            None => s,
-        };
-        d[0] = (m * s[0] + a * s[1]) * edge;
-        d[w - 1] = (m * s[w - 1] + a * s[w - 2]) * edge;
-        for (((o, &v), &u), &t) in d[1..w - 1]
-            .iter_mut()
-            .zip(&s[1..w - 1])
-            .zip(&s[..w - 2])
-            .zip(&s[2..])
-        {
-            *o = m * v + a * (u + t);
         }
+        if y == 0 {
+            continue;
+        }
+        // Vertical filter of row y - 1 from rows y - 2, y - 1 and y.
+        let r = y - 1;
+        let cur = slot(r);
+        for (c, o) in rows.chunks_exact_mut(w).enumerate() {
+            let at = |s: usize| &window[s + c * w..s + (c + 1) * w];
+            if r == 0 || r == h - 1 {
+                let nb = if r == 0 { slot(1) } else { slot(r - 1) };
+                edge_tap(at(cur), at(nb), o, f.ay);
+            } else {
+                inner_tap(at(cur), at(slot(r - 1)), at(slot(y)), o, f.ay);
+            }
+        }
+        store(rows, w, &mut out[3 * r * w..3 * (r + 1) * w]);
     }
 }
 
-/// `[a, 1-2a, a]` along the columns of each `w x h` plane of `src`,
-/// truncated and renormalised at the top and bottom (`h >= 2`), rounded and
-/// interleaved into HWC bytes row by row (`rows`: scratch of `3 w`).
+/// `[a, 1-2a, a]` along one row held in `padded[1..=w]` (`w >= 2`, the two
+/// ends truncated and renormalised) into `dst` (`w` values).
 #[inline(always)]
-fn vertical_store(src: &[f32], out: &mut [u8], w: usize, h: usize, rows: &mut [f32], a: f32) {
+fn horizontal_row(padded: &[f32], dst: &mut [f32], a: f32) {
+    let w = dst.len();
     let m = 1.0 - 2.0 * a;
     let edge = 1.0 / (a + m);
-    let plane = w * h;
-    let rows = &mut rows[..3 * w];
-    for y in 0..h {
-        for (c, o) in rows.chunks_exact_mut(w).enumerate() {
-            let sp = &src[c * plane..(c + 1) * plane];
-            let cur = &sp[y * w..(y + 1) * w];
-            if y == 0 || y == h - 1 {
-                let nb = if y == 0 {
-                    &sp[w..2 * w]
-                } else {
-                    &sp[(y - 1) * w..y * w]
-                };
-                for ((o, &v), &u) in o.iter_mut().zip(cur).zip(nb) {
-                    *o = (m * v + a * u) * edge;
-                }
-            } else {
-                let up = &sp[(y - 1) * w..y * w];
-                let dn = &sp[(y + 1) * w..(y + 2) * w];
-                for (((o, &v), &u), &d) in o.iter_mut().zip(cur).zip(up).zip(dn) {
-                    *o = m * v + a * (u + d);
-                }
-            }
-        }
-        store(rows, w, &mut out[3 * y * w..3 * (y + 1) * w]);
+    inner_tap(&padded[1..=w], &padded[..w], &padded[2..w + 2], dst, a);
+    let s = &padded[1..=w];
+    dst[0] = (m * s[0] + a * s[1]) * edge;
+    dst[w - 1] = (m * s[w - 1] + a * s[w - 2]) * edge;
+}
+
+/// `o = m v + a (u + d)`, `m = 1 - 2a`, elementwise over `o`'s length.
+#[inline(always)]
+fn inner_tap(v: &[f32], u: &[f32], d: &[f32], o: &mut [f32], a: f32) {
+    let m = 1.0 - 2.0 * a;
+    let n = o.len();
+    let (v, u, d) = (&v[..n], &u[..n], &d[..n]);
+    for (((o, &v), &u), &d) in o.iter_mut().zip(v).zip(u).zip(d) {
+        *o = m * v + a * (u + d);
+    }
+}
+
+/// `o = (m v + a u) / (a + m)`: the tap with one neighbour off the edge.
+#[inline(always)]
+fn edge_tap(v: &[f32], u: &[f32], o: &mut [f32], a: f32) {
+    let m = 1.0 - 2.0 * a;
+    let edge = 1.0 / (a + m);
+    let n = o.len();
+    let (v, u) = (&v[..n], &u[..n]);
+    for ((o, &v), &u) in o.iter_mut().zip(v).zip(u) {
+        *o = (m * v + a * u) * edge;
     }
 }
 

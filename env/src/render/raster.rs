@@ -43,7 +43,7 @@
 use super::coverage::Coverage;
 use super::filter::{Backdrop, PipelineFilter, finish, scratch_len};
 use super::model::{LOD_SIDES, Mesh, SceneModel};
-use super::span::{self, Depth, Fragment, MAX_DEPTH_PLANES, Pixels};
+use super::span::{self, Depth, Fragment, LANES, MAX_DEPTH_PLANES, Pixels};
 use crate::camera::Camera;
 use crate::frame::Frame;
 
@@ -132,8 +132,6 @@ pub struct Raster {
     cov: Coverage,
     /// Coverage alpha per pixel (the premultiplied colour is in `image`).
     alpha: Vec<f32>,
-    /// Inverse depths of the current span (scratch).
-    inv: Vec<f32>,
     /// Pixel-centre x coordinates `0.5, 1.5, ...` of a row.
     xs: Vec<f32>,
     /// A row of full coverage (point sampling).
@@ -165,7 +163,6 @@ impl Raster {
             h,
             cov: Coverage::new(w, h),
             alpha: vec![0.0; w * h],
-            inv: vec![0.0; w],
             xs: (0..w).map(|x| x as f32 + 0.5).collect(),
             ones: vec![1.0; w],
             depth: vec![0.0; w * h],
@@ -442,7 +439,7 @@ impl Raster {
         let (w, n) = (self.w, self.w * self.h);
         let (rp, rest) = self.image.split_at_mut(n);
         let (gp, bp) = rest.split_at_mut(n);
-        let (pa, depth, inv, xs) = (&mut self.alpha, &mut self.depth, &mut self.inv, &self.xs);
+        let (pa, depth, xs) = (&mut self.alpha, &mut self.depth, &self.xs);
         // The blend band in inverse depth: DEPTH_BLEND relative to the
         // mesh's farthest point (a per-mesh constant keeps a division out
         // of the loop; nearer parts get a relatively narrower band).
@@ -460,10 +457,10 @@ impl Raster {
                 alpha: &mut pa[range.clone()],
                 depth: &mut depth[range],
             };
-            span::composite(&frag, r as f32 + 0.5, &xs[x0..], alphas, inv, px);
+            span::composite(&frag, r as f32 + 0.5, &xs[x0..], alphas, px);
         };
         if antialias {
-            self.cov.drain(&mut span);
+            self.cov.drain(LANES, &mut span);
         } else {
             let ones = &self.ones;
             self.cov

@@ -59,99 +59,171 @@ pub struct Pixels<'a> {
     pub depth: &'a mut [f32],
 }
 
+/// Pixels per chunk of the kernel: one AVX2 register of `f32`. Spans whose
+/// start and length are multiples of it (see [`super::coverage`]) run
+/// without a scalar remainder.
+pub const LANES: usize = 8;
+
 /// Composites `frag` with per-pixel coverage `cov` over the span of row
-/// centre `y` whose pixel centres are `xs` (x + 0.5), using `inv` (at least
-/// the span's length) as scratch.
-pub fn composite(
-    frag: &Fragment<'_>,
-    y: f32,
-    xs: &[f32],
-    cov: &[f32],
-    inv: &mut [f32],
-    px: Pixels<'_>,
-) {
+/// centre `y` whose pixel centres are `xs` (x + 0.5, at least the span's
+/// length). A pixel of coverage 0 is left exactly as it was, so spans may be
+/// padded with zero coverage to whole chunks of [`LANES`].
+pub fn composite(frag: &Fragment<'_>, y: f32, xs: &[f32], cov: &[f32], px: Pixels<'_>) {
     #[cfg(target_arch = "x86_64")]
     if has_avx2() {
         // SAFETY: the CPU supports AVX2, the only feature the copy enables.
-        unsafe { composite_avx2(frag, y, xs, cov, inv, px) };
+        unsafe { composite_avx2(frag, y, xs, cov, px) };
         return;
     }
-    composite_plain(frag, y, xs, cov, inv, px);
+    composite_plain(frag, y, xs, cov, px);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn composite_avx2(
-    frag: &Fragment<'_>,
-    y: f32,
-    xs: &[f32],
-    cov: &[f32],
-    inv: &mut [f32],
-    px: Pixels<'_>,
-) {
-    composite_plain(frag, y, xs, cov, inv, px);
+fn composite_avx2(frag: &Fragment<'_>, y: f32, xs: &[f32], cov: &[f32], px: Pixels<'_>) {
+    composite_plain(frag, y, xs, cov, px);
 }
 
+/// The span in whole chunks of [`LANES`] pixels (fixed-size arrays, which
+/// LLVM keeps in vector registers), then any remainder one pixel at a time;
+/// every pixel gets the same operations in the same order either way.
 #[inline(always)]
-fn composite_plain(
-    frag: &Fragment<'_>,
-    y: f32,
-    xs: &[f32],
-    cov: &[f32],
-    inv: &mut [f32],
-    px: Pixels<'_>,
-) {
+fn composite_plain(frag: &Fragment<'_>, y: f32, xs: &[f32], cov: &[f32], px: Pixels<'_>) {
     let n = cov.len();
-    let d = frag.depth;
-    let (xs, inv) = (&xs[..n], &mut inv[..n]);
-    // Entry inverse depth: min over the planes of their positive values,
-    // clamped to the mesh's range.
-    let (a, c) = (d.a[0], d.b[0] * y + d.c[0]);
-    for (v, &x) in inv.iter_mut().zip(xs) {
-        let p = a * x + c;
-        *v = if p > 0.0 { p } else { f32::INFINITY };
-    }
-    for i in 1..d.n.min(MAX_DEPTH_PLANES) {
-        let (a, c) = (d.a[i], d.b[i] * y + d.c[i]);
-        for (v, &x) in inv.iter_mut().zip(xs) {
-            let p = a * x + c;
-            *v = v.min(if p > 0.0 { p } else { f32::INFINITY });
-        }
-    }
     let Pixels {
         r,
         g,
         b,
-        alpha: va,
-        depth: wd,
+        alpha,
+        depth,
     } = px;
-    let (r, g, b, va, wd) = (
+    let (xs, r, g, b, alpha, depth) = (
+        &xs[..n],
         &mut r[..n],
         &mut g[..n],
         &mut b[..n],
-        &mut va[..n],
-        &mut wd[..n],
+        &mut alpha[..n],
+        &mut depth[..n],
     );
+    // The entry-depth planes at this row: `a x + c`.
+    let d = frag.depth;
+    let planes = d.n.clamp(1, MAX_DEPTH_PLANES);
+    let mut ac = [[0.0f32; 2]; MAX_DEPTH_PLANES];
+    for (i, p) in ac.iter_mut().enumerate().take(planes) {
+        *p = [d.a[i], d.b[i] * y + d.c[i]];
+    }
+    let ac = &ac[..planes];
+    let full = n - n % LANES;
+    for k in (0..full).step_by(LANES) {
+        let e = k + LANES;
+        chunk::<LANES>(
+            frag,
+            ac,
+            xs[k..e].try_into().unwrap_or(&[0.0; LANES]),
+            cov[k..e].try_into().unwrap_or(&[0.0; LANES]),
+            Chunk {
+                r: (&mut r[k..e]).try_into().ok(),
+                g: (&mut g[k..e]).try_into().ok(),
+                b: (&mut b[k..e]).try_into().ok(),
+                alpha: (&mut alpha[k..e]).try_into().ok(),
+                depth: (&mut depth[k..e]).try_into().ok(),
+            },
+        );
+    }
+    for k in full..n {
+        chunk::<1>(
+            frag,
+            ac,
+            &[xs[k]],
+            &[cov[k]],
+            Chunk {
+                r: Some(std::array::from_mut(&mut r[k])),
+                g: Some(std::array::from_mut(&mut g[k])),
+                b: Some(std::array::from_mut(&mut b[k])),
+                alpha: Some(std::array::from_mut(&mut alpha[k])),
+                depth: Some(std::array::from_mut(&mut depth[k])),
+            },
+        );
+    }
+}
+
+/// `L` pixels of the frame's planes (always `Some`: the slices have length
+/// `L` by construction; `Option` keeps the conversion free of panics).
+struct Chunk<'a, const L: usize> {
+    r: Option<&'a mut [f32; L]>,
+    g: Option<&'a mut [f32; L]>,
+    b: Option<&'a mut [f32; L]>,
+    alpha: Option<&'a mut [f32; L]>,
+    depth: Option<&'a mut [f32; L]>,
+}
+
+#[inline(always)]
+fn chunk<const L: usize>(
+    frag: &Fragment<'_>,
+    ac: &[[f32; 2]],
+    xs: &[f32; L],
+    cov: &[f32; L],
+    px: Chunk<'_, L>,
+) {
+    let (Some(r), Some(g), Some(b), Some(va), Some(wd)) = (px.r, px.g, px.b, px.alpha, px.depth)
+    else {
+        return;
+    };
+    // Entry inverse depth: min over the planes of their positive values,
+    // clamped to the mesh's range.
+    let mut inv = [0.0f32; L];
+    let [a, c] = ac[0];
+    for (v, &x) in inv.iter_mut().zip(xs) {
+        let p = a * x + c;
+        *v = if p > 0.0 { p } else { f32::INFINITY };
+    }
+    for &[a, c] in &ac[1..] {
+        for (v, &x) in inv.iter_mut().zip(xs) {
+            let p = a * x + c;
+            *v = smaller(*v, if p > 0.0 { p } else { f32::INFINITY });
+        }
+    }
+    let d = frag.depth;
     let [cr, cg, cb] = frag.rgb;
     let (blend, lo, hi) = (frag.blend, d.lo, d.hi);
-    for k in 0..n {
+    // Values in, values out (local arrays, which stay in registers).
+    let (mut vr, mut vg, mut vb, mut a0, mut w0) = (*r, *g, *b, *va, *wd);
+    for k in 0..L {
         // `clamp` without its `lo <= hi` assertion (which would keep the
         // loop scalar); `lo <= hi` by construction and `inv` is never NaN.
-        let iv = inv[k].max(lo).min(hi);
+        let iv = smaller(larger(inv[k], lo), hi);
         let alpha = if cov[k] > 0.9999 { 1.0 } else { cov[k] };
-        let (a0, w0) = (va[k], wd[k]);
         // Nearer: over what is there; farther: under it. Within the blend
         // band the two mix, so the frame stays continuous when an order
         // flips in a pixel. Over an empty pixel (alpha 0, colour 0) `o = 1`
-        // gives exactly `alpha * rgb`.
-        let o = ((iv - w0) * blend + 0.5).clamp(0.0, 1.0);
-        let o = if a0 == 0.0 { 1.0 } else { o };
-        let s = o * alpha + (1.0 - o) * (1.0 - a0) * alpha;
+        // gives exactly `alpha * rgb`. Coverage 0 gives `s = 0`, `t = 1`:
+        // the pixel is unchanged (all values are finite and >= 0).
+        let o = ((iv - w0[k]) * blend + 0.5).clamp(0.0, 1.0);
+        let o = if a0[k] == 0.0 { 1.0 } else { o };
+        let s = o * alpha + (1.0 - o) * (1.0 - a0[k]) * alpha;
         let t = 1.0 - o * alpha;
-        r[k] = s * cr + t * r[k];
-        g[k] = s * cg + t * g[k];
-        b[k] = s * cb + t * b[k];
-        va[k] = s + t * a0;
-        wd[k] = if alpha > 0.0 { w0.max(iv) } else { w0 };
+        vr[k] = s * cr + t * vr[k];
+        vg[k] = s * cg + t * vg[k];
+        vb[k] = s * cb + t * vb[k];
+        w0[k] = if alpha > 0.0 {
+            larger(w0[k], iv)
+        } else {
+            w0[k]
+        };
+        a0[k] = s + t * a0[k];
     }
+    (*r, *g, *b, *va, *wd) = (vr, vg, vb, a0, w0);
+}
+
+/// `a.min(b)` for values that are never NaN (nor zeros of both signs): one
+/// comparison, without `f32::min`'s NaN handling.
+#[inline(always)]
+fn smaller(a: f32, b: f32) -> f32 {
+    if b < a { b } else { a }
+}
+
+/// `a.max(b)` for values that are never NaN (nor zeros of both signs).
+#[inline(always)]
+fn larger(a: f32, b: f32) -> f32 {
+    if b > a { b } else { a }
 }

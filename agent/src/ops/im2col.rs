@@ -65,10 +65,33 @@ impl Patch {
 }
 
 /// Fills `col` (`col_rows x col_cols`) from `img` (`c x h x w`).
+///
+/// Runs compiled for AVX2 when the CPU has it (a copy: the same values).
 pub fn im2col(p: &Patch, img: &[f32], col: &mut [f32]) {
+    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * p.col_cols());
+    #[cfg(target_arch = "x86_64")]
+    if super::has_avx2_fma() {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { im2col_avx2(p, img, col) };
+        return;
+    }
+    im2col_impl(p, img, col);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn im2col_avx2(p: &Patch, img: &[f32], col: &mut [f32]) {
+    im2col_impl(p, img, col);
+}
+
+#[inline(always)]
+fn im2col_impl(p: &Patch, img: &[f32], col: &mut [f32]) {
     let (oh, ow, s) = (p.oh(), p.ow(), p.stride);
+    if s == 1 && oh == p.h && ow == p.w {
+        im2col_same(p, img, col);
+        return;
+    }
     let ncol = oh * ow;
-    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * ncol);
     for c in 0..p.c {
         let plane = &img[c * p.h * p.w..(c + 1) * p.h * p.w];
         for ki in 0..p.k {
@@ -89,6 +112,20 @@ pub fn im2col(p: &Patch, img: &[f32], col: &mut [f32]) {
                     let j0 = jlo * s + kj - p.pad;
                     if s == 1 {
                         d[jlo..jhi].copy_from_slice(&src[j0..j0 + (jhi - jlo)]);
+                    } else if s == 2 {
+                        let n = jhi - jlo;
+                        let (d, src) = (&mut d[jlo..jhi], &src[j0..j0 + 2 * n - 1]);
+                        // Fixed-size blocks, which the compiler turns into shuffles.
+                        let mut done = 0;
+                        for (dc, sc) in d.chunks_exact_mut(8).zip(src.chunks_exact(16)) {
+                            for t in 0..8 {
+                                dc[t] = sc[2 * t];
+                            }
+                            done += 8;
+                        }
+                        for t in done..n {
+                            d[t] = src[2 * t];
+                        }
                     } else {
                         for (t, v) in d[jlo..jhi].iter_mut().enumerate() {
                             *v = src[j0 + t * s];
@@ -100,11 +137,73 @@ pub fn im2col(p: &Patch, img: &[f32], col: &mut [f32]) {
     }
 }
 
+/// [`im2col`] for stride 1 and an output as large as the image ("same"
+/// padding, `2 pad = k - 1`): then `col[(c, ki, kj), d] = plane[d + off]`
+/// with `off = (ki - pad) w + kj - pad` for every in-image position, so each
+/// row is one shifted copy of the plane, with the padded positions (the
+/// first or last rows and columns) zeroed afterwards.
+#[inline(always)]
+fn im2col_same(p: &Patch, img: &[f32], col: &mut [f32]) {
+    let (h, w) = (p.h, p.w);
+    let hw = h * w;
+    for c in 0..p.c {
+        let plane = &img[c * hw..(c + 1) * hw];
+        for ki in 0..p.k {
+            let (ilo, ihi) = p.valid(ki, h, h);
+            for kj in 0..p.k {
+                let (jlo, jhi) = p.valid(kj, w, w);
+                let row = (c * p.k + ki) * p.k + kj;
+                let dst = &mut col[row * hw..(row + 1) * hw];
+                if ilo >= ihi || jlo >= jhi {
+                    dst.fill(0.0);
+                    continue;
+                }
+                let off =
+                    (ki as isize - p.pad as isize) * w as isize + kj as isize - p.pad as isize;
+                let (lo, hi) = (ilo * w, ihi * w);
+                // dst[d] = plane[d + off] where that lies in the plane; the
+                // rest of lo..hi falls on padded columns, zeroed below.
+                let a = (lo as isize).max(-off) as usize;
+                let b = ((hi as isize).min(hw as isize - off) as usize).max(a);
+                let sa = (a as isize + off) as usize;
+                dst[..a].fill(0.0);
+                dst[a..b].copy_from_slice(&plane[sa..sa + (b - a)]);
+                dst[b..].fill(0.0);
+                if jlo > 0 || jhi < w {
+                    for d in dst[lo..hi].chunks_exact_mut(w) {
+                        d[..jlo].fill(0.0);
+                        d[jhi..].fill(0.0);
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Adds the adjoint of [`im2col`] of `col` into `img` (`img += col2im(col)`).
+///
+/// Runs compiled for AVX2 when the CPU has it (same operations, same order).
 pub fn col2im_add(p: &Patch, col: &[f32], img: &mut [f32]) {
+    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * p.col_cols());
+    #[cfg(target_arch = "x86_64")]
+    if super::has_avx2_fma() {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { col2im_add_avx2(p, col, img) };
+        return;
+    }
+    col2im_add_impl(p, col, img);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn col2im_add_avx2(p: &Patch, col: &[f32], img: &mut [f32]) {
+    col2im_add_impl(p, col, img);
+}
+
+#[inline(always)]
+fn col2im_add_impl(p: &Patch, col: &[f32], img: &mut [f32]) {
     let (oh, ow, s) = (p.oh(), p.ow(), p.stride);
     let ncol = oh * ow;
-    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * ncol);
     for c in 0..p.c {
         let plane = &mut img[c * p.h * p.w..(c + 1) * p.h * p.w];
         for ki in 0..p.k {
@@ -308,6 +407,11 @@ mod tests {
             (10, 10, 4, 2, 1),
             (9, 8, 5, 1, 0),
             (5, 5, 4, 2, 1),
+            (6, 9, 5, 1, 2),
+            (1, 4, 3, 1, 1),
+            (2, 2, 5, 1, 2),
+            (11, 7, 4, 2, 1),
+            (12, 9, 3, 2, 1),
         ] {
             let p = Patch {
                 c: 2,

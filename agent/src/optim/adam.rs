@@ -54,16 +54,18 @@ impl Optimizer for Adam {
         let step = (self.lr / bc1) as f32;
         let inv_sqrt_bc2 = (1.0 / bc2.sqrt()) as f32;
         let eps = self.eps as f32;
+        let k = AdamConsts {
+            b1,
+            b2,
+            c1,
+            c2,
+            step,
+            inv_sqrt_bc2,
+            eps,
+        };
         let (ms, vs) = (&mut self.m, &mut self.v);
         apply(&self.vars, grads, |i, p, g| {
-            let (m, v) = (&mut ms[i], &mut vs[i]);
-            let mut out = Vec::with_capacity(p.len());
-            for j in 0..p.len() {
-                m[j] = b1 * m[j] + c1 * g[j];
-                v[j] = b2 * v[j] + c2 * g[j] * g[j];
-                out.push(p[j] - step * m[j] / (v[j].sqrt() * inv_sqrt_bc2 + eps));
-            }
-            out
+            update(&k, p, g, &mut ms[i], &mut vs[i])
         })
     }
 
@@ -74,6 +76,49 @@ impl Optimizer for Adam {
     fn set_lr(&mut self, lr: f64) {
         self.lr = lr;
     }
+}
+
+/// The per-step constants of the update.
+struct AdamConsts {
+    b1: f32,
+    b2: f32,
+    c1: f32,
+    c2: f32,
+    step: f32,
+    inv_sqrt_bc2: f32,
+    eps: f32,
+}
+
+/// The new parameters from `p` and `g`, updating the moments `m` and `v`.
+/// Runs compiled for AVX2 when the CPU has it: the same operations in the
+/// same order (IEEE square root and division are exact in every width), so
+/// the same results, eight at a time.
+fn update(k: &AdamConsts, p: &[f32], g: &[f32], m: &mut [f32], v: &mut [f32]) -> Vec<f32> {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        return unsafe { update_avx2(k, p, g, m, v) };
+    }
+    update_impl(k, p, g, m, v)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn update_avx2(k: &AdamConsts, p: &[f32], g: &[f32], m: &mut [f32], v: &mut [f32]) -> Vec<f32> {
+    update_impl(k, p, g, m, v)
+}
+
+#[inline(always)]
+fn update_impl(k: &AdamConsts, p: &[f32], g: &[f32], m: &mut [f32], v: &mut [f32]) -> Vec<f32> {
+    let n = p.len();
+    let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+    let mut out = vec![0.0f32; n];
+    for j in 0..n {
+        m[j] = k.b1 * m[j] + k.c1 * g[j];
+        v[j] = k.b2 * v[j] + k.c2 * g[j] * g[j];
+        out[j] = p[j] - k.step * m[j] / (v[j].sqrt() * k.inv_sqrt_bc2 + k.eps);
+    }
+    out
 }
 
 #[cfg(test)]

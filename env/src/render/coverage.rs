@@ -158,6 +158,10 @@ impl Coverage {
         let r1 = (ceil_pos(ye) as usize).min(self.height);
         self.rows.0 = self.rows.0.min(r0);
         self.rows.1 = self.rows.1.max(r1);
+        if dxdy == 0.0 {
+            self.vertical(x, dir, ys, ye, r0, r1);
+            return;
+        }
         for r in r0..r1 {
             let dy = ((r + 1) as f32).min(ye) - (r as f32).max(ys);
             if dy <= 0.0 {
@@ -205,6 +209,42 @@ impl Coverage {
                 self.up[r].add(x0i, hi);
             }
             x = xnext;
+        }
+    }
+
+    /// [`Coverage::segment`] for an edge of constant `x` (the projection of
+    /// a vertical edge under a level camera) over rows `r0..r1`, clipped to
+    /// `ys..ye`: every row adds to the same two cells, the full rows the
+    /// same amounts. The arithmetic per row is the general loop's with
+    /// `xnext = x`, so the cells get the same values.
+    fn vertical(&mut self, x: f32, dir: f32, ys: f32, ye: f32, r0: usize, r1: usize) {
+        let x0f = floor_pos(x);
+        let x0i = x0f as i32;
+        let i0 = x0i as usize;
+        let xmf = 0.5 * (x + x) - x0f;
+        let (full0, full1) = (dir - dir * xmf, dir * xmf);
+        let intervals = if dir > 0.0 {
+            &mut self.down
+        } else {
+            &mut self.up
+        };
+        for (r, interval) in intervals.iter_mut().enumerate().take(r1).skip(r0) {
+            let (top, bottom) = (r as f32, (r + 1) as f32);
+            let cell = r * self.stride + i0;
+            if top >= ys && bottom <= ye {
+                // A full row: dy = 1, d = dir.
+                self.cells[cell] += full0;
+                self.cells[cell + 1] += full1;
+            } else {
+                let dy = bottom.min(ye) - top.max(ys);
+                if dy <= 0.0 {
+                    continue;
+                }
+                let d = dy * dir;
+                self.cells[cell] += d - d * xmf;
+                self.cells[cell + 1] += d * xmf;
+            }
+            interval.add(x0i, x0i + 1);
         }
     }
 

@@ -75,6 +75,9 @@ pub struct Backdrop<'a> {
     pub alpha: &'a [f32],
     /// The colour behind row `y` (ground, background or their blend).
     pub rows: &'a [[f32; 3]],
+    /// Rows where nothing was drawn (image and alpha all zero): such a row
+    /// is its backdrop colour, and equal neighbours give equal output.
+    pub empty: &'a [bool],
 }
 
 /// Scratch length [`finish`] needs for a `w x h` image (the plain filter of
@@ -209,7 +212,28 @@ fn streamed(
     let rows = &mut rows[..3 * w];
     // Window slot of row y: 3 w values (R, G, B) at (y % 3) * 3 w.
     let slot = |y: usize| (y % 3) * 3 * w;
+    // What an empty row is (its backdrop colour's bits), `None` for a drawn
+    // one: output rows with the same tap and the same three source rows are
+    // equal, and are copied instead of computed again.
+    let key = |y: usize| -> Option<[u32; 3]> {
+        let b = backdrop?;
+        b.empty[y].then(|| b.rows[y].map(f32::to_bits))
+    };
     for y in 0..=h {
+        // Output row y - 2 (inner tap) had the sources y - 3, y - 2, y - 1;
+        // row y - 1 has y - 2, y - 1, y.
+        let same = y >= 3 && y < h && {
+            let k = key(y);
+            k.is_some() && (y - 3..y).all(|j| key(j) == k)
+        };
+        if same {
+            // Rows y - 1 and y are the same empty row as y - 2 (and y - 3),
+            // so the window already holds row y's values in row y - 3's
+            // slot, and row y - 1's output is row y - 2's.
+            let r = y - 1;
+            out.copy_within(3 * (r - 1) * w..3 * r * w, 3 * r * w);
+            continue;
+        }
         if y < h {
             let s = slot(y);
             for c in 0..3 {
@@ -372,9 +396,11 @@ mod tests {
                 let want: Vec<u8> = (0..n)
                     .map(|k| quantise(plain[(k % 3) * plane + k / 3]))
                     .collect();
+                let none_empty = vec![false; h];
                 let backdrop = with_backdrop.then_some(Backdrop {
                     alpha: &alpha,
                     rows: &rows,
+                    empty: &none_empty,
                 });
                 let mut got = vec![0u8; n];
                 finish(
@@ -405,6 +431,66 @@ mod tests {
                     "{w}x{h} backdrop {with_backdrop}: {differ}/{n}"
                 );
             }
+        }
+    }
+
+    /// Rows marked empty (nothing drawn) are reused where their neighbours
+    /// repeat: the bytes equal those computed with no row marked, for runs
+    /// of empty rows at the top, in the middle and at the bottom, with one
+    /// backdrop colour changing inside a run.
+    #[test]
+    fn empty_rows_give_the_bytes_of_computed_rows() {
+        let f = PipelineFilter {
+            ax: 0.0498,
+            ay: 0.0417,
+        };
+        for (w, h) in [(80, 80), (7, 9), (3, 4)] {
+            let (plane, n) = (w * h, 3 * w * h);
+            let drawn = |y: usize| (h / 3..h / 3 + 2).contains(&y) || y == h - 2;
+            let mut img = vec![0.0f32; n];
+            let mut alpha = vec![0.0f32; plane];
+            for y in (0..h).filter(|&y| drawn(y)) {
+                for x in 0..w {
+                    let i = y * w + x;
+                    alpha[i] = ((i * 31) % 11) as f32 / 10.0;
+                    for c in 0..3 {
+                        img[c * plane + i] = ((i * 7919 + c) % 1000) as f32 * 0.2;
+                    }
+                }
+            }
+            let rows: Vec<[f32; 3]> = (0..h)
+                .map(|y| {
+                    if y < h / 2 {
+                        [10.0, 90.0, 200.0]
+                    } else {
+                        [60.0, 50.0, 40.0]
+                    }
+                })
+                .collect();
+            let empty: Vec<bool> = (0..h).map(|y| !drawn(y)).collect();
+            let none_empty = vec![false; h];
+            let mut frames = [empty, none_empty].map(|e| {
+                let mut tmp = vec![0.0; scratch_len(w, h)];
+                let mut out = vec![0u8; n];
+                let backdrop = Backdrop {
+                    alpha: &alpha,
+                    rows: &rows,
+                    empty: &e,
+                };
+                finish(
+                    &mut img.clone(),
+                    &mut tmp,
+                    w,
+                    h,
+                    Some(backdrop),
+                    Some(&f),
+                    &mut out,
+                );
+                out
+            });
+            assert_eq!(frames[0], frames[1], "{w}x{h}");
+            frames[0].dedup();
+            assert!(frames[0].len() > 2, "{w}x{h}: degenerate image");
         }
     }
 }

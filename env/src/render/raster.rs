@@ -145,6 +145,9 @@ pub struct Raster {
     tmp: Vec<f32>,
     /// The colour behind each row (ground, background or their blend).
     backdrop: Vec<[f32; 3]>,
+    /// Rows no fragment touched since they were last cleared: their colour,
+    /// alpha and depth are all zero (so only touched rows are cleared).
+    empty: Vec<bool>,
     cam_verts: Vec<[f32; 3]>,
     proj: Vec<[f32; 2]>,
     stamp: Vec<u32>,
@@ -169,6 +172,7 @@ impl Raster {
             image: vec![0.0; 3 * w * h],
             tmp: vec![0.0; scratch_len(w, h)],
             backdrop: vec![[0.0; 3]; h],
+            empty: vec![true; h],
             cam_verts: vec![[0.0; 3]; max_verts],
             proj: vec![[0.0; 2]; max_verts],
             stamp: vec![0; max_verts],
@@ -183,6 +187,8 @@ impl Raster {
     /// The planar float image (R, G, B planes of `w * h`) and the scratch
     /// of [`finish`], for other renderers that share the final filter.
     pub fn image_mut(&mut self) -> (&mut [f32], &mut [f32]) {
+        // The caller may write anywhere.
+        self.empty.fill(false);
         (&mut self.image, &mut self.tmp)
     }
 
@@ -196,9 +202,7 @@ impl Raster {
         filter: Option<&PipelineFilter>,
         out: &mut Frame,
     ) {
-        self.image.fill(0.0);
-        self.alpha.fill(0.0);
-        self.depth.fill(0.0);
+        self.clear();
         let c = Cam::new(cam);
         self.collect(model, &c);
         let antialias = filter.is_some();
@@ -224,6 +228,7 @@ impl Raster {
         let backdrop = Backdrop {
             alpha: &self.alpha,
             rows: &self.backdrop,
+            empty: &self.empty,
         };
         finish(
             &mut self.image,
@@ -234,6 +239,35 @@ impl Raster {
             filter,
             out.as_bytes_mut(),
         );
+        if filter.is_none() {
+            // The unfiltered path composites the backdrop into the image in
+            // place: every row needs clearing next time.
+            self.empty.fill(false);
+        }
+    }
+
+    /// Zeroes the colour, alpha and depth of the rows touched since the
+    /// last clear (runs of consecutive rows at once).
+    fn clear(&mut self) {
+        let (w, h, n) = (self.w, self.h, self.w * self.h);
+        let mut y = 0;
+        while y < h {
+            if self.empty[y] {
+                y += 1;
+                continue;
+            }
+            let start = y;
+            while y < h && !self.empty[y] {
+                self.empty[y] = true;
+                y += 1;
+            }
+            let rows = start * w..y * w;
+            for c in 0..3 {
+                self.image[c * n + rows.start..c * n + rows.end].fill(0.0);
+            }
+            self.alpha[rows.clone()].fill(0.0);
+            self.depth[rows].fill(0.0);
+        }
     }
 
     /// The meshes `cam` would draw, in drawing order, as `(scene object
@@ -439,7 +473,7 @@ impl Raster {
         let (w, n) = (self.w, self.w * self.h);
         let (rp, rest) = self.image.split_at_mut(n);
         let (gp, bp) = rest.split_at_mut(n);
-        let (pa, depth, xs) = (&mut self.alpha, &mut self.depth, &self.xs);
+        let (pa, depth, xs, empty) = (&mut self.alpha, &mut self.depth, &self.xs, &mut self.empty);
         // The blend band in inverse depth: DEPTH_BLEND relative to the
         // mesh's farthest point (a per-mesh constant keeps a division out
         // of the loop; nearer parts get a relatively narrower band).
@@ -449,6 +483,7 @@ impl Raster {
             blend: 0.5 / (DEPTH_BLEND * d.lo.max(1e-12)),
         };
         let mut span = |r: usize, x0: usize, alphas: &[f32]| {
+            empty[r] = false;
             let range = r * w + x0..r * w + x0 + alphas.len();
             let px = Pixels {
                 r: &mut rp[range.clone()],

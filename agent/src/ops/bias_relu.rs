@@ -20,7 +20,26 @@ pub fn bias_act(y: &mut [f32], bias: Option<&[f32]>, plane: usize, relu: bool) {
 }
 
 /// `g = grad * (res > 0)` (or a copy of `grad` without ReLU).
+///
+/// Runs compiled for AVX2 when the CPU has it (a selection: same values).
 pub fn masked_grad(grad: &[f32], res: &[f32], relu: bool, g: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if super::has_avx2_fma() {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { masked_grad_avx2(grad, res, relu, g) };
+        return;
+    }
+    masked_grad_impl(grad, res, relu, g);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn masked_grad_avx2(grad: &[f32], res: &[f32], relu: bool, g: &mut [f32]) {
+    masked_grad_impl(grad, res, relu, g);
+}
+
+#[inline(always)]
+fn masked_grad_impl(grad: &[f32], res: &[f32], relu: bool, g: &mut [f32]) {
     if relu {
         for ((gv, &d), &r) in g.iter_mut().zip(grad).zip(res) {
             *gv = if r > 0.0 { d } else { 0.0 };
@@ -31,9 +50,46 @@ pub fn masked_grad(grad: &[f32], res: &[f32], relu: bool, g: &mut [f32]) {
 }
 
 /// `db[c] += sum(g[c, :])` for one sample `g` of shape `(c, plane)`.
+///
+/// Each row is summed in [`LANES`] interleaved partial sums (element `i`
+/// into lane `i % LANES`, so the loop vectorises instead of waiting on one
+/// addition after the other), which are then added in lane order: a fixed
+/// order, the same on every run and machine. Compiled for AVX2 when the CPU
+/// has it (the same operations in the same order).
 pub fn add_bias_grad(g: &[f32], plane: usize, db: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if super::has_avx2_fma() {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { add_bias_grad_avx2(g, plane, db) };
+        return;
+    }
+    add_bias_grad_impl(g, plane, db);
+}
+
+/// Partial sums per row in [`add_bias_grad`].
+pub const LANES: usize = 16;
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn add_bias_grad_avx2(g: &[f32], plane: usize, db: &mut [f32]) {
+    add_bias_grad_impl(g, plane, db);
+}
+
+#[inline(always)]
+fn add_bias_grad_impl(g: &[f32], plane: usize, db: &mut [f32]) {
     for (row, d) in g.chunks_exact(plane).zip(db.iter_mut()) {
-        *d += row.iter().sum::<f32>();
+        let mut acc = [0.0f32; LANES];
+        let blocks = row.chunks_exact(LANES);
+        let rest = blocks.remainder();
+        for b in blocks {
+            for (a, v) in acc.iter_mut().zip(b) {
+                *a += v;
+            }
+        }
+        for (a, v) in acc.iter_mut().zip(rest) {
+            *a += v;
+        }
+        *d += acc.iter().sum::<f32>();
     }
 }
 
@@ -41,5 +97,28 @@ pub fn add_bias_grad(g: &[f32], plane: usize, db: &mut [f32]) {
 pub fn add_into(dst: &mut [f32], src: &[f32]) {
     for (d, s) in dst.iter_mut().zip(src) {
         *d += s;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bias_grad_is_the_row_sum() {
+        // Plane sizes below, at and above the lane count, with a remainder.
+        for plane in [1, 5, 16, 37, 100] {
+            let g: Vec<f32> = (0..3 * plane).map(|i| (i as f32 * 0.61).sin()).collect();
+            let mut db = [0.5f32, -1.0, 2.0];
+            add_bias_grad(&g, plane, &mut db);
+            for (c, d) in db.iter().enumerate() {
+                let want = [0.5f64, -1.0, 2.0][c]
+                    + g[c * plane..(c + 1) * plane]
+                        .iter()
+                        .map(|&v| v as f64)
+                        .sum::<f64>();
+                assert!((*d as f64 - want).abs() < 1e-5, "plane {plane} c {c}");
+            }
+        }
     }
 }

@@ -6,6 +6,7 @@ use rayon::prelude::*;
 
 use super::bias_relu::{add_bias_grad, add_into, bias_act, masked_grad};
 use super::gemm::{MatRef, matmul};
+use super::gemm_abt::matmul_abt;
 use super::im2col::{Patch, col2im_add, im2col};
 use super::layer_op::{self, Grads, LayerKernel, Need};
 use super::{chunk_len, threads, with_scratch};
@@ -165,16 +166,20 @@ pub fn backward(
                     if need.w {
                         im2col(&p, &x[n * il..(n + 1) * il], col);
                         // dW (c_out x rows) += g (c_out x plane) * col^T
-                        matmul(
-                            &mut dw,
-                            s.c_out,
-                            rows,
-                            plane,
-                            MatRef::rows(&*g, plane),
-                            MatRef::rows_t(&*col, plane),
-                            true,
-                            gt,
-                        );
+                        if gt == 1 {
+                            matmul_abt(&mut dw, s.c_out, rows, plane, &*g, &*col, true);
+                        } else {
+                            matmul(
+                                &mut dw,
+                                s.c_out,
+                                rows,
+                                plane,
+                                MatRef::rows(&*g, plane),
+                                MatRef::rows_t(&*col, plane),
+                                true,
+                                gt,
+                            );
+                        }
                     }
                     if let Some(dxc) = dxc.as_deref_mut() {
                         // dcol (rows x plane) = W^T * g, then scatter back.

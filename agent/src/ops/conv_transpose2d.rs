@@ -7,6 +7,7 @@ use rayon::prelude::*;
 
 use super::bias_relu::{add_bias_grad, add_into, masked_grad};
 use super::gemm::{MatRef, matmul};
+use super::gemm_abt::matmul_abt;
 use super::im2col::{Patch, col2im_bias_act, im2col};
 use super::layer_op::{self, Grads, LayerKernel, Need};
 use super::{chunk_len, threads, with_scratch};
@@ -173,16 +174,21 @@ pub fn backward(
                     im2col(&p, &*g, col);
                     if need.w {
                         // dW (c_in x rows) += x (c_in x hw) * dcol^T
-                        matmul(
-                            &mut dw,
-                            s.c_in,
-                            rows,
-                            hw,
-                            MatRef::rows(&x[n * il..(n + 1) * il], hw),
-                            MatRef::rows_t(&*col, hw),
-                            true,
-                            gt,
-                        );
+                        let xs = &x[n * il..(n + 1) * il];
+                        if gt == 1 {
+                            matmul_abt(&mut dw, s.c_in, rows, hw, xs, &*col, true);
+                        } else {
+                            matmul(
+                                &mut dw,
+                                s.c_in,
+                                rows,
+                                hw,
+                                MatRef::rows(xs, hw),
+                                MatRef::rows_t(&*col, hw),
+                                true,
+                                gt,
+                            );
+                        }
                     }
                     if let Some(dxc) = dxc.as_deref_mut() {
                         // dx (c_in x hw) = W (c_in x rows) * dcol

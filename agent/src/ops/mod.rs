@@ -16,6 +16,7 @@ pub mod conv2d;
 pub mod conv_transpose2d;
 pub mod dropout;
 pub mod gemm;
+pub mod gemm_abt;
 pub mod gemv;
 pub mod heap_retention;
 pub mod im2col;

@@ -162,8 +162,15 @@ impl Coverage {
             self.vertical(x, dir, ys, ye, r0, r1);
             return;
         }
-        for r in r0..r1 {
-            let dy = ((r + 1) as f32).min(ye) - (r as f32).max(ys);
+        let intervals = if dir > 0.0 {
+            &mut self.down
+        } else {
+            &mut self.up
+        };
+        for (r, interval) in intervals.iter_mut().enumerate().take(r1).skip(r0) {
+            // `min`/`max` by comparison: `ys`, `ye` are finite.
+            let (top, bottom) = (r as f32, (r + 1) as f32);
+            let dy = if ye < bottom { ye } else { bottom } - if ys > top { ys } else { top };
             if dy <= 0.0 {
                 continue;
             }
@@ -203,11 +210,7 @@ impl Coverage {
                 line[x1i as usize] += d * am;
                 x1i
             };
-            if dir > 0.0 {
-                self.down[r].add(x0i, hi);
-            } else {
-                self.up[r].add(x0i, hi);
-            }
+            interval.add(x0i, hi);
             x = xnext;
         }
     }

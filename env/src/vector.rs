@@ -6,11 +6,33 @@
 //! one; at step `t + 1` its action is ignored and it is reset instead
 //! (continuing its own random stream), returning the first observation of
 //! the new episode with reward 0 and both flags false.
+//!
+//! # Keeping the pool awake between steps
+//! rayon's idle threads yield 33 times (a few microseconds when the core
+//! is otherwise idle) and then sleep; waking a sleeping thread costs tens
+//! of microseconds on a VM, about one env step. Whenever a pool thread
+//! finished its share of a step early, it slept through the start of the
+//! next one, and with 2 envs on 2 threads the calling thread then took
+//! back the second env itself. So after a step, `VectorEnv` leaves one
+//! *linger* job per other pool thread: it yields in a loop until the next
+//! step starts or the linger time (default [`DEFAULT_LINGER`]) has passed,
+//! so the thread is awake when the next step's work arrives. Yielding (not
+//! spinning) keeps an oversubscribed core usable by others; the price is
+//! at most the linger time of polling per pool thread after the last step.
+//! Observations do not depend on it (each env's work is the same on any
+//! thread).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
 use crate::env::{Env, EnvBuilder, Info, ResetOptions, Transition};
 use crate::error::EnvError;
+
+/// How long pool threads wait awake for the next step by default.
+pub const DEFAULT_LINGER: Duration = Duration::from_micros(500);
 
 /// A batch of identical envs with one contiguous buffer per output.
 pub struct VectorEnv {
@@ -24,6 +46,16 @@ pub struct VectorEnv {
     infos: Vec<Info>,
     autoreset: Vec<bool>,
     started: bool,
+    /// Step counter the linger jobs watch (a new value ends them).
+    generation: Arc<AtomicU64>,
+    linger: Duration,
+}
+
+impl Drop for VectorEnv {
+    fn drop(&mut self) {
+        // Release the linger jobs at once.
+        self.generation.fetch_add(1, Ordering::AcqRel);
+    }
 }
 
 impl std::fmt::Debug for VectorEnv {
@@ -58,7 +90,46 @@ impl VectorEnv {
             infos,
             envs,
             started: false,
+            generation: Arc::new(AtomicU64::new(0)),
+            linger: DEFAULT_LINGER,
         })
+    }
+
+    /// Sets how long the pool threads stay awake after a step, waiting for
+    /// the next one (see the module docs); zero turns lingering off.
+    pub fn set_linger(&mut self, linger: Duration) {
+        self.linger = linger;
+    }
+
+    /// How long the pool threads stay awake after a step.
+    pub fn linger(&self) -> Duration {
+        self.linger
+    }
+
+    /// Ends the linger jobs of the previous step (its work is starting).
+    fn next_generation(&self) -> u64 {
+        self.generation.fetch_add(1, Ordering::AcqRel) + 1
+    }
+
+    /// Leaves one linger job per pool thread other than the caller, each
+    /// yielding until generation `current` ends or the linger time passes.
+    fn linger_after(&self, current: u64) {
+        let threads = rayon::current_num_threads();
+        if self.linger.is_zero() || self.envs.len() < 2 || threads < 2 {
+            return;
+        }
+        // A caller inside the pool is one of its threads.
+        let others = threads - usize::from(rayon::current_thread_index().is_some());
+        for _ in 0..others {
+            let generation = Arc::clone(&self.generation);
+            let linger = self.linger;
+            rayon::spawn(move || {
+                let start = Instant::now();
+                while generation.load(Ordering::Acquire) == current && start.elapsed() < linger {
+                    std::thread::yield_now();
+                }
+            });
+        }
     }
 
     /// Number of sub-envs.
@@ -84,9 +155,11 @@ impl VectorEnv {
     /// Resets every sub-env; sub-env `i` gets seed `seed + i` (Gymnasium's
     /// convention), or continues its stream when `seed` is `None`.
     pub fn reset(&mut self, seed: Option<u64>) -> Result<(), EnvError> {
+        let generation = self.next_generation();
         let n = self.envs.len();
         let frame_len = self.frame_len;
         let goals = self.goals.as_deref_mut();
+        let peers = Peers::new(n, self.linger);
         let results: Vec<Result<Info, EnvError>> = self
             .envs
             .par_iter_mut()
@@ -94,12 +167,14 @@ impl VectorEnv {
             .zip(goal_chunks(goals, frame_len, n))
             .enumerate()
             .map(|(i, ((env, obs), goal))| {
-                env.reset_in_place(
-                    seed.map(|s| s.wrapping_add(i as u64)),
-                    ResetOptions::default(),
-                )?;
-                copy_frames(env, obs, goal);
-                Ok(env.info())
+                peers.run(|| {
+                    env.reset_in_place(
+                        seed.map(|s| s.wrapping_add(i as u64)),
+                        ResetOptions::default(),
+                    )?;
+                    copy_frames(env, obs, goal);
+                    Ok(env.info())
+                })
             })
             .collect();
         for (i, r) in results.into_iter().enumerate() {
@@ -110,6 +185,7 @@ impl VectorEnv {
         self.truncated.fill(false);
         self.autoreset.fill(false);
         self.started = true;
+        self.linger_after(generation);
         Ok(())
     }
 
@@ -139,8 +215,10 @@ impl VectorEnv {
                     .map_err(|e| EnvError::Action(format!("env {i}: {e}")))
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let generation = self.next_generation();
         let frame_len = self.frame_len;
         let goals = self.goals.as_deref_mut();
+        let peers = Peers::new(n, self.linger);
         let results: Vec<Result<Transition, EnvError>> = self
             .envs
             .par_iter_mut()
@@ -149,19 +227,21 @@ impl VectorEnv {
             .zip(self.obs.par_chunks_mut(frame_len))
             .zip(goal_chunks(goals, frame_len, n))
             .map(|((((env, action), &reset), obs), goal)| {
-                let t = if reset {
-                    env.reset_in_place(None, ResetOptions::default())?;
-                    Transition {
-                        reward: 0.0,
-                        terminated: false,
-                        truncated: false,
-                        info: env.info(),
-                    }
-                } else {
-                    env.step_in_place(action)?
-                };
-                copy_frames(env, obs, goal);
-                Ok(t)
+                peers.run(|| {
+                    let t = if reset {
+                        env.reset_in_place(None, ResetOptions::default())?;
+                        Transition {
+                            reward: 0.0,
+                            terminated: false,
+                            truncated: false,
+                            info: env.info(),
+                        }
+                    } else {
+                        env.step_in_place(action)?
+                    };
+                    copy_frames(env, obs, goal);
+                    Ok(t)
+                })
             })
             .collect();
         for (i, r) in results.into_iter().enumerate() {
@@ -172,6 +252,7 @@ impl VectorEnv {
             self.autoreset[i] = t.terminated || t.truncated;
             self.infos[i] = t.info;
         }
+        self.linger_after(generation);
         Ok(())
     }
 
@@ -203,6 +284,43 @@ impl VectorEnv {
     /// Infos of the last step.
     pub fn infos(&self) -> &[Info] {
         &self.infos
+    }
+}
+
+/// The envs of one step as they run: a thread that finishes its env once
+/// every env has started (none is left in a queue for it to take) waits,
+/// yielding, for the others still running, at most the linger time. So a
+/// pool thread with the shorter share stays awake to the end of the step
+/// instead of falling asleep and waking late for the next one.
+struct Peers {
+    n: usize,
+    started: AtomicUsize,
+    done: AtomicUsize,
+    linger: Duration,
+}
+
+impl Peers {
+    fn new(n: usize, linger: Duration) -> Peers {
+        Peers {
+            n,
+            started: AtomicUsize::new(0),
+            done: AtomicUsize::new(0),
+            linger,
+        }
+    }
+
+    /// Runs one env's work, then waits for its running peers (see above).
+    fn run<T>(&self, work: impl FnOnce() -> T) -> T {
+        self.started.fetch_add(1, Ordering::AcqRel);
+        let out = work();
+        self.done.fetch_add(1, Ordering::AcqRel);
+        if !self.linger.is_zero() && self.started.load(Ordering::Acquire) == self.n {
+            let start = Instant::now();
+            while self.done.load(Ordering::Acquire) < self.n && start.elapsed() < self.linger {
+                std::thread::yield_now();
+            }
+        }
+        out
     }
 }
 

@@ -26,6 +26,10 @@ pub struct VectorBenchArgs {
     /// World.
     #[arg(long, default_value = "squares")]
     world: String,
+    /// How long pool threads stay awake between steps, microseconds
+    /// (`VectorEnv::set_linger`; 0 turns it off; default: the env's).
+    #[arg(long)]
+    linger_us: Option<u64>,
 }
 
 /// Poses kept per measurement for the render-only comparison.
@@ -38,6 +42,7 @@ fn steps_per_second(
     n: usize,
     threads: usize,
     seconds: f64,
+    linger: Option<Duration>,
 ) -> anyhow::Result<(f64, Vec<Pose>)> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -45,6 +50,9 @@ fn steps_per_second(
         .context("thread pool")?;
     pool.install(|| {
         let mut venv = VectorEnv::new(builder, n)?;
+        if let Some(l) = linger {
+            venv.set_linger(l);
+        }
         venv.reset(Some(0))?;
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut actions = vec![0.0; n * venv.action_dim()];
@@ -106,9 +114,13 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     println!("machine: {cores} cores (nproc), {}", cpu_model());
     println!("load average at the start: {}", load_average());
+    let linger = a.linger_us.map(Duration::from_micros);
     println!(
-        "VectorEnv env-steps/s (localization, delta actions, default quality, {} s each)",
-        a.seconds
+        "VectorEnv env-steps/s (localization, delta actions, default quality, {} s each, linger {} us)",
+        a.seconds,
+        linger
+            .unwrap_or(aifnav_env::vector::DEFAULT_LINGER)
+            .as_micros()
     );
     let mut header = format!("{:>6}", "envs");
     for t in &a.threads {
@@ -124,7 +136,7 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
         let runs = a
             .threads
             .iter()
-            .map(|&t| steps_per_second(&builder, n, t, a.seconds))
+            .map(|&t| steps_per_second(&builder, n, t, a.seconds, linger))
             .collect::<anyhow::Result<Vec<(f64, Vec<Pose>)>>>()?;
         let rates: Vec<f64> = runs.iter().map(|r| r.0).collect();
         // The first thread count's trajectory, rendered alone.

@@ -239,9 +239,15 @@ fn streamed(
             for c in 0..3 {
                 let src = &image[c * plane + y * w..c * plane + (y + 1) * w];
                 let row = &mut padded[1..=w];
-                row.copy_from_slice(src);
-                if let Some(b) = backdrop {
-                    under(row, &b.alpha[y * w..(y + 1) * w], b.rows[y][c]);
+                match backdrop {
+                    // `v + (1 - alpha) colour`, as `under` does in place.
+                    Some(b) => {
+                        let (alpha, colour) = (&b.alpha[y * w..(y + 1) * w], b.rows[y][c]);
+                        for ((o, &v), &a) in row.iter_mut().zip(src).zip(alpha) {
+                            *o = v + (1.0 - a) * colour;
+                        }
+                    }
+                    None => row.copy_from_slice(src),
                 }
                 horizontal_row(padded, &mut window[s + c * w..s + (c + 1) * w], f.ax);
             }

@@ -80,6 +80,13 @@ pub struct Backdrop<'a> {
     pub empty: &'a [bool],
 }
 
+/// Whether [`finish`] with `filter` leaves a `w x h` image all zero (the
+/// streamed path zeroes each row as it reads it; rows of a [`Backdrop`]
+/// marked empty are zero already), which spares the renderer a clear.
+pub fn leaves_image_zero(w: usize, h: usize, filter: Option<&PipelineFilter>) -> bool {
+    filter.is_some() && w >= 2 && h >= 2
+}
+
 /// Scratch length [`finish`] needs for a `w x h` image (the plain filter of
 /// degenerate sizes needs a whole image; the streamed one a window of rows).
 pub fn scratch_len(w: usize, h: usize) -> usize {
@@ -89,7 +96,8 @@ pub fn scratch_len(w: usize, h: usize) -> usize {
 /// Composites `backdrop` under a planar float image (R, G, B planes of
 /// `w * h` values, 0-255, row-major, premultiplied), filters it with
 /// `filter` (none: unfiltered) and writes it rounded into HWC bytes. `tmp`
-/// holds at least [`scratch_len`] values; `image` may be overwritten.
+/// holds at least [`scratch_len`] values; `image` may be overwritten, and
+/// is left all zero when filtered at `w, h >= 2` (see [`leaves_image_zero`]).
 ///
 /// One streamed pass over the rows (LLVM vectorises the row loops; they are
 /// compiled for AVX2 too, see [`super::cpu`]): per row, backdrop +
@@ -143,7 +151,9 @@ fn finish_plain(
     let n = 3 * plane;
     let tmp = &mut tmp[..scratch_len(w, h)];
     match filter {
-        Some(f) if w >= 2 && h >= 2 => streamed(&image[..n], backdrop, tmp, w, h, f, &mut out[..n]),
+        Some(f) if w >= 2 && h >= 2 => {
+            streamed(&mut image[..n], backdrop, tmp, w, h, f, &mut out[..n])
+        }
         _ => {
             if let Some(b) = backdrop {
                 for c in 0..3 {
@@ -198,7 +208,7 @@ fn store(image: &[f32], plane: usize, out: &mut [u8]) {
 /// filtered rows `y - 1, y, y + 1` (three planes each) and one padded row.
 #[inline(always)]
 fn streamed(
-    image: &[f32],
+    image: &mut [f32],
     backdrop: Option<Backdrop<'_>>,
     tmp: &mut [f32],
     w: usize,
@@ -237,17 +247,22 @@ fn streamed(
         if y < h {
             let s = slot(y);
             for c in 0..3 {
-                let src = &image[c * plane + y * w..c * plane + (y + 1) * w];
+                // Each source row is read once and zeroed (while in cache).
+                let src = &mut image[c * plane + y * w..c * plane + (y + 1) * w];
                 let row = &mut padded[1..=w];
                 match backdrop {
                     // `v + (1 - alpha) colour`, as `under` does in place.
                     Some(b) => {
                         let (alpha, colour) = (&b.alpha[y * w..(y + 1) * w], b.rows[y][c]);
-                        for ((o, &v), &a) in row.iter_mut().zip(src).zip(alpha) {
-                            *o = v + (1.0 - a) * colour;
+                        for ((o, v), &a) in row.iter_mut().zip(src).zip(alpha) {
+                            *o = *v + (1.0 - a) * colour;
+                            *v = 0.0;
                         }
                     }
-                    None => row.copy_from_slice(src),
+                    None => {
+                        row.copy_from_slice(src);
+                        src.fill(0.0);
+                    }
                 }
                 horizontal_row(padded, &mut window[s + c * w..s + (c + 1) * w], f.ax);
             }

@@ -41,7 +41,7 @@
 //! analytic-AA seam error, a few levels).
 
 use super::coverage::Coverage;
-use super::filter::{Backdrop, PipelineFilter, finish, scratch_len};
+use super::filter::{Backdrop, PipelineFilter, finish, leaves_image_zero, scratch_len};
 use super::model::{LOD_SIDES, Mesh, SceneModel};
 use super::span::{self, Depth, Fragment, LANES, MAX_DEPTH_PLANES, Pixels};
 use crate::camera::Camera;
@@ -148,6 +148,8 @@ pub struct Raster {
     /// Rows no fragment touched since they were last cleared: their colour,
     /// alpha and depth are all zero (so only touched rows are cleared).
     empty: Vec<bool>,
+    /// The colour planes are all zero (the filter zeroed them).
+    image_zero: bool,
     cam_verts: Vec<[f32; 3]>,
     proj: Vec<[f32; 2]>,
     stamp: Vec<u32>,
@@ -173,6 +175,7 @@ impl Raster {
             tmp: vec![0.0; scratch_len(w, h)],
             backdrop: vec![[0.0; 3]; h],
             empty: vec![true; h],
+            image_zero: true,
             cam_verts: vec![[0.0; 3]; max_verts],
             proj: vec![[0.0; 2]; max_verts],
             stamp: vec![0; max_verts],
@@ -189,6 +192,7 @@ impl Raster {
     pub fn image_mut(&mut self) -> (&mut [f32], &mut [f32]) {
         // The caller may write anywhere.
         self.empty.fill(false);
+        self.image_zero = false;
         (&mut self.image, &mut self.tmp)
     }
 
@@ -239,15 +243,16 @@ impl Raster {
             filter,
             out.as_bytes_mut(),
         );
-        if filter.is_none() {
-            // The unfiltered path composites the backdrop into the image in
-            // place: every row needs clearing next time.
+        self.image_zero = leaves_image_zero(self.w, self.h, filter);
+        if !self.image_zero {
+            // E.g. the unfiltered path composites the backdrop into the
+            // image in place: every row needs clearing next time.
             self.empty.fill(false);
         }
     }
 
-    /// Zeroes the colour, alpha and depth of the rows touched since the
-    /// last clear (runs of consecutive rows at once).
+    /// Zeroes the colour (unless the filter did), alpha and depth of the
+    /// rows touched since the last clear (runs of consecutive rows at once).
     fn clear(&mut self) {
         let (w, h, n) = (self.w, self.h, self.w * self.h);
         let mut y = 0;
@@ -262,8 +267,10 @@ impl Raster {
                 y += 1;
             }
             let rows = start * w..y * w;
-            for c in 0..3 {
-                self.image[c * n + rows.start..c * n + rows.end].fill(0.0);
+            if !self.image_zero {
+                for c in 0..3 {
+                    self.image[c * n + rows.start..c * n + rows.end].fill(0.0);
+                }
             }
             self.alpha[rows.clone()].fill(0.0);
             self.depth[rows].fill(0.0);

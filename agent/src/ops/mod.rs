@@ -6,7 +6,10 @@
 //! ops here lower every convolution to im2col/col2im plus one `gemm` call per
 //! sample, fuse bias and ReLU into the output pass, skip gradients of inputs
 //! that are not tracked, and parallelise over the batch on the current rayon
-//! pool. Each op is checked against the stock candle op in the tests.
+//! pool. The convolution weight gradients with long dot products run on
+//! an AVX-512 `A B^T` kernel ([`gemm_abt`]) instead. The data-movement
+//! kernels (im2col, col2im, epilogues) are compiled for AVX2 and chosen at
+//! run time. Each op is checked against the stock candle op in the tests.
 //!
 //! The raw slice kernels ([`conv2d`], [`conv_transpose2d`]) are also used
 //! directly by the decoder's inference paths, which need no autograd graph.

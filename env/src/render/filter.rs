@@ -27,7 +27,7 @@
 //! no filter after box coverage can reproduce that, and `a` is clamped to
 //! zero whenever the pipeline's variance is below the box's.
 
-use super::cpu::has_avx2;
+use super::cpu::{has_avx2, has_avx512};
 use crate::world::CameraSpec;
 
 /// Weights of the separable 3-tap filter `[a, 1 - 2a, a]` per axis.
@@ -100,7 +100,7 @@ pub fn scratch_len(w: usize, h: usize) -> usize {
 /// is left all zero when filtered at `w, h >= 2` (see [`leaves_image_zero`]).
 ///
 /// One streamed pass over the rows (LLVM vectorises the row loops; they are
-/// compiled for AVX2 too, see [`super::cpu`]): per row, backdrop +
+/// compiled for AVX2 and AVX-512 too, see [`super::cpu`]): per row, backdrop +
 /// horizontal filter into a three-row window of the scratch, then the
 /// vertical filter of the row before + rounding + interleaving into bytes,
 /// so the intermediate image never leaves the L1 cache. The arithmetic per
@@ -115,11 +115,32 @@ pub fn finish(
     out: &mut [u8],
 ) {
     #[cfg(target_arch = "x86_64")]
+    if has_avx512() {
+        // SAFETY: the CPU supports AVX-512F, the only feature the copy
+        // enables.
+        unsafe { finish_avx512(image, tmp, w, h, backdrop, filter, out) };
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
     if has_avx2() {
         // SAFETY: the CPU supports AVX2, the only feature the copy enables.
         unsafe { finish_avx2(image, tmp, w, h, backdrop, filter, out) };
         return;
     }
+    finish_plain(image, tmp, w, h, backdrop, filter, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn finish_avx512(
+    image: &mut [f32],
+    tmp: &mut [f32],
+    w: usize,
+    h: usize,
+    backdrop: Option<Backdrop<'_>>,
+    filter: Option<&PipelineFilter>,
+    out: &mut [u8],
+) {
     finish_plain(image, tmp, w, h, backdrop, filter, out);
 }
 
@@ -383,8 +404,8 @@ mod tests {
         assert!((p[plane + 2 * w + 3] - 100.0 * 0.05 * 0.92).abs() < 1e-4);
     }
 
-    /// The fused, vectorised passes: their AVX2 copy (where the CPU has it)
-    /// gives exactly the bytes of the baseline copy, and both agree with the
+    /// The fused, vectorised passes: their AVX2 and AVX-512 copies (where
+    /// the CPU has them) give exactly the bytes of the baseline copy, and both agree with the
     /// plain per-pixel backdrop + filter up to rounding order (it divides by
     /// the weight sum and adds the taps one by one; measured: at most 1
     /// level, on under 1% of the values), on images of arbitrary values,
@@ -444,6 +465,26 @@ mod tests {
                     &mut base,
                 );
                 assert_eq!(got, base, "{w}x{h} backdrop {with_backdrop}: copies differ");
+                #[cfg(target_arch = "x86_64")]
+                for (copy, available) in [("avx2", has_avx2()), ("avx512", has_avx512())] {
+                    if !available {
+                        continue;
+                    }
+                    let mut wide = vec![0u8; n];
+                    let (img, f) = (&mut img.clone(), Some(&f));
+                    // SAFETY: the CPU has the copy's feature (checked above).
+                    unsafe {
+                        if copy == "avx2" {
+                            finish_avx2(img, &mut tmp, w, h, backdrop, f, &mut wide);
+                        } else {
+                            finish_avx512(img, &mut tmp, w, h, backdrop, f, &mut wide);
+                        }
+                    }
+                    assert_eq!(
+                        wide, base,
+                        "{w}x{h} backdrop {with_backdrop}: {copy} differs"
+                    );
+                }
                 let differ = got.iter().zip(&want).filter(|(a, b)| a != b).count();
                 let max = got.iter().zip(&want).map(|(a, b)| a.abs_diff(*b)).max();
                 assert!(max <= Some(1), "{w}x{h} backdrop {with_backdrop}: {max:?}");

@@ -43,7 +43,7 @@
 use super::coverage::Coverage;
 use super::filter::{Backdrop, PipelineFilter, finish, leaves_image_zero, scratch_len};
 use super::model::{LOD_SIDES, Mesh, SceneModel};
-use super::span::{self, Depth, Fragment, LANES, MAX_DEPTH_PLANES, Pixels};
+use super::span::{self, Depth, Fragment, MAX_DEPTH_PLANES, Pixels};
 use crate::camera::Camera;
 use crate::frame::Frame;
 
@@ -150,6 +150,8 @@ pub struct Raster {
     empty: Vec<bool>,
     /// The colour planes are all zero (the filter zeroed them).
     image_zero: bool,
+    /// Chunk width of the compositing kernel ([`span::lanes`]).
+    lanes: usize,
     cam_verts: Vec<[f32; 3]>,
     proj: Vec<[f32; 2]>,
     stamp: Vec<u32>,
@@ -176,6 +178,7 @@ impl Raster {
             backdrop: vec![[0.0; 3]; h],
             empty: vec![true; h],
             image_zero: true,
+            lanes: span::lanes(),
             cam_verts: vec![[0.0; 3]; max_verts],
             proj: vec![[0.0; 2]; max_verts],
             stamp: vec![0; max_verts],
@@ -502,7 +505,7 @@ impl Raster {
             span::composite(&frag, r as f32 + 0.5, &xs[x0..], alphas, px);
         };
         if antialias {
-            self.cov.drain(LANES, &mut span);
+            self.cov.drain(self.lanes, &mut span);
         } else {
             let ones = &self.ones;
             self.cov

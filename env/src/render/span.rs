@@ -4,9 +4,9 @@
 //!
 //! Everything is a branch-free loop over contiguous `f32` slices (colour
 //! planes, not interleaved pixels), so LLVM vectorises it; the kernel is
-//! compiled for the baseline target and for AVX2 ([`super::cpu`]).
+//! compiled for the baseline target, AVX2 and AVX-512 ([`super::cpu`]).
 
-use super::cpu::has_avx2;
+use super::cpu::{has_avx2, has_avx512};
 
 /// Most depth planes per mesh used in the depth test.
 pub const MAX_DEPTH_PLANES: usize = 12;
@@ -59,10 +59,19 @@ pub struct Pixels<'a> {
     pub depth: &'a mut [f32],
 }
 
-/// Pixels per chunk of the kernel: one AVX2 register of `f32`. Spans whose
-/// start and length are multiples of it (see [`super::coverage`]) run
-/// without a scalar remainder.
+/// Pixels per chunk of the kernel's baseline and AVX2 copies: one AVX2
+/// register of `f32`.
 pub const LANES: usize = 8;
+
+/// Pixels per chunk of the AVX-512 copy: one AVX-512 register.
+const LANES_AVX512: usize = 16;
+
+/// The chunk width of the copy that runs on this CPU. Spans whose start and
+/// length are multiples of it (see [`super::coverage`]) run without a
+/// scalar remainder.
+pub fn lanes() -> usize {
+    if has_avx512() { LANES_AVX512 } else { LANES }
+}
 
 /// Composites `frag` with per-pixel coverage `cov` over the span of row
 /// centre `y` whose pixel centres are `xs` (x + 0.5, at least the span's
@@ -70,25 +79,44 @@ pub const LANES: usize = 8;
 /// padded with zero coverage to whole chunks of [`LANES`].
 pub fn composite(frag: &Fragment<'_>, y: f32, xs: &[f32], cov: &[f32], px: Pixels<'_>) {
     #[cfg(target_arch = "x86_64")]
+    if has_avx512() {
+        // SAFETY: the CPU supports AVX-512F, the only feature the copy
+        // enables.
+        unsafe { composite_avx512(frag, y, xs, cov, px) };
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
     if has_avx2() {
         // SAFETY: the CPU supports AVX2, the only feature the copy enables.
         unsafe { composite_avx2(frag, y, xs, cov, px) };
         return;
     }
-    composite_plain(frag, y, xs, cov, px);
+    composite_plain::<LANES>(frag, y, xs, cov, px);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn composite_avx512(frag: &Fragment<'_>, y: f32, xs: &[f32], cov: &[f32], px: Pixels<'_>) {
+    composite_plain::<LANES_AVX512>(frag, y, xs, cov, px);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn composite_avx2(frag: &Fragment<'_>, y: f32, xs: &[f32], cov: &[f32], px: Pixels<'_>) {
-    composite_plain(frag, y, xs, cov, px);
+    composite_plain::<LANES>(frag, y, xs, cov, px);
 }
 
-/// The span in whole chunks of [`LANES`] pixels (fixed-size arrays, which
-/// LLVM keeps in vector registers), then any remainder one pixel at a time;
+/// The span in whole chunks of `L` pixels (fixed-size arrays, which LLVM
+/// keeps in vector registers), then any remainder one pixel at a time;
 /// every pixel gets the same operations in the same order either way.
 #[inline(always)]
-fn composite_plain(frag: &Fragment<'_>, y: f32, xs: &[f32], cov: &[f32], px: Pixels<'_>) {
+fn composite_plain<const L: usize>(
+    frag: &Fragment<'_>,
+    y: f32,
+    xs: &[f32],
+    cov: &[f32],
+    px: Pixels<'_>,
+) {
     let n = cov.len();
     let Pixels {
         r,
@@ -113,14 +141,14 @@ fn composite_plain(frag: &Fragment<'_>, y: f32, xs: &[f32], cov: &[f32], px: Pix
         *p = [d.a[i], d.b[i] * y + d.c[i]];
     }
     let ac = &ac[..planes];
-    let full = n - n % LANES;
-    for k in (0..full).step_by(LANES) {
-        let e = k + LANES;
-        chunk::<LANES>(
+    let full = n - n % L;
+    for k in (0..full).step_by(L) {
+        let e = k + L;
+        chunk::<L>(
             frag,
             ac,
-            xs[k..e].try_into().unwrap_or(&[0.0; LANES]),
-            cov[k..e].try_into().unwrap_or(&[0.0; LANES]),
+            xs[k..e].try_into().unwrap_or(&[0.0; L]),
+            cov[k..e].try_into().unwrap_or(&[0.0; L]),
             Chunk {
                 r: (&mut r[k..e]).try_into().ok(),
                 g: (&mut g[k..e]).try_into().ok(),
@@ -226,4 +254,92 @@ fn smaller(a: f32, b: f32) -> f32 {
 #[inline(always)]
 fn larger(a: f32, b: f32) -> f32 {
     if b > a { b } else { a }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pseudo-random values in `[lo, hi)` (a fixed LCG: reproducible).
+    fn values(n: usize, seed: u32, lo: f32, hi: f32) -> Vec<f32> {
+        let mut x = seed;
+        (0..n)
+            .map(|_| {
+                x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                lo + (hi - lo) * (x >> 8) as f32 / (1u32 << 24) as f32
+            })
+            .collect()
+    }
+
+    /// Composites four fragments over a row with `run`, returning the five
+    /// planes.
+    fn composite_with(run: impl Fn(&Fragment<'_>, f32, &[f32], &[f32], Pixels<'_>)) -> Vec<f32> {
+        let w = 80;
+        let xs: Vec<f32> = (0..w).map(|x| x as f32 + 0.5).collect();
+        let mut planes = vec![0.0f32; 5 * w];
+        for m in 0..4u32 {
+            let mut cov = values(w, 17 + m, -0.3, 1.3);
+            cov.iter_mut().for_each(|c| *c = c.clamp(0.0, 1.0));
+            let p = values(3 * MAX_DEPTH_PLANES, 91 + m, -0.002, 0.002);
+            let depth = Depth {
+                n: 1 + m as usize * 3,
+                lo: 0.05,
+                hi: 0.5 + m as f32 * 0.1,
+                a: std::array::from_fn(|i| p[i]),
+                b: std::array::from_fn(|i| p[MAX_DEPTH_PLANES + i]),
+                c: std::array::from_fn(|i| 0.2 + p[2 * MAX_DEPTH_PLANES + i] * 100.0),
+            };
+            let frag = Fragment {
+                depth: &depth,
+                rgb: [30.0 + m as f32, 200.0, 90.0 * m as f32],
+                blend: 0.5 / (1e-3 * depth.lo),
+            };
+            // Spans of several lengths and offsets, some of whole chunks.
+            for (x0, len) in [(0, 80), (3, 21), (16, 32), (40, 7), (77, 3)] {
+                let (r, rest) = planes.split_at_mut(w);
+                let (g, rest) = rest.split_at_mut(w);
+                let (b, rest) = rest.split_at_mut(w);
+                let (alpha, depth) = rest.split_at_mut(w);
+                let px = Pixels {
+                    r: &mut r[x0..x0 + len],
+                    g: &mut g[x0..x0 + len],
+                    b: &mut b[x0..x0 + len],
+                    alpha: &mut alpha[x0..x0 + len],
+                    depth: &mut depth[x0..x0 + len],
+                };
+                run(&frag, 10.5, &xs[x0..], &cov[x0..x0 + len], px);
+            }
+        }
+        planes
+    }
+
+    /// The baseline, AVX2 and AVX-512 copies (where the CPU has them), and
+    /// the chunk widths 1, 8 and 16, give bit-identical planes.
+    #[test]
+    fn every_copy_and_chunk_width_gives_the_same_bits() {
+        let base = composite_with(composite_plain::<1>);
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert!(base.iter().any(|&v| v != 0.0));
+        let eight = composite_with(composite_plain::<8>);
+        let sixteen = composite_with(composite_plain::<16>);
+        assert_eq!(bits(&eight), bits(&base));
+        assert_eq!(bits(&sixteen), bits(&base));
+        #[cfg(target_arch = "x86_64")]
+        {
+            if has_avx2() {
+                // SAFETY: the CPU has AVX2.
+                let v =
+                    composite_with(|f, y, xs, c, px| unsafe { composite_avx2(f, y, xs, c, px) });
+                assert_eq!(bits(&v), bits(&base), "avx2");
+            }
+            if has_avx512() {
+                // SAFETY: the CPU has AVX-512F.
+                let v =
+                    composite_with(|f, y, xs, c, px| unsafe { composite_avx512(f, y, xs, c, px) });
+                assert_eq!(bits(&v), bits(&base), "avx512");
+            }
+        }
+        let dispatched = composite_with(composite);
+        assert_eq!(bits(&dispatched), bits(&base));
+    }
 }

@@ -38,6 +38,10 @@ pub struct ModelsArgs {
     /// then print only the figures that were timed.
     #[arg(long)]
     only: Option<String>,
+    /// Hypotheses (batch size K) of the batched forward/VJP/Jacobian rows,
+    /// reported per hypothesis (the global mode runs K = 16..64).
+    #[arg(long, default_value_t = 64)]
+    hypotheses: usize,
 }
 
 /// Nanoseconds this thread has spent on a CPU (Linux schedstat), if known.
@@ -106,8 +110,9 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
     let decoder = Decoder::new(&mut rng)?;
     let mu1 = uniform(&mut rng, &[1, 2])?;
     let e1 = uniform(&mut rng, &[1, 3, 80, 80])?;
-    let mu64 = uniform(&mut rng, &[64, 2])?;
-    let e64 = uniform(&mut rng, &[64, 3, 80, 80])?;
+    let kb = a.hypotheses.max(1);
+    let mu64 = uniform(&mut rng, &[kb, 2])?;
+    let e64 = uniform(&mut rng, &[kb, 3, 80, 80])?;
 
     let mu200 = uniform(&mut rng, &[200, 2])?;
     let img200 = uniform(&mut rng, &[200, 3, 80, 80])?;
@@ -121,8 +126,8 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
     let it64 = a.iters.div_ceil(10);
     let wanted = |name: &str| a.only.as_deref().is_none_or(|o| name.contains(o));
     // (name, target, timing per call or per hypothesis), in print order.
-    let mut rows: Vec<(&str, Option<f64>, Timing)> = Vec::new();
-    let mut row = |name: &'static str,
+    let mut rows: Vec<(String, Option<f64>, Timing)> = Vec::new();
+    let mut row = |name: &str,
                    target: Option<f64>,
                    per: f64,
                    iters: usize,
@@ -134,7 +139,7 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
                 wall: t.wall / per,
                 cpu: t.cpu.map(|c| c / per),
             };
-            rows.push((name, target, t));
+            rows.push((name.to_string(), target, t));
         }
         Ok(())
     };
@@ -148,23 +153,23 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
         Ok(decoder.jacobian(&mu1).map(drop)?)
     })?;
     row(
-        "decoder forward, batch 64, per hypothesis",
+        &format!("decoder forward, batch {kb}, per hypothesis"),
         None,
-        64.0,
+        kb as f64,
         it64,
         &mut || Ok(decoder.predict(&mu64).map(drop)?),
     )?;
     row(
-        "decoder VJP, batch 64, per hypothesis",
+        &format!("decoder VJP, batch {kb}, per hypothesis"),
         None,
-        64.0,
+        kb as f64,
         it64,
         &mut || Ok(decoder.vjp(&mu64, &e64).map(drop)?),
     )?;
     row(
-        "decoder Jacobian, batch 64, per hypothesis",
+        &format!("decoder Jacobian, batch {kb}, per hypothesis"),
         None,
-        64.0,
+        kb as f64,
         it64,
         &mut || Ok(decoder.jacobian(&mu64).map(drop)?),
     )?;

@@ -81,7 +81,7 @@ pub(super) fn cpu_model() -> String {
 
 /// CPU time this thread has used, seconds (utime + stime of
 /// /proc/thread-self/stat, 10 ms resolution); `None` where unavailable.
-fn thread_cpu_seconds() -> Option<f64> {
+pub(super) fn thread_cpu_seconds() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
     // Fields after the parenthesised command name; utime, stime are 14, 15.
     let rest = &s[s.rfind(')')? + 2..];

@@ -9,7 +9,7 @@ use clap::Args;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::bench_env::cpu_model;
+use super::bench_env::{cpu_model, thread_cpu_seconds};
 
 /// Vector-env throughput and its scaling over threads.
 #[derive(Debug, Args)]
@@ -35,15 +35,23 @@ pub struct VectorBenchArgs {
 /// Poses kept per measurement for the render-only comparison.
 const KEPT_POSES: usize = 4096;
 
-/// Env-steps/s of `n` envs on `threads` threads, and (a sample of) the poses
-/// the envs visited.
+/// One measurement: env-steps/s by wall clock, env-steps per CPU-second of
+/// the stepping thread (the only thread with 1 thread; the machine is
+/// shared), and (a sample of) the poses the envs visited.
+struct Rate {
+    wall: f64,
+    cpu: Option<f64>,
+    poses: Vec<Pose>,
+}
+
+/// Env-steps/s of `n` envs on `threads` threads.
 fn steps_per_second(
     builder: &EnvBuilder,
     n: usize,
     threads: usize,
     seconds: f64,
     linger: Option<Duration>,
-) -> anyhow::Result<(f64, Vec<Pose>)> {
+) -> anyhow::Result<Rate> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -63,6 +71,7 @@ fn steps_per_second(
                 .for_each(|a| *a = rng.random_range(-1.0..=1.0));
             venv.step(&actions)?;
         }
+        let cpu0 = thread_cpu_seconds();
         let (t0, budget) = (Instant::now(), Duration::from_secs_f64(seconds));
         let mut batches = 0usize;
         let mut poses = Vec::with_capacity(KEPT_POSES);
@@ -76,7 +85,13 @@ fn steps_per_second(
                 poses.extend(venv.infos().iter().map(|i| i.pose));
             }
         }
-        Ok(((batches * n) as f64 / t0.elapsed().as_secs_f64(), poses))
+        let steps = (batches * n) as f64;
+        let wall = steps / t0.elapsed().as_secs_f64();
+        let cpu = match (cpu0, thread_cpu_seconds()) {
+            (Some(a), Some(b)) if b > a => Some(steps / (b - a)),
+            _ => None,
+        };
+        Ok(Rate { wall, cpu, poses })
     })
 }
 
@@ -129,7 +144,10 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
     if a.threads.len() >= 2 {
         header += &format!(" {:>9}", "scaling");
     }
-    header += &format!(" {:>13} {:>11}", "render-only/s", "step/render");
+    header += &format!(
+        " {:>13} {:>11} {:>13}",
+        "render-only/s", "step/render", "steps/CPU-s"
+    );
     println!("{header}");
     let mut last_scaling = f64::NAN;
     for &n in &a.envs {
@@ -137,10 +155,10 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
             .threads
             .iter()
             .map(|&t| steps_per_second(&builder, n, t, a.seconds, linger))
-            .collect::<anyhow::Result<Vec<(f64, Vec<Pose>)>>>()?;
-        let rates: Vec<f64> = runs.iter().map(|r| r.0).collect();
+            .collect::<anyhow::Result<Vec<Rate>>>()?;
+        let rates: Vec<f64> = runs.iter().map(|r| r.wall).collect();
         // The first thread count's trajectory, rendered alone.
-        let render = render_only_rate(&builder, &runs[0].1);
+        let render = render_only_rate(&builder, &runs[0].poses);
         let mut line = format!("{n:>6}");
         for r in &rates {
             line += &format!(" {r:>14.0}");
@@ -149,11 +167,14 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
             last_scaling = rates[rates.len() - 1] / rates[0];
             line += &format!(" {last_scaling:>8.2}x");
         }
-        line += &format!(" {render:>13.0} {:>11.2}", rates[0] / render);
+        let cpu = runs[0]
+            .cpu
+            .map_or_else(|| "-".to_owned(), |c| format!("{c:.0}"));
+        line += &format!(" {render:>13.0} {:>11.2} {cpu:>13}", rates[0] / render);
         println!("{line}");
     }
     println!(
-        "render-only/s: the same trajectory's poses (first thread count) rendered alone on one thread; step/render: the first column over it"
+        "render-only/s: the same trajectory's poses (first thread count) rendered alone on one thread; step/render: the first column over it; steps/CPU-s: the first column per CPU-second of the stepping thread (all the work with 1 thread)"
     );
     println!("load average at the end: {}", load_average());
     println!("vector_scaling_largest_batch: {last_scaling:.2}");

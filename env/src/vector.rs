@@ -396,6 +396,38 @@ mod tests {
         }
     }
 
+    /// Lingering (on, long, off) changes nothing observable: on a 2-thread
+    /// pool, batches of 1-3 envs give the same frames and infos either way.
+    #[test]
+    fn lingering_does_not_change_observations() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let run = |n: usize, linger: Duration| {
+            pool.install(|| {
+                let mut venv = VectorEnv::new(&builder(), n).unwrap();
+                venv.set_linger(linger);
+                assert_eq!(venv.linger(), linger);
+                venv.reset(Some(3)).unwrap();
+                let mut seen = Vec::new();
+                for t in 0..6 {
+                    let actions: Vec<f64> = (0..n * 2)
+                        .map(|k| ((t * 5 + k) as f64 * 0.43).cos())
+                        .collect();
+                    venv.step(&actions).unwrap();
+                    seen.push((venv.observations().to_vec(), venv.infos().to_vec()));
+                }
+                seen
+            })
+        };
+        for n in 1..=3 {
+            let off = run(n, Duration::ZERO);
+            assert_eq!(run(n, DEFAULT_LINGER), off, "{n} envs");
+            assert_eq!(run(n, Duration::from_millis(50)), off, "{n} envs");
+        }
+    }
+
     #[test]
     fn a_bad_action_batch_changes_nothing() {
         let mut venv = VectorEnv::new(&builder(), 2).unwrap();

@@ -1618,6 +1618,22 @@ fn cases() -> Vec<Case> {
             }
         ),
         case!(
+            "cli_bench_poses_zero",
+            Cli,
+            "`bench env --poses 0`",
+            "exit 2",
+            "must be >= 1",
+            |_| cli(&["bench", "env", "--poses", "0"])
+        ),
+        case!(
+            "cli_bench_threads_zero",
+            Cli,
+            "`bench models --threads 0`",
+            "exit 2",
+            "must be >= 1",
+            |_| cli(&["bench", "models", "--threads", "0"])
+        ),
+        case!(
             "cli_config_unknown_key",
             Cli,
             "`--config` file with `colour = 1`",

@@ -211,8 +211,11 @@ impl VectorEnv {
             .zip(actions.chunks_exact(dim))
             .enumerate()
             .map(|(i, (env, a))| {
-                env.action_from_normalized(a)
-                    .map_err(|e| EnvError::Action(format!("env {i}: {e}")))
+                env.action_from_normalized(a).map_err(|e| match e {
+                    // Name the sub-env once, without repeating "invalid action:".
+                    EnvError::Action(msg) => EnvError::Action(format!("env {i}: {msg}")),
+                    other => EnvError::Action(format!("env {i}: {other}")),
+                })
             })
             .collect::<Result<Vec<_>, _>>()?;
         let generation = self.next_generation();
@@ -434,7 +437,12 @@ mod tests {
         assert!(matches!(venv.step(&[0.0; 4]), Err(EnvError::State(_))));
         venv.reset(Some(0)).unwrap();
         let before = venv.infos().to_vec();
-        assert!(venv.step(&[0.0, 0.0, f64::NAN, 0.0]).is_err());
+        let err = venv.step(&[0.0, 0.0, f64::NAN, 0.0]).unwrap_err();
+        // The sub-env is named once and "invalid action" is not repeated.
+        assert_eq!(
+            err.to_string(),
+            "invalid action: env 1: action[0] = NaN is not finite"
+        );
         assert!(venv.step(&[0.0; 3]).is_err());
         assert_eq!(venv.infos(), &before[..]);
         venv.step(&[0.1; 4]).unwrap();

@@ -1,6 +1,7 @@
 //! `aifnav bench env`: camera renderer speed (one thread) per quality, and
 //! how far `Default` is from the brute-force `Reference`.
 
+use super::args::parse_count;
 use std::time::Instant;
 
 use aifnav_env::{Frame, Pose, RenderQuality, Renderer, Scene, World};
@@ -11,13 +12,13 @@ use clap::Args;
 #[derive(Debug, Args)]
 pub struct EnvBenchArgs {
     /// Number of poses in the set (spread over squares, circles, two_walls).
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 60, value_parser = parse_count)]
     poses: usize,
     /// Frames timed per quality for Fast and Default (cycling the poses).
-    #[arg(long, default_value_t = 60_000)]
+    #[arg(long, default_value_t = 60_000, value_parser = parse_count)]
     frames: usize,
     /// Poses rendered with Reference (timed, and compared with Default).
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = 12, value_parser = parse_count)]
     reference_poses: usize,
     /// Seed of the pose set.
     #[arg(long, default_value_t = 7)]

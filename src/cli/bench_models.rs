@@ -7,6 +7,7 @@
 //! to `--threads` before the first candle call. So `--threads 1` measures one
 //! core.
 
+use super::args::parse_count;
 use std::time::Instant;
 
 use aifnav_agent::GenerativeModel;
@@ -25,13 +26,13 @@ use rand_chacha::ChaCha8Rng;
 pub struct ModelsArgs {
     /// Threads of the rayon pool the benchmark runs in (1 = one core, the
     /// setting the targets and PyTorch's reference numbers refer to).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = parse_count)]
     threads: usize,
     /// Timed repetitions of the batch-1 measurements (the median is reported).
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = 50, value_parser = parse_count)]
     iters: usize,
     /// Timed repetitions of the batch-200 training steps (median reported).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = parse_count)]
     train_iters: usize,
     /// Time only the rows whose name contains this text (e.g. "batch 1",
     /// "Jacobian", "Adam"), for profiling one kernel; the summary lines
@@ -40,7 +41,7 @@ pub struct ModelsArgs {
     only: Option<String>,
     /// Hypotheses (batch size K) of the batched forward/VJP/Jacobian rows,
     /// reported per hypothesis (the global mode runs K = 16..64).
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = 64, value_parser = parse_count)]
     hypotheses: usize,
 }
 

@@ -5,6 +5,8 @@
 # Optional extras: AIFNAV_PY_EXTRAS="rl" also installs stable-baselines3/torch.
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# shellcheck source=system_deps.sh
+source "$root/scripts/system_deps.sh"
 venv="$root/.venv"
 py="${PYTHON:-python3}"
 if [ ! -x "$venv/bin/python" ]; then
@@ -12,15 +14,7 @@ if [ ! -x "$venv/bin/python" ]; then
   # python3.X-venv) is installed: install it rather than fail on a fresh machine.
   if ! "$py" -c "import ensurepip" >/dev/null 2>&1; then
     ver="$("$py" -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')"
-    if command -v apt-get >/dev/null 2>&1; then
-      sudo_cmd=""
-      [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
-      $sudo_cmd apt-get update -qq
-      $sudo_cmd apt-get install -y -qq "python${ver}-venv" || $sudo_cmd apt-get install -y -qq python3-venv
-    else
-      echo "python_env.sh: $py has no ensurepip; install its venv package (e.g. python${ver}-venv)" >&2
-      exit 1
-    fi
+    apt_install "python${ver}-venv" || apt_install python3-venv
   fi
   "$py" -m venv "$venv"
 fi

@@ -6,6 +6,8 @@
 # arguments go to `aifnav reproduce` (e.g. --profile thesis).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# shellcheck source=system_deps.sh
+source scripts/system_deps.sh
 out="${1:-runs/quick}"
 shift || true
 cargo run --release --bin aifnav -- reproduce --profile quick --out "$out" "$@"

@@ -16,7 +16,8 @@ use anyhow::{Context, Result};
 /// What to train.
 #[derive(Debug, Clone)]
 pub struct TrainRequest {
-    /// Worlds, in class order (the thesis: squares = 0, circles = 1).
+    /// Worlds; their classes are given by [`world_classes`] (the thesis:
+    /// squares = 0, circles = 1).
     pub worlds: Vec<World>,
     /// Profile recorded in the checkpoints.
     pub profile: Profile,
@@ -47,12 +48,69 @@ pub struct TrainedModel {
     pub summary: aifnav_agent::checkpoint::TrainingSummary,
 }
 
+/// The class of each world of `worlds`: the worlds' own `class_index` when
+/// every one declares a distinct one (so `--world circles` alone is still
+/// class 1 and extends a bank holding squares instead of replacing it), else
+/// their order.
+pub fn world_classes(worlds: &[World]) -> Vec<usize> {
+    let declared: Option<Vec<usize>> = worlds.iter().map(World::class_index).collect();
+    match declared {
+        Some(c) if c.iter().enumerate().all(|(i, x)| !c[..i].contains(x)) => c,
+        _ => (0..worlds.len()).collect(),
+    }
+}
+
+/// The frame sources of `req`, in class order.
 fn sources(req: &TrainRequest) -> Result<Vec<EnvSource>> {
-    req.worlds
+    let classes = world_classes(&req.worlds);
+    let mut srcs = req
+        .worlds
         .iter()
-        .enumerate()
-        .map(|(class, w)| Ok(EnvSource::new(w.clone(), Some(class), req.quality)?))
-        .collect()
+        .zip(&classes)
+        .map(|(w, &class)| Ok(EnvSource::new(w.clone(), Some(class), req.quality)?))
+        .collect::<Result<Vec<_>>>()?;
+    srcs.sort_by_key(|s| s.class());
+    Ok(srcs)
+}
+
+/// Refuses, before hours of training, a request whose result could not be
+/// saved: a classifier needs classes 0..N-1, and the bank needs a decoder in
+/// every class slot up to the highest (from `existing` or this request).
+fn check_plan(req: &TrainRequest, srcs: &[EnvSource], existing: &ModelBank) -> Result<()> {
+    let name_classes = || {
+        srcs.iter()
+            .map(|s| format!("{} = {}", s.name(), s.class()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if srcs.is_empty() {
+        anyhow::bail!("no worlds to train on");
+    }
+    if req.classifier && srcs.iter().enumerate().any(|(i, s)| s.class() != i) {
+        anyhow::bail!(
+            "the classifier needs world classes 0..{} but the worlds declare {}; \
+             give every class from 0 up, or worlds without `class_index` (then the order counts)",
+            srcs.len() - 1,
+            name_classes()
+        );
+    }
+    if req.decoders {
+        let top = srcs.iter().map(EnvSource::class).max().unwrap_or(0);
+        for class in 0..=top {
+            let trained = srcs.iter().any(|s| s.class() == class);
+            let held = existing.decoder_slot(class).is_some();
+            if !trained && !held {
+                anyhow::bail!(
+                    "a model bank needs a decoder for every class up to {top}, but {} has none \
+                     for class {class} and this run trains only {}; train that world too, or \
+                     use an --out directory whose bank has it",
+                    req.out.display(),
+                    name_classes()
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 fn world_info(src: &EnvSource) -> WorldInfo {
@@ -107,6 +165,7 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
     } else {
         ModelBank::new()
     };
+    check_plan(req, &srcs, &bank)?;
     let mut splits: Vec<(Dataset, Dataset)> = Vec::new();
     for src in &srcs {
         let t = std::time::Instant::now();

@@ -101,6 +101,11 @@ impl ModelBank {
         self.classifier.as_ref()
     }
 
+    /// The decoder of class `class`, if the bank holds one.
+    pub fn decoder_slot(&self, class: usize) -> Option<&DecoderEntry> {
+        self.decoders.get(class).and_then(Option::as_ref)
+    }
+
     /// The decoders, index = class; an error if a class has none.
     pub fn decoders(&self) -> Result<Vec<&DecoderEntry>> {
         self.decoders

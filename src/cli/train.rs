@@ -13,9 +13,12 @@ use super::render::Quality;
 
 /// Train the decoders (one per world) and the context classifier.
 ///
-/// Worlds get class indices in the order given (the thesis: squares = 0,
-/// circles = 1). Models, per-epoch CSV logs and `bank.json` go to `--out`;
-/// an existing bank there is extended (a world's decoder is replaced).
+/// A world's class is its file's `class_index` (squares = 0, circles = 1, as
+/// in the thesis) when every given world declares a distinct one, else the
+/// order given. Models, per-epoch CSV logs and `bank.json` go to `--out`; an
+/// existing bank there is extended (the decoder of a class is replaced), so
+/// `--world circles` alone adds circles next to a bank's squares. A run whose
+/// result could not form a complete bank is refused before training.
 #[derive(Debug, Args)]
 pub struct TrainArgs {
     /// World to train on: a built-in name (squares, circles, two_walls) or a

@@ -1,0 +1,119 @@
+//! `train_bank` class assignment and bank extension: worlds keep their
+//! declared classes (so training `circles` alone extends a bank holding
+//! `squares` instead of overwriting it), and a run whose result could not be
+//! saved as a complete bank is refused before any training.
+
+use aifnav::agent::model_bank::ModelBank;
+use aifnav::agent::profile::Profile;
+use aifnav::env::{RenderQuality, World};
+use aifnav::training::{TrainRequest, train_bank, world_classes};
+
+fn world(name: &str) -> World {
+    World::builtin(name).unwrap()
+}
+
+fn request(worlds: &[&str], out: &std::path::Path, classifier: bool) -> TrainRequest {
+    let mut spec = Profile::Tiny.spec();
+    spec.decoder_epochs = 1;
+    spec.classifier_max_epochs = 1;
+    TrainRequest {
+        worlds: worlds.iter().map(|w| world(w)).collect(),
+        profile: Profile::Tiny,
+        spec,
+        seed: 5,
+        out: out.to_path_buf(),
+        cache: None,
+        quality: RenderQuality::Default,
+        decoders: true,
+        classifier,
+        progress: false,
+    }
+}
+
+fn scratch(tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("aifnav-train-bank-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// The squares decoder's image at one pose.
+fn squares_prediction(bank: &ModelBank) -> Vec<f32> {
+    use aifnav::agent::models::GenerativeModel;
+    let mu = candle_core::Tensor::new(&[[0.3f32, 0.6]], &candle_core::Device::Cpu).unwrap();
+    let d = &bank.decoders().unwrap()[0];
+    assert_eq!(d.meta.worlds[0].name, "squares");
+    d.model
+        .predict(&mu)
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1()
+        .unwrap()
+}
+
+#[test]
+fn declared_classes_win_over_the_order_given() {
+    assert_eq!(world_classes(&[world("circles")]), vec![1]);
+    assert_eq!(
+        world_classes(&[world("circles"), world("squares")]),
+        vec![1, 0]
+    );
+    assert_eq!(
+        world_classes(&[world("squares"), world("circles")]),
+        vec![0, 1]
+    );
+    // two_walls declares no class: the order counts for all.
+    assert_eq!(
+        world_classes(&[world("circles"), world("two_walls")]),
+        vec![0, 1]
+    );
+    // Duplicates fall back to the order as well.
+    assert_eq!(
+        world_classes(&[world("circles"), world("circles")]),
+        vec![0, 1]
+    );
+}
+
+#[test]
+fn circles_alone_extends_a_squares_bank() {
+    let out = scratch("extend");
+    train_bank(&request(&["squares"], &out, false)).unwrap();
+    let before = squares_prediction(&ModelBank::load(&out).unwrap());
+    let (bank, _) = train_bank(&request(&["circles"], &out, false)).unwrap();
+    let names: Vec<String> = bank
+        .decoders()
+        .unwrap()
+        .iter()
+        .map(|d| d.meta.worlds[0].name.clone())
+        .collect();
+    assert_eq!(names, ["squares", "circles"]);
+    let loaded = ModelBank::load(&out).unwrap();
+    assert_eq!(loaded.decoders().unwrap().len(), 2);
+    assert_eq!(loaded.decoders().unwrap()[1].meta.worlds[0].class, 1);
+    // The squares decoder was kept as it was.
+    assert!(
+        squares_prediction(&loaded) == before,
+        "squares decoder changed"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn a_bank_with_a_missing_class_is_refused_before_training() {
+    let out = scratch("gap");
+    let err = train_bank(&request(&["circles"], &out, false)).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(msg.contains("has none for class 0"), "{msg}");
+    assert!(msg.contains("circles = 1"), "{msg}");
+    assert!(!out.exists(), "nothing was trained or written");
+}
+
+#[test]
+fn a_classifier_over_non_contiguous_classes_is_refused() {
+    let out = scratch("classifier");
+    let mut req = request(&["circles"], &out, true);
+    req.decoders = false;
+    let msg = format!("{:#}", train_bank(&req).unwrap_err());
+    assert!(msg.contains("classifier needs world classes 0..0"), "{msg}");
+    assert!(!out.exists());
+}

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use super::bias_relu::{add_bias_grad, add_into, masked_grad};
 use super::gemm::{MatRef, matmul};
 use super::gemm_abt::matmul_abt;
-use super::im2col::{Patch, col2im_bias_act, im2col};
+use super::im2col::{Patch, col2im_bias_act_ld, im2col_ld};
 use super::layer_op::{self, Grads, LayerKernel, Need};
 use super::{chunk_len, threads, with_scratch};
 
@@ -80,6 +80,39 @@ impl ConvTSpec {
     }
 }
 
+/// GEMM columns aimed at per group of samples: a layer on small images
+/// (the decoder's 5x5 first block: 25 columns per sample) puts several
+/// samples side by side as one GEMM's columns, which amortises packing the
+/// weight over the group and lengthens the weight gradient's dot products.
+const GROUP_COLS: usize = 256;
+
+/// Samples per GEMM for images of `hw` pixels.
+fn group_len(hw: usize) -> usize {
+    (GROUP_COLS / hw.max(1)).max(1)
+}
+
+/// `xg (c x m hw)` = the `m` samples `(c x hw)` of `xs` side by side.
+fn gather(xs: &[f32], c: usize, hw: usize, xg: &mut [f32]) {
+    let m = xs.len() / (c * hw);
+    for (j, x) in xs.chunks_exact(c * hw).enumerate() {
+        for (ci, row) in x.chunks_exact(hw).enumerate() {
+            let at = ci * m * hw + j * hw;
+            xg[at..at + hw].copy_from_slice(row);
+        }
+    }
+}
+
+/// The inverse of [`gather`]: `xs` (`m` samples `(c x hw)`) from `xg`.
+fn scatter(xg: &[f32], c: usize, hw: usize, xs: &mut [f32]) {
+    let m = xs.len() / (c * hw);
+    for (j, x) in xs.chunks_exact_mut(c * hw).enumerate() {
+        for (ci, row) in x.chunks_exact_mut(hw).enumerate() {
+            let at = ci * m * hw + j * hw;
+            row.copy_from_slice(&xg[at..at + hw]);
+        }
+    }
+}
+
 /// `relu?(conv_transpose(x, w) + bias)`, `(batch, c_out, oh, ow)` row-major.
 pub fn forward(s: &ConvTSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: bool) -> Vec<f32> {
     let p = s.patch();
@@ -90,23 +123,34 @@ pub fn forward(s: &ConvTSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: 
     let mut out = vec![0.0f32; s.batch * ol];
     let cl = chunk_len(s.batch);
     let gt = if s.batch >= threads() { 1 } else { threads() };
+    let g = group_len(hw).min(cl);
     out.par_chunks_mut(cl * ol)
         .zip(x.par_chunks(cl * il))
         .for_each(|(oc, xc)| {
-            with_scratch(rows * hw, 0, |col, _| {
-                for (o, xs) in oc.chunks_mut(ol).zip(xc.chunks(il)) {
-                    // col (rows x hw) = W^T (rows x c_in) * x (c_in x hw)
+            let xg_len = if g > 1 { g * il } else { 0 };
+            with_scratch(rows * g * hw, xg_len, |col, xg| {
+                for (og, xs) in oc.chunks_mut(g * ol).zip(xc.chunks(g * il)) {
+                    let ld = xs.len() / il * hw;
+                    let b = if ld == hw {
+                        xs
+                    } else {
+                        gather(xs, s.c_in, hw, xg);
+                        &xg[..xs.len()]
+                    };
+                    // col (rows x m hw) = W^T (rows x c_in) * x (c_in x m hw)
                     matmul(
                         col,
                         rows,
-                        hw,
+                        ld,
                         s.c_in,
                         MatRef::rows_t(w, rows),
-                        MatRef::rows(xs, hw),
+                        MatRef::rows(b, ld),
                         false,
                         gt,
                     );
-                    col2im_bias_act(&p, &*col, o, bias, relu);
+                    for (j, o) in og.chunks_mut(ol).enumerate() {
+                        col2im_bias_act_ld(&p, &col[j * hw..], ld, o, bias, relu);
+                    }
                 }
             });
         });
@@ -154,55 +198,73 @@ pub fn backward(
             } else {
                 Vec::new()
             };
-            with_scratch(ol, rows * hw, |g, col| {
-                let n0 = ci * cl;
-                let n1 = (n0 + cl).min(s.batch);
-                for n in n0..n1 {
-                    masked_grad(
-                        &grad[n * ol..(n + 1) * ol],
-                        &res[n * ol..(n + 1) * ol],
-                        relu,
-                        g,
-                    );
-                    if need.b {
-                        add_bias_grad(&*g, oplane, &mut db);
+            let n0 = ci * cl;
+            let n1 = (n0 + cl).min(s.batch);
+            let grp = group_len(hw).min(n1 - n0);
+            let side = if grp > 1 { 2 * grp * il } else { 0 };
+            with_scratch(ol + side, rows * grp * hw, |buf, col| {
+                let (g, side) = buf.split_at_mut(ol);
+                let (xg, dxg) = side.split_at_mut(side.len() / 2);
+                for a in (n0..n1).step_by(grp) {
+                    let b = (a + grp).min(n1);
+                    let ld = (b - a) * hw;
+                    for n in a..b {
+                        masked_grad(
+                            &grad[n * ol..(n + 1) * ol],
+                            &res[n * ol..(n + 1) * ol],
+                            relu,
+                            g,
+                        );
+                        if need.b {
+                            add_bias_grad(&*g, oplane, &mut db);
+                        }
+                        if need.w || need.x {
+                            // dcol (rows x m hw), sample n's columns = im2col(g)
+                            im2col_ld(&p, &*g, &mut col[(n - a) * hw..], ld);
+                        }
                     }
-                    if !(need.w || need.x) {
-                        continue;
-                    }
-                    // dcol (rows x hw) = im2col(g)
-                    im2col(&p, &*g, col);
                     if need.w {
-                        // dW (c_in x rows) += x (c_in x hw) * dcol^T
-                        let xs = &x[n * il..(n + 1) * il];
+                        // dW (c_in x rows) += x (c_in x m hw) * dcol^T
+                        let xs = &x[a * il..b * il];
+                        let xs = if b - a == 1 {
+                            xs
+                        } else {
+                            gather(xs, s.c_in, hw, xg);
+                            &xg[..xs.len()]
+                        };
                         if gt == 1 {
-                            matmul_abt(&mut dw, s.c_in, rows, hw, xs, &*col, true);
+                            matmul_abt(&mut dw, s.c_in, rows, ld, xs, &*col, true);
                         } else {
                             matmul(
                                 &mut dw,
                                 s.c_in,
                                 rows,
-                                hw,
-                                MatRef::rows(xs, hw),
-                                MatRef::rows_t(&*col, hw),
+                                ld,
+                                MatRef::rows(xs, ld),
+                                MatRef::rows_t(&*col, ld),
                                 true,
                                 gt,
                             );
                         }
                     }
                     if let Some(dxc) = dxc.as_deref_mut() {
-                        // dx (c_in x hw) = W (c_in x rows) * dcol
-                        let off = (n - n0) * il;
+                        // dx (c_in x m hw) = W (c_in x rows) * dcol
+                        let dst = &mut dxc[(a - n0) * il..(b - n0) * il];
+                        let single = b - a == 1;
+                        let out: &mut [f32] = if single { dst } else { &mut dxg[..dst.len()] };
                         matmul(
-                            &mut dxc[off..off + il],
+                            out,
                             s.c_in,
-                            hw,
+                            ld,
                             rows,
                             MatRef::rows(w, rows),
-                            MatRef::rows(&*col, hw),
+                            MatRef::rows(&*col, ld),
                             false,
                             gt,
                         );
+                        if !single {
+                            scatter(&dxg[..dst.len()], s.c_in, hw, dst);
+                        }
                     }
                 }
             });
@@ -339,6 +401,8 @@ mod tests {
     #[test]
     fn matches_stock_conv_transpose2d() {
         check(3, 4, 5, 6, true);
+        // 5x5 inputs go in groups of samples (one short at the end).
+        check(13, 4, 5, 6, true);
         check(2, 6, 8, 3, true);
         check(1, 3, 4, 2, false);
     }

@@ -68,27 +68,34 @@ impl Patch {
 ///
 /// Runs compiled for AVX2 when the CPU has it (a copy: the same values).
 pub fn im2col(p: &Patch, img: &[f32], col: &mut [f32]) {
-    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * p.col_cols());
+    im2col_ld(p, img, col, p.col_cols());
+}
+
+/// [`im2col`] into the first `col_cols` columns of a wider matrix whose
+/// rows are `ld` apart (several samples side by side as one GEMM operand).
+pub fn im2col_ld(p: &Patch, img: &[f32], col: &mut [f32], ld: usize) {
+    assert!(ld >= p.col_cols() && img.len() >= p.c * p.h * p.w);
+    assert!(col.len() >= (p.col_rows() - 1) * ld + p.col_cols());
     #[cfg(target_arch = "x86_64")]
     if super::has_avx2_fma() {
         // SAFETY: the CPU supports the features the function is compiled for.
-        unsafe { im2col_avx2(p, img, col) };
+        unsafe { im2col_avx2(p, img, col, ld) };
         return;
     }
-    im2col_impl(p, img, col);
+    im2col_impl(p, img, col, ld);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn im2col_avx2(p: &Patch, img: &[f32], col: &mut [f32]) {
-    im2col_impl(p, img, col);
+fn im2col_avx2(p: &Patch, img: &[f32], col: &mut [f32], ld: usize) {
+    im2col_impl(p, img, col, ld);
 }
 
 #[inline(always)]
-fn im2col_impl(p: &Patch, img: &[f32], col: &mut [f32]) {
+fn im2col_impl(p: &Patch, img: &[f32], col: &mut [f32], ld: usize) {
     let (oh, ow, s) = (p.oh(), p.ow(), p.stride);
     if s == 1 && oh == p.h && ow == p.w {
-        im2col_same(p, img, col);
+        im2col_same(p, img, col, ld);
         return;
     }
     let ncol = oh * ow;
@@ -99,7 +106,7 @@ fn im2col_impl(p: &Patch, img: &[f32], col: &mut [f32]) {
             for kj in 0..p.k {
                 let (jlo, jhi) = p.valid(kj, p.w, ow);
                 let row = (c * p.k + ki) * p.k + kj;
-                let dst = &mut col[row * ncol..(row + 1) * ncol];
+                let dst = &mut col[row * ld..row * ld + ncol];
                 for i in 0..oh {
                     let d = &mut dst[i * ow..(i + 1) * ow];
                     if i < ilo || i >= ihi || jlo >= jhi {
@@ -143,7 +150,7 @@ fn im2col_impl(p: &Patch, img: &[f32], col: &mut [f32]) {
 /// row is one shifted copy of the plane, with the padded positions (the
 /// first or last rows and columns) zeroed afterwards.
 #[inline(always)]
-fn im2col_same(p: &Patch, img: &[f32], col: &mut [f32]) {
+fn im2col_same(p: &Patch, img: &[f32], col: &mut [f32], ld: usize) {
     let (h, w) = (p.h, p.w);
     let hw = h * w;
     for c in 0..p.c {
@@ -153,7 +160,7 @@ fn im2col_same(p: &Patch, img: &[f32], col: &mut [f32]) {
             for kj in 0..p.k {
                 let (jlo, jhi) = p.valid(kj, w, w);
                 let row = (c * p.k + ki) * p.k + kj;
-                let dst = &mut col[row * hw..(row + 1) * hw];
+                let dst = &mut col[row * ld..row * ld + hw];
                 if ilo >= ihi || jlo >= jhi {
                     dst.fill(0.0);
                     continue;
@@ -243,26 +250,53 @@ fn col2im_add_impl(p: &Patch, col: &[f32], img: &mut [f32]) {
 /// Runs compiled for AVX2 when the CPU has it (same results: Rust never
 /// fuses or reorders float operations on its own).
 pub fn col2im_bias_act(p: &Patch, col: &[f32], img: &mut [f32], bias: Option<&[f32]>, relu: bool) {
+    col2im_bias_act_ld(p, col, p.col_cols(), img, bias, relu);
+}
+
+/// [`col2im_bias_act`] from the first `col_cols` columns of a wider matrix
+/// whose rows are `ld` apart (see [`im2col_ld`]).
+pub fn col2im_bias_act_ld(
+    p: &Patch,
+    col: &[f32],
+    ld: usize,
+    img: &mut [f32],
+    bias: Option<&[f32]>,
+    relu: bool,
+) {
+    assert!(ld >= p.col_cols() && img.len() >= p.c * p.h * p.w);
+    assert!(col.len() >= (p.col_rows() - 1) * ld + p.col_cols());
     #[cfg(target_arch = "x86_64")]
     if super::has_avx2_fma() {
         // SAFETY: the CPU supports the features the function is compiled for.
-        unsafe { col2im_bias_act_avx2(p, col, img, bias, relu) };
+        unsafe { col2im_bias_act_avx2(p, col, ld, img, bias, relu) };
         return;
     }
-    col2im_bias_act_impl(p, col, img, bias, relu);
+    col2im_bias_act_impl(p, col, ld, img, bias, relu);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn col2im_bias_act_avx2(p: &Patch, col: &[f32], img: &mut [f32], bias: Option<&[f32]>, relu: bool) {
-    col2im_bias_act_impl(p, col, img, bias, relu);
+fn col2im_bias_act_avx2(
+    p: &Patch,
+    col: &[f32],
+    ld: usize,
+    img: &mut [f32],
+    bias: Option<&[f32]>,
+    relu: bool,
+) {
+    col2im_bias_act_impl(p, col, ld, img, bias, relu);
 }
 
 #[inline(always)]
-fn col2im_bias_act_impl(p: &Patch, col: &[f32], img: &mut [f32], bias: Option<&[f32]>, relu: bool) {
+fn col2im_bias_act_impl(
+    p: &Patch,
+    col: &[f32],
+    ld: usize,
+    img: &mut [f32],
+    bias: Option<&[f32]>,
+    relu: bool,
+) {
     let (oh, ow, s) = (p.oh(), p.ow(), p.stride);
-    let ncol = oh * ow;
-    assert!(img.len() >= p.c * p.h * p.w && col.len() >= p.col_rows() * ncol);
     // Phase r holds the row's columns x = n * s + r, n < plen(r).
     let plen = |r: usize| if r < p.w { (p.w - r).div_ceil(s) } else { 0 };
     let stride_len = p.w.div_ceil(s);
@@ -307,7 +341,7 @@ fn col2im_bias_act_impl(p: &Patch, col: &[f32], img: &mut [f32], bias: Option<&[
             for &(ki, i) in &ki_rows[ki_start[y]..ki_start[y + 1]] {
                 for &(kj, j0, j1, d0) in &kj_runs {
                     let row = (c * p.k + ki) * p.k + kj;
-                    let at = row * ncol + i * ow;
+                    let at = row * ld + i * ow;
                     let src = &col[at + j0..at + j1];
                     for (d, v) in phases[d0..d0 + src.len()].iter_mut().zip(src) {
                         *d += v;

@@ -1,5 +1,7 @@
 //! `aifnav bench vector`: env steps/s of the rayon `VectorEnv` for several
-//! batch sizes on 1 and 2 threads, side by side in one run.
+//! batch sizes on 1 and 2 threads, side by side in one run, next to the
+//! machine's own ceiling: the same number of independent envs, each on its
+//! own OS thread with no synchronisation at all.
 
 use std::time::{Duration, Instant};
 
@@ -95,6 +97,52 @@ fn steps_per_second(
     })
 }
 
+/// Env-steps/s of `threads` independent single envs, one per OS thread,
+/// stepping random actions for `seconds` with no synchronisation: what
+/// perfectly parallel stepping reaches on this machine (two vCPUs of a VM
+/// may share a physical core or memory bandwidth, so it can be below
+/// `threads` times the one-thread rate).
+fn independent_rate(builder: &EnvBuilder, threads: usize, seconds: f64) -> anyhow::Result<f64> {
+    let budget = Duration::from_secs_f64(seconds);
+    let per_thread = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                scope.spawn(move || -> anyhow::Result<f64> {
+                    let mut env = builder.build()?;
+                    env.reset_in_place(Some(t as u64), Default::default())?;
+                    let mut rng = ChaCha8Rng::seed_from_u64(100 + t as u64);
+                    let mut a = vec![0.0f64; env.action_dim()];
+                    let mut step = |env: &mut aifnav_env::Env| -> anyhow::Result<()> {
+                        a.iter_mut().for_each(|v| *v = rng.random_range(-1.0..=1.0));
+                        let tr = env.step_in_place(env.action_from_normalized(&a)?)?;
+                        if tr.terminated || tr.truncated {
+                            env.reset_in_place(None, Default::default())?;
+                        }
+                        Ok(())
+                    };
+                    for _ in 0..20 {
+                        step(&mut env)?;
+                    }
+                    let (t0, mut steps) = (Instant::now(), 0usize);
+                    while t0.elapsed() < budget {
+                        step(&mut env)?;
+                        steps += 1;
+                    }
+                    Ok(steps as f64 / t0.elapsed().as_secs_f64())
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .map_err(|_| anyhow::anyhow!("an independent-env thread panicked"))?
+            })
+            .collect::<anyhow::Result<Vec<f64>>>()
+    })?;
+    Ok(per_thread.iter().sum())
+}
+
 /// Frames/s of rendering `poses` alone (one thread, the env's renderer):
 /// the ceiling of the env-step rate on the same trajectory.
 fn render_only_rate(builder: &EnvBuilder, poses: &[Pose]) -> f64 {
@@ -176,7 +224,25 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
     println!(
         "render-only/s: the same trajectory's poses (first thread count) rendered alone on one thread; step/render: the first column over it; steps/CPU-s: the first column per CPU-second of the stepping thread (all the work with 1 thread)"
     );
+    // The ceiling: independent envs on independent OS threads, measured
+    // right after the VectorEnv rows so both see the same machine.
+    let ceiling = if a.threads.len() >= 2 {
+        let (t0, t1) = (a.threads[0], a.threads[a.threads.len() - 1]);
+        let r0 = independent_rate(&builder, t0, a.seconds)?;
+        let r1 = independent_rate(&builder, t1, a.seconds)?;
+        let c = r1 / r0;
+        println!(
+            "independent envs, one per OS thread (no VectorEnv, no synchronisation): {t0} thread(s) {r0:.0}/s, {t1} thread(s) {r1:.0}/s, scaling {c:.2}x (the machine's ceiling)"
+        );
+        Some(c)
+    } else {
+        None
+    };
     println!("load average at the end: {}", load_average());
     println!("vector_scaling_largest_batch: {last_scaling:.2}");
+    if let Some(c) = ceiling {
+        println!("independent_scaling: {c:.2}");
+        println!("vector_scaling_over_ceiling: {:.2}", last_scaling / c);
+    }
     Ok(())
 }

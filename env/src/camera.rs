@@ -20,7 +20,7 @@ use crate::frame::Frame;
 use crate::pose::Pose;
 use crate::render::filter::PipelineFilter;
 use crate::render::model::SceneModel;
-use crate::render::raster::Raster;
+use crate::render::raster_pool::with_raster;
 use crate::render::reference;
 use crate::scene::Scene;
 use crate::world::CameraSpec;
@@ -167,7 +167,6 @@ pub struct Renderer {
     ground: [f32; 3],
     background: [f32; 3],
     model: SceneModel,
-    raster: Raster,
     filter: PipelineFilter,
 }
 
@@ -186,7 +185,6 @@ impl Renderer {
             spec,
             ground: rgb(scene.world().spec().ground_rgb),
             background: rgb(scene.world().spec().background_rgb),
-            raster: Raster::new(size[0], size[1], model.max_verts),
             model,
             filter: PipelineFilter::from_spec(&spec),
         }
@@ -222,7 +220,10 @@ impl Renderer {
     /// `(scene object index, piece)` (diagnostics).
     pub fn draw_order(&mut self, pose: &Pose) -> Vec<(usize, usize)> {
         let cam = self.camera(pose);
-        self.raster.draw_order(&self.model, &cam)
+        let [w, h] = self.size;
+        with_raster(w, h, self.model.max_verts, |r| {
+            r.draw_order(&self.model, &cam)
+        })
     }
 
     /// The camera of a robot at `pose`.
@@ -247,21 +248,16 @@ impl Renderer {
             return;
         }
         let colours = (self.ground, self.background);
-        match self.quality {
-            RenderQuality::Fast => self.raster.render(&self.model, &cam, colours, None, out),
+        let [w, h] = self.size;
+        with_raster(w, h, self.model.max_verts, |raster| match self.quality {
+            RenderQuality::Fast => raster.render(&self.model, &cam, colours, None, out),
             RenderQuality::Default => {
-                self.raster
-                    .render(&self.model, &cam, colours, Some(&self.filter), out)
+                raster.render(&self.model, &cam, colours, Some(&self.filter), out)
             }
-            RenderQuality::Reference => reference::render(
-                scene,
-                &cam,
-                colours,
-                &self.filter,
-                self.raster.image_mut(),
-                out,
-            ),
-        }
+            RenderQuality::Reference => {
+                reference::render(scene, &cam, colours, &self.filter, raster.image_mut(), out)
+            }
+        })
     }
 }
 

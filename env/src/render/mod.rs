@@ -16,6 +16,7 @@ pub mod filter;
 pub mod model;
 pub mod polyhedron;
 pub mod raster;
+pub mod raster_pool;
 pub mod reference;
 pub mod span;
 

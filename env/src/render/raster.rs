@@ -190,6 +190,21 @@ impl Raster {
         }
     }
 
+    /// `[w, h]` of the frames these buffers are for.
+    pub fn size(&self) -> [usize; 2] {
+        [self.w, self.h]
+    }
+
+    /// Grows the per-vertex buffers to meshes of up to `max_verts` vertices
+    /// (new vertex stamps are 0, which no frame uses).
+    pub fn reserve_verts(&mut self, max_verts: usize) {
+        if self.stamp.len() < max_verts {
+            self.cam_verts.resize(max_verts, [0.0; 3]);
+            self.proj.resize(max_verts, [0.0; 2]);
+            self.stamp.resize(max_verts, 0);
+        }
+    }
+
     /// The planar float image (R, G, B planes of `w * h`) and the scratch
     /// of [`finish`], for other renderers that share the final filter.
     pub fn image_mut(&mut self) -> (&mut [f32], &mut [f32]) {

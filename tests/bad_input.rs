@@ -1666,6 +1666,29 @@ fn cases() -> Vec<Case> {
             |_| cli(&["train", "--world", "squares", "--epochs", "0"])
         ),
         case!(
+            "cli_train_class_gap",
+            Cli,
+            "`train --world circles` (class 1) into a directory with no class-0 decoder",
+            "exit 1",
+            "has none for class 0 and this run trains only circles = 1",
+            |_| {
+                let out = std::env::temp_dir()
+                    .join(format!("aifnav-bad-train-gap-{}", std::process::id()));
+                let _ = std::fs::remove_dir_all(&out);
+                let out = out.to_string_lossy().into_owned();
+                let args = [
+                    "train",
+                    "--world",
+                    "circles",
+                    "--profile",
+                    "tiny",
+                    "--out",
+                    &out,
+                ];
+                cli(&[&args[..], &["--no-cache", "--quiet"]].concat())
+            }
+        ),
+        case!(
             "cli_profile_unknown",
             Cli,
             "`reproduce --profile nope`",

@@ -120,9 +120,7 @@ fn blob() -> Arc<GaussianBlobModel> {
 
 /// What the analytic world shows at a metric position, `(1, C, H, W)`.
 fn view(m: &GaussianBlobModel, p: [f64; 2]) -> Tensor {
-    let u = AREA.normalize(p[0], p[1]);
-    let v: Vec<f32> = m.image(u).iter().map(|&x| x as f32).collect();
-    Tensor::from_vec(v, (1, SHAPE[0], SHAPE[1], SHAPE[2]), &Device::Cpu).unwrap()
+    m.frame(AREA.normalize(p[0], p[1])).unwrap()
 }
 
 /// Variances scaled to the 432-pixel blob (as in `agent/tests/agent_api.rs`).

@@ -286,6 +286,14 @@ impl GaussianBlobModel {
         out
     }
 
+    /// `g(mu)` as a `(1, C, H, W)` f32 tensor: the observation a camera at
+    /// the normalised position `mu` would give in this analytic world.
+    pub fn frame(&self, mu: [f64; 2]) -> Result<Tensor> {
+        let [c, h, w] = self.shape;
+        let v: Vec<f32> = self.image(mu).iter().map(|&x| x as f32).collect();
+        Ok(Tensor::from_vec(v, (1, c, h, w), &Device::Cpu)?)
+    }
+
     /// Exact Jacobian rows `d g_i / d mu = amp exp(..) (p_i - mu) / s^2`.
     pub fn jacobian_rows(&self, mu: [f64; 2]) -> Vec<[f64; 2]> {
         let (xs, ys) = self.pixel_centres();

@@ -158,6 +158,8 @@ pub fn bank_matches(dir: &Path, req: &TrainRequest) -> bool {
 /// `req.out` (after every model, so an interrupted run keeps its work). An
 /// existing bank in `req.out` is extended.
 pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> {
+    // Before the datasets are rendered: see `retain_freed_memory`.
+    aifnav_agent::ops::heap_retention::retain_freed_memory();
     let spec = req.spec;
     let srcs = sources(req)?;
     let mut bank = if ModelBank::index_path(&req.out).exists() {

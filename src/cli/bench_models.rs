@@ -107,6 +107,9 @@ const TRAIN: &str = "decoder Adam training step, batch 200";
 const CTRAIN: &str = "classifier SGD training step, batch 200";
 
 fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
+    // As training does before its first step (here before any row, so
+    // that every row runs on the same allocator settings).
+    aifnav_agent::ops::heap_retention::retain_freed_memory();
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let decoder = Decoder::new(&mut rng)?;
     let mu1 = uniform(&mut rng, &[1, 2])?;

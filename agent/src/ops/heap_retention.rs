@@ -7,6 +7,12 @@
 //! (`clear_page_erms`, page faults) in `perf`. Raising the mmap and trim
 //! thresholds once makes the next step reuse the same heap memory; the heap
 //! then keeps its peak size (a few hundred MB) until the process ends.
+//!
+//! Call it before the process's first large allocations, not only at the
+//! first training step: `aifnav bench models` measured the Adam step b200 at
+//! 455-461 ms with the call at its start against 500-553 ms with it at the
+//! first step after the inference rows (and the classifier step 220-226 vs
+//! 245-263 ms; alternated, idle machine).
 
 use std::sync::Once;
 

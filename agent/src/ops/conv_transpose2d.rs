@@ -10,6 +10,7 @@ use super::gemm::{MatRef, matmul};
 use super::gemm_abt::matmul_abt;
 use super::im2col::{Patch, col2im_bias_act_ld, im2col_ld};
 use super::layer_op::{self, Grads, LayerKernel, Need};
+use super::sample_groups::{gather, group_len, scatter};
 use super::{chunk_len, threads, with_scratch};
 
 /// Shape of a transposed convolution: input `(batch, c_in, h, w)`, weight
@@ -77,39 +78,6 @@ impl ConvTSpec {
     pub fn with_batch(mut self, batch: usize) -> Self {
         self.batch = batch;
         self
-    }
-}
-
-/// GEMM columns aimed at per group of samples: a layer on small images
-/// (the decoder's 5x5 first block: 25 columns per sample) puts several
-/// samples side by side as one GEMM's columns, which amortises packing the
-/// weight over the group and lengthens the weight gradient's dot products.
-const GROUP_COLS: usize = 256;
-
-/// Samples per GEMM for images of `hw` pixels.
-fn group_len(hw: usize) -> usize {
-    (GROUP_COLS / hw.max(1)).max(1)
-}
-
-/// `xg (c x m hw)` = the `m` samples `(c x hw)` of `xs` side by side.
-fn gather(xs: &[f32], c: usize, hw: usize, xg: &mut [f32]) {
-    let m = xs.len() / (c * hw);
-    for (j, x) in xs.chunks_exact(c * hw).enumerate() {
-        for (ci, row) in x.chunks_exact(hw).enumerate() {
-            let at = ci * m * hw + j * hw;
-            xg[at..at + hw].copy_from_slice(row);
-        }
-    }
-}
-
-/// The inverse of [`gather`]: `xs` (`m` samples `(c x hw)`) from `xg`.
-fn scatter(xg: &[f32], c: usize, hw: usize, xs: &mut [f32]) {
-    let m = xs.len() / (c * hw);
-    for (j, x) in xs.chunks_exact_mut(c * hw).enumerate() {
-        for (ci, row) in x.chunks_exact_mut(hw).enumerate() {
-            let at = ci * m * hw + j * hw;
-            row.copy_from_slice(&xg[at..at + hw]);
-        }
     }
 }
 

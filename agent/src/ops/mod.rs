@@ -27,6 +27,7 @@ pub mod layer_op;
 pub mod linear;
 pub mod maxpool;
 pub mod mse;
+pub mod sample_groups;
 
 use candle_core::{CpuStorage, Layout, Storage, Tensor};
 

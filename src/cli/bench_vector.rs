@@ -22,7 +22,8 @@ pub struct VectorBenchArgs {
     /// Thread counts to compare.
     #[arg(long, value_delimiter = ',', default_value = "1,2")]
     threads: Vec<usize>,
-    /// Seconds of stepping per measurement.
+    /// Seconds of stepping per measurement (in 0.25 s slices, the thread
+    /// counts compared taking turns).
     #[arg(long, default_value_t = 2.0)]
     seconds: f64,
     /// World.
@@ -37,6 +38,17 @@ pub struct VectorBenchArgs {
 /// Poses kept per measurement for the render-only comparison.
 const KEPT_POSES: usize = 4096;
 
+/// Length of one measuring slice: the configurations compared run in turn,
+/// slice by slice, so that a drift of the machine's speed (this VM's
+/// single-core rate moves by +-30% from one second to the next) falls on
+/// all of them alike instead of on whichever ran in a slow second.
+const SLICE: Duration = Duration::from_millis(250);
+
+/// Slices per configuration for `seconds` of measuring.
+fn slices(seconds: f64) -> usize {
+    ((seconds / SLICE.as_secs_f64()).round() as usize).max(1)
+}
+
 /// One measurement: env-steps/s by wall clock, env-steps per CPU-second of
 /// the stepping thread (the only thread with 1 thread; the machine is
 /// shared), and (a sample of) the poses the envs visited.
@@ -46,101 +58,217 @@ struct Rate {
     poses: Vec<Pose>,
 }
 
-/// Env-steps/s of `n` envs on `threads` threads.
-fn steps_per_second(
-    builder: &EnvBuilder,
-    n: usize,
-    threads: usize,
+/// `n` envs of a `VectorEnv` in their own `threads`-thread pool, stepped
+/// with random actions slice by slice.
+struct VectorRunner {
+    pool: rayon::ThreadPool,
+    venv: VectorEnv,
+    rng: ChaCha8Rng,
+    actions: Vec<f64>,
+    steps: usize,
     seconds: f64,
-    linger: Option<Duration>,
-) -> anyhow::Result<Rate> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("thread pool")?;
-    pool.install(|| {
-        let mut venv = VectorEnv::new(builder, n)?;
+    cpu_seconds: Option<f64>,
+    poses: Vec<Pose>,
+}
+
+impl VectorRunner {
+    fn new(
+        builder: &EnvBuilder,
+        n: usize,
+        threads: usize,
+        linger: Option<Duration>,
+    ) -> anyhow::Result<Self> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .context("thread pool")?;
+        let mut venv = pool.install(|| VectorEnv::new(builder, n))?;
         if let Some(l) = linger {
             venv.set_linger(l);
         }
-        venv.reset(Some(0))?;
-        let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let mut actions = vec![0.0; n * venv.action_dim()];
-        // Warm up, then measure whole batches until the time is up.
-        for _ in 0..20 {
-            actions
-                .iter_mut()
-                .for_each(|a| *a = rng.random_range(-1.0..=1.0));
-            venv.step(&actions)?;
-        }
-        let cpu0 = thread_cpu_seconds();
-        let (t0, budget) = (Instant::now(), Duration::from_secs_f64(seconds));
-        let mut batches = 0usize;
-        let mut poses = Vec::with_capacity(KEPT_POSES);
-        while t0.elapsed() < budget {
-            actions
-                .iter_mut()
-                .for_each(|a| *a = rng.random_range(-1.0..=1.0));
-            venv.step(&actions)?;
-            batches += 1;
-            if poses.len() < KEPT_POSES {
-                poses.extend(venv.infos().iter().map(|i| i.pose));
-            }
-        }
-        let steps = (batches * n) as f64;
-        let wall = steps / t0.elapsed().as_secs_f64();
-        let cpu = match (cpu0, thread_cpu_seconds()) {
-            (Some(a), Some(b)) if b > a => Some(steps / (b - a)),
-            _ => None,
+        let mut r = VectorRunner {
+            actions: vec![0.0; n * venv.action_dim()],
+            pool,
+            venv,
+            rng: ChaCha8Rng::seed_from_u64(1),
+            steps: 0,
+            seconds: 0.0,
+            cpu_seconds: Some(0.0),
+            poses: Vec::with_capacity(KEPT_POSES),
         };
-        Ok(Rate { wall, cpu, poses })
-    })
+        r.venv.reset(Some(0))?;
+        r.run(Duration::ZERO, 20)?;
+        Ok(r)
+    }
+
+    /// Steps whole batches until `budget` has passed and at least
+    /// `min_batches` ran, inside the pool (so the stepping thread is one of
+    /// its threads, as in a program that runs in it).
+    fn run(&mut self, budget: Duration, min_batches: usize) -> anyhow::Result<()> {
+        let VectorRunner {
+            pool,
+            venv,
+            rng,
+            actions,
+            steps,
+            seconds,
+            cpu_seconds,
+            poses,
+        } = self;
+        pool.install(|| -> anyhow::Result<()> {
+            let cpu0 = thread_cpu_seconds();
+            let t0 = Instant::now();
+            let mut batches = 0usize;
+            while batches < min_batches || t0.elapsed() < budget {
+                actions
+                    .iter_mut()
+                    .for_each(|a| *a = rng.random_range(-1.0..=1.0));
+                venv.step(actions)?;
+                batches += 1;
+                if poses.len() < KEPT_POSES {
+                    poses.extend(venv.infos().iter().map(|i| i.pose));
+                }
+            }
+            if budget.is_zero() {
+                // A warm-up: not counted.
+                poses.clear();
+                return Ok(());
+            }
+            *seconds += t0.elapsed().as_secs_f64();
+            *steps += batches * venv.num_envs();
+            *cpu_seconds = match (*cpu_seconds, cpu0, thread_cpu_seconds()) {
+                (Some(c), Some(a), Some(b)) if b >= a => Some(c + (b - a)),
+                _ => None,
+            };
+            Ok(())
+        })
+    }
+
+    /// Steps whole batches for one slice.
+    fn slice(&mut self) -> anyhow::Result<()> {
+        self.run(SLICE, 1)
+    }
+
+    fn rate(self) -> Rate {
+        let steps = self.steps as f64;
+        Rate {
+            wall: steps / self.seconds,
+            cpu: self.cpu_seconds.filter(|&c| c > 0.0).map(|c| steps / c),
+            poses: self.poses,
+        }
+    }
 }
 
-/// Env-steps/s of `threads` independent single envs, one per OS thread,
-/// stepping random actions for `seconds` with no synchronisation: what
-/// perfectly parallel stepping reaches on this machine (two vCPUs of a VM
-/// may share a physical core or memory bandwidth, so it can be below
-/// `threads` times the one-thread rate).
-fn independent_rate(builder: &EnvBuilder, threads: usize, seconds: f64) -> anyhow::Result<f64> {
-    let budget = Duration::from_secs_f64(seconds);
-    let per_thread = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|t| {
-                scope.spawn(move || -> anyhow::Result<f64> {
-                    let mut env = builder.build()?;
-                    env.reset_in_place(Some(t as u64), Default::default())?;
-                    let mut rng = ChaCha8Rng::seed_from_u64(100 + t as u64);
-                    let mut a = vec![0.0f64; env.action_dim()];
-                    let mut step = |env: &mut aifnav_env::Env| -> anyhow::Result<()> {
-                        a.iter_mut().for_each(|v| *v = rng.random_range(-1.0..=1.0));
-                        let tr = env.step_in_place(env.action_from_normalized(&a)?)?;
-                        if tr.terminated || tr.truncated {
-                            env.reset_in_place(None, Default::default())?;
+/// Env-steps/s of `n` envs for every thread count, measured in interleaved
+/// slices for `seconds` each.
+fn vector_rates(
+    builder: &EnvBuilder,
+    n: usize,
+    threads: &[usize],
+    seconds: f64,
+    linger: Option<Duration>,
+) -> anyhow::Result<Vec<Rate>> {
+    let mut runners = threads
+        .iter()
+        .map(|&t| VectorRunner::new(builder, n, t, linger))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    for _ in 0..slices(seconds) {
+        for r in &mut runners {
+            r.slice()?;
+        }
+    }
+    Ok(runners.into_iter().map(VectorRunner::rate).collect())
+}
+
+/// `threads` independent single envs, one per OS thread, stepping random
+/// actions with no synchronisation at all: what perfectly parallel stepping
+/// reaches on this machine (two vCPUs of a VM may share a physical core or
+/// memory bandwidth, so it can be below `threads` times the one-thread
+/// rate). The envs persist across slices; each slice runs on fresh threads.
+struct IndependentRunner {
+    envs: Vec<(aifnav_env::Env, ChaCha8Rng)>,
+    steps: usize,
+    seconds: f64,
+}
+
+impl IndependentRunner {
+    fn new(builder: &EnvBuilder, threads: usize) -> anyhow::Result<Self> {
+        let mut envs = (0..threads)
+            .map(|t| -> anyhow::Result<_> {
+                let mut env = builder.build()?;
+                env.reset_in_place(Some(t as u64), Default::default())?;
+                Ok((env, ChaCha8Rng::seed_from_u64(100 + t as u64)))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        for (env, rng) in &mut envs {
+            let mut a = vec![0.0f64; env.action_dim()];
+            for _ in 0..20 {
+                Self::step(env, rng, &mut a)?;
+            }
+        }
+        Ok(IndependentRunner {
+            envs,
+            steps: 0,
+            seconds: 0.0,
+        })
+    }
+
+    fn step(env: &mut aifnav_env::Env, rng: &mut ChaCha8Rng, a: &mut [f64]) -> anyhow::Result<()> {
+        a.iter_mut().for_each(|v| *v = rng.random_range(-1.0..=1.0));
+        let tr = env.step_in_place(env.action_from_normalized(a)?)?;
+        if tr.terminated || tr.truncated {
+            env.reset_in_place(None, Default::default())?;
+        }
+        Ok(())
+    }
+
+    fn slice(&mut self) -> anyhow::Result<()> {
+        let t0 = Instant::now();
+        let counts = std::thread::scope(|scope| {
+            let handles: Vec<_> = self
+                .envs
+                .iter_mut()
+                .map(|(env, rng)| {
+                    scope.spawn(move || -> anyhow::Result<usize> {
+                        let mut a = vec![0.0f64; env.action_dim()];
+                        let mut steps = 0usize;
+                        while t0.elapsed() < SLICE {
+                            Self::step(env, rng, &mut a)?;
+                            steps += 1;
                         }
-                        Ok(())
-                    };
-                    for _ in 0..20 {
-                        step(&mut env)?;
-                    }
-                    let (t0, mut steps) = (Instant::now(), 0usize);
-                    while t0.elapsed() < budget {
-                        step(&mut env)?;
-                        steps += 1;
-                    }
-                    Ok(steps as f64 / t0.elapsed().as_secs_f64())
+                        Ok(steps)
+                    })
                 })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .map_err(|_| anyhow::anyhow!("an independent-env thread panicked"))?
-            })
-            .collect::<anyhow::Result<Vec<f64>>>()
-    })?;
-    Ok(per_thread.iter().sum())
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join()
+                        .map_err(|_| anyhow::anyhow!("an independent-env thread panicked"))?
+                })
+                .collect::<anyhow::Result<Vec<usize>>>()
+        })?;
+        self.seconds += t0.elapsed().as_secs_f64();
+        self.steps += counts.iter().sum::<usize>();
+        Ok(())
+    }
+}
+
+/// Env-steps/s of independent envs on `t0` and on `t1` threads, measured
+/// in interleaved slices for `seconds` each.
+fn independent_rates(
+    builder: &EnvBuilder,
+    t0: usize,
+    t1: usize,
+    seconds: f64,
+) -> anyhow::Result<(f64, f64)> {
+    let mut a = IndependentRunner::new(builder, t0)?;
+    let mut b = IndependentRunner::new(builder, t1)?;
+    for _ in 0..slices(seconds) {
+        a.slice()?;
+        b.slice()?;
+    }
+    Ok((a.steps as f64 / a.seconds, b.steps as f64 / b.seconds))
 }
 
 /// Frames/s of rendering `poses` alone (one thread, the env's renderer):
@@ -179,7 +307,7 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
     println!("load average at the start: {}", load_average());
     let linger = a.linger_us.map(Duration::from_micros);
     println!(
-        "VectorEnv env-steps/s (localization, delta actions, default quality, {} s each, linger {} us)",
+        "VectorEnv env-steps/s (localization, delta actions, default quality, {} s each in 0.25 s slices, the thread counts taking turns; linger {} us)",
         a.seconds,
         linger
             .unwrap_or(aifnav_env::vector::DEFAULT_LINGER)
@@ -199,11 +327,7 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
     println!("{header}");
     let mut last_scaling = f64::NAN;
     for &n in &a.envs {
-        let runs = a
-            .threads
-            .iter()
-            .map(|&t| steps_per_second(&builder, n, t, a.seconds, linger))
-            .collect::<anyhow::Result<Vec<Rate>>>()?;
+        let runs = vector_rates(&builder, n, &a.threads, a.seconds, linger)?;
         let rates: Vec<f64> = runs.iter().map(|r| r.wall).collect();
         // The first thread count's trajectory, rendered alone.
         let render = render_only_rate(&builder, &runs[0].poses);
@@ -228,8 +352,7 @@ pub fn run(a: VectorBenchArgs) -> anyhow::Result<()> {
     // right after the VectorEnv rows so both see the same machine.
     let ceiling = if a.threads.len() >= 2 {
         let (t0, t1) = (a.threads[0], a.threads[a.threads.len() - 1]);
-        let r0 = independent_rate(&builder, t0, a.seconds)?;
-        let r1 = independent_rate(&builder, t1, a.seconds)?;
+        let (r0, r1) = independent_rates(&builder, t0, t1, a.seconds)?;
         let c = r1 / r0;
         println!(
             "independent envs, one per OS thread (no VectorEnv, no synchronisation): {t0} thread(s) {r0:.0}/s, {t1} thread(s) {r1:.0}/s, scaling {c:.2}x (the machine's ceiling)"

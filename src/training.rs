@@ -37,6 +37,9 @@ pub struct TrainRequest {
     pub classifier: bool,
     /// Show progress bars.
     pub progress: bool,
+    /// Continue each decoder from its resume file in `out` (written after
+    /// every epoch, see `aifnav_agent::resume`) when there is one.
+    pub resume: bool,
 }
 
 /// One line per trained model, for logs and the report.
@@ -185,20 +188,23 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
         );
         splits.push((tr, va));
     }
-    let cfg = |label: String, csv: PathBuf| TrainConfig {
+    let cfg = |label: String, csv: PathBuf, resume_stem: Option<PathBuf>| TrainConfig {
         profile: req.profile,
         spec,
         seed: req.seed,
         progress: req.progress,
         csv: Some(csv),
         label,
+        resume_stem,
+        resume: req.resume,
     };
     let mut trained = Vec::new();
     if req.decoders {
         for (src, (tr, va)) in srcs.iter().zip(&splits) {
             let csv = req.out.join(format!("decoder-{}.csv", src.name()));
-            let (decoder, summary) =
-                train_decoder(tr, va, &cfg(format!("decoder {}", src.name()), csv))?;
+            let stem = req.out.join(ModelBank::decoder_stem(src.name()));
+            let label = format!("decoder {}", src.name());
+            let (decoder, summary) = train_decoder(tr, va, &cfg(label, csv, Some(stem)))?;
             eprintln!(
                 "decoder {}: train MSE {:.5}, validation MSE {:.5} ({} epochs, {:.0} s; thesis: 0.0069)",
                 src.name(),
@@ -224,7 +230,8 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
     if req.classifier {
         let (tr, va): (Vec<Dataset>, Vec<Dataset>) = splits.into_iter().unzip();
         let csv = req.out.join("classifier.csv");
-        let (classifier, summary) = train_classifier(&tr, &va, &cfg("classifier".into(), csv))?;
+        let (classifier, summary) =
+            train_classifier(&tr, &va, &cfg("classifier".into(), csv, None))?;
         eprintln!(
             "classifier: validation accuracy {:.2}% on {} images, loss {:.4} ({} epochs, {:.0} s; thesis: 100%)",
             100.0 * summary.val_accuracy.unwrap_or(0.0),

@@ -84,6 +84,7 @@ fn train_tiny(threads: usize, out: &Path) {
         decoders: true,
         classifier: true,
         progress: false,
+        resume: false,
     };
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

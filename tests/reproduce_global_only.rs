@@ -29,6 +29,7 @@ fn global_section_alone_on_a_single_world_bank() {
         decoders: true,
         classifier: false,
         progress: false,
+        resume: false,
     })
     .unwrap();
     let cfg = GlobalOnlyConfig {

@@ -27,6 +27,7 @@ fn request(worlds: &[&str], out: &std::path::Path, classifier: bool) -> TrainReq
         decoders: true,
         classifier,
         progress: false,
+        resume: false,
     }
 }
 

@@ -25,6 +25,7 @@ pub mod models;
 pub mod ops;
 pub mod optim;
 pub mod profile;
+pub mod resume;
 pub mod safetensors_io;
 pub mod step_cost;
 pub mod training;

@@ -77,6 +77,12 @@ fn stem_name(world: &str) -> String {
 }
 
 impl ModelBank {
+    /// The checkpoint stem of the decoder of world `world` in a bank
+    /// directory (`decoder-<name>`, the name made file-safe).
+    pub fn decoder_stem(world: &str) -> String {
+        stem_name(world)
+    }
+
     /// An empty bank.
     pub fn new() -> Self {
         Self::default()

@@ -20,6 +20,7 @@ use crate::error::{AgentError, Result};
 use crate::models::{ContextModel, GenerativeModel};
 use crate::optim::{Adam, Optimizer, Sgd, StepLr};
 use crate::profile::{Profile, ProfileSpec};
+use crate::resume;
 
 /// Samples per evaluation batch (no autograd, so memory is the only limit).
 const EVAL_BATCH: usize = 500;
@@ -39,6 +40,13 @@ pub struct TrainConfig {
     pub csv: Option<PathBuf>,
     /// Label of the progress bar.
     pub label: String,
+    /// Checkpoint stem of the decoder: its run state is written to
+    /// `<stem>.resume.safetensors` after every epoch ([`crate::resume`]).
+    /// `None`: no resume file.
+    pub resume_stem: Option<PathBuf>,
+    /// Continue from the resume file of `resume_stem` if there is one (the
+    /// settings must match; the number of epochs may be larger).
+    pub resume: bool,
 }
 
 /// Seeded RNG for one purpose (`stream`) of a run.
@@ -69,6 +77,13 @@ struct CsvLog {
 
 impl CsvLog {
     fn create(path: Option<&Path>, header: &str) -> Result<Self> {
+        Self::resume(path, header, 0)
+    }
+
+    /// The log of a run resumed after `epochs` epochs: the header and the
+    /// first `epochs` lines of an existing log are kept (lines written after
+    /// the resume point, by an interrupted epoch, are dropped).
+    fn resume(path: Option<&Path>, header: &str, epochs: usize) -> Result<Self> {
         let Some(path) = path else {
             return Ok(Self { file: None });
         };
@@ -79,8 +94,22 @@ impl CsvLog {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(err)?;
         }
+        let kept: Vec<String> = if epochs > 0 {
+            std::fs::read_to_string(path)
+                .unwrap_or_default()
+                .lines()
+                .skip(1)
+                .take(epochs)
+                .map(str::to_string)
+                .collect()
+        } else {
+            Vec::new()
+        };
         let mut f = std::fs::File::create(path).map_err(err)?;
         writeln!(f, "{header}").map_err(err)?;
+        for line in kept {
+            writeln!(f, "{line}").map_err(err)?;
+        }
         Ok(Self {
             file: Some((f, path.to_path_buf())),
         })
@@ -131,11 +160,36 @@ pub fn train_decoder(
         gamma: spec.lr_gamma,
     };
     let (mut shuffle, mut dropout) = (rng(cfg.seed, 2), rng(cfg.seed, 3));
-    let mut log = CsvLog::create(cfg.csv.as_deref(), "epoch,lr,train_mse,val_mse,seconds")?;
-    let pb = progress_bar(cfg, spec.decoder_epochs);
     let mut idx: Vec<usize> = (0..train.len()).collect();
     let (mut train_loss, mut val_loss) = (f64::NAN, f64::NAN);
-    for epoch in 0..spec.decoder_epochs {
+    let id = resume::RunIdentity {
+        seed: cfg.seed,
+        train_samples: train.len(),
+        val_samples: val.len(),
+        spec,
+    };
+    let (mut first_epoch, mut earlier_seconds) = (0, 0.0);
+    if let (Some(stem), true) = (&cfg.resume_stem, cfg.resume) {
+        let fresh = (shuffle.clone(), dropout.clone());
+        if let Some(p) = resume::load(stem, &id, &decoder, &mut opt, fresh.0, fresh.1)? {
+            if p.epochs_done > spec.decoder_epochs {
+                return Err(AgentError::Invalid(format!(
+                    "{} holds {} epochs, more than the {} asked for",
+                    resume::resume_path(stem).display(),
+                    p.epochs_done,
+                    spec.decoder_epochs
+                )));
+            }
+            (first_epoch, earlier_seconds) = (p.epochs_done, p.seconds);
+            (idx, shuffle, dropout) = (p.order, p.shuffle, p.dropout);
+            (train_loss, val_loss) = (p.train_loss, p.val_loss);
+        }
+    }
+    let header = "epoch,lr,train_mse,val_mse,seconds";
+    let mut log = CsvLog::resume(cfg.csv.as_deref(), header, first_epoch)?;
+    let pb = progress_bar(cfg, spec.decoder_epochs);
+    pb.set_position(first_epoch as u64);
+    for epoch in first_epoch..spec.decoder_epochs {
         let lr = sched.lr(epoch);
         opt.set_lr(lr);
         idx.shuffle(&mut shuffle);
@@ -151,11 +205,23 @@ pub fn train_decoder(
         } else {
             decoder_mse(&decoder, val)?
         };
-        let secs = start.elapsed().as_secs_f64();
+        let secs = earlier_seconds + start.elapsed().as_secs_f64();
         log.line(&format!(
             "{},{lr:e},{train_loss:.6},{val_loss:.6},{secs:.1}",
             epoch + 1
         ))?;
+        if let Some(stem) = &cfg.resume_stem {
+            let point = resume::ResumePoint {
+                epochs_done: epoch + 1,
+                order: idx.clone(),
+                shuffle: shuffle.clone(),
+                dropout: dropout.clone(),
+                seconds: secs,
+                train_loss,
+                val_loss,
+            };
+            resume::save(stem, &id, &decoder, &opt, &point)?;
+        }
         pb.set_message(format!("loss {train_loss:.5} val {val_loss:.5}"));
         pb.inc(1);
     }
@@ -169,7 +235,7 @@ pub fn train_decoder(
         final_train_loss: train_loss,
         final_val_loss: val_loss,
         val_accuracy: None,
-        seconds: start.elapsed().as_secs_f64(),
+        seconds: earlier_seconds + start.elapsed().as_secs_f64(),
     };
     Ok((decoder, summary))
 }
@@ -341,6 +407,8 @@ mod tests {
             progress: false,
             csv: None,
             label: "test".into(),
+            resume_stem: None,
+            resume: false,
         }
     }
 
@@ -372,6 +440,72 @@ mod tests {
             a.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
             b.flatten_all().unwrap().to_vec1::<f32>().unwrap()
         );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_resumed_run_continues_bit_for_bit() {
+        let ds = sample(&SyntheticSource { class: 0 }, 30, 3, None).unwrap();
+        let (train, val) = (ds.slice(0, 20), ds.slice(20, 30));
+        let dir = std::env::temp_dir().join(format!("aifnav-resume-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let epochs = |n: usize, sub: &str, resume: bool| {
+            let mut spec = Profile::Tiny.spec();
+            spec.decoder_epochs = n;
+            // Batches of 8 over 20 samples: a short last batch, dropout on.
+            spec.batch = 8;
+            TrainConfig {
+                spec,
+                csv: Some(dir.join(sub).join("log.csv")),
+                resume_stem: Some(dir.join(sub).join("decoder-x")),
+                resume,
+                ..cfg()
+            }
+        };
+        let (straight, s1) = train_decoder(&train, &val, &epochs(4, "a", false)).unwrap();
+        // Two epochs, "interrupted", then resumed to four.
+        train_decoder(&train, &val, &epochs(2, "b", false)).unwrap();
+        let (resumed, s2) = train_decoder(&train, &val, &epochs(4, "b", true)).unwrap();
+        let weights = |d: &Decoder| -> Vec<Vec<u32>> {
+            d.params()
+                .detached()
+                .iter()
+                .map(|t| {
+                    let v = t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+                    v.iter().map(|x| x.to_bits()).collect()
+                })
+                .collect()
+        };
+        assert!(weights(&straight) == weights(&resumed), "weights differ");
+        assert_eq!(s1.final_val_loss.to_bits(), s2.final_val_loss.to_bits());
+        assert_eq!(s1.final_train_loss.to_bits(), s2.final_train_loss.to_bits());
+        // The log holds every epoch once, with the straight run's losses.
+        let losses = |sub: &str| -> Vec<String> {
+            std::fs::read_to_string(dir.join(sub).join("log.csv"))
+                .unwrap()
+                .lines()
+                .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+                .collect()
+        };
+        assert_eq!(losses("a"), losses("b"));
+        assert_eq!(losses("b").len(), 5);
+        // Another seed is another run: refused, naming the field.
+        let mut other = epochs(4, "b", true);
+        other.seed = 5;
+        let err = train_decoder(&train, &val, &other).unwrap_err().to_string();
+        assert!(err.contains("belongs to another run: `seed` is 4"), "{err}");
+        // Fewer epochs than already trained: refused.
+        let err = train_decoder(&train, &val, &epochs(3, "b", true))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("holds 4 epochs, more than the 3"), "{err}");
+        // A corrupt file is an error, not a fresh start.
+        let path = resume::resume_path(&dir.join("b").join("decoder-x"));
+        std::fs::write(&path, b"not a safetensors file").unwrap();
+        let err = train_decoder(&train, &val, &epochs(4, "b", true))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("decoder-x.resume.safetensors"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

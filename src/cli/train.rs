@@ -72,6 +72,13 @@ pub struct TrainArgs {
     /// Hide the progress bars.
     #[arg(long)]
     quiet: bool,
+    /// Continue each decoder from its resume file in --out
+    /// (`decoder-<world>.resume.safetensors`, written after every epoch):
+    /// an interrupted run picks up at its last finished epoch, and a
+    /// finished one can be extended with a larger --epochs. The seed,
+    /// sample counts and learning-rate settings must be the run's.
+    #[arg(long)]
+    resume: bool,
 }
 
 /// On / off / automatic.
@@ -129,6 +136,7 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
         decoders: !a.no_decoders,
         classifier,
         progress: !a.quiet,
+        resume: a.resume,
     };
     train_bank(&req)?;
     println!("saved the model bank to {}", a.out.display());

@@ -73,6 +73,7 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
         decoders: true,
         classifier: true,
         progress: cfg.progress,
+        resume: false,
     };
     let (bank, trained, reused) = if bank_matches(&models_dir, &req) {
         eprintln!(

@@ -40,6 +40,29 @@ impl Adam {
     pub fn steps(&self) -> u64 {
         self.t
     }
+
+    /// The first and second moments, one per variable in order.
+    pub fn moments(&self) -> (&[Vec<f32>], &[Vec<f32>]) {
+        (&self.m, &self.v)
+    }
+
+    /// Restores the state of another run of the same variables (its step
+    /// count and [`Adam::moments`]); an error if a moment has the wrong size.
+    pub fn restore(&mut self, steps: u64, m: Vec<Vec<f32>>, v: Vec<Vec<f32>>) -> Result<()> {
+        let fits = |x: &[Vec<f32>]| {
+            x.len() == self.vars.len()
+                && x.iter()
+                    .zip(&self.vars)
+                    .all(|(a, var)| a.len() == var.elem_count())
+        };
+        if !(fits(&m) && fits(&v)) {
+            return Err(crate::error::AgentError::Invalid(
+                "Adam state does not match the variables".into(),
+            ));
+        }
+        (self.t, self.m, self.v) = (steps, m, v);
+        Ok(())
+    }
 }
 
 impl Optimizer for Adam {

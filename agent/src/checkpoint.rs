@@ -107,13 +107,6 @@ pub struct CheckpointMeta {
     pub training: TrainingSummary,
 }
 
-fn file_err(path: &Path, message: impl Into<String>) -> AgentError {
-    AgentError::File {
-        path: path.display().to_string(),
-        message: message.into(),
-    }
-}
-
 /// `<stem>.safetensors` and `<stem>.json`.
 pub fn paths(stem: &Path) -> (PathBuf, PathBuf) {
     (
@@ -126,7 +119,7 @@ fn save(stem: &Path, params: &ParamSet, meta: &CheckpointMeta) -> Result<()> {
     let (weights, json) = paths(stem);
     if let Some(dir) = stem.parent() {
         std::fs::create_dir_all(dir)
-            .map_err(|e| file_err(dir, format!("cannot create directory: {e}")))?;
+            .map_err(|e| AgentError::file(dir, format!("cannot create directory: {e}")))?;
     }
     let mut entries = Vec::new();
     for (name, t) in params.names().zip(params.detached()) {
@@ -136,8 +129,8 @@ fn save(stem: &Path, params: &ParamSet, meta: &CheckpointMeta) -> Result<()> {
     // The weights carry the identity of their JSON, so a mismatched pair is caught.
     write_file(&weights, &entries, identity(meta))?;
     let text = serde_json::to_string_pretty(meta)
-        .map_err(|e| file_err(&json, format!("cannot serialise metadata: {e}")))?;
-    std::fs::write(&json, text).map_err(|e| file_err(&json, format!("cannot write: {e}")))
+        .map_err(|e| AgentError::file(&json, format!("cannot serialise metadata: {e}")))?;
+    std::fs::write(&json, text).map_err(|e| AgentError::file(&json, format!("cannot write: {e}")))
 }
 
 fn identity(meta: &CheckpointMeta) -> HashMap<String, String> {
@@ -154,16 +147,16 @@ fn identity(meta: &CheckpointMeta) -> HashMap<String, String> {
 pub fn read_meta(stem: &Path, kind: ModelKind) -> Result<CheckpointMeta> {
     let (_, json) = paths(stem);
     let text = read_json_text(&json)?;
-    let meta: CheckpointMeta =
-        serde_json::from_str(&text).map_err(|e| file_err(&json, format!("bad metadata: {e}")))?;
+    let meta: CheckpointMeta = serde_json::from_str(&text)
+        .map_err(|e| AgentError::file(&json, format!("bad metadata: {e}")))?;
     if meta.format != FORMAT {
-        return Err(file_err(
+        return Err(AgentError::file(
             &json,
             format!("format `{}`, expected `{FORMAT}`", meta.format),
         ));
     }
     if meta.kind != kind {
-        return Err(file_err(
+        return Err(AgentError::file(
             &json,
             format!("holds a {:?}, expected a {kind:?}", meta.kind),
         ));
@@ -173,7 +166,7 @@ pub fn read_meta(stem: &Path, kind: ModelKind) -> Result<CheckpointMeta> {
         ModelKind::Classifier => CLASSIFIER_ARCH,
     };
     if meta.architecture != arch {
-        return Err(file_err(
+        return Err(AgentError::file(
             &json,
             format!(
                 "architecture `{}` is not this build's `{arch}`",
@@ -186,7 +179,7 @@ pub fn read_meta(stem: &Path, kind: ModelKind) -> Result<CheckpointMeta> {
         ModelKind::Classifier => !meta.worlds.is_empty(),
     };
     if !expected_worlds {
-        return Err(file_err(
+        return Err(AgentError::file(
             &json,
             format!("{} worlds listed", meta.worlds.len()),
         ));
@@ -199,7 +192,7 @@ fn load_weights(stem: &Path, params: &ParamSet, meta: &CheckpointMeta) -> Result
     let (raw, file_meta) = read_file(&weights)?;
     for (k, v) in identity(meta) {
         if file_meta.get(&k) != Some(&v) {
-            return Err(file_err(
+            return Err(AgentError::file(
                 &weights,
                 format!(
                     "`{k}` is {:?} but the JSON metadata says `{v}`",
@@ -212,10 +205,10 @@ fn load_weights(stem: &Path, params: &ParamSet, meta: &CheckpointMeta) -> Result
     for (name, t) in raw {
         let v = t
             .to_f32()
-            .map_err(|m| file_err(&weights, format!("tensor `{name}`: {m}")))?;
+            .map_err(|m| AgentError::file(&weights, format!("tensor `{name}`: {m}")))?;
         let bad = v.iter().filter(|x| !x.is_finite()).count();
         if bad > 0 {
-            return Err(file_err(
+            return Err(AgentError::file(
                 &weights,
                 format!("tensor `{name}` has {bad} non-finite values (NaN or infinite weights)"),
             ));

@@ -24,3 +24,13 @@ pub enum AgentError {
 
 /// Result alias of the agent crate.
 pub type Result<T, E = AgentError> = std::result::Result<T, E>;
+
+impl AgentError {
+    /// An [`AgentError::File`] naming `path` and what is wrong with it.
+    pub fn file(path: &std::path::Path, message: impl std::fmt::Display) -> Self {
+        AgentError::File {
+            path: path.display().to_string(),
+            message: message.to_string(),
+        }
+    }
+}

@@ -55,13 +55,6 @@ pub struct ModelBank {
     classifier: Option<ClassifierEntry>,
 }
 
-fn file_err(path: &Path, message: impl Into<String>) -> AgentError {
-    AgentError::File {
-        path: path.display().to_string(),
-        message: message.into(),
-    }
-}
-
 fn stem_name(world: &str) -> String {
     let safe: String = world
         .chars()
@@ -171,7 +164,8 @@ impl ModelBank {
     /// Writes every model and `bank.json` into `dir`.
     pub fn save(&self, dir: &Path) -> Result<()> {
         let decoders = self.decoders()?;
-        std::fs::create_dir_all(dir).map_err(|e| file_err(dir, format!("cannot create: {e}")))?;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| AgentError::file(dir, format!("cannot create: {e}")))?;
         let mut index = Index {
             format: INDEX_FORMAT.into(),
             decoders: Vec::new(),
@@ -188,7 +182,8 @@ impl ModelBank {
         }
         let path = dir.join(INDEX);
         let text = serde_json::to_string_pretty(&index).expect("index serialises");
-        std::fs::write(&path, text).map_err(|e| file_err(&path, format!("cannot write: {e}")))
+        std::fs::write(&path, text)
+            .map_err(|e| AgentError::file(&path, format!("cannot write: {e}")))
     }
 
     /// Loads a bank written by [`ModelBank::save`] and checks that the
@@ -196,10 +191,10 @@ impl ModelBank {
     pub fn load(dir: &Path) -> Result<Self> {
         let path = dir.join(INDEX);
         let text = crate::safetensors_io::read_json_text(&path)?;
-        let index: Index =
-            serde_json::from_str(&text).map_err(|e| file_err(&path, format!("bad index: {e}")))?;
+        let index: Index = serde_json::from_str(&text)
+            .map_err(|e| AgentError::file(&path, format!("bad index: {e}")))?;
         if index.format != INDEX_FORMAT {
-            return Err(file_err(
+            return Err(AgentError::file(
                 &path,
                 format!("format `{}`, expected `{INDEX_FORMAT}`", index.format),
             ));
@@ -209,7 +204,7 @@ impl ModelBank {
             let stem_path = dir.join(stem);
             let (model, meta) = checkpoint::load_decoder(&stem_path)?;
             if meta.worlds[0].class != class {
-                return Err(file_err(
+                return Err(AgentError::file(
                     &checkpoint::paths(&stem_path).1,
                     format!(
                         "class {} but listed at slot {class} in {INDEX}",
@@ -232,7 +227,7 @@ impl ModelBank {
                 .map(|d| d.meta.worlds[0].name.as_str())
                 .collect();
             if !bank.decoders.is_empty() && names != decoders {
-                return Err(file_err(
+                return Err(AgentError::file(
                     &checkpoint::paths(&stem_path).1,
                     format!(
                         "classifier classes {names:?} differ from the decoders' worlds {decoders:?}"

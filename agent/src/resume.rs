@@ -83,13 +83,6 @@ pub struct ResumePoint {
     pub val_loss: f64,
 }
 
-fn file_err(path: &Path, message: impl Into<String>) -> AgentError {
-    AgentError::File {
-        path: path.display().to_string(),
-        message: message.into(),
-    }
-}
-
 /// Writes the state of a run to `<stem>.resume.safetensors`.
 pub fn save(
     stem: &Path,
@@ -133,7 +126,7 @@ pub fn save(
     }
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)
-            .map_err(|e| file_err(dir, format!("cannot create directory: {e}")))?;
+            .map_err(|e| AgentError::file(dir, format!("cannot create directory: {e}")))?;
     }
     write_file(&path, &entries, meta)
 }
@@ -159,10 +152,10 @@ pub fn load(
     let (raw, meta) = read_file(&path)?;
     let get = |k: &str| {
         meta.get(k)
-            .ok_or_else(|| file_err(&path, format!("metadata `{k}` is missing")))
+            .ok_or_else(|| AgentError::file(&path, format!("metadata `{k}` is missing")))
     };
     if get("format")? != RESUME_FORMAT {
-        return Err(file_err(
+        return Err(AgentError::file(
             &path,
             format!("format `{}`, expected `{RESUME_FORMAT}`", get("format")?),
         ));
@@ -170,7 +163,7 @@ pub fn load(
     for (k, want) in id.fields() {
         let have = get(k)?;
         if *have != want {
-            return Err(file_err(
+            return Err(AgentError::file(
                 &path,
                 format!(
                     "belongs to another run: `{k}` is {have}, this run's is {want} \
@@ -180,8 +173,9 @@ pub fn load(
         }
     }
     fn parse<T: std::str::FromStr>(path: &Path, k: &str, v: &str) -> Result<T> {
-        v.parse()
-            .map_err(|_| file_err(path, format!("metadata `{k}` = `{v}` is not a valid value")))
+        v.parse().map_err(|_| {
+            AgentError::file(path, format!("metadata `{k}` = `{v}` is not a valid value"))
+        })
     }
     let num = |k: &str| -> Result<f64> { parse(&path, k, get(k)?) };
     let epochs_done: usize = parse(&path, "epochs_done", get("epochs_done")?)?;
@@ -200,7 +194,7 @@ pub fn load(
     let mut sorted = order.clone();
     sorted.sort_unstable();
     if sorted.iter().enumerate().any(|(i, &v)| i != v) || order.len() != id.train_samples {
-        return Err(file_err(
+        return Err(AgentError::file(
             &path,
             format!(
                 "the sample order is not a permutation of the {} training samples",
@@ -212,12 +206,12 @@ pub fn load(
     let tensor = |key: &str| -> Result<Vec<f32>> {
         let t = raw
             .get(key)
-            .ok_or_else(|| file_err(&path, format!("tensor `{key}` is missing")))?;
+            .ok_or_else(|| AgentError::file(&path, format!("tensor `{key}` is missing")))?;
         let v = t
             .to_f32()
-            .map_err(|m| file_err(&path, format!("tensor `{key}`: {m}")))?;
+            .map_err(|m| AgentError::file(&path, format!("tensor `{key}`: {m}")))?;
         if v.iter().any(|x| !x.is_finite()) {
-            return Err(file_err(
+            return Err(AgentError::file(
                 &path,
                 format!("tensor `{key}` has non-finite values"),
             ));
@@ -234,7 +228,7 @@ pub fn load(
         );
         let n = t.elem_count();
         if w.len() != n || mm.len() != n || vv.len() != n {
-            return Err(file_err(
+            return Err(AgentError::file(
                 &path,
                 format!("tensors of `{name}` do not have {n} elements"),
             ));

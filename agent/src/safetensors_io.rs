@@ -97,13 +97,6 @@ impl RawTensor {
     }
 }
 
-fn file_err(path: &Path, message: impl Into<String>) -> AgentError {
-    AgentError::File {
-        path: path.display().to_string(),
-        message: message.into(),
-    }
-}
-
 /// Writes `entries` and `meta` to `path` (via a temporary file and rename,
 /// so a crash never leaves a half-written file under the final name).
 pub fn write_file(path: &Path, entries: &[Entry], meta: HashMap<String, String>) -> Result<()> {
@@ -112,14 +105,14 @@ pub fn write_file(path: &Path, entries: &[Entry], meta: HashMap<String, String>)
         .map(|e| {
             TensorView::new(e.dtype, e.dims.clone(), &e.bytes)
                 .map(|v| (e.name.clone(), v))
-                .map_err(|err| file_err(path, format!("tensor `{}`: {err}", e.name)))
+                .map_err(|err| AgentError::file(path, format!("tensor `{}`: {err}", e.name)))
         })
         .collect::<Result<Vec<_>>>()?;
     let tmp = path.with_extension("safetensors.tmp");
     safetensors::serialize_to_file(views, Some(meta), &tmp)
-        .map_err(|e| file_err(&tmp, format!("cannot write: {e}")))?;
+        .map_err(|e| AgentError::file(&tmp, format!("cannot write: {e}")))?;
     std::fs::rename(&tmp, path)
-        .map_err(|e| file_err(path, format!("cannot rename from temporary file: {e}")))
+        .map_err(|e| AgentError::file(path, format!("cannot rename from temporary file: {e}")))
 }
 
 /// Largest safetensors file [`read_file`] accepts (1 GiB; a thesis decoder
@@ -132,13 +125,13 @@ pub const MAX_JSON_BYTES: u64 = 1 << 20;
 /// Reads a whole file of at most `limit` bytes: a larger (or endless) file is
 /// an [`AgentError::File`] before anything is allocated for it.
 pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>> {
-    let file =
-        std::fs::File::open(path).map_err(|e| file_err(path, format!("cannot read: {e}")))?;
+    let file = std::fs::File::open(path)
+        .map_err(|e| AgentError::file(path, format!("cannot read: {e}")))?;
     // The stated size first (a huge file fails without being read), then at
     // most one byte past the limit (files without a size, e.g. pipes).
     let len = file.metadata().map(|m| m.len()).unwrap_or(0);
     if len > limit {
-        return Err(file_err(
+        return Err(AgentError::file(
             path,
             format!("file of {len} bytes exceeds the limit of {limit} bytes"),
         ));
@@ -146,9 +139,9 @@ pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>> {
     let mut bytes = Vec::new();
     file.take(limit + 1)
         .read_to_end(&mut bytes)
-        .map_err(|e| file_err(path, format!("cannot read: {e}")))?;
+        .map_err(|e| AgentError::file(path, format!("cannot read: {e}")))?;
     if bytes.len() as u64 > limit {
-        return Err(file_err(
+        return Err(AgentError::file(
             path,
             format!("file exceeds the limit of {limit} bytes"),
         ));
@@ -159,7 +152,7 @@ pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>> {
 /// Reads a UTF-8 text file of at most [`MAX_JSON_BYTES`].
 pub fn read_json_text(path: &Path) -> Result<String> {
     String::from_utf8(read_bounded(path, MAX_JSON_BYTES)?).map_err(|e| {
-        file_err(
+        AgentError::file(
             path,
             format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
         )
@@ -171,13 +164,13 @@ pub fn read_json_text(path: &Path) -> Result<String> {
 pub fn read_file(path: &Path) -> Result<(HashMap<String, RawTensor>, HashMap<String, String>)> {
     let bytes = read_bounded(path, MAX_SAFETENSORS_BYTES)?;
     let st = SafeTensors::deserialize(&bytes).map_err(|e| {
-        file_err(
+        AgentError::file(
             path,
             format!("not a valid safetensors file (truncated or corrupt?): {e}"),
         )
     })?;
     let (_, md) = SafeTensors::read_metadata(&bytes)
-        .map_err(|e| file_err(path, format!("bad safetensors header: {e}")))?;
+        .map_err(|e| AgentError::file(path, format!("bad safetensors header: {e}")))?;
     let meta = md.metadata().clone().unwrap_or_default();
     let mut out = HashMap::new();
     for (name, view) in st.tensors() {

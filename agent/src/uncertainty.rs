@@ -142,23 +142,16 @@ impl Calibration {
 
     /// Writes the calibration as JSON (e.g. beside a decoder checkpoint).
     pub fn save(&self, path: &Path) -> Result<()> {
-        let json = serde_json::to_string_pretty(self).map_err(|e| file_err(path, e))?;
-        std::fs::write(path, json).map_err(|e| file_err(path, e))
+        let json = serde_json::to_string_pretty(self).map_err(|e| AgentError::file(path, e))?;
+        std::fs::write(path, json).map_err(|e| AgentError::file(path, e))
     }
 
     /// Reads a calibration written by [`Calibration::save`] and validates it.
     pub fn load(path: &Path) -> Result<Self> {
-        let s = std::fs::read_to_string(path).map_err(|e| file_err(path, e))?;
-        let c: Self = serde_json::from_str(&s).map_err(|e| file_err(path, e))?;
-        c.validate().map_err(|e| file_err(path, e))?;
+        let s = std::fs::read_to_string(path).map_err(|e| AgentError::file(path, e))?;
+        let c: Self = serde_json::from_str(&s).map_err(|e| AgentError::file(path, e))?;
+        c.validate().map_err(|e| AgentError::file(path, e))?;
         Ok(c)
-    }
-}
-
-fn file_err(path: &Path, e: impl std::fmt::Display) -> AgentError {
-    AgentError::File {
-        path: path.display().to_string(),
-        message: e.to_string(),
     }
 }
 

@@ -477,3 +477,50 @@ fn frames_equal_the_previous_renderer_at_seeded_poses() {
     assert_eq!(frames, 6000);
     assert_eq!(h, SEEDED_POSES_HASH, "{h:#x}");
 }
+
+/// Renderers of different worlds and qualities take turns on one thread's
+/// shared raster buffers (`raster_pool`): each frame equals the one a
+/// renderer alone on a fresh thread draws.
+#[test]
+fn renderers_sharing_a_threads_buffers_draw_what_they_draw_alone() {
+    let cases = [
+        (
+            "circles",
+            RenderQuality::Default,
+            Pose::new(-3.211, 6.513, FRAC_PI_2),
+        ),
+        (
+            "squares",
+            RenderQuality::Reference,
+            Pose::new(0.0, 0.0, FRAC_PI_2),
+        ),
+        ("two_walls", RenderQuality::Fast, Pose::new(1.0, 2.0, 0.0)),
+        ("squares", RenderQuality::Default, Pose::new(5.0, -7.0, 2.2)),
+        (
+            "circles",
+            RenderQuality::Default,
+            Pose::new(-3.211, 6.513, FRAC_PI_2),
+        ),
+    ];
+    let alone: Vec<Frame> = cases
+        .iter()
+        .map(|&(w, q, p)| {
+            std::thread::spawn(move || render(&scene(w), q, p))
+                .join()
+                .unwrap()
+        })
+        .collect();
+    let scenes: Vec<Scene> = cases.iter().map(|c| scene(c.0)).collect();
+    let mut renderers: Vec<Renderer> = scenes
+        .iter()
+        .zip(&cases)
+        .map(|(sc, c)| Renderer::new(sc, c.1))
+        .collect();
+    for round in 0..2 {
+        for (i, (r, sc)) in renderers.iter_mut().zip(&scenes).enumerate() {
+            let mut f = r.new_frame();
+            r.render(sc, &cases[i].2, &mut f);
+            assert!(f == alone[i], "case {i}, round {round}");
+        }
+    }
+}

@@ -170,8 +170,9 @@ pub fn train_decoder(
     };
     let (mut first_epoch, mut earlier_seconds) = (0, 0.0);
     if let (Some(stem), true) = (&cfg.resume_stem, cfg.resume) {
-        let fresh = (shuffle.clone(), dropout.clone());
-        if let Some(p) = resume::load(stem, &id, &decoder, &mut opt, fresh.0, fresh.1)? {
+        let (fresh_shuffle, fresh_dropout) = (shuffle.clone(), dropout.clone());
+        if let Some(p) = resume::load(stem, &id, &decoder, &mut opt, fresh_shuffle, fresh_dropout)?
+        {
             if p.epochs_done > spec.decoder_epochs {
                 return Err(AgentError::Invalid(format!(
                     "{} holds {} epochs, more than the {} asked for",

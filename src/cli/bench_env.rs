@@ -80,6 +80,17 @@ pub(super) fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
+/// The 1-, 5- and 15-minute load averages (`/proc/loadavg`; empty where
+/// unavailable).
+pub(super) fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .unwrap_or_default()
+        .split_whitespace()
+        .take(3)
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// CPU time this thread has used, seconds (utime + stime of
 /// /proc/thread-self/stat, 10 ms resolution); `None` where unavailable.
 pub(super) fn thread_cpu_seconds() -> Option<f64> {
@@ -192,14 +203,7 @@ pub fn run(a: EnvBenchArgs) -> anyhow::Result<()> {
         maxd = maxd.max(m);
     }
     let reference = nref as f64 / ref_secs;
-    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    println!(
-        "load average at the end: {}",
-        load.split_whitespace()
-            .take(3)
-            .collect::<Vec<_>>()
-            .join(" ")
-    );
+    println!("load average at the end: {}", load_average());
     println!();
     println!("| quality   | frames/s  | us/frame  | frames/s per thread CPU-second |");
     println!("|-----------|-----------|-----------|--------------------------------|");

@@ -11,7 +11,7 @@ use clap::Args;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::bench_env::{cpu_model, thread_cpu_seconds};
+use super::bench_env::{cpu_model, load_average, thread_cpu_seconds};
 
 /// Vector-env throughput and its scaling over threads.
 #[derive(Debug, Args)]
@@ -96,26 +96,32 @@ impl VectorRunner {
             cpu_seconds: Some(0.0),
             poses: Vec::with_capacity(KEPT_POSES),
         };
-        r.venv.reset(Some(0))?;
+        let (pool, venv) = (&r.pool, &mut r.venv);
+        pool.install(|| venv.reset(Some(0)))?;
+        // Warm up (not counted).
         r.run(Duration::ZERO, 20)?;
+        r.poses.clear();
         Ok(r)
     }
 
     /// Steps whole batches until `budget` has passed and at least
     /// `min_batches` ran, inside the pool (so the stepping thread is one of
-    /// its threads, as in a program that runs in it).
-    fn run(&mut self, budget: Duration, min_batches: usize) -> anyhow::Result<()> {
+    /// its threads, as in a program that runs in it), keeping a sample of the
+    /// poses: `(env-steps, seconds, CPU-seconds of the stepping thread)`.
+    fn run(
+        &mut self,
+        budget: Duration,
+        min_batches: usize,
+    ) -> anyhow::Result<(usize, f64, Option<f64>)> {
         let VectorRunner {
             pool,
             venv,
             rng,
             actions,
-            steps,
-            seconds,
-            cpu_seconds,
             poses,
+            ..
         } = self;
-        pool.install(|| -> anyhow::Result<()> {
+        pool.install(|| {
             let cpu0 = thread_cpu_seconds();
             let t0 = Instant::now();
             let mut batches = 0usize;
@@ -129,24 +135,21 @@ impl VectorRunner {
                     poses.extend(venv.infos().iter().map(|i| i.pose));
                 }
             }
-            if budget.is_zero() {
-                // A warm-up: not counted.
-                poses.clear();
-                return Ok(());
-            }
-            *seconds += t0.elapsed().as_secs_f64();
-            *steps += batches * venv.num_envs();
-            *cpu_seconds = match (*cpu_seconds, cpu0, thread_cpu_seconds()) {
-                (Some(c), Some(a), Some(b)) if b >= a => Some(c + (b - a)),
+            let cpu = match (cpu0, thread_cpu_seconds()) {
+                (Some(a), Some(b)) if b >= a => Some(b - a),
                 _ => None,
             };
-            Ok(())
+            Ok((batches * venv.num_envs(), t0.elapsed().as_secs_f64(), cpu))
         })
     }
 
-    /// Steps whole batches for one slice.
+    /// Steps whole batches for one slice and adds them to the totals.
     fn slice(&mut self) -> anyhow::Result<()> {
-        self.run(SLICE, 1)
+        let (steps, seconds, cpu) = self.run(SLICE, 1)?;
+        self.steps += steps;
+        self.seconds += seconds;
+        self.cpu_seconds = self.cpu_seconds.zip(cpu).map(|(c, d)| c + d);
+        Ok(())
     }
 
     fn rate(self) -> Rate {
@@ -282,15 +285,6 @@ fn render_only_rate(builder: &EnvBuilder, poses: &[Pose]) -> f64 {
         renderer.render(&scene, p, &mut frame);
     }
     poses.len() as f64 / t0.elapsed().as_secs_f64()
-}
-
-fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .unwrap_or_default()
-        .split_whitespace()
-        .take(3)
-        .collect::<Vec<_>>()
-        .join(" ")
 }
 
 /// Runs `aifnav bench vector`.

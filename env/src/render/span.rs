@@ -76,7 +76,7 @@ pub fn lanes() -> usize {
 /// Composites `frag` with per-pixel coverage `cov` over the span of row
 /// centre `y` whose pixel centres are `xs` (x + 0.5, at least the span's
 /// length). A pixel of coverage 0 is left exactly as it was, so spans may be
-/// padded with zero coverage to whole chunks of [`LANES`].
+/// padded with zero coverage to whole chunks of [`lanes`] pixels.
 pub fn composite(frag: &Fragment<'_>, y: f32, xs: &[f32], cov: &[f32], px: Pixels<'_>) {
     #[cfg(target_arch = "x86_64")]
     if has_avx512() {

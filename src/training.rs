@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use aifnav_agent::checkpoint::{ModelKind, WorldInfo, new_meta};
+use aifnav_agent::checkpoint::{ModelKind, WorldInfo, new_meta, read_meta};
 use aifnav_agent::dataset::{Dataset, EnvSource, FrameSource, sample};
 use aifnav_agent::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
 use aifnav_agent::profile::{Profile, ProfileSpec};
@@ -40,6 +40,9 @@ pub struct TrainRequest {
     /// Continue each decoder from its resume file in `out` (written after
     /// every epoch, see `aifnav_agent::resume`) when there is one.
     pub resume: bool,
+    /// A model bank directory whose decoder of each world starts that
+    /// world's training (fine-tuning) instead of a fresh initialisation.
+    pub init_from: Option<PathBuf>,
 }
 
 /// One line per trained model, for logs and the report.
@@ -97,6 +100,31 @@ fn check_plan(req: &TrainRequest, srcs: &[EnvSource], existing: &ModelBank) -> R
             name_classes()
         );
     }
+    if let (Some(dir), true) = (&req.init_from, req.decoders) {
+        for src in srcs {
+            let stem = dir.join(ModelBank::decoder_stem(src.name()));
+            let meta = read_meta(&stem, ModelKind::Decoder)
+                .with_context(|| format!("--init-from: the decoder of `{}`", src.name()))?;
+            let info = world_info(src);
+            let ok = meta.worlds.iter().any(|w| {
+                w.name == info.name && w.fingerprint == info.fingerprint && w.area == info.area
+            });
+            if !ok {
+                anyhow::bail!(
+                    "--init-from: {} was trained on {}, not on `{}` as rendered now ({}); \
+                     fine-tuning needs a decoder of the same world and renderer",
+                    stem.display(),
+                    meta.worlds
+                        .iter()
+                        .map(|w| format!("`{}` ({})", w.name, w.fingerprint))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    info.name,
+                    info.fingerprint
+                );
+            }
+        }
+    }
     if req.decoders {
         let top = srcs.iter().map(EnvSource::class).max().unwrap_or(0);
         for class in 0..=top {
@@ -142,12 +170,14 @@ pub fn bank_matches(dir: &Path, req: &TrainRequest) -> bool {
             && m.training.profile == req.profile
             && m.training.seed == req.seed
             && m.training.train_samples == samples
+            && m.training.init_from.is_none() == req.init_from.is_none()
     };
     let decoders_ok = bank.decoders().is_ok_and(|ds| {
         ds.len() == srcs.len()
             && ds.iter().zip(&srcs).all(|(d, s)| {
                 same(&d.meta, vec![world_info(s)])
                     && d.meta.training.epochs == req.spec.decoder_epochs
+                    && d.meta.training.anneal_epochs == req.spec.decoder_anneal_epochs
             })
     });
     let classifier_ok = !req.classifier
@@ -188,7 +218,7 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
         );
         splits.push((tr, va));
     }
-    let cfg = |label: String, csv: PathBuf, resume_stem: Option<PathBuf>| TrainConfig {
+    let cfg = |label: String, csv: PathBuf, resume_stem: Option<PathBuf>, init| TrainConfig {
         profile: req.profile,
         spec,
         seed: req.seed,
@@ -197,6 +227,7 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
         label,
         resume_stem,
         resume: req.resume,
+        init,
     };
     let mut trained = Vec::new();
     if req.decoders {
@@ -204,7 +235,11 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
             let csv = req.out.join(format!("decoder-{}.csv", src.name()));
             let stem = req.out.join(ModelBank::decoder_stem(src.name()));
             let label = format!("decoder {}", src.name());
-            let (decoder, summary) = train_decoder(tr, va, &cfg(label, csv, Some(stem)))?;
+            let init = req
+                .init_from
+                .as_ref()
+                .map(|d| d.join(ModelBank::decoder_stem(src.name())));
+            let (decoder, summary) = train_decoder(tr, va, &cfg(label, csv, Some(stem), init))?;
             eprintln!(
                 "decoder {}: train MSE {:.5}, validation MSE {:.5} ({} epochs, {:.0} s; thesis: 0.0069)",
                 src.name(),
@@ -231,7 +266,7 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
         let (tr, va): (Vec<Dataset>, Vec<Dataset>) = splits.into_iter().unzip();
         let csv = req.out.join("classifier.csv");
         let (classifier, summary) =
-            train_classifier(&tr, &va, &cfg("classifier".into(), csv, None))?;
+            train_classifier(&tr, &va, &cfg("classifier".into(), csv, None, None))?;
         eprintln!(
             "classifier: validation accuracy {:.2}% on {} images, loss {:.4} ({} epochs, {:.0} s; thesis: 100%)",
             100.0 * summary.val_accuracy.unwrap_or(0.0),

@@ -85,6 +85,7 @@ fn train_tiny(threads: usize, out: &Path) {
         classifier: true,
         progress: false,
         resume: false,
+        init_from: None,
     };
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

@@ -30,6 +30,7 @@ fn global_section_alone_on_a_single_world_bank() {
         classifier: false,
         progress: false,
         resume: false,
+        init_from: None,
     })
     .unwrap();
     let cfg = GlobalOnlyConfig {

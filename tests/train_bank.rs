@@ -28,6 +28,7 @@ fn request(worlds: &[&str], out: &std::path::Path, classifier: bool) -> TrainReq
         classifier,
         progress: false,
         resume: false,
+        init_from: None,
     }
 }
 
@@ -117,4 +118,57 @@ fn a_classifier_over_non_contiguous_classes_is_refused() {
     let msg = format!("{:#}", train_bank(&req).unwrap_err());
     assert!(msg.contains("classifier needs world classes 0..0"), "{msg}");
     assert!(!out.exists());
+}
+
+#[test]
+fn fine_tuning_starts_from_the_banks_decoder_of_the_same_world() {
+    let base = scratch("init-base");
+    train_bank(&request(&["squares", "circles"], &base, false)).unwrap();
+    let out = scratch("init-out");
+    let mut req = request(&["squares"], &out, false);
+    req.init_from = Some(base.clone());
+    req.spec.decoder_epochs = 0;
+    let (bank, _) = train_bank(&req).unwrap();
+    // No epochs: exactly the base decoder, recorded as the start.
+    let base_bank = ModelBank::load(&base).unwrap();
+    assert!(squares_prediction(&bank) == squares_prediction(&base_bank));
+    let meta = &bank.decoders().unwrap()[0].meta;
+    assert!(
+        meta.training
+            .init_from
+            .as_deref()
+            .is_some_and(|s| s.contains("decoder-squares")),
+        "{:?}",
+        meta.training.init_from
+    );
+    // A bank whose `squares` decoder was trained on circles is refused
+    // before training, naming both worlds.
+    let wrong = scratch("init-wrong");
+    std::fs::create_dir_all(&wrong).unwrap();
+    for ext in ["json", "safetensors"] {
+        std::fs::copy(
+            base.join(format!("decoder-circles.{ext}")),
+            wrong.join(format!("decoder-squares.{ext}")),
+        )
+        .unwrap();
+    }
+    let out2 = scratch("init-out2");
+    let mut req = request(&["squares"], &out2, false);
+    req.init_from = Some(wrong.clone());
+    let msg = format!("{:#}", train_bank(&req).unwrap_err());
+    assert!(
+        msg.contains("`circles`") && msg.contains("not on `squares`"),
+        "{msg}"
+    );
+    // A directory without that decoder: refused, naming the file.
+    req.init_from = Some(out2.join("nowhere"));
+    let msg = format!("{:#}", train_bank(&req).unwrap_err());
+    assert!(
+        msg.contains("decoder of `squares`") && msg.contains("nowhere"),
+        "{msg}"
+    );
+    assert!(!out2.exists(), "nothing was trained or written");
+    for d in [base, out, wrong] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }

@@ -67,6 +67,17 @@ pub struct TrainingSummary {
     pub val_accuracy: Option<f64>,
     /// Wall time of training in seconds.
     pub seconds: f64,
+    /// Final epochs whose learning rate annealed to 0 (decoder; 0: none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub anneal_epochs: usize,
+    /// The checkpoint the run started from (fine-tuning), if not a fresh
+    /// initialisation: its path and what it had reached.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<String>,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 impl TrainingSummary {
@@ -83,6 +94,8 @@ impl TrainingSummary {
             final_val_loss: 0.0,
             val_accuracy: None,
             seconds: 0.0,
+            anneal_epochs: 0,
+            init_from: None,
         }
     }
 }
@@ -225,10 +238,17 @@ pub fn save_decoder(stem: &Path, decoder: &Decoder, meta: &CheckpointMeta) -> Re
 
 /// Loads and validates a decoder checkpoint.
 pub fn load_decoder(stem: &Path) -> Result<(Decoder, CheckpointMeta)> {
-    let meta = read_meta(stem, ModelKind::Decoder)?;
     let decoder = Decoder::new(&mut ChaCha8Rng::seed_from_u64(0))?;
-    load_weights(stem, decoder.params(), &meta)?;
+    let meta = load_decoder_weights(stem, &decoder)?;
     Ok((decoder, meta))
+}
+
+/// Loads and validates a decoder checkpoint's weights into `decoder` (its
+/// variables keep their identity, e.g. for an optimizer holding them).
+pub fn load_decoder_weights(stem: &Path, decoder: &Decoder) -> Result<CheckpointMeta> {
+    let meta = read_meta(stem, ModelKind::Decoder)?;
+    load_weights(stem, decoder.params(), &meta)?;
+    Ok(meta)
 }
 
 /// Saves a classifier to `<stem>.safetensors` + `<stem>.json`.
@@ -294,6 +314,8 @@ mod tests {
             final_val_loss: 0.25,
             val_accuracy: None,
             seconds: 0.0,
+            anneal_epochs: 0,
+            init_from: None,
         };
         new_meta(kind, worlds, parameters, training)
     }

@@ -38,6 +38,11 @@ pub struct ProfileSpec {
     pub lr_step: usize,
     /// StepLR factor.
     pub lr_gamma: f64,
+    /// Final decoder epochs whose rate decays along a half cosine from its
+    /// StepLR value to 0, per mini-batch ([`crate::optim::AnnealedStepLr`]);
+    /// 0 (every profile): the thesis' StepLR throughout.
+    #[serde(default)]
+    pub decoder_anneal_epochs: usize,
     /// Classifier SGD learning rate.
     pub classifier_lr: f64,
     /// Classifier SGD momentum.
@@ -81,6 +86,7 @@ impl Profile {
             decoder_lr: 1e-3,
             lr_step: 20,
             lr_gamma: 0.95,
+            decoder_anneal_epochs: 0,
             classifier_lr: 1e-3,
             classifier_momentum: 0.9,
             classifier_early_stop: true,

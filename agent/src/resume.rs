@@ -46,13 +46,16 @@ pub struct RunIdentity {
     /// Validation samples.
     pub val_samples: usize,
     /// The profile numbers the epochs depend on (batch, learning rate and
-    /// its schedule); the number of epochs may differ (extending a run).
+    /// its schedule); the number of epochs may differ (extending a run)
+    /// unless the run anneals (its rate already reached 0).
     pub spec: ProfileSpec,
+    /// FNV-1a of the weights file the run started from (fine-tuning).
+    pub init: Option<u64>,
 }
 
 impl RunIdentity {
     fn fields(&self) -> Vec<(&'static str, String)> {
-        vec![
+        let mut f = vec![
             ("seed", self.seed.to_string()),
             ("train_samples", self.train_samples.to_string()),
             ("val_samples", self.val_samples.to_string()),
@@ -60,7 +63,17 @@ impl RunIdentity {
             ("decoder_lr", format!("{:e}", self.spec.decoder_lr)),
             ("lr_step", self.spec.lr_step.to_string()),
             ("lr_gamma", format!("{:e}", self.spec.lr_gamma)),
-        ]
+        ];
+        // Only when set, so files of runs without them still match.
+        if self.spec.decoder_anneal_epochs > 0 {
+            let a = self.spec.decoder_anneal_epochs;
+            f.push(("decoder_anneal_epochs", a.to_string()));
+            f.push(("decoder_epochs", self.spec.decoder_epochs.to_string()));
+        }
+        if let Some(h) = self.init {
+            f.push(("init", format!("{h:016x}")));
+        }
+        f
     }
 }
 

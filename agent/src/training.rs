@@ -18,7 +18,7 @@ use crate::dataset::Dataset;
 use crate::decoder::Decoder;
 use crate::error::{AgentError, Result};
 use crate::models::{ContextModel, GenerativeModel};
-use crate::optim::{Adam, Optimizer, Sgd, StepLr};
+use crate::optim::{Adam, AnnealedStepLr, Optimizer, Sgd, StepLr};
 use crate::profile::{Profile, ProfileSpec};
 use crate::resume;
 
@@ -47,6 +47,9 @@ pub struct TrainConfig {
     /// Continue from the resume file of `resume_stem` if there is one (the
     /// settings must match; the number of epochs may be larger).
     pub resume: bool,
+    /// Decoder checkpoint stem whose weights start the run (fine-tuning)
+    /// instead of a fresh initialisation; `None`: fresh.
+    pub init: Option<PathBuf>,
 }
 
 /// Seeded RNG for one purpose (`stream`) of a run.
@@ -151,13 +154,40 @@ pub fn train_decoder(
         return Err(AgentError::Invalid("empty training set".into()));
     }
     let spec = cfg.spec;
+    if spec.decoder_anneal_epochs > spec.decoder_epochs {
+        return Err(AgentError::Invalid(format!(
+            "{} anneal epochs are more than the run's {} epochs",
+            spec.decoder_anneal_epochs, spec.decoder_epochs
+        )));
+    }
     let start = Instant::now();
     let decoder = Decoder::new(&mut rng(cfg.seed, 1))?;
+    let (init_from, init_hash) = match &cfg.init {
+        None => (None, None),
+        Some(stem) => {
+            let meta = crate::checkpoint::load_decoder_weights(stem, &decoder)?;
+            let path = crate::checkpoint::paths(stem).0;
+            let bytes = std::fs::read(&path).map_err(|e| AgentError::file(&path, e.to_string()))?;
+            let t = &meta.training;
+            let what = format!(
+                "{} ({} profile, {} epochs, validation MSE {:.6})",
+                stem.display(),
+                t.profile,
+                t.epochs,
+                t.final_val_loss
+            );
+            (Some(what), Some(crate::dataset::fnv1a_bytes(&bytes)))
+        }
+    };
     let mut opt = Adam::new(decoder.params().vars(), spec.decoder_lr);
-    let sched = StepLr {
-        base: spec.decoder_lr,
-        step_size: spec.lr_step,
-        gamma: spec.lr_gamma,
+    let sched = AnnealedStepLr {
+        step: StepLr {
+            base: spec.decoder_lr,
+            step_size: spec.lr_step,
+            gamma: spec.lr_gamma,
+        },
+        epochs: spec.decoder_epochs,
+        anneal_epochs: spec.decoder_anneal_epochs,
     };
     let (mut shuffle, mut dropout) = (rng(cfg.seed, 2), rng(cfg.seed, 3));
     let mut idx: Vec<usize> = (0..train.len()).collect();
@@ -167,6 +197,7 @@ pub fn train_decoder(
         train_samples: train.len(),
         val_samples: val.len(),
         spec,
+        init: init_hash,
     };
     let (mut first_epoch, mut earlier_seconds) = (0, 0.0);
     if let (Some(stem), true) = (&cfg.resume_stem, cfg.resume) {
@@ -190,12 +221,13 @@ pub fn train_decoder(
     let mut log = CsvLog::resume(cfg.csv.as_deref(), header, first_epoch)?;
     let pb = progress_bar(cfg, spec.decoder_epochs);
     pb.set_position(first_epoch as u64);
+    let batches = train.len().div_ceil(spec.batch.max(1));
     for epoch in first_epoch..spec.decoder_epochs {
-        let lr = sched.lr(epoch);
-        opt.set_lr(lr);
+        let lr = sched.lr(epoch, 0, batches);
         idx.shuffle(&mut shuffle);
         let mut sum = 0.0f64;
-        for batch in idx.chunks(spec.batch) {
+        for (b, batch) in idx.chunks(spec.batch).enumerate() {
+            opt.set_lr(sched.lr(epoch, b, batches));
             let (mu, img) = (train.pose_batch(batch)?, train.image_batch(batch)?);
             let loss = decoder_step(&decoder, &mut opt, &mu, &img, &mut dropout)?;
             sum += loss as f64 * batch.len() as f64;
@@ -237,6 +269,8 @@ pub fn train_decoder(
         final_val_loss: val_loss,
         val_accuracy: None,
         seconds: earlier_seconds + start.elapsed().as_secs_f64(),
+        anneal_epochs: spec.decoder_anneal_epochs,
+        init_from,
     };
     Ok((decoder, summary))
 }
@@ -357,6 +391,8 @@ pub fn train_classifier(
         final_val_loss: val_loss,
         val_accuracy: Some(acc),
         seconds: start.elapsed().as_secs_f64(),
+        anneal_epochs: 0,
+        init_from: None,
     };
     Ok((classifier, summary))
 }
@@ -398,7 +434,7 @@ pub fn classifier_step(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dataset::{SyntheticSource, sample};
+    use crate::dataset::{FrameSource, SyntheticSource, sample};
 
     fn cfg() -> TrainConfig {
         TrainConfig {
@@ -410,7 +446,88 @@ mod tests {
             label: "test".into(),
             resume_stem: None,
             resume: false,
+            init: None,
         }
+    }
+
+    fn weight_bits(d: &Decoder) -> Vec<Vec<u32>> {
+        d.params()
+            .detached()
+            .iter()
+            .map(|t| {
+                let v = t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+                v.iter().map(|x| x.to_bits()).collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fine_tuning_starts_from_the_checkpoint_and_anneals_to_zero() {
+        use crate::checkpoint::{ModelKind, WorldInfo, load_decoder, new_meta, save_decoder};
+        let ds = sample(&SyntheticSource { class: 0 }, 30, 5, None).unwrap();
+        let (train, val) = (ds.slice(0, 20), ds.slice(20, 30));
+        let dir = std::env::temp_dir().join(format!("aifnav-finetune-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (base, summary) = train_decoder(&train, &val, &cfg()).unwrap();
+        let stem = dir.join("base");
+        let n = base.params().num_elements();
+        let world = WorldInfo {
+            name: "synthetic".into(),
+            class: 0,
+            area: SyntheticSource { class: 0 }.area(),
+            fingerprint: "test".into(),
+        };
+        let meta = new_meta(ModelKind::Decoder, vec![world], n, summary);
+        save_decoder(&stem, &base, &meta).unwrap();
+        let run = |epochs: usize, anneal: usize, sub: &str, resume: bool| {
+            let mut spec = Profile::Tiny.spec();
+            (spec.decoder_epochs, spec.decoder_anneal_epochs) = (epochs, anneal);
+            spec.decoder_lr = 3e-4;
+            TrainConfig {
+                spec,
+                csv: Some(dir.join(sub).join("log.csv")),
+                resume_stem: Some(dir.join(sub).join("decoder-x")),
+                resume,
+                init: Some(stem.clone()),
+                ..cfg()
+            }
+        };
+        // No epochs: the checkpoint's weights, bit for bit.
+        let (same, s0) = train_decoder(&train, &val, &run(0, 0, "zero", false)).unwrap();
+        assert!(weight_bits(&same) == weight_bits(&load_decoder(&stem).unwrap().0));
+        assert!(s0.init_from.unwrap().contains("base"));
+        // Three annealed epochs: the logged rate falls from 3e-4 toward 0.
+        let (tuned, s) = train_decoder(&train, &val, &run(3, 3, "tuned", false)).unwrap();
+        assert_eq!(s.anneal_epochs, 3);
+        assert!(weight_bits(&tuned) != weight_bits(&base));
+        let log = std::fs::read_to_string(dir.join("tuned").join("log.csv")).unwrap();
+        let lr: Vec<f64> = log
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(lr.len(), 3);
+        assert_eq!(lr[0], 3e-4);
+        assert!(lr[1] < lr[0] && lr[2] < lr[1] && lr[2] < 1e-4, "{lr:?}");
+        // An annealed run cannot be extended (its rate reached 0) ...
+        let err = train_decoder(&train, &val, &run(5, 3, "tuned", true))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("`decoder_epochs` is 3"), "{err}");
+        // ... nor resumed from another start.
+        save_decoder(&stem, &tuned, &load_decoder(&stem).unwrap().1).unwrap();
+        let err = train_decoder(&train, &val, &run(3, 3, "tuned", true))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("`init`"), "{err}");
+        // More anneal epochs than epochs, a missing checkpoint: errors.
+        let err = train_decoder(&train, &val, &run(2, 3, "bad", false)).unwrap_err();
+        assert!(err.to_string().contains("3 anneal epochs"), "{err}");
+        let mut missing = run(1, 0, "bad", false);
+        missing.init = Some(dir.join("nothing"));
+        let err = train_decoder(&train, &val, &missing).unwrap_err();
+        assert!(err.to_string().contains("nothing"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
@@ -467,17 +584,10 @@ mod tests {
         // Two epochs, "interrupted", then resumed to four.
         train_decoder(&train, &val, &epochs(2, "b", false)).unwrap();
         let (resumed, s2) = train_decoder(&train, &val, &epochs(4, "b", true)).unwrap();
-        let weights = |d: &Decoder| -> Vec<Vec<u32>> {
-            d.params()
-                .detached()
-                .iter()
-                .map(|t| {
-                    let v = t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
-                    v.iter().map(|x| x.to_bits()).collect()
-                })
-                .collect()
-        };
-        assert!(weights(&straight) == weights(&resumed), "weights differ");
+        assert!(
+            weight_bits(&straight) == weight_bits(&resumed),
+            "weights differ"
+        );
         assert_eq!(s1.final_val_loss.to_bits(), s2.final_val_loss.to_bits());
         assert_eq!(s1.final_train_loss.to_bits(), s2.final_train_loss.to_bits());
         // The log holds every epoch once, with the straight run's losses.

@@ -79,6 +79,28 @@ pub struct TrainArgs {
     /// sample counts and learning-rate settings must be the run's.
     #[arg(long)]
     resume: bool,
+    /// Start each decoder from the decoder of its world in this model bank
+    /// directory (fine-tuning) instead of a fresh initialisation; it must
+    /// have been trained on the same world and renderer.
+    #[arg(long, value_name = "DIR")]
+    init_from: Option<PathBuf>,
+    /// Anneal the decoder's learning rate to 0 along a half cosine over the
+    /// last N epochs (per mini-batch, from the StepLR rate where it starts);
+    /// 0 (default): the thesis' StepLR throughout. Halves the decoder's
+    /// localization bias (docs/results/annealed/).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    anneal_epochs: usize,
+    /// Override the profile's decoder learning rate (Adam; thesis 1e-3).
+    #[arg(long, value_parser = parse_lr)]
+    lr: Option<f64>,
+}
+
+fn parse_lr(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v < 1.0 => Ok(v),
+        Ok(v) => Err(format!("{v} is not a learning rate in (0, 1)")),
+        Err(e) => Err(format!("`{s}`: {e}")),
+    }
 }
 
 /// On / off / automatic.
@@ -115,6 +137,17 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
         spec.classifier_max_epochs = e;
     }
     spec.classifier_early_stop = !a.no_early_stop;
+    if let Some(lr) = a.lr {
+        spec.decoder_lr = lr;
+    }
+    if a.anneal_epochs > spec.decoder_epochs {
+        anyhow::bail!(
+            "--anneal-epochs {} is more than the {} decoder epochs",
+            a.anneal_epochs,
+            spec.decoder_epochs
+        );
+    }
+    spec.decoder_anneal_epochs = a.anneal_epochs;
     let worlds = a
         .worlds
         .iter()
@@ -137,6 +170,7 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
         classifier,
         progress: !a.quiet,
         resume: a.resume,
+        init_from: a.init_from.clone(),
     };
     train_bank(&req)?;
     println!("saved the model bank to {}", a.out.display());

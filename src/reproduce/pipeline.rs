@@ -74,6 +74,7 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
         classifier: true,
         progress: cfg.progress,
         resume: false,
+        init_from: None,
     };
     let (bank, trained, reused) = if bank_matches(&models_dir, &req) {
         eprintln!(

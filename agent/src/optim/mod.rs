@@ -10,7 +10,7 @@ pub mod schedule;
 pub mod sgd;
 
 pub use adam::Adam;
-pub use schedule::StepLr;
+pub use schedule::{AnnealedStepLr, StepLr};
 pub use sgd::Sgd;
 
 use candle_core::backprop::GradStore;

@@ -1664,6 +1664,58 @@ fn cases() -> Vec<Case> {
             |_| cli(&["train", "--world", "squares", "--epochs", "0"])
         ),
         case!(
+            "cli_train_lr_range",
+            Cli,
+            "`train --lr 2`",
+            "exit 2",
+            "2 is not a learning rate in (0, 1)",
+            |_| cli(&["train", "--world", "squares", "--lr", "2"])
+        ),
+        case!(
+            "cli_train_anneal_too_long",
+            Cli,
+            "`train --epochs 3 --anneal-epochs 5`",
+            "exit 1",
+            "--anneal-epochs 5 is more than the 3 decoder epochs",
+            |_| cli(&[
+                "train",
+                "--world",
+                "squares",
+                "--epochs",
+                "3",
+                "--anneal-epochs",
+                "5"
+            ])
+        ),
+        case!(
+            "cli_train_init_missing",
+            Cli,
+            "`train --init-from` a directory without the world's decoder",
+            "exit 1",
+            "--init-from: the decoder of `squares`",
+            |_| {
+                let dir =
+                    std::env::temp_dir().join(format!("aifnav-bad-init-{}", std::process::id()));
+                let _ = std::fs::remove_dir_all(&dir);
+                let (init, out) = (
+                    dir.join("none").to_string_lossy().into_owned(),
+                    dir.join("out").to_string_lossy().into_owned(),
+                );
+                let args = [
+                    "train",
+                    "--world",
+                    "squares",
+                    "--profile",
+                    "tiny",
+                    "--init-from",
+                    &init,
+                    "--out",
+                    &out,
+                ];
+                cli(&[&args[..], &["--no-cache", "--quiet"]].concat())
+            }
+        ),
+        case!(
             "cli_train_class_gap",
             Cli,
             "`train --world circles` (class 1) into a directory with no class-0 decoder",

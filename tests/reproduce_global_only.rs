@@ -91,6 +91,21 @@ fn global_section_alone_on_a_single_world_bank() {
         r2.global.calibrations[0].calibration,
         r.global.calibrations[0].calibration
     );
+    // The out-of-sample check runs on reused calibrations too, on as many
+    // frames as the fit, and gives the same share for the same decoder.
+    let (c1, c2) = (&r.global.calibrations[0], &r2.global.calibrations[0]);
+    assert_eq!(c1.validation_frames, c1.calibration.samples);
+    assert!((0.0..=1.0).contains(&c1.validation_coverage));
+    assert_eq!(c1.validation_coverage, c2.validation_coverage);
+    let md2 = std::fs::read_to_string(cheap.out.join("report.md")).unwrap();
+    assert!(md2.contains(&format!(
+        "{:.1}% of {}",
+        100.0 * c1.validation_coverage,
+        c1.validation_frames
+    )));
+    // No navigation experiment, no navigation figure in the report.
+    assert!(!md2.contains("global_navigation_squares_error.png"));
+    assert!(md.contains("global_navigation_squares_error.png"));
 
     let missing = GlobalOnlyConfig {
         experiment_worlds: vec!["circles".into()],

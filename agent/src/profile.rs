@@ -13,7 +13,9 @@ pub enum Profile {
     /// epochs, classifier until 100% validation accuracy or 50 epochs.
     Thesis,
     /// Fewer samples and epochs: both decoders and the classifier train in
-    /// a few minutes on 2 cores.
+    /// a few minutes on 2 cores. Its last 15 decoder epochs anneal the
+    /// learning rate to 0 (not the thesis' schedule: halves the decoder's
+    /// localization bias at the same cost).
     Quick,
     /// A few dozen samples and epochs, for tests.
     Tiny,
@@ -50,6 +52,18 @@ pub struct ProfileSpec {
     /// Stop classifier training at the first epoch with 100% validation
     /// accuracy (the thesis' rule); `false` runs all its epochs.
     pub classifier_early_stop: bool,
+}
+
+impl ProfileSpec {
+    /// The spec with `epochs` decoder epochs; an anneal longer than that is
+    /// shortened to the whole run.
+    pub fn with_decoder_epochs(self, epochs: usize) -> Self {
+        Self {
+            decoder_epochs: epochs,
+            decoder_anneal_epochs: self.decoder_anneal_epochs.min(epochs),
+            ..self
+        }
+    }
 }
 
 impl Profile {
@@ -95,11 +109,14 @@ impl Profile {
             Profile::Thesis => thesis,
             // 735 decoder steps (the reference implementation passed the
             // thesis' 0.0069 after ~700): ~3-5 min per decoder on 2 cores.
+            // The anneal: held-out bias floor median 0.067 -> 0.038 m, 74% ->
+            // 88% within 0.10 m (`examples/bias_floor.rs`, docs/results/annealed).
             Profile::Quick => ProfileSpec {
                 samples_per_world: 3_000,
                 train_per_world: 2_100,
                 decoder_epochs: 35,
                 classifier_max_epochs: 15,
+                decoder_anneal_epochs: 15,
                 ..thesis
             },
             Profile::Tiny => ProfileSpec {

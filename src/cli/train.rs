@@ -86,10 +86,11 @@ pub struct TrainArgs {
     init_from: Option<PathBuf>,
     /// Anneal the decoder's learning rate to 0 along a half cosine over the
     /// last N epochs (per mini-batch, from the StepLR rate where it starts);
-    /// 0 (default): the thesis' StepLR throughout. Halves the decoder's
-    /// localization bias (docs/results/annealed/).
-    #[arg(long, value_name = "N", default_value_t = 0)]
-    anneal_epochs: usize,
+    /// 0: StepLR throughout. Default: the profile's (thesis 0, the thesis'
+    /// schedule; quick 15, shortened to --epochs when that is fewer).
+    /// Halves the decoder's localization bias (docs/results/annealed/).
+    #[arg(long, value_name = "N")]
+    anneal_epochs: Option<usize>,
     /// Override the profile's decoder learning rate (Adam; thesis 1e-3).
     #[arg(long, value_parser = parse_lr)]
     lr: Option<f64>,
@@ -131,7 +132,7 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
 fn train(a: &TrainArgs) -> anyhow::Result<()> {
     let mut spec = a.profile.spec();
     if let Some(e) = a.epochs {
-        spec.decoder_epochs = e;
+        spec = spec.with_decoder_epochs(e);
     }
     if let Some(e) = a.classifier_epochs {
         spec.classifier_max_epochs = e;
@@ -140,14 +141,15 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
     if let Some(lr) = a.lr {
         spec.decoder_lr = lr;
     }
-    if a.anneal_epochs > spec.decoder_epochs {
-        anyhow::bail!(
-            "--anneal-epochs {} is more than the {} decoder epochs",
-            a.anneal_epochs,
-            spec.decoder_epochs
-        );
+    if let Some(n) = a.anneal_epochs {
+        if n > spec.decoder_epochs {
+            anyhow::bail!(
+                "--anneal-epochs {n} is more than the {} decoder epochs",
+                spec.decoder_epochs
+            );
+        }
+        spec.decoder_anneal_epochs = n;
     }
-    spec.decoder_anneal_epochs = a.anneal_epochs;
     let worlds = a
         .worlds
         .iter()

@@ -29,7 +29,8 @@ use aifnav_agent::model_bank::ModelBank;
 use aifnav_agent::profile::Profile;
 use aifnav_agent::step_cost::{StepCost, step_cost};
 use aifnav_agent::uncertainty::{
-    Calibration, CalibrationConfig, Ellipse, Mat2, calibrate, chi2_2_quantile, mahalanobis2,
+    Calibration, CalibrationConfig, Ellipse, Mat2, calibrate, calibration_samples, chi2_2_quantile,
+    coverage, mahalanobis2,
 };
 use aifnav_agent::{
     AgentConfig, AgentModels, GenerativeModel, GlobalConfig, Observation, StepRecord,
@@ -91,8 +92,8 @@ impl GlobalSpec {
     pub fn new(profile: Profile, sizes: &ExperimentSizes) -> Self {
         let (hypotheses, navigation_hypotheses, calibration_frames, cost_steps) = match profile {
             Profile::Tiny => (vec![8], 8, 8, 2),
-            Profile::Thesis => (vec![16, 32, 64], 32, 200, 10),
-            _ => (vec![32], 32, 200, 10),
+            Profile::Thesis => (vec![16, 32, 64], 32, 1000, 10),
+            _ => (vec![32], 32, 1000, 10),
         };
         Self {
             navigation_hypotheses,
@@ -208,6 +209,13 @@ pub struct CalibrationResult {
     pub calibration: Calibration,
     /// Read from a matching file instead of fitted.
     pub reused: bool,
+    /// Share of other held-out frames (as many as fitted on, their own
+    /// poses) whose truth lies inside the calibrated 95% ellipse of the
+    /// local optimum next to it: the calibration's out-of-sample check,
+    /// with ten times the runs of the localization experiment.
+    pub validation_coverage: f64,
+    /// Frames of that check.
+    pub validation_frames: usize,
     /// Wall time, seconds.
     pub seconds: f64,
 }
@@ -245,20 +253,48 @@ pub fn calibrate_world(
 ) -> Result<CalibrationResult> {
     let t0 = Instant::now();
     let path = calibration_path(models_dir, world.name());
-    if let Ok(text) = std::fs::read_to_string(&path)
-        && let Ok(f) = serde_json::from_str::<CalibrationFile>(&text)
-        && f.decoder == decoder_meta
-        && f.frames == frames
-        && f.seed == seed
-        && f.calibration.validate().is_ok()
+    let (calibration, reused) = match std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|text| serde_json::from_str::<CalibrationFile>(&text).ok())
     {
-        return Ok(CalibrationResult {
-            world: world.name().to_string(),
-            calibration: f.calibration,
-            reused: true,
-            seconds: t0.elapsed().as_secs_f64(),
-        });
-    }
+        Some(f)
+            if f.decoder == decoder_meta
+                && f.frames == frames
+                && f.seed == seed
+                && f.calibration.validate().is_ok() =>
+        {
+            (f.calibration, true)
+        }
+        _ => (
+            fit_world(&path, world, decoder, decoder_meta, frames, seed)?,
+            false,
+        ),
+    };
+    // The check's poses: another seed than the fit's and the experiments'.
+    let (frames_v, truth) = render_poses(world, frames, seed.wrapping_add(1))?;
+    let obs: Vec<Observation<'_>> = frames_v.iter().map(Observation::from).collect();
+    let config = CalibrationConfig::default();
+    let samples = calibration_samples(decoder, world.area(), &obs, &truth, &config)?;
+    Ok(CalibrationResult {
+        world: world.name().to_string(),
+        validation_coverage: coverage(&samples, calibration.inflation, config.confidence),
+        validation_frames: frames,
+        calibration,
+        reused,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Fits the calibration of `decoder` on `frames` held-out frames (poses
+/// from `seed`) and writes it to `path`.
+fn fit_world(
+    path: &Path,
+    world: &World,
+    decoder: &dyn GenerativeModel,
+    decoder_meta: serde_json::Value,
+    frames: usize,
+    seed: u64,
+) -> Result<Calibration> {
     let (frames_v, truth) = render_poses(world, frames, seed)?;
     let obs: Vec<Observation<'_>> = frames_v.iter().map(Observation::from).collect();
     let calibration = calibrate(
@@ -274,14 +310,9 @@ pub fn calibrate_world(
         seed,
         calibration: calibration.clone(),
     };
-    std::fs::write(&path, serde_json::to_string_pretty(&file)?)
+    std::fs::write(path, serde_json::to_string_pretty(&file)?)
         .with_context(|| path.display().to_string())?;
-    Ok(CalibrationResult {
-        world: world.name().to_string(),
-        calibration,
-        reused: false,
-        seconds: t0.elapsed().as_secs_f64(),
-    })
+    Ok(calibration)
 }
 
 /// What one global localization experiment (one `K`) measured.

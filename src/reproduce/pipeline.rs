@@ -59,7 +59,7 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
     let t = Stopwatch::start();
     let mut spec = cfg.profile.spec();
     if let Some(e) = cfg.decoder_epochs {
-        spec.decoder_epochs = e;
+        spec = spec.with_decoder_epochs(e);
     }
     let models_dir = cfg.out.join("models");
     let req = TrainRequest {

@@ -418,7 +418,9 @@ fn global_section(
          localization ({} steps, Sigma_o = 1000) and lim-8 navigation. Steps to converge: \
          the first step after which the error stays <= 0.10 m (median over the runs that \
          converged). Coverage: share of runs whose true position is inside the last step's \
-         95% ellipse.",
+         95% ellipse; the calibration table adds the same check on as many other held-out \
+         frames as it was fitted on (their local optimum next to the truth, as a successful \
+         search ends), a larger sample than the runs.",
         g.spec.calibration_frames,
         g.spec.localization_runs,
         g.spec.localization_steps,
@@ -441,6 +443,11 @@ fn global_section(
                 format!("{:.0}", k.effective_pixels(3 * 80 * 80)),
                 opt(k.naive_coverage.map(|v| 100.0 * v), 0) + "%",
                 opt(k.coverage.map(|v| 100.0 * v), 0) + "%",
+                format!(
+                    "{:.1}% of {}",
+                    100.0 * c.validation_coverage,
+                    c.validation_frames
+                ),
                 if c.reused { "reused" } else { "fitted" }.to_string(),
             ]
         })
@@ -453,6 +460,7 @@ fn global_section(
             "effective pixels N/c",
             "naive 95% coverage",
             "calibrated coverage (fit frames)",
+            "calibrated coverage (other held-out frames)",
             "file",
         ],
         &rows,
@@ -750,9 +758,12 @@ fn global_section(
             &format!("{world}: final beliefs and 95% ellipses"),
             &format!("global_localization_{world}_ellipses.png"),
         );
-        md.image(
-            &format!("{world}: global navigation, distance to goal per step"),
-            &format!("global_navigation_{world}_error.png"),
-        );
+        // Only a run with the navigation experiment drew its figure.
+        if nav.is_some() {
+            md.image(
+                &format!("{world}: global navigation, distance to goal per step"),
+                &format!("global_navigation_{world}_error.png"),
+            );
+        }
     }
 }

@@ -1,6 +1,7 @@
-//! Training loops of the decoder (Adam + StepLR, MSE) and the classifier
-//! (SGD with momentum, cross-entropy), with indicatif progress bars and a
-//! per-epoch CSV log.
+//! Training loops of the decoder (Adam + StepLR, optionally annealed to 0
+//! over the last epochs, MSE; fresh or from a checkpoint's weights) and the
+//! classifier (SGD with momentum, cross-entropy), with indicatif progress
+//! bars and a per-epoch CSV log.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -88,7 +88,7 @@ pub struct TrainArgs {
     /// last N epochs (per mini-batch, from the StepLR rate where it starts);
     /// 0: StepLR throughout. Default: the profile's (thesis 0, the thesis'
     /// schedule; quick 15, shortened to --epochs when that is fewer).
-    /// Halves the decoder's localization bias (docs/results/annealed/).
+    /// Cut the decoders' localization bias 2-10x (docs/results/annealed/).
     #[arg(long, value_name = "N")]
     anneal_epochs: Option<usize>,
     /// Override the profile's decoder learning rate (Adam; thesis 1e-3).

@@ -136,3 +136,28 @@ impl std::fmt::Display for Profile {
         f.write_str(self.name())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_thesis_keeps_its_schedule_and_anneals_fit_their_runs() {
+        // The thesis profile is the thesis' StepLR, untouched.
+        let t = Profile::Thesis.spec();
+        assert_eq!(t.decoder_anneal_epochs, 0);
+        assert_eq!((t.decoder_lr, t.lr_step, t.lr_gamma), (1e-3, 20, 0.95));
+        for p in Profile::ALL {
+            let s = p.spec();
+            assert!(s.decoder_anneal_epochs <= s.decoder_epochs, "{p}");
+            assert_eq!(Profile::parse(p.name()).unwrap(), p);
+        }
+        assert_eq!(Profile::Quick.spec().decoder_anneal_epochs, 15);
+        // Fewer epochs than the anneal: the whole run anneals.
+        let short = Profile::Quick.spec().with_decoder_epochs(5);
+        assert_eq!((short.decoder_epochs, short.decoder_anneal_epochs), (5, 5));
+        let long = Profile::Quick.spec().with_decoder_epochs(50);
+        assert_eq!((long.decoder_epochs, long.decoder_anneal_epochs), (50, 15));
+        assert!(Profile::parse("nope").is_err());
+    }
+}

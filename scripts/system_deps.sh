@@ -9,8 +9,9 @@ apt_install() {
   fi
   local sudo_cmd=""
   [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
-  $sudo_cmd apt-get update -qq
-  $sudo_cmd apt-get install -y -qq "$@"
+  # Non-interactive: a package that asks (e.g. tzdata) must not stall CI.
+  $sudo_cmd env DEBIAN_FRONTEND=noninteractive apt-get update -qq
+  $sudo_cmd env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@"
 }
 
 command -v cc >/dev/null 2>&1 || apt_install build-essential

@@ -7,10 +7,7 @@
 //! hw)`: channel-major, then sample, then pixel) makes one GEMM of the
 //! group instead.
 
-/// GEMM columns aimed at per group of samples: a layer on small images
-/// (the decoder's 5x5 first block: 25 columns per sample) puts several
-/// samples side by side as one GEMM's columns, which amortises packing the
-/// weight over the group and lengthens the weight gradient's dot products.
+/// GEMM columns aimed at per group of samples (see the module docs).
 pub const GROUP_COLS: usize = 256;
 
 /// Samples per GEMM for images of `hw` pixels.

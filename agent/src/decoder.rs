@@ -25,6 +25,7 @@ use crate::ops::dropout::{MaskMul, mask_mul};
 use crate::ops::linear::{self, LinearSpec};
 use crate::ops::{gemv, storage_slice};
 use crate::optim::param_epoch;
+use crate::tangent_pass::{JacobianPrecision, TangentPass};
 
 /// Architecture tag stored in checkpoints.
 pub const DECODER_ARCH: &str = "aifnav-decoder-v1: Linear(2,1024)-ReLU-Linear(1024,3200)-ReLU-\
@@ -89,26 +90,59 @@ fn decoder_layers() -> Vec<Layer> {
 pub struct Decoder {
     layers: Vec<Layer>,
     params: ParamSet,
-    /// Shared by clones (which share the parameters too).
-    transposed: Arc<Mutex<TransposedLinear>>,
+    /// Transposed fully connected weights for the small-batch kernels (one
+    /// per layer, empty for the convolutions). Shared by clones (which
+    /// share the parameters too), as is `tangents`.
+    transposed: Arc<Mutex<Derived<Vec<Vec<f32>>>>>,
+    /// The weights prepared for the AMX tangent pass, `None` without AMX.
+    tangents: Arc<Mutex<Derived<Option<TangentPass>>>>,
+    precision: JacobianPrecision,
 }
 
-/// Transposed copies of the fully connected weights for the small-batch
-/// inference kernels (one per layer, empty for the convolutions), tagged
-/// with the [`param_epoch`] they were made at: any parameter write makes
-/// them stale and the next small-batch call rebuilds them.
-#[derive(Default)]
-struct TransposedLinear {
+/// Weights derived from the parameters, tagged with the [`param_epoch`]
+/// they were made at: any parameter write makes them stale and the next
+/// call that needs them rebuilds them.
+struct Derived<T> {
     epoch: Option<u64>,
-    weights: Arc<Vec<Vec<f32>>>,
+    value: Option<Arc<T>>,
 }
 
-impl std::fmt::Debug for TransposedLinear {
-    // The weights are millions of floats: show only what they are.
+impl<T> Default for Derived<T> {
+    fn default() -> Self {
+        Self {
+            epoch: None,
+            value: None,
+        }
+    }
+}
+
+impl<T> Derived<T> {
+    /// The current value, rebuilt by `build` if the parameters changed.
+    fn get(cell: &Mutex<Self>, build: impl FnOnce() -> T) -> Arc<T> {
+        // Read before deriving, so a concurrent write leaves a stale tag.
+        let epoch = param_epoch::current();
+        let mut cache = cell
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        match &cache.value {
+            Some(v) if cache.epoch == Some(epoch) => v.clone(),
+            _ => {
+                let v = Arc::new(build());
+                *cache = Self {
+                    epoch: Some(epoch),
+                    value: Some(v.clone()),
+                };
+                v
+            }
+        }
+    }
+}
+
+impl<T> std::fmt::Debug for Derived<T> {
+    // The weights are millions of floats: show only when they were made.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("TransposedLinear")
+        f.debug_struct("Derived")
             .field("epoch", &self.epoch)
-            .field("layers", &self.weights.len())
             .finish()
     }
 }
@@ -123,6 +157,8 @@ impl Decoder {
             layers,
             params,
             transposed: Arc::default(),
+            tangents: Arc::default(),
+            precision: JacobianPrecision::default(),
         })
     }
 
@@ -177,33 +213,32 @@ impl Decoder {
     }
 
     /// The transposed fully connected weights for a batch of `n` samples,
-    /// if the small-batch kernels apply to it (see [`TransposedLinear`]).
+    /// if the small-batch kernels apply to it.
     fn transposed_for(&self, n: usize, ws: &[&[f32]]) -> Option<Arc<Vec<Vec<f32>>>> {
         if n > gemv::MAX_BATCH {
             return None;
         }
-        // Read before deriving, so a concurrent write leaves a stale tag.
-        let epoch = param_epoch::current();
-        let mut cache = self
-            .transposed
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        if cache.epoch != Some(epoch) {
-            let weights = self
-                .layers
+        Some(Derived::get(&self.transposed, || {
+            self.layers
                 .iter()
                 .enumerate()
                 .map(|(i, layer)| match layer.kind {
                     LayerKind::Linear(s) => linear::transpose(ws[2 * i], s.out, s.inp),
                     _ => Vec::new(),
                 })
-                .collect();
-            *cache = TransposedLinear {
-                epoch: Some(epoch),
-                weights: Arc::new(weights),
-            };
-        }
-        Some(cache.weights.clone())
+                .collect()
+        }))
+    }
+
+    /// How [`GenerativeModel::jacobian`] computes the tangents.
+    pub fn jacobian_precision(&self) -> JacobianPrecision {
+        self.precision
+    }
+
+    /// Sets how [`GenerativeModel::jacobian`] computes the tangents (the
+    /// image is always f32).
+    pub fn set_jacobian_precision(&mut self, precision: JacobianPrecision) {
+        self.precision = precision;
     }
 
     /// Raw inference forward of layer `i` on `n` samples; fully connected
@@ -229,6 +264,28 @@ impl Decoder {
             }
             _ => layer.forward_raw(n, x, ws[2 * i], b, relu),
         }
+    }
+
+    /// The Jacobian with its tangents on AMX ([`TangentPass`]; the image on
+    /// the f32 kernels), or `None` when the pass does not apply here.
+    fn jacobian_amx(&self, k: usize, mu: &[f32]) -> Result<Option<(Tensor, Tensor)>> {
+        self.with_weights(|ws| {
+            let pass = Derived::get(&self.tangents, || TangentPass::new(&self.layers, ws));
+            let Some(pass) = pass.as_ref() else {
+                return Ok(None);
+            };
+            let wt = self.transposed_for(k, ws);
+            let wt = wt.as_deref().map(Vec::as_slice);
+            let mut acts = self.raw_activations(ws, wt, k, mu.to_vec());
+            let n = IMAGE_SHAPE.iter().product::<usize>();
+            let mut j = vec![0.0f32; k * n * 2];
+            pass.jacobian_into(&acts, k, &mut j);
+            let img = acts.pop().unwrap_or_default();
+            Ok(Some((
+                Tensor::from_vec(img, Self::image_dims(k), &Device::Cpu)?,
+                Tensor::from_vec(j, (k, n, 2), &Device::Cpu)?,
+            )))
+        })?
     }
 
     /// Raw forward keeping every activation: `acts[0] = mu`, `acts[i+1]` is
@@ -526,6 +583,11 @@ impl GenerativeModel for Decoder {
     fn jacobian(&self, mu: &Tensor) -> Result<(Tensor, Tensor)> {
         let k = check_mu(mu)?;
         let mu = flat(mu)?;
+        if self.precision.uses_amx()
+            && let Some(out) = self.jacobian_amx(k, &mu)?
+        {
+            return Ok(out);
+        }
         // Forward mode: push the primal and the two input tangents (1,0),
         // (0,1) through the network as one batch of 3K; biases act on the
         // primal only, and each ReLU masks the tangents by the primal's sign.
@@ -576,8 +638,81 @@ mod tests {
     use candle_core::Var;
     use rand::SeedableRng;
 
+    /// A decoder whose Jacobian runs on the f32 kernels (what the strict
+    /// tolerances below check; the AMX tangents have their own test).
     fn decoder() -> Decoder {
-        Decoder::new(&mut ChaCha8Rng::seed_from_u64(7)).unwrap()
+        let mut d = Decoder::new(&mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+        d.set_jacobian_precision(JacobianPrecision::F32);
+        d
+    }
+
+    /// Relative Frobenius distance of two tensors.
+    fn rel_dist(a: &Tensor, b: &Tensor) -> f64 {
+        let a = a.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let b = b.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let num: f64 = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (*x as f64 - *y as f64).powi(2))
+            .sum();
+        let den: f64 = b.iter().map(|y| (*y as f64).powi(2)).sum();
+        (num / den).sqrt()
+    }
+
+    #[test]
+    fn amx_tangents_keep_the_f32_image_and_round_only_the_jacobian() {
+        if !crate::ops::amx::available() {
+            eprintln!("no AMX on this machine: the bf16 tangent pass is not exercised");
+            return;
+        }
+        let f32_path = decoder();
+        let mut amx = f32_path.clone();
+        amx.set_jacobian_precision(JacobianPrecision::Auto);
+        assert!(amx.jacobian_precision().uses_amx());
+        for mu in [
+            mus(),
+            Tensor::from_vec(vec![0.42f32, 0.61], (1, 2), &Device::Cpu).unwrap(),
+        ] {
+            let (img_f, j_f) = f32_path.jacobian(&mu).unwrap();
+            let (img_a, j_a) = amx.jacobian(&mu).unwrap();
+            assert_eq!(j_a.dims(), j_f.dims());
+            // The image comes from the same f32 kernels at the same batch.
+            assert_close(&img_a, &f32_path.predict(&mu).unwrap(), 0.0, "AMX primal");
+            assert_close(&img_a, &img_f, 1e-6, "AMX vs f32 primal");
+            // bf16 operands (8 significant bits) through eight layers: the
+            // Jacobian differs from the f32 one by ~0.65% (measured on this
+            // decoder); 2% would mean a wrong tap or mask, not rounding.
+            let rel = rel_dist(&j_a, &j_f);
+            assert!(
+                rel > 0.0 && rel < 0.02,
+                "AMX Jacobian relative distance {rel}"
+            );
+            // The same directions: J^T e agrees with the f32 VJP as closely.
+            let e = crate::ops::tests_util::rand_tensor(img_f.dims(), 11);
+            let k = mu.dims()[0];
+            let jte = j_a
+                .transpose(1, 2)
+                .unwrap()
+                .matmul(&e.reshape((k, 19200, 1)).unwrap())
+                .unwrap()
+                .reshape((k, 2))
+                .unwrap();
+            let rel = rel_dist(&jte, &f32_path.vjp(&mu, &e).unwrap());
+            assert!(rel < 0.02, "AMX J^T e relative distance {rel}");
+        }
+        // Derived weights follow parameter writes: after an SGD step the
+        // tangents are those of the new weights.
+        let e = crate::ops::tests_util::rand_tensor(&[3, 3, 80, 80], 12);
+        let mut opt = crate::optim::Sgd::new(amx.params().vars(), 0.5, 0.0);
+        let loss = crate::ops::mse::mse(&amx.forward_t(&mus(), None).unwrap(), &e).unwrap();
+        crate::optim::Optimizer::step(&mut opt, &loss.backward().unwrap()).unwrap();
+        let (_, j_f) = f32_path.jacobian(&mus()).unwrap();
+        let (_, j_a) = amx.jacobian(&mus()).unwrap();
+        let rel = rel_dist(&j_a, &j_f);
+        assert!(
+            rel < 0.02,
+            "after a step: AMX Jacobian relative distance {rel}"
+        );
     }
 
     fn mus() -> Tensor {

@@ -28,6 +28,7 @@ pub mod profile;
 pub mod resume;
 pub mod safetensors_io;
 pub mod step_cost;
+pub mod tangent_pass;
 pub mod training;
 pub mod uncertainty;
 

@@ -33,7 +33,7 @@ impl<'a> MatRef<'a> {
         }
     }
 
-    fn check(&self, nrows: usize, ncols: usize) {
+    pub(crate) fn check(&self, nrows: usize, ncols: usize) {
         if nrows > 0 && ncols > 0 {
             let last = (nrows - 1) * self.rs + (ncols - 1) * self.cs;
             assert!(last < self.data.len(), "gemm operand out of bounds");

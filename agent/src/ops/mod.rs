@@ -14,6 +14,8 @@
 //! The raw slice kernels ([`conv2d`], [`conv_transpose2d`]) are also used
 //! directly by the decoder's inference paths, which need no autograd graph.
 
+pub mod amx;
+pub mod amx_conv;
 pub mod bias_relu;
 pub mod conv2d;
 pub mod conv_transpose2d;

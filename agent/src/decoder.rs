@@ -16,6 +16,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::error::{AgentError, Result};
 use crate::init::ParamSet;
+use crate::jacobian_pass::{JacobianPass, JacobianPrecision};
 use crate::layers::{Layer, LayerKind};
 use crate::models::GenerativeModel;
 use crate::ops::bias_relu::bias_act;
@@ -25,7 +26,6 @@ use crate::ops::dropout::{MaskMul, mask_mul};
 use crate::ops::linear::{self, LinearSpec};
 use crate::ops::{gemv, storage_slice};
 use crate::optim::param_epoch;
-use crate::tangent_pass::{JacobianPrecision, TangentPass};
 
 /// Architecture tag stored in checkpoints.
 pub const DECODER_ARCH: &str = "aifnav-decoder-v1: Linear(2,1024)-ReLU-Linear(1024,3200)-ReLU-\
@@ -92,10 +92,10 @@ pub struct Decoder {
     params: ParamSet,
     /// Transposed fully connected weights for the small-batch kernels (one
     /// per layer, empty for the convolutions). Shared by clones (which
-    /// share the parameters too), as is `tangents`.
+    /// share the parameters too), as is `amx`.
     transposed: Arc<Mutex<Derived<Vec<Vec<f32>>>>>,
-    /// The weights prepared for the AMX tangent pass, `None` without AMX.
-    tangents: Arc<Mutex<Derived<Option<TangentPass>>>>,
+    /// The weights prepared for the AMX Jacobian, `None` without AMX.
+    amx: Arc<Mutex<Derived<Option<JacobianPass>>>>,
     precision: JacobianPrecision,
 }
 
@@ -157,7 +157,7 @@ impl Decoder {
             layers,
             params,
             transposed: Arc::default(),
-            tangents: Arc::default(),
+            amx: Arc::default(),
             precision: JacobianPrecision::default(),
         })
     }
@@ -266,21 +266,25 @@ impl Decoder {
         }
     }
 
-    /// The Jacobian with its tangents on AMX ([`TangentPass`]; the image on
-    /// the f32 kernels), or `None` when the pass does not apply here.
+    /// The image and Jacobian on AMX ([`JacobianPass`]; the fully connected
+    /// primal on the f32 kernels), or `None` when the pass does not apply.
     fn jacobian_amx(&self, k: usize, mu: &[f32]) -> Result<Option<(Tensor, Tensor)>> {
         self.with_weights(|ws| {
-            let pass = Derived::get(&self.tangents, || TangentPass::new(&self.layers, ws));
+            let pass = Derived::get(&self.amx, || JacobianPass::new(&self.layers, ws));
             let Some(pass) = pass.as_ref() else {
                 return Ok(None);
             };
             let wt = self.transposed_for(k, ws);
             let wt = wt.as_deref().map(Vec::as_slice);
-            let mut acts = self.raw_activations(ws, wt, k, mu.to_vec());
+            let mut fc: Vec<Vec<f32>> = Vec::with_capacity(pass.first_conv());
+            for i in 0..pass.first_conv() {
+                let x = fc.last().map_or(mu, Vec::as_slice);
+                let y = self.layer_forward(i, k, x, (ws, wt), true);
+                fc.push(y);
+            }
             let n = IMAGE_SHAPE.iter().product::<usize>();
-            let mut j = vec![0.0f32; k * n * 2];
-            pass.jacobian_into(&acts, k, &mut j);
-            let img = acts.pop().unwrap_or_default();
+            let (mut img, mut j) = (vec![0.0f32; k * n], vec![0.0f32; k * n * 2]);
+            pass.jacobian_into(&fc, k, &mut img, &mut j);
             Ok(Some((
                 Tensor::from_vec(img, Self::image_dims(k), &Device::Cpu)?,
                 Tensor::from_vec(j, (k, n, 2), &Device::Cpu)?,
@@ -660,9 +664,9 @@ mod tests {
     }
 
     #[test]
-    fn amx_tangents_keep_the_f32_image_and_round_only_the_jacobian() {
+    fn amx_jacobian_agrees_with_the_f32_kernels_to_its_precision() {
         if !crate::ops::amx::available() {
-            eprintln!("no AMX on this machine: the bf16 tangent pass is not exercised");
+            eprintln!("no AMX on this machine: the AMX Jacobian is not exercised");
             return;
         }
         let f32_path = decoder();
@@ -676,9 +680,12 @@ mod tests {
             let (img_f, j_f) = f32_path.jacobian(&mu).unwrap();
             let (img_a, j_a) = amx.jacobian(&mu).unwrap();
             assert_eq!(j_a.dims(), j_f.dims());
-            // The image comes from the same f32 kernels at the same batch.
-            assert_close(&img_a, &f32_path.predict(&mu).unwrap(), 0.0, "AMX primal");
-            assert_close(&img_a, &img_f, 1e-6, "AMX vs f32 primal");
+            // The image: three bf16 products per product (~2^-16 each).
+            assert_close(&img_a, &img_f, 1e-4, "AMX vs f32 image");
+            assert!(
+                rel_dist(&img_a, &img_f) < 1e-4,
+                "AMX image relative distance"
+            );
             // bf16 operands (8 significant bits) through eight layers: the
             // Jacobian differs from the f32 one by ~0.65% (measured on this
             // decoder); 2% would mean a wrong tap or mask, not rounding.

@@ -19,6 +19,7 @@ pub mod gauss_newton;
 pub mod global;
 pub mod hypotheses;
 pub mod init;
+pub mod jacobian_pass;
 pub mod layers;
 pub mod model_bank;
 pub mod models;
@@ -28,7 +29,6 @@ pub mod profile;
 pub mod resume;
 pub mod safetensors_io;
 pub mod step_cost;
-pub mod tangent_pass;
 pub mod training;
 pub mod uncertainty;
 

@@ -11,8 +11,10 @@ use super::args::parse_count;
 use std::time::Instant;
 
 use aifnav_agent::GenerativeModel;
+use aifnav_agent::checkpoint;
 use aifnav_agent::classifier::Classifier;
 use aifnav_agent::decoder::Decoder;
+use aifnav_agent::jacobian_pass::JacobianPrecision;
 use aifnav_agent::optim::{Adam, Sgd};
 use aifnav_agent::training::{classifier_step, decoder_step};
 use anyhow::Context;
@@ -43,6 +45,12 @@ pub struct ModelsArgs {
     /// reported per hypothesis (the global mode runs K = 16..64).
     #[arg(long, default_value_t = 64, value_parser = parse_count)]
     hypotheses: usize,
+    /// Time the inference rows on this trained decoder (a checkpoint stem,
+    /// e.g. `runs/quick/models/decoder-squares`) instead of a freshly
+    /// initialised one: the ReLU patterns of trained weights are what the
+    /// global mode meets.
+    #[arg(long)]
+    decoder: Option<std::path::PathBuf>,
 }
 
 /// Nanoseconds this thread has spent on a CPU (Linux schedstat), if known.
@@ -111,7 +119,20 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
     // that every row runs on the same allocator settings).
     aifnav_agent::ops::heap_retention::retain_freed_memory();
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let decoder = Decoder::new(&mut rng)?;
+    let fresh = Decoder::new(&mut rng)?;
+    let trained = match &a.decoder {
+        Some(stem) => Some(
+            checkpoint::load_decoder(stem)
+                .with_context(|| format!("loading the decoder {}", stem.display()))?
+                .0,
+        ),
+        None => None,
+    };
+    let decoder = trained.as_ref().unwrap_or(&fresh);
+    // The same weights with the Jacobian's tangents on the f32 kernels,
+    // timed next to the default when that is the AMX pass.
+    let mut decoder_f32 = decoder.clone();
+    decoder_f32.set_jacobian_precision(JacobianPrecision::F32);
     let mu1 = uniform(&mut rng, &[1, 2])?;
     let e1 = uniform(&mut rng, &[1, 3, 80, 80])?;
     let kb = a.hypotheses.max(1);
@@ -177,8 +198,17 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
         it64,
         &mut || Ok(decoder.jacobian(&mu64).map(drop)?),
     )?;
+    if decoder.jacobian_precision().uses_amx() {
+        row(
+            &format!("decoder Jacobian f32, batch {kb}, per hypothesis"),
+            None,
+            kb as f64,
+            it64,
+            &mut || Ok(decoder_f32.jacobian(&mu64).map(drop)?),
+        )?;
+    }
     row(TRAIN, Some(486.0), 1.0, a.train_iters, &mut || {
-        decoder_step(&decoder, &mut adam, &mu200, &img200, &mut drop_rng)?;
+        decoder_step(decoder, &mut adam, &mu200, &img200, &mut drop_rng)?;
         Ok(())
     })?;
     row(CTRAIN, Some(336.0), 1.0, a.train_iters, &mut || {
@@ -190,6 +220,15 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
         "aifnav bench models ({} thread(s)); wall: median wall time; cpu: mean time the \
          thread spent on a CPU (= wall on an idle machine; 1 thread only)",
         a.threads
+    );
+    println!(
+        "decoder: {}; Jacobian tangents: {}",
+        a.decoder
+            .as_ref()
+            .map_or("freshly initialised".to_string(), |p| p
+                .display()
+                .to_string()),
+        decoder.jacobian_precision().describe()
     );
     println!(
         "{:<44} {:>10} {:>10} {:>10}",

@@ -293,6 +293,68 @@ impl TileSession {
         }
     }
 
+    /// [`Self::accumulate`] for a single row tile of a (16 rows): only
+    /// accumulators 0 and 1.
+    ///
+    /// # Safety
+    /// As for [`Self::accumulate`].
+    pub(crate) unsafe fn accumulate_half(
+        &self,
+        a0: *const u8,
+        b0: *const u8,
+        b1: *const u8,
+        b_stride: usize,
+        b_step: usize,
+        count: usize,
+    ) {
+        if count == 0 {
+            return;
+        }
+        // SAFETY: the caller's contract; tiles as in `accumulate`.
+        unsafe {
+            std::arch::asm!(
+                "2:",
+                "tileloadd tmm4, [{a0} + {sa}*1]",
+                "tileloadd tmm6, [{b0} + {sb}*1]",
+                "tdpbf16ps tmm0, tmm4, tmm6",
+                "tileloadd tmm7, [{b1} + {sb}*1]",
+                "tdpbf16ps tmm1, tmm4, tmm7",
+                "add {a0}, 1024",
+                "add {b0}, {step}",
+                "add {b1}, {step}",
+                "dec {n}",
+                "jnz 2b",
+                a0 = inout(reg) a0 => _,
+                b0 = inout(reg) b0 => _,
+                b1 = inout(reg) b1 => _,
+                n = inout(reg) count => _,
+                sa = in(reg) 64usize,
+                sb = in(reg) b_stride,
+                step = in(reg) b_step,
+                options(nostack, readonly),
+            );
+        }
+    }
+
+    /// Stores accumulators 0 and 1 as a 16 x 32 f32 block at `c`, rows
+    /// `ldc` floats apart.
+    ///
+    /// # Safety
+    /// `c` must be valid for writing 16 rows of 32 floats, `ldc` apart.
+    pub(crate) unsafe fn store_half(&self, c: *mut f32, ldc: usize) {
+        // SAFETY: the caller's contract.
+        unsafe {
+            std::arch::asm!(
+                "tilestored [{c0} + {sc}*1], tmm0",
+                "tilestored [{c1} + {sc}*1], tmm1",
+                sc = in(reg) ldc * 4,
+                c0 = in(reg) c,
+                c1 = in(reg) c.add(ROWS),
+                options(nostack),
+            );
+        }
+    }
+
     /// Stores the accumulators as a 32 x 32 f32 block at `c`, rows `ldc`
     /// floats apart.
     ///

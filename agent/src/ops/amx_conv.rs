@@ -56,28 +56,116 @@ impl PairPlanes {
         (self.h + 2) * self.wp()
     }
 
-    /// Writes the interior row by row: `row(c, y, buf)` puts channel `c`'s
-    /// row `y` into `buf` (width `w`); borders and padding channels stay
-    /// zero.
-    pub fn fill_rows(&mut self, mut row: impl FnMut(usize, usize, &mut [f32])) {
+    /// Writes the interior from `src` (borders and padding channels stay
+    /// zero). Inlined, so that a caller compiled for AVX-512 gets its loops
+    /// vectorised for that.
+    #[inline(always)]
+    pub fn fill(&mut self, src: &RowSource<'_>) {
         let (wp, sp, w) = (self.wp(), self.sp(), self.w);
         let mut r0 = vec![0.0f32; w];
         let mut r1 = vec![0.0f32; w];
         for cp in 0..self.c.div_ceil(2) {
             let (c0, c1) = (2 * cp, 2 * cp + 1);
             for y in 0..self.h {
-                row(c0, y, &mut r0);
+                src.row(c0, y, &mut r0);
                 if c1 < self.c {
-                    row(c1, y, &mut r1);
+                    src.row(c1, y, &mut r1);
                 } else {
                     r1.fill(0.0);
                 }
-                let dst = &mut self.data[cp * sp + (y + 1) * wp + 1..][..w];
-                for ((d, &lo), &hi) in dst.iter_mut().zip(&r0).zip(&r1) {
-                    *d = bf16(lo) as u32 | (bf16(hi) as u32) << 16;
+                pack_pairs(&mut self.data[cp * sp + (y + 1) * wp + 1..][..w], &r0, &r1);
+            }
+        }
+    }
+}
+
+/// Where [`PairPlanes::fill`] reads its rows.
+pub enum RowSource<'a> {
+    /// A channel-major `(c, h, w)` activation of width `w`.
+    Chw {
+        /// The data.
+        x: &'a [f32],
+        /// Its height.
+        h: usize,
+        /// Its width.
+        w: usize,
+    },
+    /// The bf16x3 split of a channel-major `(c, h, w)` activation for a
+    /// convolution built with [`TapConv::split_weights`]: channels `0..c`
+    /// and `2c..3c` read `x` (rounded to bf16: its high part), `c..2c` read
+    /// `x` minus its high part (rounded again: the low part).
+    Split {
+        /// The data.
+        x: &'a [f32],
+        /// Its channels.
+        c: usize,
+        /// Its height.
+        h: usize,
+        /// Its width.
+        w: usize,
+    },
+    /// A convolution's output plus a bias per channel, through a ReLU if
+    /// `relu`: a layer's primal output.
+    Biased {
+        /// The output.
+        out: &'a TapOutput,
+        /// One bias per output channel.
+        bias: &'a [f32],
+        /// Whether the layer has a ReLU.
+        relu: bool,
+    },
+    /// A convolution's output, zeroed where `mask` (same shape, channel
+    /// major) is not positive: a ReLU's tangent rule.
+    Masked {
+        /// The output.
+        out: &'a TapOutput,
+        /// The primal activation whose sign masks it, if the layer has a ReLU.
+        mask: Option<&'a [f32]>,
+    },
+}
+
+impl RowSource<'_> {
+    /// Channel `c`'s row `y` into `dst`.
+    #[inline(always)]
+    pub fn row(&self, c: usize, y: usize, dst: &mut [f32]) {
+        match *self {
+            Self::Chw { x, h, w } => dst.copy_from_slice(&x[(c * h + y) * w..][..w]),
+            Self::Split { x, c: n, h, w } => {
+                dst.copy_from_slice(&x[((c % n) * h + y) * w..][..w]);
+                if c / n == 1 {
+                    for v in dst.iter_mut() {
+                        *v -= f32::from_bits((bf16(*v) as u32) << 16);
+                    }
+                }
+            }
+            Self::Biased { out, bias, relu } => {
+                out.read_row(c, y, dst);
+                let b = bias[c];
+                for v in dst.iter_mut() {
+                    *v += b;
+                    if relu {
+                        *v = v.max(0.0);
+                    }
+                }
+            }
+            Self::Masked { out, mask } => {
+                out.read_row(c, y, dst);
+                if let Some(m) = mask {
+                    let (_, oh, ow) = out.dims();
+                    for (v, &p) in dst.iter_mut().zip(&m[(c * oh + y) * ow..][..ow]) {
+                        *v = if p > 0.0 { *v } else { 0.0 };
+                    }
                 }
             }
         }
+    }
+}
+
+/// `dst[i] = (bf16(hi[i]) << 16) | bf16(lo[i])`.
+#[inline(always)]
+fn pack_pairs(dst: &mut [u32], lo: &[f32], hi: &[f32]) {
+    for ((d, &l), &h) in dst.iter_mut().zip(lo).zip(hi) {
+        *d = bf16(l) as u32 | (bf16(h) as u32) << 16;
     }
 }
 
@@ -159,6 +247,28 @@ impl TapConv {
         }
     }
 
+    /// The weight of a layer with input channels `[x_hi, x_lo, x_hi]` (see
+    /// [`RowSource::Split`]) whose products sum to `x W` to ~2^-16 instead of
+    /// bf16's 2^-8: input channel blocks `[W, W, W - W_hi]`, which pack to
+    /// `[W_hi, W_hi, W_lo]`, so the sum is `x_hi W_hi + x_lo W_hi + x_hi W_lo`
+    /// (the dropped `x_lo W_lo` is ~2^-16 of the product). `w` holds
+    /// `outer` blocks of `block` weights per input channel group: `c_out`
+    /// blocks of `c_in * 9` for a convolution `(c_out, c_in, 3, 3)`, one
+    /// block of `c_in * c_out * 16` for a conv-transpose `(c_in, c_out, 4, 4)`.
+    pub fn split_weights(w: &[f32], outer: usize) -> Vec<f32> {
+        let block = w.len() / outer.max(1);
+        let mut out = Vec::with_capacity(3 * w.len());
+        for b in w.chunks_exact(block) {
+            out.extend_from_slice(b);
+            out.extend_from_slice(b);
+            out.extend(
+                b.iter()
+                    .map(|&v| v - f32::from_bits((bf16(v) as u32) << 16)),
+            );
+        }
+        out
+    }
+
     /// Output channels.
     pub fn c_out(&self) -> usize {
         self.c_out
@@ -182,6 +292,8 @@ impl TapConv {
         let start = wp + 1;
         for (g, taps) in self.groups.iter().enumerate() {
             for cb in 0..co_blocks {
+                // A last block of at most 16 channels takes one row tile.
+                let half = self.c_out - cb * BLOCK <= PAIRS;
                 for sb in 0..blocks {
                     session.zero();
                     for (dy, dx, a) in taps {
@@ -195,21 +307,27 @@ impl TapConv {
                         // block's overrun (see `PairPlanes::new`).
                         unsafe {
                             let b0 = base.add(off as usize * 4);
-                            session.accumulate(
-                                a.row_tile(2 * cb),
-                                a.row_tile(2 * cb + 1),
-                                b0,
-                                b0.add(PAIRS * 4),
-                                sp * 4,
-                                PAIRS * sp * 4,
-                                kt,
-                            );
+                            let b1 = b0.add(PAIRS * 4);
+                            let (bs, step) = (sp * 4, PAIRS * sp * 4);
+                            if half {
+                                session.accumulate_half(a.row_tile(2 * cb), b0, b1, bs, step, kt);
+                            } else {
+                                let a1 = a.row_tile(2 * cb + 1);
+                                session.accumulate(a.row_tile(2 * cb), a1, b0, b1, bs, step, kt);
+                            }
                         }
                     }
                     let at = ((g * co_blocks + cb) * BLOCK) * npos + sb * BLOCK;
                     // SAFETY: `out.data` holds co_pad rows of npos floats per
                     // group, so the 32 x 32 block at `at` lies inside it.
-                    unsafe { session.store(out.data.as_mut_ptr().add(at), npos) };
+                    unsafe {
+                        let c = out.data.as_mut_ptr().add(at);
+                        if half {
+                            session.store_half(c, npos);
+                        } else {
+                            session.store(c, npos);
+                        }
+                    }
                 }
             }
         }
@@ -243,6 +361,7 @@ impl TapOutput {
     }
 
     /// Output channel `c`'s row `y` into `dst` (the output width).
+    #[inline(always)]
     pub fn read_row(&self, c: usize, y: usize, dst: &mut [f32]) {
         let (s, w) = (self.stride, self.w);
         assert_eq!(dst.len(), w * s, "TapOutput row width");
@@ -283,6 +402,12 @@ mod tests {
     }
 
     fn check(out: &TapOutput, want: &[f32], what: &str) {
+        // The f32 reference of bf16-rounded operands: only the summation
+        // order differs.
+        check_within(out, want, 1e-5, what);
+    }
+
+    fn check_within(out: &TapOutput, want: &[f32], tol: f32, what: &str) {
         let (c, h, w) = out.dims();
         assert_eq!(want.len(), c * h * w);
         let mut worst = 0.0f32;
@@ -297,9 +422,60 @@ mod tests {
                 }
             }
         }
-        // The f32 reference of bf16-rounded operands: only the summation
-        // order differs.
-        assert!(worst < 1e-5, "{what}: worst relative difference {worst}");
+        assert!(worst < tol, "{what}: worst relative difference {worst}");
+    }
+
+    #[test]
+    fn split_weights_reproduce_the_f32_convolutions_to_about_2_to_the_minus_16() {
+        if !amx::available() {
+            eprintln!("no AMX on this machine: the tile convolutions are not exercised");
+            return;
+        }
+        let (c_in, c_out, hw) = (32, 16, 20);
+        let x = data(c_in * hw * hw, 7);
+        // SAFETY: AMX is available (checked above).
+        let session = unsafe { TileSession::start() };
+        let split = |planes: &mut PairPlanes| {
+            planes.fill(&RowSource::Split {
+                x: &x,
+                c: c_in,
+                h: hw,
+                w: hw,
+            })
+        };
+        let w = data(c_out * c_in * 9, 8);
+        let spec = ConvSpec {
+            batch: 1,
+            c_in,
+            h: hw,
+            w: hw,
+            c_out,
+            k: 3,
+            stride: 1,
+            pad: 1,
+        };
+        let want = conv2d::forward(&spec, &x, &w, None, false);
+        let mut planes = PairPlanes::new(3 * c_in, hw, hw);
+        split(&mut planes);
+        let mut out = TapOutput::default();
+        TapConv::conv3x3(&TapConv::split_weights(&w, c_out), 3 * c_in, c_out)
+            .run(&session, &planes, &mut out);
+        check_within(&out, &want, 2e-4, "split conv");
+        let w = data(c_in * c_out * 16, 9);
+        let spec = ConvTSpec {
+            batch: 1,
+            c_in,
+            h: hw,
+            w: hw,
+            c_out,
+            k: 4,
+            stride: 2,
+            pad: 1,
+        };
+        let want = conv_transpose2d::forward(&spec, &x, &w, None, false);
+        TapConv::conv_t4x4s2(&TapConv::split_weights(&w, 1), 3 * c_in, c_out)
+            .run(&session, &planes, &mut out);
+        check_within(&out, &want, 2e-4, "split conv-transpose");
     }
 
     #[test]
@@ -324,7 +500,11 @@ mod tests {
             };
             let want = conv2d::forward(&spec, &rounded(&x), &rounded(&w), None, false);
             let mut planes = PairPlanes::new(c_in, hw, hw);
-            planes.fill_rows(|c, y, r| r.copy_from_slice(&x[(c * hw + y) * hw..][..hw]));
+            planes.fill(&RowSource::Chw {
+                x: &x,
+                h: hw,
+                w: hw,
+            });
             let mut out = TapOutput::default();
             // SAFETY: AMX is available (checked above).
             let session = unsafe { TileSession::start() };
@@ -345,7 +525,11 @@ mod tests {
             };
             let want = conv_transpose2d::forward(&spec, &rounded(&x), &rounded(&w), None, false);
             let mut planes = PairPlanes::new(c_in, hw, hw);
-            planes.fill_rows(|c, y, r| r.copy_from_slice(&x[(c * hw + y) * hw..][..hw]));
+            planes.fill(&RowSource::Chw {
+                x: &x,
+                h: hw,
+                w: hw,
+            });
             let mut out = TapOutput::default();
             // SAFETY: as above.
             let session = unsafe { TileSession::start() };

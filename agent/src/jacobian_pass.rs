@@ -1,0 +1,382 @@
+//! The decoder's Jacobian on AMX tiles.
+//!
+//! The Gauss-Newton steps need the image `g(mu)` and `J = dg/dmu`: the
+//! image and its two tangents pushed through the network (forward mode;
+//! each tangent is linear in the weights, masked by the primal's ReLU
+//! pattern, without biases). On AMX ([`crate::ops::amx`],
+//! [`crate::ops::amx_conv`]) the fully connected tangents run as one bf16
+//! product for all beliefs, then each belief runs its primal and both
+//! tangents through the convolutions on channel-pair planes, without
+//! im2col and with every activation of that belief in cache. The precision
+//! differs by part:
+//!
+//! - the tangents use bf16 operands with f32 sums: `J` is within ~0.5% of
+//!   the f32 Jacobian (relative Frobenius distance, measured by the tests and
+//!   in `docs/results/amx/`);
+//! - the primal of the convolutions uses three bf16 products per product
+//!   (`x_hi w_hi + x_lo w_hi + x_hi w_lo`), ~2^-16 relative, so the image
+//!   (and with it the prediction error, the free energy and the ReLU masks)
+//!   agrees with the f32 kernels to ~1e-5; the fully connected primal is
+//!   the f32 kernels' own.
+
+use rayon::prelude::*;
+
+use crate::layers::{Layer, LayerKind};
+use crate::ops::amx::{self, PackedA, PackedB, TileSession};
+use crate::ops::amx_conv::{PairPlanes, RowSource, TapConv, TapOutput};
+use crate::ops::gemm::MatRef;
+
+/// How the decoder computes [`crate::GenerativeModel::jacobian`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JacobianPrecision {
+    /// f32 throughout (the same kernels as the image).
+    F32,
+    /// On AMX where the CPU has it (see the module doc), else f32.
+    #[default]
+    Auto,
+}
+
+impl JacobianPrecision {
+    /// Whether the AMX tangent pass runs under this setting on this CPU.
+    pub fn uses_amx(self) -> bool {
+        self == Self::Auto && amx::available()
+    }
+
+    /// What runs here, for reports.
+    pub fn describe(self) -> &'static str {
+        if self.uses_amx() {
+            "AMX (bf16 tangents, bf16x3 image)"
+        } else {
+            "f32"
+        }
+    }
+}
+
+/// One layer of the pass.
+enum Stage {
+    /// The first fully connected layer: its tangent along input `c` is
+    /// column `c` of the weight (kept as `(out, inp)` row-major).
+    Input { w: Vec<f32>, inp: usize, out: usize },
+    /// A later fully connected layer: `W^T` packed as the right operand.
+    Linear { wt: PackedB, inp: usize, out: usize },
+    /// A convolution or conv-transpose on channel-pair planes: the tangent
+    /// on bf16 weights, the primal on split ones (three input channel
+    /// blocks, [`TapConv::split_weights`]) plus the bias.
+    Conv {
+        tangent: TapConv,
+        primal: TapConv,
+        bias: Vec<f32>,
+        c_in: usize,
+        h: usize,
+        w: usize,
+        out_len: usize,
+    },
+}
+
+/// Per-thread scratch of the per-belief work.
+struct Scratch {
+    /// Input planes of each convolution: tangent, and split primal.
+    tangent_in: Vec<PairPlanes>,
+    primal_in: Vec<PairPlanes>,
+    /// Each convolution's primal output for the current belief.
+    acts: Vec<Vec<f32>>,
+    out: TapOutput,
+}
+
+/// The decoder's weights prepared for the AMX Jacobian (rebuilt whenever
+/// the parameters change, like the decoder's other derived weights).
+pub(crate) struct JacobianPass {
+    stages: Vec<Stage>,
+    relu: Vec<bool>,
+    first_conv: usize,
+}
+
+impl JacobianPass {
+    /// Prepares `layers` with parameters `ws` (weight, bias, ... in layer
+    /// order), or `None` if AMX is absent or the network is not fully
+    /// connected layers (the first of input 2) followed by at least one of
+    /// 3x3 convolutions and 4x4 stride-2 conv-transposes (the only shapes the
+    /// tile convolutions implement), each reading what the one before wrote.
+    pub(crate) fn new(layers: &[Layer], ws: &[&[f32]]) -> Option<Self> {
+        if !amx::available() || layers.is_empty() {
+            return None;
+        }
+        let mut stages = Vec::with_capacity(layers.len());
+        let mut first_conv = None;
+        for (i, layer) in layers.iter().enumerate() {
+            let (w, b) = (ws[2 * i], ws[2 * i + 1]);
+            let conv = |tangent: TapConv, primal: TapConv, c_in, h, w| Stage::Conv {
+                tangent,
+                primal,
+                bias: b.to_vec(),
+                c_in,
+                h,
+                w,
+                out_len: layer.out_len(),
+            };
+            stages.push(match layer.kind {
+                LayerKind::Linear(s) if i == 0 && s.inp == 2 => Stage::Input {
+                    w: w.to_vec(),
+                    inp: s.inp,
+                    out: s.out,
+                },
+                LayerKind::Linear(s) if i > 0 && first_conv.is_none() => Stage::Linear {
+                    wt: PackedB::pack(MatRef::rows_t(w, s.inp), s.inp, s.out),
+                    inp: s.inp,
+                    out: s.out,
+                },
+                LayerKind::Conv(s) if (s.k, s.stride, s.pad) == (3, 1, 1) && i > 0 => {
+                    first_conv.get_or_insert(i);
+                    let split = TapConv::split_weights(w, s.c_out);
+                    conv(
+                        TapConv::conv3x3(w, s.c_in, s.c_out),
+                        TapConv::conv3x3(&split, 3 * s.c_in, s.c_out),
+                        s.c_in,
+                        s.h,
+                        s.w,
+                    )
+                }
+                LayerKind::ConvT(s) if (s.k, s.stride, s.pad) == (4, 2, 1) && i > 0 => {
+                    first_conv.get_or_insert(i);
+                    let split = TapConv::split_weights(w, 1);
+                    conv(
+                        TapConv::conv_t4x4s2(w, s.c_in, s.c_out),
+                        TapConv::conv_t4x4s2(&split, 3 * s.c_in, s.c_out),
+                        s.c_in,
+                        s.h,
+                        s.w,
+                    )
+                }
+                _ => return None,
+            });
+        }
+        let first_conv = first_conv?;
+        // Convolutions only from the first on, each reading what the layer
+        // before it wrote.
+        for (i, st) in stages.iter().enumerate().skip(first_conv) {
+            match st {
+                Stage::Conv { c_in, h, w, .. } if layers[i - 1].out_len() == c_in * h * w => {}
+                _ => return None,
+            }
+        }
+        Some(Self {
+            stages,
+            relu: layers.iter().map(|l| l.relu).collect(),
+            first_conv,
+        })
+    }
+
+    /// Layers before the first convolution: the caller runs their primal
+    /// (the f32 kernels) for [`Self::jacobian_into`].
+    pub(crate) fn first_conv(&self) -> usize {
+        self.first_conv
+    }
+
+    /// The image `(k, n)` into `img` and the Jacobian `(k, n, 2)`
+    /// (pixel-major, the two input directions innermost) into `jac`, given
+    /// the primal outputs of the fully connected layers: `fc[i]` is layer
+    /// `i`'s output for all `k` beliefs, `i < first_conv`.
+    pub(crate) fn jacobian_into(
+        &self,
+        fc: &[Vec<f32>],
+        k: usize,
+        img: &mut [f32],
+        jac: &mut [f32],
+    ) {
+        let n = img.len() / k.max(1);
+        assert!(fc.len() == self.first_conv && img.len() == k * n && jac.len() == 2 * k * n);
+        // The fully connected tangents: all 2k (direction-major, as rows
+        // c * k + s) at once.
+        let mut t: Vec<f32> = Vec::new();
+        for (i, st) in self.stages[..self.first_conv].iter().enumerate() {
+            match st {
+                Stage::Input { w, inp, out } => {
+                    t = (0..*inp)
+                        .flat_map(|c| {
+                            (0..k).flat_map(move |_| (0..*out).map(move |o| w[o * inp + c]))
+                        })
+                        .collect();
+                }
+                Stage::Linear { wt, inp, out } => {
+                    let a = PackedA::pack(MatRef::rows(&t, *inp), 2 * k, *inp);
+                    let mut y = vec![0.0f32; 2 * k * out];
+                    amx::matmul(&mut y, *out, &a, wt);
+                    t = y;
+                }
+                Stage::Conv { .. } => unreachable!("no convolution before first_conv"),
+            }
+            if self.relu[i] {
+                mask(&mut t, &fc[i]);
+            }
+        }
+        // The convolutions: one task per belief, its primal and both
+        // tangents, straight into its rows of the image and the Jacobian.
+        let wide = std::is_x86_feature_detected!("avx512bw");
+        let fc_last = &fc[self.first_conv - 1];
+        img.par_chunks_mut(n)
+            .zip(jac.par_chunks_mut(2 * n))
+            .enumerate()
+            .for_each_init(
+                || self.scratch(),
+                |scratch, (s, (img_s, jac_s))| {
+                    let tl = fc_last.len() / k;
+                    let x = &fc_last[s * tl..][..tl];
+                    let ts = [&t[s * tl..][..tl], &t[(k + s) * tl..][..tl]];
+                    if wide {
+                        // SAFETY: the CPU has the features `belief_avx512`
+                        // is compiled for (checked above).
+                        unsafe { self.belief_avx512(scratch, x, ts, img_s, jac_s) }
+                    } else {
+                        self.belief(scratch, x, ts, img_s, jac_s);
+                    }
+                },
+            );
+    }
+
+    /// [`Self::belief`] compiled for AVX-512 (its row loops vectorise).
+    #[target_feature(enable = "avx512f,avx512bw")]
+    fn belief_avx512(
+        &self,
+        scratch: &mut Scratch,
+        x: &[f32],
+        ts: [&[f32]; 2],
+        img: &mut [f32],
+        jac: &mut [f32],
+    ) {
+        self.belief(scratch, x, ts, img, jac);
+    }
+
+    /// One belief through the convolutions: the primal from the last fully
+    /// connected output `x` into `img`, then the tangents `ts` (masked by
+    /// that primal's ReLUs) into `jac`.
+    #[inline(always)]
+    fn belief(
+        &self,
+        scratch: &mut Scratch,
+        x: &[f32],
+        ts: [&[f32]; 2],
+        img: &mut [f32],
+        jac: &mut [f32],
+    ) {
+        let Scratch {
+            tangent_in,
+            primal_in,
+            acts,
+            out,
+        } = scratch;
+        let (f, last) = (self.first_conv, self.stages.len() - 1);
+        // SAFETY: a JacobianPass exists only when AMX is available.
+        let session = unsafe { TileSession::start() };
+        let (c0, h0, w0) = self.stage_input(f);
+        primal_in[0].fill(&RowSource::Split {
+            x,
+            c: c0,
+            h: h0,
+            w: w0,
+        });
+        for i in f..=last {
+            let Stage::Conv { primal, bias, .. } = &self.stages[i] else {
+                unreachable!("convolutions only from first_conv on")
+            };
+            primal.run(&session, &primal_in[i - f], out);
+            let (co, oh, ow) = out.dims();
+            let src = RowSource::Biased {
+                out,
+                bias,
+                relu: self.relu[i],
+            };
+            let act = &mut acts[i - f];
+            for ch in 0..co {
+                for y in 0..oh {
+                    src.row(ch, y, &mut act[(ch * oh + y) * ow..][..ow]);
+                }
+            }
+            if i < last {
+                primal_in[i + 1 - f].fill(&RowSource::Split {
+                    x: act,
+                    c: co,
+                    h: oh,
+                    w: ow,
+                });
+            }
+        }
+        img.copy_from_slice(&acts[last - f]);
+        for (c, t) in ts.into_iter().enumerate() {
+            tangent_in[0].fill(&RowSource::Chw { x: t, h: h0, w: w0 });
+            for i in f..=last {
+                let Stage::Conv { tangent, .. } = &self.stages[i] else {
+                    unreachable!("convolutions only from first_conv on")
+                };
+                tangent.run(&session, &tangent_in[i - f], out);
+                let (co, oh, ow) = out.dims();
+                let src = RowSource::Masked {
+                    out,
+                    mask: self.relu[i].then_some(&acts[i - f][..]),
+                };
+                if i < last {
+                    tangent_in[i + 1 - f].fill(&src);
+                } else {
+                    let mut r = vec![0.0f32; ow];
+                    for ch in 0..co {
+                        for y in 0..oh {
+                            src.row(ch, y, &mut r);
+                            let at = (ch * oh + y) * ow;
+                            for (d, &v) in jac[2 * at..][..2 * ow].chunks_exact_mut(2).zip(&r) {
+                                d[c] = v;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// `(c, h, w)` read by stage `i` (a convolution).
+    fn stage_input(&self, i: usize) -> (usize, usize, usize) {
+        match &self.stages[i] {
+            Stage::Conv { c_in, h, w, .. } => (*c_in, *h, *w),
+            _ => unreachable!("stage_input of a fully connected stage"),
+        }
+    }
+
+    fn scratch(&self) -> Scratch {
+        let convs = self.first_conv..self.stages.len();
+        let input = |i| self.stage_input(i);
+        Scratch {
+            tangent_in: convs
+                .clone()
+                .map(|i| {
+                    let (c, h, w) = input(i);
+                    PairPlanes::new(c, h, w)
+                })
+                .collect(),
+            primal_in: convs
+                .clone()
+                .map(|i| {
+                    let (c, h, w) = input(i);
+                    PairPlanes::new(3 * c, h, w)
+                })
+                .collect(),
+            acts: convs
+                .map(|i| match &self.stages[i] {
+                    Stage::Conv { out_len, .. } => vec![0.0; *out_len],
+                    _ => unreachable!("convolutions only from first_conv on"),
+                })
+                .collect(),
+            out: TapOutput::default(),
+        }
+    }
+}
+
+/// Zeroes the tangents (rows of `primal`'s length, one per belief and
+/// direction) where the primal output is not positive.
+fn mask(t: &mut [f32], primal: &[f32]) {
+    for rows in t.chunks_exact_mut(primal.len()) {
+        for (tv, &p) in rows.iter_mut().zip(primal) {
+            if p <= 0.0 {
+                *tv = 0.0;
+            }
+        }
+    }
+}

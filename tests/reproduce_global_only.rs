@@ -43,6 +43,7 @@ fn global_section_alone_on_a_single_world_bank() {
         hypotheses: Some(vec![4, 8]),
         cost_hypotheses: None,
         localization_only: false,
+        jacobian: aifnav_agent::jacobian_pass::JacobianPrecision::Auto,
     };
     let r = run(&cfg).unwrap();
     assert_eq!(r.localizations.len(), 1);

@@ -714,8 +714,14 @@ impl Agent {
     /// decoders of different image shapes, an `initial_context` without a
     /// decoder, a classifier with more classes than decoders, or a
     /// degenerate area.
-    pub fn new(models: AgentModels, config: AgentConfig) -> Result<Self> {
+    pub fn new(mut models: AgentModels, config: AgentConfig) -> Result<Self> {
         config.validate()?;
+        // The global mode's Jacobian setting, on every model that has one.
+        for d in &mut models.decoders {
+            if let Some(m) = d.with_jacobian_precision(config.global.jacobian) {
+                *d = m;
+            }
+        }
         let first = models
             .decoders
             .first()

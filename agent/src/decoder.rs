@@ -584,6 +584,15 @@ impl GenerativeModel for Decoder {
         Ok(Tensor::from_vec(g, (k, 2), &Device::Cpu)?)
     }
 
+    fn with_jacobian_precision(
+        &self,
+        precision: JacobianPrecision,
+    ) -> Option<Arc<dyn GenerativeModel>> {
+        let mut d = self.clone();
+        d.set_jacobian_precision(precision);
+        Some(Arc::new(d))
+    }
+
     fn jacobian(&self, mu: &Tensor) -> Result<(Tensor, Tensor)> {
         let k = check_mu(mu)?;
         let mu = flat(mu)?;

@@ -15,6 +15,8 @@
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
+use crate::jacobian_pass::JacobianPrecision;
+
 use crate::agent::{Agent, AgentConfig, AgentModels, Observation, StepRecord};
 use crate::error::{AgentError, Result};
 use crate::gauss_newton::{LmOutcome, LmParams, LmState};
@@ -56,12 +58,15 @@ pub struct GlobalConfig {
     /// chasing millimetre jitter of the beliefs, and an unchanged frame costs
     /// no relinearisation). 0 = always move.
     pub arrive_m: f64,
+    /// How the decoders compute the Jacobian of the LM steps: `auto` (on
+    /// AMX tiles where the CPU has them, else f32) or `f32`.
+    pub jacobian: JacobianPrecision,
 }
 
 impl Default for GlobalConfig {
     /// 32 hypotheses, seed 0, default LM and resampling, 20 goal steps,
     /// moves of at most 2 m after 10 steps of perception, arrived within
-    /// 1 cm.
+    /// 1 cm, the Jacobian on AMX where present.
     fn default() -> Self {
         Self {
             hypotheses: 32,
@@ -72,6 +77,7 @@ impl Default for GlobalConfig {
             max_move_m: 2.0,
             settle_steps: 10,
             arrive_m: 0.01,
+            jacobian: JacobianPrecision::Auto,
         }
     }
 }

@@ -5,6 +5,7 @@
 use candle_core::Tensor;
 
 use crate::error::Result;
+use crate::jacobian_pass::JacobianPrecision;
 
 /// A differentiable map from normalised pose beliefs to images.
 ///
@@ -25,6 +26,16 @@ pub trait GenerativeModel: Send + Sync {
 
     /// g(mu) and the full Jacobian: `(K, C, H, W)` and `(K, C*H*W, 2)`.
     fn jacobian(&self, mu: &Tensor) -> Result<(Tensor, Tensor)>;
+
+    /// This model computing [`Self::jacobian`] at `precision`, if it has
+    /// such a choice (the decoder does; `None`: it has one way only).
+    fn with_jacobian_precision(
+        &self,
+        precision: JacobianPrecision,
+    ) -> Option<std::sync::Arc<dyn GenerativeModel>> {
+        let _ = precision;
+        None
+    }
 }
 
 /// A classifier of observations into world classes (thesis eq. 9).

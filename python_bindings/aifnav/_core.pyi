@@ -196,7 +196,9 @@ class Agent:
         """The reported belief ``(x, y)`` in metres."""
     def reset(self, belief: _PoseLike | Sequence[_PoseLike], action: _PoseLike | None = None) -> None:
         """Starts a run with the belief (and action) at ``[x, y]`` metres, or
-        with several hypotheses ``[[x, y], ...]``; empties the context memory."""
+        with several hypotheses ``[[x, y], ...]``; empties the context memory.
+        In the global mode a single ``[x, y]`` without ``action`` starts the K
+        hypotheses from the seeded cover of the area (the action at ``[x, y]``)."""
     def step(
         self,
         obs: _Frame | dict[str, _Frame],

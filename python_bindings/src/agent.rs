@@ -245,7 +245,9 @@ impl PyAgent {
     /// Starts a run with the belief (and the action) at `belief` = `[x, y]`
     /// metres, or with several hypotheses `[[x, y], ...]` (the action then
     /// starts at `action`, default the first hypothesis). Empties the
-    /// context memory.
+    /// context memory. In the global mode a single `[x, y]` without
+    /// `action` starts the `K` hypotheses from the seeded cover of the area
+    /// and only the action at `[x, y]` (as the Rust `Agent::reset`).
     #[pyo3(signature = (belief, action = None))]
     fn reset(
         &self,
@@ -273,10 +275,20 @@ impl PyAgent {
             }
         };
         let action = action.map(|a| point(a, "action")).transpose()?;
-        // A reset also repairs an agent broken by an internal error.
+        // A reset also repairs an agent broken by an internal error. One
+        // point without an action is `Agent::reset` (global mode: the beliefs
+        // start from the seeded cover, the action at the point).
+        let single =
+            beliefs.len() == 1 && action.is_none() && extract_numbers(belief, "belief").is_ok();
         let action = action.unwrap_or(beliefs[0]);
         self.agent
-            .recover(py, |agent| agent.reset_hypotheses(&beliefs, action))?
+            .recover(py, |agent| {
+                if single {
+                    agent.reset(beliefs[0])
+                } else {
+                    agent.reset_hypotheses(&beliefs, action)
+                }
+            })?
             .map_err(agent_err)
     }
 

@@ -64,6 +64,27 @@ def test_agent_steps_are_deterministic(bank: Path) -> None:
     assert records[0] == records[1]
 
 
+def test_global_mode_takes_the_jacobian_setting(bank: Path) -> None:
+    # `auto` runs the Jacobian on AMX tiles where the CPU has them, `f32` on
+    # the f32 kernels: the same first LM step up to the bf16 tangents' ~1%
+    # (here 1.4 mm at most over the 8 beliefs, steps of metres).
+    env = gym.make("aifnav/Squares-v0")
+    obs, _ = env.reset(seed=4)
+    steps = {}
+    for jacobian in ("auto", "f32"):
+        agent = aifnav.Agent.load(bank, mode="global", **{"global": {"hypotheses": 8, "jacobian": jacobian}})
+        agent.reset([0.0, 0.0])  # global mode: the K beliefs start from the seeded cover
+        record = agent.step(obs)
+        assert len(record["hypotheses"]) == 8
+        steps[jacobian] = np.asarray([h["belief_m"] for h in record["hypotheses"]])
+    assert np.all(np.isfinite(steps["auto"]))
+    np.testing.assert_allclose(steps["auto"], steps["f32"], atol=0.01)
+    # An explicit list of hypotheses is kept as given.
+    agent = aifnav.Agent.load(bank, mode="global", **{"global": {"hypotheses": 8}})
+    agent.reset([[1.0, 2.0], [-3.0, 0.5]])
+    assert len(agent.step(obs)["hypotheses"]) == 2
+
+
 def test_missing_and_corrupt_model_files(bank: Path, tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="does not exist"):
         aifnav.Agent.load(tmp_path / "nowhere")

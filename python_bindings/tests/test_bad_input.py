@@ -253,6 +253,7 @@ CASES: list[Case] = [
     Case("agent_sigma_o_zero", "agent", "`sigma_o=0`", ValueError, "sigma_o must be finite and > 0", lambda c: aifnav.Agent.load(c.bank, sigma_o=0)),
     Case("agent_hypotheses_zero", "agent", "`mode='global', global={'hypotheses': 0}` (K = 0)", ValueError, "global.hypotheses must be >= 1", lambda c: aifnav.Agent.load(c.bank, mode="global", **{"global": {"hypotheses": 0}})),
     Case("agent_hypotheses_huge", "agent", "`global={'hypotheses': 10**12}`", ValueError, "exceeds the limit of 65536", lambda c: aifnav.Agent.load(c.bank, mode="global", **{"global": {"hypotheses": 10**12}})),
+    Case("agent_jacobian_unknown", "agent", "`global={'jacobian': 'bf16'}`", ValueError, "unknown variant `bf16`, expected `f32` or `auto`", lambda c: aifnav.Agent.load(c.bank, mode="global", **{"global": {"jacobian": "bf16"}})),
     Case("agent_reset_far_outside", "agent", "`reset([1e9, 0])`", ValueError, "area extents outside the area", lambda c: aifnav.Agent.load(c.bank).reset([1e9, 0.0])),
     Case("agent_obs_float", "agent", "a float32 frame", TypeError, "dtype float32", lambda c: aifnav.Agent.load(c.bank).step(np.zeros((80, 80, 3), F32))),
     Case("agent_obs_none", "agent", "`step(None)`", TypeError, "uint8 numpy array", lambda c: aifnav.Agent.load(c.bank).step(None)),

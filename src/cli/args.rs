@@ -102,6 +102,10 @@ pub struct AgentArgs {
     /// Global mode: number of hypotheses K (default 32).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=4096), allow_negative_numbers = true)]
     pub hypotheses: Option<u32>,
+    /// Global mode: the Jacobian of the LM steps, `auto` (on AMX tiles where
+    /// the CPU has them, else f32; the default) or `f32`.
+    #[arg(long, value_parser = super::reproduce::parse_jacobian)]
+    pub jacobian: Option<aifnav_agent::jacobian_pass::JacobianPrecision>,
 }
 
 /// Parses `thesis` or `global`.
@@ -154,6 +158,9 @@ impl AgentArgs {
         }
         if let Some(k) = self.hypotheses {
             c.global.hypotheses = k as usize;
+        }
+        if let Some(j) = self.jacobian {
+            c.global.jacobian = j;
         }
         c.validate()?;
         Ok(c)
@@ -222,6 +229,7 @@ pub fn set_world_context(
 mod tests {
     use super::*;
     use aifnav_agent::InferenceMode;
+    use aifnav_agent::jacobian_pass::JacobianPrecision;
 
     #[test]
     fn mode_and_hypotheses_flags_select_the_global_mode() {
@@ -237,6 +245,7 @@ mod tests {
             memory: None,
             mode: None,
             hypotheses: None,
+            jacobian: None,
         };
         assert_eq!(a.resolve().unwrap().mode, InferenceMode::Thesis);
         a.mode = Some(InferenceMode::Global);
@@ -244,6 +253,10 @@ mod tests {
         let c = a.resolve().unwrap();
         assert_eq!(c.mode, InferenceMode::Global);
         assert_eq!(c.global.hypotheses, 16);
+        assert_eq!(c.global.jacobian, JacobianPrecision::Auto);
+        a.jacobian = Some(super::super::reproduce::parse_jacobian("F32").unwrap());
+        assert_eq!(a.resolve().unwrap().global.jacobian, JacobianPrecision::F32);
+        assert!(super::super::reproduce::parse_jacobian("bf16").is_err());
     }
 }
 

@@ -92,6 +92,19 @@ fn uniform(rng: &mut ChaCha8Rng, dims: &[usize]) -> anyhow::Result<Tensor> {
     Ok(Tensor::from_vec(v, dims, &Device::Cpu)?)
 }
 
+/// `|a - b| / |b|` (Frobenius norms, in f64).
+fn relative_distance(a: &Tensor, b: &Tensor) -> anyhow::Result<f64> {
+    let a = a.flatten_all()?.to_vec1::<f32>()?;
+    let b = b.flatten_all()?.to_vec1::<f32>()?;
+    let num: f64 = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (*x as f64 - *y as f64).powi(2))
+        .sum();
+    let den: f64 = b.iter().map(|y| (*y as f64).powi(2)).sum();
+    Ok((num / den).sqrt())
+}
+
 /// Runs `aifnav bench models`.
 pub fn run(a: ModelsArgs) -> anyhow::Result<()> {
     // candle's element-wise ops run on its own thread pool, sized once from
@@ -241,6 +254,16 @@ fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
             _ => "-".to_string(),
         };
         println!("{name:<44} {:>10.3} {cpu:>10} {target:>10}", t.wall);
+    }
+    if decoder.jacobian_precision().uses_amx() && wanted("Jacobian") {
+        // What the AMX pass changes, on the batch timed above.
+        let (img_a, j_a) = decoder.jacobian(&mu64)?;
+        let (img_f, j_f) = decoder_f32.jacobian(&mu64)?;
+        println!(
+            "AMX vs f32 on batch {kb}: image relative distance {:.2e}, Jacobian relative distance {:.2e} (Frobenius)",
+            relative_distance(&img_a, &img_f)?,
+            relative_distance(&j_a, &j_f)?
+        );
     }
     let figure = |name: &str| rows.iter().find(|r| r.0 == name).map(|r| r.2.wall);
     for (label, name, digits) in [

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use aifnav::reproduce::ExperimentSizes;
 use aifnav::reproduce::global_only::{self, GlobalOnlyConfig};
 use aifnav::reproduce::pipeline::{self, ReproduceConfig};
+use aifnav_agent::jacobian_pass::JacobianPrecision;
 use aifnav_agent::profile::Profile;
 use anyhow::Context;
 use clap::Args;
@@ -64,6 +65,19 @@ pub struct ReproduceArgs {
     /// separated; default: those of the localization experiment).
     #[arg(long, value_delimiter = ',')]
     cost_hypotheses: Option<Vec<usize>>,
+    /// The global mode's Jacobian: `auto` (on AMX tiles where the CPU has
+    /// them: bf16 tangents, a bf16x3 image; else f32) or `f32`.
+    #[arg(long, default_value = "auto", value_parser = parse_jacobian)]
+    jacobian: JacobianPrecision,
+}
+
+/// Parses `auto` or `f32`.
+pub fn parse_jacobian(s: &str) -> Result<JacobianPrecision, String> {
+    match s.to_ascii_lowercase().as_str() {
+        "auto" => Ok(JacobianPrecision::Auto),
+        "f32" => Ok(JacobianPrecision::F32),
+        _ => Err(format!("`{s}`: expected `auto` or `f32`")),
+    }
 }
 
 fn parse_profile(s: &str) -> Result<Profile, String> {
@@ -96,6 +110,7 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
             hypotheses: a.hypotheses.clone(),
             cost_hypotheses: a.cost_hypotheses.clone(),
             localization_only: a.only.as_deref() == Some("global-localization"),
+            jacobian: a.jacobian,
         };
         pool.install(|| global_only::run(&cfg))?;
         println!("report: {}", a.out.join("report.md").display());
@@ -116,6 +131,7 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         cache: (!a.no_cache).then(|| a.cache.clone()),
         progress: !a.quiet,
         decoder_epochs: a.epochs,
+        jacobian: a.jacobian,
     };
     pool.install(|| pipeline::run(&cfg))?;
     println!("report: {}", a.out.join("report.md").display());

@@ -25,6 +25,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use aifnav_agent::global::global_localize;
+use aifnav_agent::jacobian_pass::JacobianPrecision;
 use aifnav_agent::model_bank::ModelBank;
 use aifnav_agent::profile::Profile;
 use aifnav_agent::step_cost::{StepCost, step_cost};
@@ -80,6 +81,9 @@ pub struct GlobalSpec {
     /// frame; default: [`GlobalSpec::hypotheses`]). Cheap: a way to report
     /// the cost of `K`s whose localization experiment is not run.
     pub cost_hypotheses: Vec<usize>,
+    /// How the decoders compute the LM steps' Jacobian (default: on AMX
+    /// where present).
+    pub jacobian: JacobianPrecision,
 }
 
 impl GlobalSpec {
@@ -108,15 +112,22 @@ impl GlobalSpec {
             cost_steps,
             cost_hypotheses: hypotheses.clone(),
             hypotheses,
+            jacobian: JacobianPrecision::default(),
         }
     }
 }
 
-/// The global agent config with `K` hypotheses and the calibrations.
-pub fn global_config(k: usize, calibration: Vec<Calibration>) -> AgentConfig {
+/// The global agent config with `K` hypotheses, the Jacobian setting and
+/// the calibrations.
+pub fn global_config(
+    k: usize,
+    jacobian: JacobianPrecision,
+    calibration: Vec<Calibration>,
+) -> AgentConfig {
     AgentConfig::global()
         .with_global(GlobalConfig {
             hypotheses: k,
+            jacobian,
             ..GlobalConfig::default()
         })
         .with_calibration(calibration)
@@ -406,13 +417,16 @@ pub fn localization(
     models: &AgentModels,
     calibration: &Calibration,
     k: usize,
-    runs: usize,
-    steps: usize,
-    cost_steps: usize,
+    spec: &GlobalSpec,
     seed: u64,
 ) -> Result<GlobalLocalizationResult> {
+    let (runs, steps, cost_steps) = (
+        spec.localization_runs,
+        spec.localization_steps,
+        spec.cost_steps,
+    );
     let (frames, truth) = render_poses(world, runs, seed)?;
-    let config = global_config(k, vec![calibration.clone()]);
+    let config = global_config(k, spec.jacobian, vec![calibration.clone()]);
     let t0 = Instant::now();
     let cpu0 = process_cpu_ns();
     let records: Vec<Vec<StepRecord>> = frames
@@ -510,15 +524,14 @@ pub fn navigation(
     models: &AgentModels,
     calibration: &Calibration,
     k: usize,
-    runs: usize,
-    steps: usize,
+    spec: &GlobalSpec,
     seed: u64,
 ) -> Result<NavigationResult> {
     let spec = NavigationSpec {
         lim: 8.0,
-        runs,
-        steps,
-        config: global_config(k, vec![calibration.clone()]),
+        runs: spec.navigation_runs,
+        steps: spec.navigation_steps,
+        config: global_config(k, spec.jacobian, vec![calibration.clone()]),
         seed,
     };
     navigation::run(world, models, &spec)
@@ -652,6 +665,9 @@ pub fn run(
             .get(class)
             .with_context(|| format!("no decoder for class {class}"))?;
         let decoder: std::sync::Arc<dyn GenerativeModel> = entry.model.clone();
+        let decoder = decoder
+            .with_jacobian_precision(spec.jacobian)
+            .unwrap_or(decoder);
         let single = AgentModels::single(decoder.clone(), area);
         let meta = serde_json::to_value(&entry.meta)?;
         let cal = calibrate_world(
@@ -675,9 +691,7 @@ pub fn run(
                 &single,
                 &cal.calibration,
                 k,
-                spec.localization_runs,
-                spec.localization_steps,
-                spec.cost_steps,
+                spec,
                 seed.wrapping_add(800),
             )?;
             let stem = format!("global_localization_{}_k{k}", world.name());
@@ -741,7 +755,7 @@ pub fn run(
             // The first test frame of the localization experiment.
             let (frames, _) = render_poses(world, 1, seed.wrapping_add(800))?;
             let obs = Observation::from(&frames[0]).to_tensor()?;
-            let config = global_config(1, vec![cal.calibration.clone()]);
+            let config = global_config(1, spec.jacobian, vec![cal.calibration.clone()]);
             let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
             let costs = pool.install(|| {
                 step_cost(
@@ -765,8 +779,7 @@ pub fn run(
             &single,
             &calibration,
             spec.navigation_hypotheses,
-            spec.navigation_runs,
-            spec.navigation_steps,
+            spec,
             seed.wrapping_add(900),
         )?;
         let stem = format!("global_navigation_{}", world.name());

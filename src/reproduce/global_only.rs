@@ -15,6 +15,8 @@ use aifnav_agent::profile::Profile;
 use aifnav_env::World;
 use anyhow::{Context, Result, bail};
 
+use aifnav_agent::jacobian_pass::JacobianPrecision;
+
 use super::ExperimentSizes;
 use super::global::{self, GlobalSpec};
 use super::localization::ObservationSource;
@@ -45,6 +47,8 @@ pub struct GlobalOnlyConfig {
     /// Only the calibration and the global localization: no thesis-mode
     /// comparison, no navigation (the cheap way to evaluate a new decoder).
     pub localization_only: bool,
+    /// How the decoders compute the global mode's Jacobian.
+    pub jacobian: JacobianPrecision,
 }
 
 /// The worlds of the bank's decoders (index = class) and the experiment
@@ -145,6 +149,7 @@ pub fn run(cfg: &GlobalOnlyConfig) -> Result<GlobalReport> {
     if cfg.localization_only {
         spec.navigation_runs = 0;
     }
+    spec.jacobian = cfg.jacobian;
     let chosen: Vec<(&World, usize)> = classes.iter().map(|&c| (&worlds[c], c)).collect();
     let thesis: Vec<(&str, &[Vec<f64>])> = localizations
         .iter()

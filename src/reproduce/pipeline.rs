@@ -43,6 +43,8 @@ pub struct ReproduceConfig {
     pub progress: bool,
     /// Decoder epochs override (e.g. for tests).
     pub decoder_epochs: Option<usize>,
+    /// How the decoders compute the global mode's Jacobian.
+    pub jacobian: aifnav_agent::jacobian_pass::JacobianPrecision,
 }
 
 /// The thesis' lims (half-widths of the start area, metres).
@@ -214,7 +216,8 @@ fn run_global(
     models: &AgentModels,
     localizations: &[localization::LocalizationResult],
 ) -> Result<super::global::GlobalResult> {
-    let spec = super::global::GlobalSpec::new(cfg.profile, &cfg.sizes);
+    let mut spec = super::global::GlobalSpec::new(cfg.profile, &cfg.sizes);
+    spec.jacobian = cfg.jacobian;
     let mut chosen = Vec::new();
     for name in &cfg.experiment_worlds {
         let class = worlds

@@ -682,12 +682,14 @@ fn global_section(
             &rows,
         );
         md.heading(4, "Cost per step");
-        md.paragraph(
-            "The runs go in parallel over the worker threads (the decoder's kernels are \
-             rayon-parallel too): `wall x threads` also counts time lost to other load on the \
-             machine; the process CPU time and the one-core steady-state step (a 1-thread pool, \
-             `step_cost`, on the first run's frame) are the fairer cost on a shared machine.",
-        );
+        md.paragraph(&format!(
+            "Jacobian of the LM steps: {} (`--jacobian`). The runs go in parallel over the \
+             worker threads (the decoder's kernels are rayon-parallel too): `wall x threads` \
+             also counts time lost to other load on the machine; the process CPU time and the \
+             one-core steady-state step (a 1-thread pool, `step_cost`, on the first run's frame) \
+             are the fairer cost on a shared machine.",
+            g.spec.jacobian.describe()
+        ));
         let rows: Vec<Vec<String>> = globals
             .iter()
             .map(|l| {

@@ -44,6 +44,7 @@ fn global_section_alone_on_a_single_world_bank() {
         cost_hypotheses: None,
         localization_only: false,
         jacobian: aifnav_agent::jacobian_pass::JacobianPrecision::Auto,
+        global_runs: None,
     };
     let r = run(&cfg).unwrap();
     assert_eq!(r.localizations.len(), 1);

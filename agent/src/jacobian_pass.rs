@@ -212,6 +212,7 @@ impl JacobianPass {
         }
         // The convolutions: one task per belief, its primal and both
         // tangents, straight into its rows of the image and the Jacobian.
+        #[cfg(target_arch = "x86_64")]
         let wide = std::is_x86_feature_detected!("avx512bw");
         let fc_last = &fc[self.first_conv - 1];
         img.par_chunks_mut(n)
@@ -223,18 +224,20 @@ impl JacobianPass {
                     let tl = fc_last.len() / k;
                     let x = &fc_last[s * tl..][..tl];
                     let ts = [&t[s * tl..][..tl], &t[(k + s) * tl..][..tl]];
+                    #[cfg(target_arch = "x86_64")]
                     if wide {
                         // SAFETY: the CPU has the features `belief_avx512`
                         // is compiled for (checked above).
-                        unsafe { self.belief_avx512(scratch, x, ts, img_s, jac_s) }
-                    } else {
-                        self.belief(scratch, x, ts, img_s, jac_s);
+                        unsafe { self.belief_avx512(scratch, x, ts, img_s, jac_s) };
+                        return;
                     }
+                    self.belief(scratch, x, ts, img_s, jac_s);
                 },
             );
     }
 
     /// [`Self::belief`] compiled for AVX-512 (its row loops vectorise).
+    #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512bw")]
     fn belief_avx512(
         &self,

@@ -69,6 +69,11 @@ pub struct ReproduceArgs {
     /// them: bf16 tangents, a bf16x3 image; else f32) or `f32`.
     #[arg(long, default_value = "auto", value_parser = parse_jacobian)]
     jacobian: JacobianPrecision,
+    /// With `--only global*`: global localization runs per K instead of 100
+    /// (a tighter estimate of success and ellipse coverage; the thesis-mode
+    /// comparison keeps 100).
+    #[arg(long)]
+    global_runs: Option<usize>,
 }
 
 /// Parses `auto` or `f32`.
@@ -111,15 +116,20 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
             cost_hypotheses: a.cost_hypotheses.clone(),
             localization_only: a.only.as_deref() == Some("global-localization"),
             jacobian: a.jacobian,
+            global_runs: a.global_runs,
         };
         pool.install(|| global_only::run(&cfg))?;
         println!("report: {}", a.out.join("report.md").display());
         return Ok(());
     }
-    if a.models.is_some() || a.hypotheses.is_some() || a.cost_hypotheses.is_some() {
+    if a.models.is_some()
+        || a.hypotheses.is_some()
+        || a.cost_hypotheses.is_some()
+        || a.global_runs.is_some()
+    {
         anyhow::bail!(
-            "--models, --hypotheses and --cost-hypotheses go with --only global (the full reproduction trains or \
-             reuses <out>/models)"
+            "--models, --hypotheses, --cost-hypotheses and --global-runs go with --only global (the full \
+             reproduction trains or reuses <out>/models)"
         );
     }
     let cfg = ReproduceConfig {

@@ -49,6 +49,10 @@ pub struct GlobalOnlyConfig {
     pub localization_only: bool,
     /// How the decoders compute the global mode's Jacobian.
     pub jacobian: JacobianPrecision,
+    /// Global localization runs per `K` instead of the profile's (100): a
+    /// tighter estimate of success and coverage (the thesis-mode comparison
+    /// keeps its count).
+    pub global_runs: Option<usize>,
 }
 
 /// The worlds of the bank's decoders (index = class) and the experiment
@@ -150,6 +154,12 @@ pub fn run(cfg: &GlobalOnlyConfig) -> Result<GlobalReport> {
         spec.navigation_runs = 0;
     }
     spec.jacobian = cfg.jacobian;
+    if let Some(r) = cfg.global_runs {
+        if r == 0 {
+            bail!("--global-runs needs at least 1 run");
+        }
+        spec.localization_runs = r;
+    }
     let chosen: Vec<(&World, usize)> = classes.iter().map(|&c| (&worlds[c], c)).collect();
     let thesis: Vec<(&str, &[Vec<f64>])> = localizations
         .iter()

@@ -219,6 +219,7 @@ impl TileSession {
         }
         // SAFETY: AMX is enabled for this process (the caller's contract);
         // the config is a valid palette-1 layout in readable memory.
+        #[cfg(target_arch = "x86_64")]
         unsafe {
             std::arch::asm!("ldtilecfg [{cfg}]", cfg = in(reg) cfg.0.as_ptr(), options(nostack));
         }
@@ -228,6 +229,7 @@ impl TileSession {
     /// Zeroes the four accumulator tiles (a 32 x 32 f32 block).
     pub(crate) fn zero(&self) {
         // SAFETY: tiles 0-3 are configured by `start`; no memory is touched.
+        #[cfg(target_arch = "x86_64")]
         unsafe {
             std::arch::asm!(
                 "tilezero tmm0",
@@ -237,6 +239,8 @@ impl TileSession {
                 options(nostack, nomem)
             );
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        unreachable!("AMX tiles exist only on x86-64");
     }
 
     /// Adds `count` steps of `[a0; a1] x [b0 b1]` to the accumulators: tiles
@@ -263,6 +267,7 @@ impl TileSession {
         }
         // SAFETY: the caller's contract; tiles 0-3 accumulate, 4-5 hold a,
         // 6-7 hold b, all configured by `start`.
+        #[cfg(target_arch = "x86_64")]
         unsafe {
             std::arch::asm!(
                 "2:",
@@ -291,6 +296,8 @@ impl TileSession {
                 options(nostack, readonly),
             );
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        unreachable!("AMX tiles exist only on x86-64");
     }
 
     /// [`Self::accumulate`] for a single row tile of a (16 rows): only
@@ -311,6 +318,7 @@ impl TileSession {
             return;
         }
         // SAFETY: the caller's contract; tiles as in `accumulate`.
+        #[cfg(target_arch = "x86_64")]
         unsafe {
             std::arch::asm!(
                 "2:",
@@ -334,6 +342,8 @@ impl TileSession {
                 options(nostack, readonly),
             );
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        unreachable!("AMX tiles exist only on x86-64");
     }
 
     /// Stores accumulators 0 and 1 as a 16 x 32 f32 block at `c`, rows
@@ -343,6 +353,7 @@ impl TileSession {
     /// `c` must be valid for writing 16 rows of 32 floats, `ldc` apart.
     pub(crate) unsafe fn store_half(&self, c: *mut f32, ldc: usize) {
         // SAFETY: the caller's contract.
+        #[cfg(target_arch = "x86_64")]
         unsafe {
             std::arch::asm!(
                 "tilestored [{c0} + {sc}*1], tmm0",
@@ -353,6 +364,8 @@ impl TileSession {
                 options(nostack),
             );
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        unreachable!("AMX tiles exist only on x86-64");
     }
 
     /// Stores the accumulators as a 32 x 32 f32 block at `c`, rows `ldc`
@@ -362,6 +375,7 @@ impl TileSession {
     /// `c` must be valid for writing 32 rows of 32 floats, `ldc` apart.
     pub(crate) unsafe fn store(&self, c: *mut f32, ldc: usize) {
         // SAFETY: the caller's contract.
+        #[cfg(target_arch = "x86_64")]
         unsafe {
             std::arch::asm!(
                 "tilestored [{c0} + {sc}*1], tmm0",
@@ -376,13 +390,18 @@ impl TileSession {
                 options(nostack),
             );
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        unreachable!("AMX tiles exist only on x86-64");
     }
 }
 
 impl Drop for TileSession {
     fn drop(&mut self) {
         // SAFETY: a session exists only after a successful `ldtilecfg`.
-        unsafe { std::arch::asm!("tilerelease", options(nostack, nomem)) };
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            std::arch::asm!("tilerelease", options(nostack, nomem))
+        };
     }
 }
 

@@ -1746,6 +1746,22 @@ fn cases() -> Vec<Case> {
             "unknown profile `nope`",
             |_| cli(&["reproduce", "--profile", "nope"])
         ),
+        case!(
+            "cli_jacobian_unknown",
+            Cli,
+            "`reproduce --jacobian bf16`",
+            "exit 2",
+            "`bf16`: expected `auto` or `f32`",
+            |_| cli(&["reproduce", "--jacobian", "bf16"])
+        ),
+        case!(
+            "cli_global_runs_without_only",
+            Cli,
+            "`reproduce --global-runs 1000` without `--only global`",
+            "exit 1",
+            "--global-runs go with --only global",
+            |_| cli(&["reproduce", "--global-runs", "1000", "--quiet"])
+        ),
     ]
 }
 

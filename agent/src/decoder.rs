@@ -659,17 +659,8 @@ mod tests {
         d
     }
 
-    /// Relative Frobenius distance of two tensors.
     fn rel_dist(a: &Tensor, b: &Tensor) -> f64 {
-        let a = a.flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        let b = b.flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        let num: f64 = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (*x as f64 - *y as f64).powi(2))
-            .sum();
-        let den: f64 = b.iter().map(|y| (*y as f64).powi(2)).sum();
-        (num / den).sqrt()
+        crate::jacobian_pass::relative_distance(a, b).unwrap()
     }
 
     #[test]

@@ -19,12 +19,16 @@
 //!   agrees with the f32 kernels to ~1e-5; the fully connected primal is
 //!   the f32 kernels' own.
 
+use candle_core::Tensor;
 use rayon::prelude::*;
+
+use crate::error::{AgentError, Result};
 
 use crate::layers::{Layer, LayerKind};
 use crate::ops::amx::{self, PackedA, PackedB, TileSession};
 use crate::ops::amx_conv::{PairPlanes, RowSource, TapConv, TapOutput};
 use crate::ops::gemm::MatRef;
+use crate::ops::linear;
 
 /// How the decoder computes [`crate::GenerativeModel::jacobian`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -53,6 +57,27 @@ impl JacobianPrecision {
     }
 }
 
+/// `|a - b| / |b|` over all elements (Frobenius norms, in f64): how far the
+/// AMX image or Jacobian is from the f32 one (tests, `aifnav bench models`).
+pub fn relative_distance(a: &Tensor, b: &Tensor) -> Result<f64> {
+    let a = a.flatten_all()?.to_vec1::<f32>()?;
+    let b = b.flatten_all()?.to_vec1::<f32>()?;
+    if a.len() != b.len() {
+        return Err(AgentError::Invalid(format!(
+            "relative_distance of {} and {} elements",
+            a.len(),
+            b.len()
+        )));
+    }
+    let num: f64 = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (*x as f64 - *y as f64).powi(2))
+        .sum();
+    let den: f64 = b.iter().map(|y| (*y as f64).powi(2)).sum();
+    Ok((num / den).sqrt())
+}
+
 /// One layer of the pass.
 enum Stage {
     /// The first fully connected layer: its tangent along input `c` is
@@ -63,15 +88,17 @@ enum Stage {
     /// A convolution or conv-transpose on channel-pair planes: the tangent
     /// on bf16 weights, the primal on split ones (three input channel
     /// blocks, [`TapConv::split_weights`]) plus the bias.
-    Conv {
-        tangent: TapConv,
-        primal: TapConv,
-        bias: Vec<f32>,
-        c_in: usize,
-        h: usize,
-        w: usize,
-        out_len: usize,
-    },
+    Conv(ConvStage),
+}
+
+/// A convolution stage's prepared weights and shapes.
+struct ConvStage {
+    tangent: TapConv,
+    primal: TapConv,
+    bias: Vec<f32>,
+    /// Input channels, height, width.
+    input: (usize, usize, usize),
+    out_len: usize,
 }
 
 /// Per-thread scratch of the per-belief work.
@@ -106,14 +133,14 @@ impl JacobianPass {
         let mut first_conv = None;
         for (i, layer) in layers.iter().enumerate() {
             let (w, b) = (ws[2 * i], ws[2 * i + 1]);
-            let conv = |tangent: TapConv, primal: TapConv, c_in, h, w| Stage::Conv {
-                tangent,
-                primal,
-                bias: b.to_vec(),
-                c_in,
-                h,
-                w,
-                out_len: layer.out_len(),
+            let conv = |tangent: TapConv, primal: TapConv, c_in, h, w| {
+                Stage::Conv(ConvStage {
+                    tangent,
+                    primal,
+                    bias: b.to_vec(),
+                    input: (c_in, h, w),
+                    out_len: layer.out_len(),
+                })
             };
             stages.push(match layer.kind {
                 LayerKind::Linear(s) if i == 0 && s.inp == 2 => Stage::Input {
@@ -122,7 +149,12 @@ impl JacobianPass {
                     out: s.out,
                 },
                 LayerKind::Linear(s) if i > 0 && first_conv.is_none() => Stage::Linear {
-                    wt: PackedB::pack(MatRef::rows_t(w, s.inp), s.inp, s.out),
+                    wt: PackedB::pack_rows(
+                        &linear::transpose(w, s.out, s.inp),
+                        s.inp,
+                        s.out,
+                        s.out,
+                    ),
                     inp: s.inp,
                     out: s.out,
                 },
@@ -156,7 +188,7 @@ impl JacobianPass {
         // before it wrote.
         for (i, st) in stages.iter().enumerate().skip(first_conv) {
             match st {
-                Stage::Conv { c_in, h, w, .. } if layers[i - 1].out_len() == c_in * h * w => {}
+                Stage::Conv(c) if layers[i - 1].out_len() == c.input.0 * c.input.1 * c.input.2 => {}
                 _ => return None,
             }
         }
@@ -204,7 +236,7 @@ impl JacobianPass {
                     amx::matmul(&mut y, *out, &a, wt);
                     t = y;
                 }
-                Stage::Conv { .. } => unreachable!("no convolution before first_conv"),
+                Stage::Conv(_) => unreachable!("no convolution before first_conv"),
             }
             if self.relu[i] {
                 mask(&mut t, &fc[i]);
@@ -279,9 +311,7 @@ impl JacobianPass {
             w: w0,
         });
         for i in f..=last {
-            let Stage::Conv { primal, bias, .. } = &self.stages[i] else {
-                unreachable!("convolutions only from first_conv on")
-            };
+            let ConvStage { primal, bias, .. } = self.conv(i);
             primal.run(&session, &primal_in[i - f], out);
             let (co, oh, ow) = out.dims();
             let src = RowSource::Biased {
@@ -308,9 +338,7 @@ impl JacobianPass {
         for (c, t) in ts.into_iter().enumerate() {
             tangent_in[0].fill(&RowSource::Chw { x: t, h: h0, w: w0 });
             for i in f..=last {
-                let Stage::Conv { tangent, .. } = &self.stages[i] else {
-                    unreachable!("convolutions only from first_conv on")
-                };
+                let tangent = &self.conv(i).tangent;
                 tangent.run(&session, &tangent_in[i - f], out);
                 let (co, oh, ow) = out.dims();
                 let src = RowSource::Masked {
@@ -335,12 +363,17 @@ impl JacobianPass {
         }
     }
 
+    /// Stage `i`, a convolution (every stage from `first_conv` on).
+    fn conv(&self, i: usize) -> &ConvStage {
+        match &self.stages[i] {
+            Stage::Conv(c) => c,
+            _ => unreachable!("stage {i} is fully connected"),
+        }
+    }
+
     /// `(c, h, w)` read by stage `i` (a convolution).
     fn stage_input(&self, i: usize) -> (usize, usize, usize) {
-        match &self.stages[i] {
-            Stage::Conv { c_in, h, w, .. } => (*c_in, *h, *w),
-            _ => unreachable!("stage_input of a fully connected stage"),
-        }
+        self.conv(i).input
     }
 
     fn scratch(&self) -> Scratch {
@@ -361,12 +394,7 @@ impl JacobianPass {
                     PairPlanes::new(3 * c, h, w)
                 })
                 .collect(),
-            acts: convs
-                .map(|i| match &self.stages[i] {
-                    Stage::Conv { out_len, .. } => vec![0.0; *out_len],
-                    _ => unreachable!("convolutions only from first_conv on"),
-                })
-                .collect(),
+            acts: convs.map(|i| vec![0.0; self.conv(i).out_len]).collect(),
             out: TapOutput::default(),
         }
     }

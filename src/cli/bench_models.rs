@@ -14,7 +14,7 @@ use aifnav_agent::GenerativeModel;
 use aifnav_agent::checkpoint;
 use aifnav_agent::classifier::Classifier;
 use aifnav_agent::decoder::Decoder;
-use aifnav_agent::jacobian_pass::JacobianPrecision;
+use aifnav_agent::jacobian_pass::{JacobianPrecision, relative_distance};
 use aifnav_agent::optim::{Adam, Sgd};
 use aifnav_agent::training::{classifier_step, decoder_step};
 use anyhow::Context;
@@ -90,19 +90,6 @@ fn uniform(rng: &mut ChaCha8Rng, dims: &[usize]) -> anyhow::Result<Tensor> {
     let n: usize = dims.iter().product();
     let v: Vec<f32> = (0..n).map(|_| rng.random::<f32>()).collect();
     Ok(Tensor::from_vec(v, dims, &Device::Cpu)?)
-}
-
-/// `|a - b| / |b|` (Frobenius norms, in f64).
-fn relative_distance(a: &Tensor, b: &Tensor) -> anyhow::Result<f64> {
-    let a = a.flatten_all()?.to_vec1::<f32>()?;
-    let b = b.flatten_all()?.to_vec1::<f32>()?;
-    let num: f64 = a
-        .iter()
-        .zip(&b)
-        .map(|(x, y)| (*x as f64 - *y as f64).powi(2))
-        .sum();
-    let den: f64 = b.iter().map(|y| (*y as f64).powi(2)).sum();
-    Ok((num / den).sqrt())
 }
 
 /// Runs `aifnav bench models`.

@@ -133,7 +133,8 @@ impl PackedA {
 }
 
 /// The right operand `b (k x n)` in tiles, pairs of rows interleaved (the
-/// layout `tdpbf16ps` reads): for each block of 32 rows and 16 columns, 16
+/// layout `tdpbf16ps` reads; a transposed operand is transposed first): for
+/// each block of 32 rows and 16 columns, 16
 /// lines holding `b[2p][j], b[2p+1][j]` for the 16 columns `j`. Padded with
 /// zeros to multiples of 32 in both directions.
 #[derive(Clone, Default)]
@@ -144,32 +145,15 @@ pub struct PackedB {
 }
 
 impl PackedB {
-    /// Packs `b (k x n)`.
-    pub fn pack(b: MatRef<'_>, k: usize, n: usize) -> Self {
+    /// Packs `b (k x n)`, row-major f32 with row stride `ld`.
+    pub fn pack_rows(b: &[f32], k: usize, n: usize, ld: usize) -> Self {
         let mut p = Self::default();
-        p.repack(b, k, n);
+        p.repack_rows(b, k, n, ld);
         p
     }
 
-    /// Packs `b (k x n)` into this buffer (reusing its allocation).
-    pub fn repack(&mut self, b: MatRef<'_>, k: usize, n: usize) {
-        b.check(k, n);
-        let (nt, kt) = (tiles(n, BLOCK) * 2, tiles(k, KB));
-        self.lines.clear();
-        self.lines.resize(nt * kt * ROWS, ZERO_LINE);
-        (self.n, self.k) = (n, k);
-        for kk in 0..k {
-            let (kb, p, odd) = (kk / KB, (kk % KB) / 2, kk % 2);
-            for j in 0..n {
-                let (ct, cj) = (j / ROWS, j % ROWS);
-                self.lines[(ct * kt + kb) * ROWS + p].0[2 * cj + odd] =
-                    bf16(b.data[kk * b.rs + j * b.cs]);
-            }
-        }
-    }
-
-    /// Packs `b (k x n)` given as row-major f32 with row stride `ld`, the
-    /// common case, with a loop the compiler vectorises.
+    /// Packs `b (k x n)`, row-major f32 with row stride `ld`, into this
+    /// buffer (reusing its allocation).
     pub fn repack_rows(&mut self, b: &[f32], k: usize, n: usize, ld: usize) {
         MatRef {
             data: b,
@@ -466,18 +450,10 @@ pub fn matmul(dst: &mut [f32], ldd: usize, a: &PackedA, b: &PackedB) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ops::tests_util::rand_vec;
 
     fn round(x: f32) -> f64 {
         f32::from_bits((bf16(x) as u32) << 16) as f64
-    }
-
-    fn data(len: usize, seed: u32) -> Vec<f32> {
-        (0..len as u32)
-            .map(|i| {
-                let h = (i ^ seed).wrapping_mul(2_654_435_761).rotate_left(13);
-                (h % 2001) as f32 / 1000.0 - 1.0
-            })
-            .collect()
     }
 
     #[test]
@@ -504,14 +480,11 @@ mod tests {
             (64, 100, 576),
             (48, 1600, 16),
         ] {
-            let a = data(m * k, 1);
-            let b = data(k * n, 2);
+            let a = rand_vec(m * k, 1);
+            let b = rand_vec(k * n, 2);
             let at = super::super::linear::transpose(&a, m, k);
             let pa = PackedA::pack(MatRef::rows_t(&at, m), m, k);
-            let mut pb = PackedB::pack(MatRef::rows(&b, n), k, n);
-            let mut pb2 = PackedB::default();
-            pb2.repack_rows(&b, k, n, n);
-            assert!(pb.lines.iter().zip(&pb2.lines).all(|(x, y)| x.0 == y.0));
+            let pb = PackedB::pack_rows(&b, k, n, n);
             let ldd = n + 3;
             let mut dst = vec![f32::NAN; m * ldd];
             matmul(&mut dst, ldd, &pa, &pb);
@@ -531,7 +504,6 @@ mod tests {
                     "wrote past the row"
                 );
             }
-            pb.repack(MatRef::rows(&b, n), k, n);
         }
     }
 }

@@ -385,15 +385,7 @@ mod tests {
     use crate::ops::amx;
     use crate::ops::conv_transpose2d::{self, ConvTSpec};
     use crate::ops::conv2d::{self, ConvSpec};
-
-    fn data(len: usize, seed: u32) -> Vec<f32> {
-        (0..len as u32)
-            .map(|i| {
-                let h = (i ^ seed).wrapping_mul(2_654_435_761).rotate_left(11);
-                (h % 2001) as f32 / 1000.0 - 1.0
-            })
-            .collect()
-    }
+    use crate::ops::tests_util::rand_vec;
 
     fn rounded(v: &[f32]) -> Vec<f32> {
         v.iter()
@@ -432,7 +424,7 @@ mod tests {
             return;
         }
         let (c_in, c_out, hw) = (32, 16, 20);
-        let x = data(c_in * hw * hw, 7);
+        let x = rand_vec(c_in * hw * hw, 7);
         // SAFETY: AMX is available (checked above).
         let session = unsafe { TileSession::start() };
         let split = |planes: &mut PairPlanes| {
@@ -443,7 +435,7 @@ mod tests {
                 w: hw,
             })
         };
-        let w = data(c_out * c_in * 9, 8);
+        let w = rand_vec(c_out * c_in * 9, 8);
         let spec = ConvSpec {
             batch: 1,
             c_in,
@@ -461,7 +453,7 @@ mod tests {
         TapConv::conv3x3(&TapConv::split_weights(&w, c_out), 3 * c_in, c_out)
             .run(&session, &planes, &mut out);
         check_within(&out, &want, 2e-4, "split conv");
-        let w = data(c_in * c_out * 16, 9);
+        let w = rand_vec(c_in * c_out * 16, 9);
         let spec = ConvTSpec {
             batch: 1,
             c_in,
@@ -487,7 +479,7 @@ mod tests {
         // The decoder's shapes and ragged ones (channels not a multiple of
         // 32, odd planes).
         for &(c_in, c_out, hw) in &[(64, 64, 10), (16, 16, 40), (3, 5, 7), (40, 33, 6)] {
-            let (x, w) = (data(c_in * hw * hw, 3), data(c_out * c_in * 9, 4));
+            let (x, w) = (rand_vec(c_in * hw * hw, 3), rand_vec(c_out * c_in * 9, 4));
             let spec = ConvSpec {
                 batch: 1,
                 c_in,
@@ -512,7 +504,7 @@ mod tests {
             check(&out, &want, &format!("conv {c_in}->{c_out} at {hw}"));
         }
         for &(c_in, c_out, hw) in &[(128, 64, 5), (16, 3, 40), (32, 16, 20), (5, 7, 3)] {
-            let (x, w) = (data(c_in * hw * hw, 5), data(c_in * c_out * 16, 6));
+            let (x, w) = (rand_vec(c_in * hw * hw, 5), rand_vec(c_in * c_out * 16, 6));
             let spec = ConvTSpec {
                 batch: 1,
                 c_in,

@@ -92,11 +92,15 @@ pub(crate) mod tests_util {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
+    /// `len` uniform values in [-1, 1) from a fixed seed.
+    pub fn rand_vec(len: usize, seed: u64) -> Vec<f32> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..len).map(|_| rng.random_range(-1.0..1.0)).collect()
+    }
+
     /// A tensor of uniform values in [-1, 1) from a fixed seed.
     pub fn rand_tensor(dims: &[usize], seed: u64) -> Tensor {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let n: usize = dims.iter().product();
-        let v: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let v = rand_vec(dims.iter().product(), seed);
         Tensor::from_vec(v, dims, &Device::Cpu).unwrap()
     }
 

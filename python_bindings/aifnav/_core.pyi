@@ -176,7 +176,10 @@ class Agent:
         """Loads the model bank in ``path`` with the thesis' parameters,
         overridden by keyword arguments (``sigma_o``, ``sigma_mu``, ``beta``,
         ``dt``, ``memory``, ``action_mode`` = ``"absolute"`` | ``"delta"``,
-        ``action_bounds``, ``max_delta``, ``initial_context``). Raises
+        ``action_bounds``, ``max_delta``, ``initial_context``, ``mode`` =
+        ``"thesis"`` | ``"global"``, ``global`` = a dict of the global mode's
+        settings such as ``hypotheses`` and ``jacobian`` = ``"auto"`` (AMX
+        tiles where the CPU has them) | ``"f32"``). Raises
         ``FileNotFoundError`` (no directory, no ``bank.json``, a missing model
         file) or ``ValueError`` (corrupt files, bad parameters)."""
     @property

@@ -132,7 +132,10 @@ impl PyAgent {
     /// Loads the model bank in `path` and builds an agent with the thesis'
     /// parameters, overridden by keyword arguments (`sigma_o`, `sigma_mu`,
     /// `beta`, `dt`, `memory`, `action_mode` = `"absolute"` | `"delta"`,
-    /// `action_bounds`, `max_delta`, `initial_context`).
+    /// `action_bounds`, `max_delta`, `initial_context`, `mode` = `"thesis"` |
+    /// `"global"`, `global` = a dict of the global mode's settings such as
+    /// `hypotheses` and `jacobian` = `"auto"` (AMX tiles where the CPU has
+    /// them) | `"f32"`).
     ///
     /// Raises `FileNotFoundError` (no directory, no `bank.json`, a missing
     /// model file), `ValueError` (corrupt or mismatched files, bad

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job on a fresh machine: builds aifnav and runs the thesis
-# reproduction on the built-in worlds (quick profile: 13.4 min measured on an
-# idle 2-core machine, ~5 of them the global-mode section; plus the build).
+# reproduction on the built-in worlds (quick profile: 8.7 min measured on an
+# idle 2-core machine, ~2.3 of them the global-mode section; plus the build).
 # Models, CSVs, figures and report.md go to runs/quick (or $1); further
 # arguments go to `aifnav reproduce` (e.g. --profile thesis).
 set -euo pipefail

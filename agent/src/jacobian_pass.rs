@@ -16,14 +16,13 @@
 //! - the primal of the convolutions uses three bf16 products per product
 //!   (`x_hi w_hi + x_lo w_hi + x_hi w_lo`), ~2^-16 relative, so the image
 //!   (and with it the prediction error, the free energy and the ReLU masks)
-//!   agrees with the f32 kernels to ~1e-5; the fully connected primal is
-//!   the f32 kernels' own.
+//!   agrees with the f32 kernels to ~4e-6 (relative distance on the trained
+//!   decoders); the fully connected primal is the f32 kernels' own.
 
 use candle_core::Tensor;
 use rayon::prelude::*;
 
 use crate::error::{AgentError, Result};
-
 use crate::layers::{Layer, LayerKind};
 use crate::ops::amx::{self, PackedA, PackedB, TileSession};
 use crate::ops::amx_conv::{PairPlanes, RowSource, TapConv, TapOutput};
@@ -34,7 +33,7 @@ use crate::ops::linear;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum JacobianPrecision {
-    /// f32 throughout (the same kernels as the image).
+    /// The f32 kernels throughout (those of `predict`).
     F32,
     /// On AMX where the CPU has it (see the module doc), else f32.
     #[default]
@@ -42,7 +41,7 @@ pub enum JacobianPrecision {
 }
 
 impl JacobianPrecision {
-    /// Whether the AMX tangent pass runs under this setting on this CPU.
+    /// Whether the AMX pass runs under this setting on this CPU.
     pub fn uses_amx(self) -> bool {
         self == Self::Auto && amx::available()
     }

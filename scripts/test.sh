@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Runs every test of aifnav, on a fresh machine too: formatting and lints,
-# the Rust tests (unit, integration, doc) of the whole workspace, then the
+# Runs every test of aifnav, on a fresh machine too: formatting, lints and
+# the API docs' links, the Rust tests (unit, integration, doc) of the whole workspace, then the
 # Python extension build and its pytest suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -15,6 +15,8 @@ echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy"
 cargo clippy --release --workspace --all-targets -- -D warnings
+echo "== cargo doc (broken or private links are errors)"
+RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --workspace --quiet
 echo "== cargo test"
 cargo test --release --workspace
 echo "== python extension"

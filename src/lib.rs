@@ -1,6 +1,6 @@
 //! aifnav: context-aware active inference for robot navigation.
 //!
-//! A facade over the workspace crates ([`env`], [`agent`]) plus the thesis
+//! A facade over the workspace crates ([`env`](mod@env), [`agent`](mod@agent)) plus the thesis
 //! reproduction ([`reproduce`]) and its figures and report ([`report`]).
 
 pub use aifnav_agent as agent;

@@ -334,7 +334,7 @@ impl TapConv {
     }
 }
 
-/// The output of [`TapConv::run`], on the padded grid.
+/// The output of `TapConv::run`, on the padded grid.
 #[derive(Clone, Debug, Default)]
 pub struct TapOutput {
     data: Vec<f32>,

@@ -7,7 +7,7 @@
 //! - [`raster`]: the per-frame analytic rasteriser (`Fast`, `Default`) and
 //!   its per-pixel depth test; [`span`]: its vectorised compositing kernel.
 //! - [`filter`]: the filter that matches the thesis' bilinear pipeline.
-//! - [`reference`]: supersampled rapier ray casting (`Reference`).
+//! - [`reference`](mod@reference): supersampled rapier ray casting (`Reference`).
 //! - [`cpu`]: run-time choice of AVX2 / AVX-512 copies of the hot loops.
 
 pub mod coverage;

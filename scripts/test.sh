@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test of aifnav, on a fresh machine too: formatting, lints and
-# the API docs' links, the Rust tests (unit, integration, doc) of the whole workspace, then the
-# Python extension build and its pytest suite.
+# the API docs' links, the Rust tests (unit, integration, doc) of the whole
+# workspace, then the Python extension build and its pytest suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # shellcheck source=python_env.sh

@@ -19,7 +19,7 @@ use crate::init::ParamSet;
 use crate::jacobian_pass::{JacobianPass, JacobianPrecision};
 use crate::layers::{Layer, LayerKind};
 use crate::models::GenerativeModel;
-use crate::ops::bias_relu::bias_act;
+use crate::ops::bias_relu::{bias_act, mask_by_primal};
 use crate::ops::conv_transpose2d::ConvTSpec;
 use crate::ops::conv2d::ConvSpec;
 use crate::ops::dropout::{MaskMul, mask_mul};
@@ -230,13 +230,13 @@ impl Decoder {
         }))
     }
 
-    /// How [`GenerativeModel::jacobian`] computes the tangents.
+    /// How [`GenerativeModel::jacobian`] is computed.
     pub fn jacobian_precision(&self) -> JacobianPrecision {
         self.precision
     }
 
-    /// Sets how [`GenerativeModel::jacobian`] computes the tangents (the
-    /// image is always f32).
+    /// Sets how [`GenerativeModel::jacobian`] is computed (`predict` and
+    /// `vjp` always run the f32 kernels).
     pub fn set_jacobian_precision(&mut self, precision: JacobianPrecision) {
         self.precision = precision;
     }
@@ -276,15 +276,10 @@ impl Decoder {
             };
             let wt = self.transposed_for(k, ws);
             let wt = wt.as_deref().map(Vec::as_slice);
-            let mut fc: Vec<Vec<f32>> = Vec::with_capacity(pass.first_conv());
-            for i in 0..pass.first_conv() {
-                let x = fc.last().map_or(mu, Vec::as_slice);
-                let y = self.layer_forward(i, k, x, (ws, wt), true);
-                fc.push(y);
-            }
+            let acts = self.raw_activations((ws, wt), k, mu.to_vec(), pass.first_conv());
             let n = IMAGE_SHAPE.iter().product::<usize>();
             let (mut img, mut j) = (vec![0.0f32; k * n], vec![0.0f32; k * n * 2]);
-            pass.jacobian_into(&fc, k, &mut img, &mut j);
+            pass.jacobian_into(&acts[1..], k, &mut img, &mut j);
             Ok(Some((
                 Tensor::from_vec(img, Self::image_dims(k), &Device::Cpu)?,
                 Tensor::from_vec(j, (k, n, 2), &Device::Cpu)?,
@@ -292,17 +287,17 @@ impl Decoder {
         })?
     }
 
-    /// Raw forward keeping every activation: `acts[0] = mu`, `acts[i+1]` is
-    /// the output of layer `i`.
+    /// Raw forward through the first `layers` layers keeping every
+    /// activation: `acts[0] = mu`, `acts[i+1]` is the output of layer `i`.
     fn raw_activations(
         &self,
-        ws: &[&[f32]],
-        wt: Option<&[Vec<f32>]>,
+        (ws, wt): (&[&[f32]], Option<&[Vec<f32>]>),
         k: usize,
         mu: Vec<f32>,
+        layers: usize,
     ) -> Vec<Vec<f32>> {
         let mut acts = vec![mu];
-        for i in 0..self.layers.len() {
+        for i in 0..layers {
             let y = self.layer_forward(i, k, &acts[i], (ws, wt), true);
             acts.push(y);
         }
@@ -560,7 +555,7 @@ impl GenerativeModel for Decoder {
         let g = self.with_weights(|ws| {
             let wt = self.transposed_for(k, ws);
             let wt = wt.as_deref().map(Vec::as_slice);
-            let acts = self.raw_activations(ws, wt, k, mu);
+            let acts = self.raw_activations((ws, wt), k, mu, self.layers.len());
             let mut g = e;
             for (i, layer) in self.layers.iter().enumerate().rev() {
                 g = match (layer.kind, wt) {
@@ -620,13 +615,7 @@ impl GenerativeModel for Decoder {
                     bias_act(s, Some(ws[2 * i + 1]), plane, layer.relu);
                 }
                 if layer.relu {
-                    for t in tangents.chunks_exact_mut(k * ol) {
-                        for (tv, &pv) in t.iter_mut().zip(primal.iter()) {
-                            if pv <= 0.0 {
-                                *tv = 0.0;
-                            }
-                        }
-                    }
+                    mask_by_primal(tangents, primal);
                 }
                 x = y;
             }

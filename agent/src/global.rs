@@ -15,12 +15,11 @@
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
-use crate::jacobian_pass::JacobianPrecision;
-
 use crate::agent::{Agent, AgentConfig, AgentModels, Observation, StepRecord};
 use crate::error::{AgentError, Result};
 use crate::gauss_newton::{LmOutcome, LmParams, LmState};
 use crate::hypotheses::{Cover, ResampleParams, select_for_resampling};
+use crate::jacobian_pass::JacobianPrecision;
 use crate::models::GenerativeModel;
 
 /// Which inference [`crate::Agent::step`] runs.
@@ -59,7 +58,9 @@ pub struct GlobalConfig {
     /// no relinearisation). 0 = always move.
     pub arrive_m: f64,
     /// How the decoders compute the Jacobian of the LM steps: `auto` (on
-    /// AMX tiles where the CPU has them, else f32) or `f32`.
+    /// AMX tiles where the CPU has them, else f32) or `f32`. `Agent::new`
+    /// sets it on its decoders; the functions taking a model use the model
+    /// as it is.
     pub jacobian: JacobianPrecision,
 }
 

@@ -26,6 +26,7 @@ use crate::error::{AgentError, Result};
 use crate::layers::{Layer, LayerKind};
 use crate::ops::amx::{self, PackedA, PackedB, TileSession};
 use crate::ops::amx_conv::{PairPlanes, RowSource, TapConv, TapOutput};
+use crate::ops::bias_relu::mask_by_primal;
 use crate::ops::gemm::MatRef;
 use crate::ops::linear;
 
@@ -238,7 +239,7 @@ impl JacobianPass {
                 Stage::Conv(_) => unreachable!("no convolution before first_conv"),
             }
             if self.relu[i] {
-                mask(&mut t, &fc[i]);
+                mask_by_primal(&mut t, &fc[i]);
             }
         }
         // The convolutions: one task per belief, its primal and both
@@ -302,7 +303,7 @@ impl JacobianPass {
         let (f, last) = (self.first_conv, self.stages.len() - 1);
         // SAFETY: a JacobianPass exists only when AMX is available.
         let session = unsafe { TileSession::start() };
-        let (c0, h0, w0) = self.stage_input(f);
+        let (c0, h0, w0) = self.conv(f).input;
         primal_in[0].fill(&RowSource::Split {
             x,
             c: c0,
@@ -370,14 +371,9 @@ impl JacobianPass {
         }
     }
 
-    /// `(c, h, w)` read by stage `i` (a convolution).
-    fn stage_input(&self, i: usize) -> (usize, usize, usize) {
-        self.conv(i).input
-    }
-
     fn scratch(&self) -> Scratch {
         let convs = self.first_conv..self.stages.len();
-        let input = |i| self.stage_input(i);
+        let input = |i| self.conv(i).input;
         Scratch {
             tangent_in: convs
                 .clone()
@@ -395,18 +391,6 @@ impl JacobianPass {
                 .collect(),
             acts: convs.map(|i| vec![0.0; self.conv(i).out_len]).collect(),
             out: TapOutput::default(),
-        }
-    }
-}
-
-/// Zeroes the tangents (rows of `primal`'s length, one per belief and
-/// direction) where the primal output is not positive.
-fn mask(t: &mut [f32], primal: &[f32]) {
-    for rows in t.chunks_exact_mut(primal.len()) {
-        for (tv, &p) in rows.iter_mut().zip(primal) {
-            if p <= 0.0 {
-                *tv = 0.0;
-            }
         }
     }
 }

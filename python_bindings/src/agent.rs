@@ -259,6 +259,7 @@ impl PyAgent {
         action: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let flat = extract_numbers(belief, "belief");
+        let one_point = matches!(&flat, Ok(v) if !v.is_empty());
         let beliefs: Vec<[f64; 2]> = match flat {
             Ok(v) if !v.is_empty() => vec![point(belief, "belief")?],
             _ => {
@@ -281,8 +282,7 @@ impl PyAgent {
         // A reset also repairs an agent broken by an internal error. One
         // point without an action is `Agent::reset` (global mode: the beliefs
         // start from the seeded cover, the action at the point).
-        let single =
-            beliefs.len() == 1 && action.is_none() && extract_numbers(belief, "belief").is_ok();
+        let single = one_point && action.is_none();
         let action = action.unwrap_or(beliefs[0]);
         self.agent
             .recover(py, |agent| {

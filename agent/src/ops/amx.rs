@@ -75,6 +75,12 @@ pub(crate) fn bf16(x: f32) -> u16 {
     (b.wrapping_add(0x7fff + ((b >> 16) & 1)) >> 16) as u16
 }
 
+/// `x` rounded to bf16 and back: the value a tile product sees.
+#[inline(always)]
+pub(crate) fn round_bf16(x: f32) -> f32 {
+    f32::from_bits((bf16(x) as u32) << 16)
+}
+
 fn tiles(len: usize, per: usize) -> usize {
     len.div_ceil(per)
 }
@@ -453,7 +459,7 @@ mod tests {
     use crate::ops::tests_util::rand_vec;
 
     fn round(x: f32) -> f64 {
-        f32::from_bits((bf16(x) as u32) << 16) as f64
+        round_bf16(x) as f64
     }
 
     #[test]

@@ -11,7 +11,7 @@
 //! apart, its 64 bytes 16 consecutive pixels. The outputs are computed on
 //! the padded grid (the border columns are wasted work and never read).
 
-use super::amx::{PackedA, TileSession, bf16};
+use super::amx::{PackedA, TileSession, bf16, round_bf16};
 use super::gemm::MatRef;
 
 /// Channel block of one tile: 16 pairs.
@@ -134,7 +134,7 @@ impl RowSource<'_> {
                 dst.copy_from_slice(&x[((c % n) * h + y) * w..][..w]);
                 if c / n == 1 {
                     for v in dst.iter_mut() {
-                        *v -= f32::from_bits((bf16(*v) as u32) << 16);
+                        *v -= round_bf16(*v);
                     }
                 }
             }
@@ -261,10 +261,7 @@ impl TapConv {
         for b in w.chunks_exact(block) {
             out.extend_from_slice(b);
             out.extend_from_slice(b);
-            out.extend(
-                b.iter()
-                    .map(|&v| v - f32::from_bits((bf16(v) as u32) << 16)),
-            );
+            out.extend(b.iter().map(|&v| v - round_bf16(v)));
         }
         out
     }
@@ -388,9 +385,7 @@ mod tests {
     use crate::ops::tests_util::rand_vec;
 
     fn rounded(v: &[f32]) -> Vec<f32> {
-        v.iter()
-            .map(|&x| f32::from_bits((bf16(x) as u32) << 16))
-            .collect()
+        v.iter().map(|&x| round_bf16(x)).collect()
     }
 
     fn check(out: &TapOutput, want: &[f32], what: &str) {

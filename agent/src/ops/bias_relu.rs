@@ -93,6 +93,19 @@ fn add_bias_grad_impl(g: &[f32], plane: usize, db: &mut [f32]) {
     }
 }
 
+/// Zeroes `t` where `primal` is not positive, for every block of
+/// `primal.len()` in `t` (a ReLU's rule for forward-mode tangents: several
+/// tangents of the same primal side by side).
+pub fn mask_by_primal(t: &mut [f32], primal: &[f32]) {
+    for block in t.chunks_exact_mut(primal.len().max(1)) {
+        for (tv, &p) in block.iter_mut().zip(primal) {
+            if p <= 0.0 {
+                *tv = 0.0;
+            }
+        }
+    }
+}
+
 /// Adds `src` into `dst` element-wise.
 pub fn add_into(dst: &mut [f32], src: &[f32]) {
     for (d, s) in dst.iter_mut().zip(src) {

@@ -4,7 +4,7 @@
 //! train` samples them (seed 0, the profile's 7,000 / 3,000 split). Equal
 //! floors on both say the bias is not overfitting; the held-out median is
 //! the best median error any exact global search can reach with this
-//! decoder (issue 7's 0.02 m target).
+//! decoder (the global mode's 0.02 m median target).
 //!
 //! ```text
 //! cargo run --release --example bias_floor -- models/decoder-squares squares 1000

@@ -12,7 +12,7 @@ Usage::
     python python_bindings/soak.py env   [--steps 1000000] [--env-id aifnav/SquaresNav-v0] [--csv runs/soak/env_py.csv]
     python python_bindings/soak.py env   --vector 4   # gymnasium.make_vec(..., "vector_entry_point")
     python python_bindings/soak.py agent [--steps 100000] [--models runs/quick/models]
-    python python_bindings/soak.py agent --mode global --hypotheses 32   # issue 7 multi-hypothesis mode
+    python python_bindings/soak.py agent --mode global --hypotheses 32   # the global multi-hypothesis mode
 """
 
 from __future__ import annotations

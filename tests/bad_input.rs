@@ -1,4 +1,4 @@
-//! The bad-input matrix of issue 8, Rust side: one table of cases, each one
+//! The bad-input matrix, Rust side: one table of cases, each one
 //! bad input to one layer (env actions, poses, env config, world files,
 //! model files, agent config, agent inputs, the CLI binary), each ending in a
 //! specific error type and a message substring, never a panic, an abort or

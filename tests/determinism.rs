@@ -1,4 +1,5 @@
-//! Determinism by seed, across processes and thread counts (issue 8).
+//! Determinism by seed, across processes and thread counts
+//! (`docs/determinism.md`).
 //!
 //! The env (`Env`, `VectorEnv`) and the agent's inference are bit-identical
 //! across two processes and across `RAYON_NUM_THREADS=1` vs `2`: the built
@@ -158,7 +159,7 @@ fn training_difference_is_bounded_and_agent_beliefs_are_bit_identical() {
         "--interval",
         "30",
     ]);
-    // Global mode (issue 7): K hypotheses as one batch through the decoder,
+    // Global mode: K hypotheses as one batch through the decoder,
     // Levenberg-Marquardt steps, resampling and the Laplace covariance.
     assert_deterministic(&[
         "soak",

@@ -13,9 +13,10 @@
 //!
 //! Beliefs are kept in normalised coordinates (`[0, 1]^2` over the area, the
 //! thesis' `(p + 8) / 16`) in `f64`; [`Agent::reset`] and the records also
-//! speak metres. Beliefs are not clipped (thesis-facts), but a thesis-mode
-//! update that would carry a belief more than [`MAX_BELIEF_EXCURSION`] area
-//! extents beyond the area is treated as diverged (see "Non-finite guard").
+//! speak metres. Beliefs are not clipped (as in the original code;
+//! docs/thesis.md, 'Inference loop'), but a thesis-mode update that would
+//! carry a belief more than [`MAX_BELIEF_EXCURSION`] area extents beyond the
+//! area is treated as diverged (see "Non-finite guard").
 //!
 //! # Actions
 //! - [`ActionMode::Absolute`] (the thesis): the action `a` is an absolute

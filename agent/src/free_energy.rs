@@ -26,7 +26,7 @@
 //! observation `o(a)`; approximating `do/da` by `J` (as the original code
 //! did) gives `-dF/da = -J^T e_o / Sigma_o` (eq. 6). Both are integrated
 //! by an Euler step (eqs. 4 and 7). Sigmas are variances, used as
-//! `1 / Sigma` (thesis-facts).
+//! `1 / Sigma` (docs/thesis.md, 'Inference loop').
 //!
 //! The log normalisers do not depend on `mu` and dwarf the error terms for
 //! 80x80x3 images (about 1e5 against 1e-2), so [`FreeEnergy`] reports every

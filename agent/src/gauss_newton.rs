@@ -4,8 +4,8 @@
 //! The thesis descends `F(mu) = 1/2 |o - g(mu)|^2 / Sigma_o` (eq. 3) with a
 //! fixed Euler step `mu += dt J^T e / Sigma_o` (eq. 4). Near the answer the
 //! curvature of the fit is so high that `dt * lambda_max(J^T J) / Sigma_o > 2`
-//! and the belief oscillates (method-notes); far away the same `dt` crawls.
-//! Here the same gradient `J^T e` is preconditioned by the Gauss-Newton
+//! and the belief oscillates (docs/thesis.md, 'Method'); far away the same
+//! `dt` crawls. Here the same gradient `J^T e` is preconditioned by the Gauss-Newton
 //! Hessian `H = J^T J` (2x2) with Levenberg-Marquardt damping:
 //!
 //! ```text

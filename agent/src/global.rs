@@ -10,7 +10,7 @@
 //! reported belief is the hypothesis of lowest free energy. Plain gradient
 //! descent from one start ends in local minima from far starts; LM from one
 //! start moves only about an edge-blur width per step; the many starts are
-//! the global part and LM the refiner (method-notes).
+//! the global part and LM the refiner (docs/thesis.md, 'Method').
 
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};

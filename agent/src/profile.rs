@@ -107,8 +107,9 @@ impl Profile {
         };
         match self {
             Profile::Thesis => thesis,
-            // 735 decoder steps (the reference implementation passed the
-            // thesis' 0.0069 after ~700): ~3-5 min per decoder on 2 cores.
+            // 735 decoder steps (a separate PyTorch implementation passed the
+            // thesis' 0.0069 after ~700; docs/thesis.md, 'Method'): ~3-5 min
+            // per decoder on 2 cores.
             // The anneal: held-out bias floor median 0.067 -> 0.038 m, 74% ->
             // 88% within 0.10 m (`examples/bias_floor.rs`, docs/results/annealed).
             Profile::Quick => ProfileSpec {

@@ -5,7 +5,7 @@
 //!   resampling) in the steady state after a warm-up step;
 //! - [`localization_cost`]: whole localizations ([`crate::global::localize`]:
 //!   the initial linearisation plus `steps` steps from the cover), the
-//!   number the "ms per hypothesis-step" target is about.
+//!   number the global mode's "ms per hypothesis-step" target is about.
 //!
 //! Both run in the caller's rayon pool: install a 1-thread pool (and set
 //! `CANDLE_NUM_THREADS=1`) to measure one core.

@@ -17,9 +17,9 @@
 //! this is the textbook estimate, which assumes the `N` pixel errors are
 //! independent. They are not: the residual of a trained decoder is
 //! systematic and correlated across neighbouring pixels, and the naive
-//! covariance is about 20x over-confident (method-notes). The inflation `c`
-//! is calibrated on held-out poses ([`calibrate`], [`fit_inflation`]) so that
-//! the 95% ellipse covers the truth in 95% of them; `N / c` is then the
+//! covariance is about 20x over-confident (docs/thesis.md, 'Method'). The
+//! inflation `c` is calibrated on held-out poses ([`calibrate`],
+//! [`fit_inflation`]) so that the 95% ellipse covers the truth in 95% of them; `N / c` is then the
 //! effective number of independent pixels. It is validated by the coverage
 //! on other held-out poses ([`coverage`]).
 //!

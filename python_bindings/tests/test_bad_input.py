@@ -1,4 +1,4 @@
-"""The bad-input matrix of issue 8, Python side: one table (``CASES``) of bad
+"""The bad-input matrix, Python side: one table (``CASES``) of bad
 inputs to the env, vector env, world files, agent and model files, each
 ending in a specific exception type and message, never a panic; after every
 case the object it hit is shown to still work. ``docs/bad-input.md`` lists

@@ -128,7 +128,7 @@ def test_agent_beliefs_are_bit_identical_across_processes_and_threads(tmp_path: 
 
 
 def test_global_mode_beliefs_are_bit_identical_across_processes_and_threads(tmp_path: Path) -> None:
-    # issue 7's mode: K hypotheses batched through the decoder, LM steps, the Laplace covariance
+    # the global mode: K hypotheses batched through the decoder, LM steps, the Laplace covariance
     aifnav._core.write_untrained_bank(tmp_path, ["squares", "circles"], seed=3)
     assert_same_across_processes_and_threads(
         "agent", "--models", str(tmp_path), "--mode", "global", "--hypotheses", "8", "--steps", "20"

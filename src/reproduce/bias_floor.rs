@@ -1,5 +1,6 @@
 //! Inference or decoder: where a global localization's answer stands
-//! against the decoder's own optimum next to the truth (method-notes).
+//! against the decoder's own optimum next to the truth (docs/thesis.md,
+//! 'Method').
 //!
 //! The free energy the agent minimises is the prediction error of its
 //! decoder, and a trained decoder is biased: its image of the true pose is

@@ -1,9 +1,9 @@
 //! Experiment 3 (thesis figs. 10-13): navigation by active inference.
 //!
 //! Each run: the robot starts uniform in `[-lim, lim]^2` with belief and
-//! action at its true start (thesis-facts), the goal is the rendered frame
-//! at a position uniform over the area, and every step the agent sees the
-//! camera frame at the robot's pose, updates belief and action (eqs. 5-7)
+//! action at its true start (docs/thesis.md, 'Inference loop'), the goal is
+//! the rendered frame at a position uniform over the area, and every step the
+//! agent sees the camera frame at the robot's pose, updates belief and action (eqs. 5-7)
 //! and the robot is teleported to the action's target (stopped at contacts).
 //! Runs are independent and run in parallel (rayon), each with its own
 //! [`Agent`], scene and renderer.

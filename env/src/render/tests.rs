@@ -1,5 +1,6 @@
 //! Renderer tests: geometry, Default against Reference, smoothness, the
-//! two_walls symmetries, and the thesis-facts fidelity claim.
+//! two_walls symmetries, and the fidelity claim about the original frames
+//! (docs/thesis.md, 'Worlds and camera').
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -297,8 +298,9 @@ fn two_walls_symmetries() {
     }
 }
 
-/// thesis-facts.md: "wall edge near column 61 of 80 and the taupe/maroon
-/// boundary near row 27 at pose (-3.211, 6.513) in the circles world".
+/// The fidelity claim (docs/thesis.md, 'Worlds and camera'): "wall edge near
+/// column 61 of 80 and the taupe/maroon boundary near row 27 at pose
+/// (-3.211, 6.513) in the circles world".
 ///
 /// With the documented camera (f = 320 / tan(hfov/2) = 530.47 sensor px,
 /// i.e. fx = 66.31, fy = 165.77 output px, horizon at row 75) and the

@@ -85,7 +85,7 @@ pub struct Report {
     pub timings: Vec<Timing>,
 }
 
-/// Thesis figures read from thesis-facts: mean (SD) after 100 steps.
+/// The thesis' figures (docs/thesis.md, 'Thesis figures'): mean (SD) after 100 steps.
 fn thesis_localization(lim: f64) -> &'static str {
     if lim <= 4.0 { "2.1 (3.4)" } else { "3.7 (4.6)" }
 }
@@ -149,7 +149,7 @@ pub fn render_global(r: &GlobalReport) -> String {
         ),
     );
     md.paragraph(&format!(
-        "Only the global-mode section (issue 7) of `aifnav reproduce`, on the model bank in \
+        "Only the global-mode section (beyond the thesis) of `aifnav reproduce`, on the model bank in \
          `{}` (reused, not trained), seed {}. Its calibration is fitted for these decoders \
          (or reused only when the file beside them was fitted on the same decoder, frames and \
          seed). The thesis-mode column is the thesis' lim-8 camera localization and navigation \
@@ -172,7 +172,7 @@ pub fn render(r: &Report) -> String {
     md.paragraph(&format!(
         "Every experiment of the thesis' Results section, on frames rendered by the env. \
          Seed {}. Models {}. Errors are Euclidean distances in metres after the last step; \
-         the thesis' values are read from its figures (thesis-facts).",
+         the thesis' values are read from its figures.",
         r.seed,
         if r.reused_models {
             "reused from a previous run (metadata matched)"
@@ -400,7 +400,7 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 }
 
 /// Section 6: the global mode next to the thesis mode's lim-8 numbers (of
-/// `localizations` and `navigations`, when run) and the issue's targets.
+/// `localizations` and `navigations`, when run) and the global mode's targets.
 fn global_section(
     md: &mut Markdown,
     localizations: &[LocalizationResult],
@@ -409,7 +409,7 @@ fn global_section(
 ) {
     md.heading(2, "6. Beyond the thesis: global mode");
     md.paragraph(&format!(
-        "Issue 7: K beliefs from a low-discrepancy cover of the whole area (lim = 8), batched \
+        "The global mode: K beliefs from a low-discrepancy cover of the whole area (lim = 8), batched \
          Levenberg-Marquardt steps with pruning/resampling, the Laplace covariance with an \
          inflation calibrated on {} held-out rendered frames per world, and navigation via the \
          goal image's own localization. Localization: {} runs x {} steps per K on rendered \
@@ -504,7 +504,7 @@ fn global_section(
                 .iter()
                 .map(|l| format!("global K = {}", l.hypotheses)),
         );
-        header.push("target (issue 7)".into());
+        header.push("target".into());
         header.push(format!("met (K = {})", main.map_or(0, |m| m.hypotheses)));
         let sums: Vec<_> = globals.iter().map(|l| l.summary()).collect();
         let ms = main.map(|m| m.summary());

@@ -54,10 +54,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::action::{Action, ActionMode, action_dim, action_from_normalized};
-use crate::camera::{RenderQuality, Renderer};
 use crate::error::EnvError;
 use crate::frame::Frame;
 use crate::pose::Pose;
+use crate::render::{RenderQuality, Renderer};
 use crate::scene::Scene;
 use crate::world::World;
 

@@ -5,7 +5,7 @@
 //! in the thesis), an 80x80 RGB camera, and Gymnasium-style `reset`/`step`.
 //!
 //! Data flow: world file ([`world`]) -> rapier scene ([`scene`]) -> camera
-//! ([`camera`]) -> observation ([`frame`]).
+//! ([`camera`]) -> renderer ([`render`]) -> observation ([`frame`]).
 
 pub mod action;
 pub mod camera;
@@ -19,13 +19,14 @@ pub mod vector;
 pub mod world;
 
 pub use action::{Action, ActionMode};
-pub use camera::{Camera, RenderQuality, Renderer};
+pub use camera::Camera;
 pub use env::{
     Env, EnvBuilder, EnvConfig, Info, Observation, ResetOptions, Step, Task, Transition,
 };
 pub use error::{EnvError, PoseError, WorldError};
 pub use frame::Frame;
 pub use pose::{Area, Pose};
+pub use render::{RenderQuality, Renderer};
 pub use scene::{Move, Scene, SceneObject};
 pub use vector::VectorEnv;
 pub use world::{CameraSpec, ObjectSpec, Shape, World, WorldFormat, WorldSpec};

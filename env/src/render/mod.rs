@@ -1,5 +1,6 @@
-//! The camera renderer's machinery (the public face is [`crate::camera`]).
+//! The camera renderer: what the robot's [`crate::camera::Camera`] sees.
 //!
+//! - [`renderer`]: the public face, [`Renderer`] and its [`RenderQuality`]s.
 //! - [`polyhedron`]: convex polyhedra, plane clipping (build time, f64).
 //! - [`model`]: the scene's colliders as convex meshes, ground-clipped and
 //!   trimmed where they interpenetrate (the static visibility rule).
@@ -18,7 +19,10 @@ pub mod polyhedron;
 pub mod raster;
 pub mod raster_pool;
 pub mod reference;
+pub mod renderer;
 pub mod span;
+
+pub use renderer::{RenderQuality, Renderer};
 
 #[cfg(test)]
 mod tests;

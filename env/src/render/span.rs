@@ -1,6 +1,8 @@
 //! The compositing kernel of the analytic rasteriser: one mesh's coverage
-//! along one row span, depth-tested into the frame's planar buffers (the
-//! visibility rule is documented in [`super::raster`]).
+//! along one row span, depth-tested into the frame's planar buffers. A
+//! fragment nearer than what a pixel holds goes over it, a farther one
+//! under it, and within the blend band of [`Fragment::blend`] the two mix;
+//! the order meshes arrive in is the caller's.
 //!
 //! Everything is a branch-free loop over contiguous `f32` slices (colour
 //! planes, not interleaved pixels), so LLVM vectorises it; the kernel is

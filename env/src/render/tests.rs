@@ -3,7 +3,8 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use crate::camera::{Camera, RenderQuality, Renderer};
+use super::{RenderQuality, Renderer};
+use crate::camera::Camera;
 use crate::frame::Frame;
 use crate::pose::Pose;
 use crate::scene::Scene;

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use aifnav_agent::checkpoint::load_decoder;
-use aifnav_agent::global::global_localize;
+use aifnav_agent::global_localize;
 use aifnav_agent::uncertainty::{CalibrationConfig, calibrate, calibration_samples, coverage};
 use aifnav_agent::{Agent, AgentConfig, AgentModels, GlobalConfig, Goal, Observation};
 use aifnav_env::{Frame, Pose, RenderQuality, Renderer, Scene, World};

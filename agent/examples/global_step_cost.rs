@@ -8,7 +8,7 @@
 use aifnav_agent::GenerativeModel;
 use aifnav_agent::analytic::PeriodicBlobModel;
 use aifnav_agent::decoder::Decoder;
-use aifnav_agent::global::GlobalConfig;
+use aifnav_agent::GlobalConfig;
 use aifnav_agent::step_cost::{StepCost, localization_cost, step_cost};
 use candle_core::{Device, Tensor};
 use rand::SeedableRng;

@@ -3,7 +3,7 @@
 //! runs) can be read off:
 //! - [`step_cost`]: one [`MultiHypothesis::step`] (a batched LM step with its
 //!   resampling) in the steady state after a warm-up step;
-//! - [`localization_cost`]: whole localizations ([`crate::global::localize`]:
+//! - [`localization_cost`]: whole localizations ([`crate::perception::localize`]:
 //!   the initial linearisation plus `steps` steps from the cover), the
 //!   number the "ms per hypothesis-step" target is about.
 //!
@@ -16,7 +16,8 @@ use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AgentError, Result};
-use crate::global::{GlobalConfig, MultiHypothesis, localize};
+use crate::config::GlobalConfig;
+use crate::perception::{MultiHypothesis, localize};
 use crate::models::GenerativeModel;
 
 /// The measured cost of one `K`.

@@ -32,7 +32,7 @@ use aifnav_env::Area;
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::Observation;
+use crate::observation::Observation;
 use crate::error::{AgentError, Result};
 use crate::gauss_newton::{Linearisation, LmParams, refine};
 use crate::models::GenerativeModel;

@@ -7,7 +7,7 @@
 use std::sync::Arc;
 
 use aifnav_agent::analytic::PeriodicBlobModel;
-use aifnav_agent::global::{InferenceMode, global_localize};
+use aifnav_agent::{InferenceMode, global_localize};
 use aifnav_agent::uncertainty::{Calibration, NoiseModel};
 use aifnav_agent::{
     ActionMode, Agent, AgentConfig, AgentError, AgentModels, GlobalConfig, Goal, StepRecord,
@@ -168,7 +168,7 @@ fn global_mode_navigates_from_anywhere_to_the_goal_image() {
                 last = Some(r);
             }
             let last = last.unwrap();
-            let g = last.goal_belief_m.unwrap();
+            let g = last.policy.goal_belief_m.unwrap();
             assert!(dist(g, goal_p) < 1e-3, "goal localized at {g:?}");
             assert!(
                 dist(robot, goal_p) < 0.01,

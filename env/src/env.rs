@@ -34,12 +34,14 @@
 //!
 //! ## Episode End
 //! Terminated: navigation only, when the robot is within `success_radius`
-//! (default 0.25 m) of the goal. Truncated: after `max_episode_steps`
+//! (default 0.25 m) of the goal (unless `terminate_at_goal` is off, as for the
+//! thesis' fixed-length runs). Truncated: after `max_episode_steps`
 //! (default 100, the thesis' run length).
 //!
 //! ## Arguments
 //! See [`EnvBuilder`]: world, task, action mode, `max_step`, `max_turn`,
-//! `turn`, `success_radius`, `max_episode_steps`, render quality.
+//! `turn`, `success_radius`, `terminate_at_goal`, `max_episode_steps`,
+//! render quality.
 //!
 //! ## Randomness
 //! `reset(Some(seed))` reseeds a ChaCha8 generator (`rand_chacha`) with
@@ -47,7 +49,8 @@
 //! first use). The same seed gives bit-identical frames and trajectories.
 //!
 //! ## Version History
-//! - v0: initial version.
+//! - v0: initial version (`terminate_at_goal` added later, default on: v0
+//!   episodes are unchanged).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -91,6 +94,10 @@ pub struct EnvConfig {
     pub turn: bool,
     /// Navigation success radius, metres.
     pub success_radius: f64,
+    /// Navigation: end the episode (terminated) on reaching the goal. `false`
+    /// keeps it running until `max_episode_steps`, as the thesis' fixed-length
+    /// navigation runs do.
+    pub terminate_at_goal: bool,
     /// Steps after which an episode is truncated.
     pub max_episode_steps: usize,
     /// Renderer quality.
@@ -106,6 +113,7 @@ impl Default for EnvConfig {
             max_turn: std::f64::consts::FRAC_PI_4,
             turn: false,
             success_radius: 0.25,
+            terminate_at_goal: true,
             max_episode_steps: 100,
             quality: RenderQuality::Default,
         }
@@ -194,6 +202,12 @@ impl EnvBuilder {
     /// Sets the navigation success radius (metres).
     pub fn success_radius(mut self, metres: f64) -> Self {
         self.config.success_radius = metres;
+        self
+    }
+
+    /// Sets whether reaching the goal ends the episode (default `true`).
+    pub fn terminate_at_goal(mut self, on: bool) -> Self {
+        self.config.terminate_at_goal = on;
         self
     }
 
@@ -465,7 +479,7 @@ impl Env {
             .render(&self.scene, &self.scene.pose(), &mut self.frame);
         self.steps = 0;
         self.blocked = false;
-        self.done = Some(self.goal_reached());
+        self.done = Some(self.config.terminate_at_goal && self.goal_reached());
         Ok(())
     }
 
@@ -550,7 +564,7 @@ impl Env {
             (Some(b), Some(a)) => b - a,
             _ => 0.0,
         };
-        let terminated = self.goal_reached();
+        let terminated = self.config.terminate_at_goal && self.goal_reached();
         let truncated = !terminated && self.steps >= self.config.max_episode_steps;
         self.done = Some(terminated || truncated);
         Ok(Transition {

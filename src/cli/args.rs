@@ -93,7 +93,7 @@ pub struct AgentArgs {
     #[arg(long, value_parser = parse_positive, allow_negative_numbers = true)]
     pub dt: Option<f64>,
     /// Context memory length n (thesis 10; at most 2^20).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=aifnav_agent::agent::MAX_MEMORY as i64), allow_negative_numbers = true)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=aifnav_agent::config::MAX_MEMORY as i64), allow_negative_numbers = true)]
     pub memory: Option<u32>,
     /// Inference mode: `thesis` (eqs. 3-7, the default) or `global`
     /// (multi-hypothesis Levenberg-Marquardt from anywhere, issue 7).

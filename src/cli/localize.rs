@@ -2,8 +2,8 @@
 //! per-step table and an optional GIF.
 
 use aifnav::report::animation::RunAnimation;
-use aifnav_agent::{Agent, InferenceMode};
-use aifnav_env::{Frame, RenderQuality, Renderer, Scene};
+use aifnav_agent::{Agent, InferenceMode, rollout};
+use aifnav_env::{EnvBuilder, Frame, ResetOptions, Task};
 use anyhow::{Context, Result};
 use clap::Args;
 
@@ -37,12 +37,13 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
     set_world_context(&mut config, &world, &bank, &a.run.models)?;
     let config = with_models_calibration(config, &a.run.models, &bank);
     let mut agent = Agent::new(bank.agent_models()?, config)?;
-    let mut scene = Scene::new(&world);
     let truth = pose_in(&world, a.truth);
-    scene.teleport(truth).context("the true pose")?;
-    let mut renderer = Renderer::new(&scene, RenderQuality::Default);
-    let mut frame = renderer.new_frame();
-    renderer.render(&scene, &truth, &mut frame);
+    let mut env = EnvBuilder::new(world).task(Task::Localization).build()?;
+    let options = ResetOptions {
+        pose: Some(truth),
+        ..ResetOptions::default()
+    };
+    env.reset_in_place(None, options).context("the true pose")?;
     agent.reset([a.start.0, a.start.1])?;
     let mut anim = a.run.gif.as_ref().map(|_| RunAnimation::new(3));
     // The covariance columns appear when the agent reports one (global
@@ -59,8 +60,9 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
         );
     }
     println!();
-    for _ in 0..a.run.steps {
-        let rec = agent.step_with_truth(&frame, None, [truth.x, truth.y])?;
+    let mut run = rollout(&mut agent, &mut env, a.run.steps as usize)?;
+    while let Some(step) = run.step()? {
+        let rec = step.record;
         print!(
             "{:>5} {:>9.3} {:>9.3} {:>9.3} {:>10.5} {:>12.4} {:>4}",
             rec.step,
@@ -82,8 +84,8 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
             );
         }
         println!();
-        if let (Some(anim), Some(p)) = (anim.as_mut(), agent.last_prediction()) {
-            anim.push(&frame, &prediction_frame(p)?);
+        if let (Some(anim), Some(p)) = (anim.as_mut(), run.agent().last_prediction()) {
+            anim.push(&step.observation, &prediction_frame(p)?);
         }
     }
     if let (Some(anim), Some(path)) = (anim, &a.run.gif) {

@@ -2,8 +2,8 @@
 //! sec. 3.3) with a per-step table and an optional GIF.
 
 use aifnav::report::animation::RunAnimation;
-use aifnav_agent::{Agent, Goal};
-use aifnav_env::{Pose, RenderQuality, Renderer, Scene};
+use aifnav_agent::{Agent, rollout};
+use aifnav_env::{EnvBuilder, ResetOptions, Task};
 use anyhow::{Context, Result};
 use clap::Args;
 
@@ -34,31 +34,34 @@ pub fn run(a: NavigateArgs) -> Result<()> {
     let mut config = a.agent.resolve()?;
     set_world_context(&mut config, &world, &bank, &a.run.models)?;
     let mut agent = Agent::new(bank.agent_models()?, config)?;
-    let mut scene = Scene::new(&world);
     let start = pose_in(&world, a.start);
     let goal = pose_in(&world, a.goal);
-    scene.check_pose(goal).context("the goal pose")?;
-    scene.teleport(start).context("the start pose")?;
-    let mut renderer = Renderer::new(&scene, RenderQuality::Default);
-    let mut goal_frame = renderer.new_frame();
-    renderer.render(&scene, &goal, &mut goal_frame);
-    let goal_image = Goal::new(&goal_frame)?;
+    // The agent's moves are the env's to execute, unclipped (the area's
+    // extent bounds them), for the run's full length.
+    let (w, h) = world.area().extent();
+    let mut env = EnvBuilder::new(world)
+        .task(Task::Navigation)
+        .max_step(w.max(h))
+        .terminate_at_goal(false)
+        .max_episode_steps(a.run.steps as usize)
+        .build()?;
+    env.scene().check_pose(goal).context("the goal pose")?;
+    env.scene().check_pose(start).context("the start pose")?;
+    let options = ResetOptions {
+        pose: Some(start),
+        goal: Some(goal),
+        ..ResetOptions::default()
+    };
+    env.reset_in_place(None, options)?;
     agent.reset([start.x, start.y])?;
-    let mut frame = renderer.new_frame();
     let mut anim = a.run.gif.as_ref().map(|_| RunAnimation::new(3));
     println!(
         "{:>5} {:>8} {:>8} {:>9} {:>9} {:>10} {:>10}",
         "step", "x", "y", "belief_x", "belief_y", "to_goal_m", "goal_mse"
     );
-    for _ in 0..a.run.steps {
-        let pose = scene.pose();
-        renderer.render(&scene, &pose, &mut frame);
-        let rec = agent.step(&frame, Some(&goal_image))?;
-        if let Some(action) = rec.action {
-            let t = action.target_m([pose.x, pose.y]);
-            scene.move_towards(Pose::new(t[0], t[1], pose.yaw))?;
-        }
-        let p = scene.pose();
+    let mut run = rollout(&mut agent, &mut env, a.run.steps as usize)?;
+    while let Some(step) = run.step()? {
+        let (rec, p) = (step.record, step.pose_after);
         println!(
             "{:>5} {:>8.3} {:>8.3} {:>9.3} {:>9.3} {:>10.3} {:>10.5}",
             rec.step,
@@ -69,8 +72,8 @@ pub fn run(a: NavigateArgs) -> Result<()> {
             p.distance(&goal),
             rec.goal_mse.unwrap_or(f64::NAN)
         );
-        if let (Some(anim), Some(pred)) = (anim.as_mut(), agent.last_prediction()) {
-            anim.push(&frame, &prediction_frame(pred)?);
+        if let (Some(anim), Some(pred)) = (anim.as_mut(), run.agent().last_prediction()) {
+            anim.push(&step.observation, &prediction_frame(pred)?);
         }
     }
     if let (Some(anim), Some(path)) = (anim, &a.run.gif) {

@@ -10,7 +10,7 @@
 //!    settings match.
 //! 2. **Global localization**: for every `K` of [`GlobalSpec::hypotheses`],
 //!    `runs` true poses uniform over the area, each localized from the
-//!    seeded cover by [`aifnav_agent::global::global_localize`] for `steps`
+//!    seeded cover by [`aifnav_agent::global_localize`] for `steps`
 //!    steps; measured: success within 0.10 m and 0.25 m, median error,
 //!    steps to converge ([`steps_to_converge`]), calibration coverage (share
 //!    of runs whose truth is inside the last step's 95% ellipse,
@@ -24,7 +24,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use aifnav_agent::global::global_localize;
+use aifnav_agent::global_localize;
 use aifnav_agent::jacobian_pass::JacobianPrecision;
 use aifnav_agent::model_bank::ModelBank;
 use aifnav_agent::profile::Profile;

@@ -8,7 +8,7 @@
 //! most frequent it stays active; otherwise, among the tied labels, the one
 //! whose oldest occurrence in the window is oldest wins. So a switch from
 //! `A` to `B` needs `B` to strictly outnumber `A` in the window: 6 of the
-//! last 10 with two classes and `n = 10` (thesis-facts).
+//! last 10 with two classes and `n = 10`.
 
 use std::collections::VecDeque;
 

@@ -1,0 +1,352 @@
+//! The agent's configuration: the thesis' scalars (appendix A), how actions
+//! are expressed, which perception and policy run ([`InferenceMode`]) and
+//! the parameters of the multi-hypothesis search ([`GlobalConfig`]).
+//!
+//! [`InferenceMode`] is read once, by [`crate::Agent::new`], to build the
+//! agent's parts: `thesis` is [`crate::perception::GradientDescent`] with
+//! [`crate::policy::ActiveInference`] (eqs. 3-7), `global` is
+//! [`crate::perception::MultiHypothesisSearch`] with
+//! [`crate::policy::GoalSeeking`].
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{AgentError, Result};
+use crate::free_energy::FreeEnergyParams;
+use crate::gauss_newton::LmParams;
+use crate::hypotheses::ResampleParams;
+use crate::jacobian_pass::JacobianPrecision;
+use crate::uncertainty::Calibration;
+
+/// Longest context memory accepted (the window is allocated up front).
+pub const MAX_MEMORY: usize = 1 << 20;
+
+/// Most belief hypotheses a config may ask for (`global.hypotheses`; each
+/// is a decoder evaluation per step, and they are allocated up front).
+pub const MAX_HYPOTHESES: usize = 1 << 16;
+
+/// How far a belief may go beyond the area, in area extents per axis: a
+/// normalised coordinate must stay within `[-M, 1 + M]` (with the thesis'
+/// 16 m area, 160 m beyond its edge). Reset beliefs beyond it are refused;
+/// thesis-mode updates beyond it are discarded as diverged.
+pub const MAX_BELIEF_EXCURSION: f64 = 10.0;
+
+/// Whether a normalised belief lies within the excursion box.
+pub(crate) fn within_excursion(u: [f64; 2]) -> bool {
+    u.iter()
+        .all(|v| (-MAX_BELIEF_EXCURSION..=1.0 + MAX_BELIEF_EXCURSION).contains(v))
+}
+
+/// How the action of eqs. 6-7 is handed to the world.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionMode {
+    /// The thesis: `a` is the absolute normalised target position.
+    #[default]
+    Absolute,
+    /// A relative move `dt * a_dot`, in metres.
+    Delta,
+}
+
+/// Parameters of the agent; `Default` is the thesis appendix A.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AgentConfig {
+    /// Sensory variance `Sigma_o` (eqs. 3, 5, 6). Thesis 5000; its
+    /// localization runs used 1000.
+    pub sigma_o: f64,
+    /// Attractor variance `Sigma_mu` (eq. 5). Thesis 1000.
+    pub sigma_mu: f64,
+    /// Attractor weight `beta` (eq. 5). Thesis 1.
+    pub beta: f64,
+    /// Euler step `Delta_t` (eqs. 4, 7). Thesis 0.02.
+    pub dt: f64,
+    /// Context memory length `n` (eq. 8). Thesis 10.
+    pub memory: usize,
+    /// How actions are expressed.
+    pub action_mode: ActionMode,
+    /// `[lo, hi]` clip range of the absolute normalised action (eq. 7);
+    /// `[0, 1]` is the area.
+    pub action_bounds: [f64; 2],
+    /// Largest normalised increment per step and axis in `Delta` mode.
+    pub max_delta: f64,
+    /// Decoder used without a classifier, and index of the decoder bank.
+    pub initial_context: usize,
+    /// The inference: `thesis` (default) or `global`.
+    pub mode: InferenceMode,
+    /// Parameters of the `global` mode.
+    pub global: GlobalConfig,
+    /// Noise models of the Laplace covariance: none (uncalibrated), one for
+    /// every decoder, or one per decoder (index = context).
+    pub calibration: Vec<Calibration>,
+    /// Thesis mode: also report the Laplace covariance (one more Jacobian
+    /// call per step). The global mode always reports it.
+    pub uncertainty: bool,
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        let p = FreeEnergyParams::default();
+        Self {
+            sigma_o: p.sigma_o,
+            sigma_mu: p.sigma_mu,
+            beta: p.beta,
+            dt: p.dt,
+            memory: 10,
+            action_mode: ActionMode::Absolute,
+            action_bounds: [0.0, 1.0],
+            max_delta: 1.0,
+            initial_context: 0,
+            mode: InferenceMode::Thesis,
+            global: GlobalConfig::default(),
+            calibration: Vec::new(),
+            uncertainty: false,
+        }
+    }
+}
+
+impl AgentConfig {
+    /// The thesis appendix A (same as `Default`).
+    pub fn thesis() -> Self {
+        Self::default()
+    }
+
+    /// The `global` mode with default [`GlobalConfig`] (the thesis' scalars
+    /// otherwise; `Sigma_o` only scales the reported free energy there).
+    pub fn global() -> Self {
+        Self::default().with_mode(InferenceMode::Global)
+    }
+
+    /// Sets the inference mode.
+    #[must_use]
+    pub fn with_mode(mut self, mode: InferenceMode) -> Self {
+        self.mode = mode;
+        self
+    }
+
+    /// Sets the global-mode parameters.
+    #[must_use]
+    pub fn with_global(mut self, global: GlobalConfig) -> Self {
+        self.global = global;
+        self
+    }
+
+    /// Sets the noise models (see [`AgentConfig::calibration`]).
+    #[must_use]
+    pub fn with_calibration(mut self, calibration: Vec<Calibration>) -> Self {
+        self.calibration = calibration;
+        self
+    }
+
+    /// Sets whether the thesis mode reports the covariance.
+    #[must_use]
+    pub fn with_uncertainty(mut self, on: bool) -> Self {
+        self.uncertainty = on;
+        self
+    }
+
+    /// The noise model of decoder `context`.
+    pub fn calibration_for(&self, context: usize) -> Calibration {
+        match self.calibration.len() {
+            0 => Calibration::default(),
+            1 => self.calibration[0].clone(),
+            _ => self.calibration.get(context).cloned().unwrap_or_default(),
+        }
+    }
+
+    /// Sets `Sigma_o`.
+    #[must_use]
+    pub fn with_sigma_o(mut self, v: f64) -> Self {
+        self.sigma_o = v;
+        self
+    }
+
+    /// Sets `Sigma_mu`.
+    #[must_use]
+    pub fn with_sigma_mu(mut self, v: f64) -> Self {
+        self.sigma_mu = v;
+        self
+    }
+
+    /// Sets `beta`.
+    #[must_use]
+    pub fn with_beta(mut self, v: f64) -> Self {
+        self.beta = v;
+        self
+    }
+
+    /// Sets `dt`.
+    #[must_use]
+    pub fn with_dt(mut self, v: f64) -> Self {
+        self.dt = v;
+        self
+    }
+
+    /// Sets the memory length `n`.
+    #[must_use]
+    pub fn with_memory(mut self, n: usize) -> Self {
+        self.memory = n;
+        self
+    }
+
+    /// Sets the action mode.
+    #[must_use]
+    pub fn with_action_mode(mut self, mode: ActionMode) -> Self {
+        self.action_mode = mode;
+        self
+    }
+
+    /// Sets the absolute-action clip range.
+    #[must_use]
+    pub fn with_action_bounds(mut self, lo: f64, hi: f64) -> Self {
+        self.action_bounds = [lo, hi];
+        self
+    }
+
+    /// Sets the `Delta`-mode increment cap.
+    #[must_use]
+    pub fn with_max_delta(mut self, v: f64) -> Self {
+        self.max_delta = v;
+        self
+    }
+
+    /// Sets the initial (or fixed, without a classifier) context.
+    #[must_use]
+    pub fn with_initial_context(mut self, c: usize) -> Self {
+        self.initial_context = c;
+        self
+    }
+
+    /// The scalars of the update rules.
+    pub fn params(&self) -> FreeEnergyParams {
+        FreeEnergyParams {
+            sigma_o: self.sigma_o,
+            sigma_mu: self.sigma_mu,
+            beta: self.beta,
+            dt: self.dt,
+        }
+    }
+
+    /// Checks every value: variances and `dt` finite and `> 0`, `beta`
+    /// finite and `>= 0`, `memory >= 1`, finite bounds with `lo < hi`,
+    /// `max_delta` finite and `> 0`, the global parameters (at most
+    /// [`MAX_HYPOTHESES`] hypotheses) and every calibration.
+    pub fn validate(&self) -> Result<()> {
+        self.params().validate()?;
+        if self.memory == 0 || self.memory > MAX_MEMORY {
+            return Err(AgentError::Invalid(format!(
+                "memory = {} must be within 1..={MAX_MEMORY}",
+                self.memory
+            )));
+        }
+        let [lo, hi] = self.action_bounds;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(AgentError::Invalid(format!(
+                "action_bounds must be finite with lo < hi, got [{lo}, {hi}]"
+            )));
+        }
+        if !(self.max_delta.is_finite() && self.max_delta > 0.0) {
+            return Err(AgentError::Invalid(format!(
+                "max_delta must be finite and > 0, got {}",
+                self.max_delta
+            )));
+        }
+        self.global.validate()?;
+        if self.global.hypotheses > MAX_HYPOTHESES {
+            return Err(AgentError::Invalid(format!(
+                "global.hypotheses = {} exceeds the limit of {MAX_HYPOTHESES}",
+                self.global.hypotheses
+            )));
+        }
+        for c in &self.calibration {
+            c.validate()?;
+        }
+        Ok(())
+    }
+}
+
+/// Which inference [`crate::Agent::step`] runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InferenceMode {
+    /// The thesis: Euler steps of eqs. 3-7 from the given beliefs.
+    #[default]
+    Thesis,
+    /// Multi-hypothesis LM inference and goal localization ([`GlobalConfig`]).
+    Global,
+}
+
+/// Parameters of the global mode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GlobalConfig {
+    /// Number of hypotheses `K` of the cover (>= 1; 16-64 are sensible).
+    pub hypotheses: usize,
+    /// Seed of the cover's rotation.
+    pub seed: u64,
+    /// Levenberg-Marquardt parameters.
+    pub lm: LmParams,
+    /// Pruning and resampling.
+    pub resample: ResampleParams,
+    /// Steps of the goal image's own localization (navigation).
+    pub goal_steps: usize,
+    /// Navigation: largest move per step, metres.
+    pub max_move_m: f64,
+    /// Navigation: steps of perception before the first move (the belief
+    /// must have found the robot before it can steer it).
+    pub settle_steps: usize,
+    /// Navigation: no move while the belief is closer than this to the
+    /// goal's, metres (the robot has arrived; it then stops instead of
+    /// chasing millimetre jitter of the beliefs, and an unchanged frame costs
+    /// no relinearisation). 0 = always move.
+    pub arrive_m: f64,
+    /// How the decoders compute the Jacobian of the LM steps: `auto` (on
+    /// AMX tiles where the CPU has them, else f32) or `f32`. `Agent::new`
+    /// sets it on its decoders; the functions taking a model use the model
+    /// as it is.
+    pub jacobian: JacobianPrecision,
+}
+
+impl Default for GlobalConfig {
+    /// 32 hypotheses, seed 0, default LM and resampling, 20 goal steps,
+    /// moves of at most 2 m after 10 steps of perception, arrived within
+    /// 1 cm, the Jacobian on AMX where present.
+    fn default() -> Self {
+        Self {
+            hypotheses: 32,
+            seed: 0,
+            lm: LmParams::default(),
+            resample: ResampleParams::default(),
+            goal_steps: 20,
+            max_move_m: 2.0,
+            settle_steps: 10,
+            arrive_m: 0.01,
+            jacobian: JacobianPrecision::Auto,
+        }
+    }
+}
+
+impl GlobalConfig {
+    /// Checks `hypotheses >= 1`, the LM and resampling parameters,
+    /// `max_move_m` finite and `> 0` and `arrive_m` finite and `>= 0`.
+    pub fn validate(&self) -> Result<()> {
+        if self.hypotheses == 0 {
+            return Err(AgentError::Invalid("global.hypotheses must be >= 1".into()));
+        }
+        self.lm.validate()?;
+        self.resample.validate()?;
+        if !(self.max_move_m.is_finite() && self.max_move_m > 0.0) {
+            return Err(AgentError::Invalid(format!(
+                "global.max_move_m must be finite and > 0, got {}",
+                self.max_move_m
+            )));
+        }
+        if !(self.arrive_m.is_finite() && self.arrive_m >= 0.0) {
+            return Err(AgentError::Invalid(format!(
+                "global.arrive_m must be finite and >= 0, got {}",
+                self.arrive_m
+            )));
+        }
+        Ok(())
+    }
+}
+

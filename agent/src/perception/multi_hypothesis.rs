@@ -1,0 +1,291 @@
+//! Multi-hypothesis search (beyond the thesis): `K` beliefs start on a
+//! low-discrepancy cover of the area ([`crate::hypotheses::Cover`]), all
+//! descend the sensory free energy of eq. 3 together by Levenberg-Marquardt
+//! steps ([`crate::gauss_newton`]), one decoder call on the `(K, 2)` batch
+//! per step, and every [`crate::hypotheses::ResampleParams::every`] steps
+//! duplicates and the worst are replaced by fresh cover points
+//! ([`crate::hypotheses::select_for_resampling`]). The reported belief is
+//! the hypothesis of lowest free energy. Plain gradient descent from one
+//! start ends in local minima from far starts; LM from one start moves only
+//! about an edge-blur width per step; the many starts are the global part
+//! and LM the refiner.
+//!
+//! [`MultiHypothesisSearch`] is this search as the agent's perception: the
+//! free energy it reports is eq. 3's at the *updated* beliefs (LM evaluates
+//! it to accept the step), and every commanded move shifts all hypotheses
+//! before the next step (the motion prediction of a Bayes filter), so they
+//! track the robot.
+
+use candle_core::{DType, Tensor};
+
+use super::{BeliefStart, HypothesisPercept, Percept, Perception, PerceptionInput};
+use crate::config::GlobalConfig;
+use crate::error::Result;
+use crate::free_energy::{FreeEnergy, FreeEnergyParams, is_finite2};
+use crate::gauss_newton::{LmOutcome, LmState};
+use crate::hypotheses::{Cover, select_for_resampling};
+use crate::models::GenerativeModel;
+
+/// What one [`MultiHypothesis::step`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MultiStep {
+    /// The LM outcome of every hypothesis.
+    pub outcomes: Vec<LmOutcome>,
+    /// Hypotheses replaced by fresh cover points after the LM step.
+    pub resampled: Vec<usize>,
+}
+
+/// `K` hypotheses under LM descent with pruning and resampling.
+#[derive(Debug, Clone)]
+pub struct MultiHypothesis {
+    lm: LmState,
+    cover: Cover,
+    config: GlobalConfig,
+    steps: usize,
+}
+
+impl MultiHypothesis {
+    /// Starts at `initial` beliefs (normalised), or at the first
+    /// `config.hypotheses` points of the seeded cover; resampling continues
+    /// the cover. One Jacobian call.
+    pub fn new(
+        model: &dyn GenerativeModel,
+        obs: &Tensor,
+        config: &GlobalConfig,
+        initial: Option<&[[f64; 2]]>,
+    ) -> Result<Self> {
+        config.validate()?;
+        let mut cover = Cover::new(config.seed);
+        let start = match initial {
+            Some(m) => m.to_vec(),
+            None => cover.take(config.hypotheses),
+        };
+        Ok(Self {
+            lm: LmState::new(model, &start, obs, &config.lm)?,
+            cover,
+            config: *config,
+            steps: 0,
+        })
+    }
+
+    /// One LM step of all hypotheses against `obs` (relinearising first if
+    /// it changed), then resampling when due.
+    pub fn step(&mut self, model: &dyn GenerativeModel, obs: &Tensor) -> Result<MultiStep> {
+        self.lm.set_observation(model, obs)?;
+        let outcomes = self.lm.step(model, &self.config.lm)?;
+        self.steps += 1;
+        let mut resampled = Vec::new();
+        let r = &self.config.resample;
+        if r.every > 0 && self.steps.is_multiple_of(r.every) {
+            let energy: Vec<f64> = self
+                .lm
+                .linearisations()
+                .iter()
+                .map(|l| l.sq_error)
+                .collect();
+            resampled = select_for_resampling(self.lm.beliefs(), &energy, r);
+            let fresh = self.cover.take(resampled.len());
+            self.lm
+                .replace(model, &resampled, &fresh, &self.config.lm)?;
+        }
+        Ok(MultiStep {
+            outcomes,
+            resampled,
+        })
+    }
+
+    /// Moves every hypothesis by `shift` (normalised; the motion prediction
+    /// of a commanded move) and relinearises against `obs`.
+    pub fn shift(
+        &mut self,
+        model: &dyn GenerativeModel,
+        shift: [f64; 2],
+        obs: &Tensor,
+    ) -> Result<()> {
+        self.lm.shift(model, shift, obs)
+    }
+
+    /// The LM state (beliefs, linearisations, predictions, damping).
+    pub fn state(&self) -> &LmState {
+        &self.lm
+    }
+
+    /// Index of the lowest free-energy hypothesis.
+    pub fn best(&self) -> usize {
+        self.lm.best()
+    }
+
+    /// The best belief, normalised.
+    pub fn best_belief(&self) -> [f64; 2] {
+        self.lm.beliefs()[self.best()]
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+}
+
+/// Localizes one observation from the whole area: `steps` steps of
+/// [`MultiHypothesis`] from the seeded cover; returns the final state (its
+/// [`MultiHypothesis::best_belief`] is the answer). `steps * K`
+/// hypothesis-steps in `steps + 1 + resamplings` decoder calls.
+pub fn localize(
+    model: &dyn GenerativeModel,
+    obs: &Tensor,
+    config: &GlobalConfig,
+    steps: usize,
+) -> Result<MultiHypothesis> {
+    let mut mh = MultiHypothesis::new(model, obs, config, None)?;
+    for _ in 0..steps {
+        mh.step(model, obs)?;
+    }
+    Ok(mh)
+}
+
+
+/// The multi-hypothesis search as the agent's perception (see the module
+/// docs).
+#[derive(Debug, Clone)]
+pub struct MultiHypothesisSearch {
+    config: GlobalConfig,
+    params: FreeEnergyParams,
+    mu: Vec<[f64; 2]>,
+    best: usize,
+    /// The hypotheses under LM descent and the context they were built on;
+    /// `None` until the first step after a reset.
+    search: Option<(MultiHypothesis, usize)>,
+    /// Start from the seeded cover instead of the given beliefs.
+    from_cover: bool,
+    /// The commanded move since the last step, normalised.
+    pending_shift: [f64; 2],
+}
+
+impl MultiHypothesisSearch {
+    /// The search of `config`; `params` only scale the reported free energy
+    /// (`Sigma_o`).
+    pub fn new(config: GlobalConfig, params: FreeEnergyParams) -> Self {
+        Self {
+            config,
+            params,
+            mu: vec![[0.5, 0.5]],
+            best: 0,
+            search: None,
+            from_cover: false,
+            pending_shift: [0.0, 0.0],
+        }
+    }
+}
+
+impl Perception for MultiHypothesisSearch {
+    fn reset(&mut self, start: BeliefStart) {
+        (self.mu, self.from_cover) = match start {
+            BeliefStart::Given(mu) => (mu, false),
+            BeliefStart::From(_) => (
+                Cover::new(self.config.seed).take(self.config.hypotheses),
+                true,
+            ),
+        };
+        self.best = 0;
+        self.search = None;
+        self.pending_shift = [0.0, 0.0];
+    }
+
+    fn perceive(&mut self, input: PerceptionInput<'_>) -> Result<Percept> {
+        let (model, obs) = (input.model, input.obs);
+        let n: usize = model.image_shape().iter().product();
+        let shift = self.pending_shift;
+        // Continue, or (after a reset or a context switch) start from the
+        // cover or the current beliefs; the motion prediction of the last
+        // commanded move shifts them and relinearises on `obs`.
+        let mut mh = match self.search.take() {
+            Some((mut mh, c)) if c == input.context => {
+                if shift != [0.0, 0.0] {
+                    mh.shift(model, shift, obs)?;
+                }
+                mh
+            }
+            _ => {
+                let shifted: Vec<[f64; 2]> = self
+                    .mu
+                    .iter()
+                    .map(|m| [m[0] + shift[0], m[1] + shift[1]])
+                    .collect();
+                let initial =
+                    (!self.from_cover || input.steps > 0).then_some(shifted.as_slice());
+                MultiHypothesis::new(model, obs, &self.config, initial)?
+            }
+        };
+        self.pending_shift = [0.0, 0.0];
+        let prior = mh.state().beliefs().to_vec();
+
+        // One batched LM step on eq. 3's free energy (no goal attractor: the
+        // goal acts through the policy only).
+        let multi = mh.step(model, obs)?;
+        let best = mh.best();
+        let st = mh.state();
+        let mu = st.beliefs().to_vec();
+        let lins = st.linearisations();
+        let nonfinite: Vec<usize> = (0..lins.len())
+            .filter(|&i| !(lins[i].is_finite() && is_finite2(mu[i])))
+            .collect();
+        let goal_mse = match input.goal {
+            Some(g) => {
+                let e = g.broadcast_sub(&st.predictions()[best])?;
+                Some(
+                    e.sqr()?
+                        .sum_all()?
+                        .to_dtype(DType::F64)?
+                        .to_scalar::<f64>()?
+                        / n as f64,
+                )
+            }
+            None => None,
+        };
+        let hypotheses = (0..mu.len())
+            .map(|i| HypothesisPercept {
+                prior: prior[i],
+                belief: mu[i],
+                free_energy: FreeEnergy::from_squared_errors(
+                    lins[i].sq_error,
+                    None,
+                    n,
+                    &self.params,
+                ),
+                mse: lins[i].sq_error / n as f64,
+                discarded: nonfinite.contains(&i),
+                resampled: multi.resampled.contains(&i),
+            })
+            .collect();
+        let percept = Percept {
+            hypotheses,
+            best,
+            prediction: st.predictions()[best].clone(),
+            goal_mse,
+            sensory_gradient: None,
+            linearisation: Some(lins[best]),
+            nonfinite,
+            diverged: Vec::new(),
+        };
+        self.mu = mu;
+        self.best = best;
+        self.search = Some((mh, input.context));
+        Ok(percept)
+    }
+
+    fn predict_motion(&mut self, delta: [f64; 2]) {
+        self.pending_shift = delta;
+    }
+
+    fn beliefs(&self) -> &[[f64; 2]] {
+        &self.mu
+    }
+
+    fn best(&self) -> usize {
+        self.best
+    }
+
+    fn clone_box(&self) -> Box<dyn Perception> {
+        Box::new(self.clone())
+    }
+}

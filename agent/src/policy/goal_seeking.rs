@@ -1,0 +1,140 @@
+//! Navigation from anywhere (beyond the thesis): the goal image is first
+//! localized by the multi-hypothesis search ([`GlobalConfig::goal_steps`]
+//! steps, cached per goal image and decoder), giving the goal pose `mu_g`.
+//! The belief `mu` comes from the observation alone (eq. 3): in pose space
+//! the goal needs no image attractor in the belief, which is what drags the
+//! thesis' belief away from the robot.
+//!
+//! The action keeps the free-energy rule of eq. 6,
+//! `a_dot = -J^T (o - g(mu_d)) / Sigma_o`, for the desired belief
+//! `mu_d = mu + clip(mu_g - mu)` (the pose-space attractor, at most
+//! [`GlobalConfig::max_move_m`] metres from `mu`), evaluated as a
+//! Gauss-Newton step: linearising the observation about the belief,
+//! `o - g(mu_d) ~ J (mu - mu_d)`, and preconditioning by
+//! `(J^T J / Sigma_o)^-1` gives `Delta a = mu_d - mu = clip(mu_g - mu)`. So
+//! the robot moves along the straight line from its belief to the goal's,
+//! `max_move_m` per step, and stops at the goal (no move within
+//! [`GlobalConfig::arrive_m`] of it). It is integrated as eq. 7 with
+//! `dt = 1`: `a += Delta a` (clipped to the action bounds) for absolute
+//! actions, the offset `Delta a` (clipped to `max_delta`) for relative
+//! moves. For the first [`GlobalConfig::settle_steps`] steps `Delta a = 0`
+//! (perception first). Every commanded move is handed to the perception as
+//! its motion prediction.
+
+use super::{ActionSpace, Decision, Policy, PolicyInput};
+use crate::config::{ActionMode, GlobalConfig};
+use crate::error::Result;
+use crate::perception::localize;
+use crate::record::{AgentAction, PolicyRecord};
+
+/// The goal image's own localization, cached per goal image and decoder.
+#[derive(Debug, Clone)]
+struct GoalEstimate {
+    image: Vec<f32>,
+    context: usize,
+    belief: [f64; 2],
+}
+
+/// Localize the goal, then go there (see the module docs).
+#[derive(Debug, Clone)]
+pub struct GoalSeeking {
+    space: ActionSpace,
+    config: GlobalConfig,
+    action: [f64; 2],
+    goal: Option<GoalEstimate>,
+}
+
+impl GoalSeeking {
+    /// The policy over `space` with the navigation parameters of `config`.
+    pub fn new(space: ActionSpace, config: GlobalConfig) -> Self {
+        Self {
+            space,
+            config,
+            action: [0.5, 0.5],
+            goal: None,
+        }
+    }
+
+    /// The action toward the goal belief `goal` from the belief `belief`
+    /// (both normalised), and the commanded move (normalised).
+    fn toward(&mut self, goal: [f64; 2], belief: [f64; 2], steps: usize) -> (AgentAction, [f64; 2]) {
+        let g = &self.config;
+        let (w, h) = self.space.area.extent();
+        let mut d = [goal[0] - belief[0], goal[1] - belief[1]];
+        // Perception first: no move until the belief has settled.
+        if steps < g.settle_steps {
+            d = [0.0, 0.0];
+        }
+        let len_m = (d[0] * w).hypot(d[1] * h);
+        // Arrived: stop (see `GlobalConfig::arrive_m`).
+        if len_m < g.arrive_m {
+            d = [0.0, 0.0];
+        }
+        if len_m > g.max_move_m {
+            let s = g.max_move_m / len_m;
+            d = [d[0] * s, d[1] * s];
+        }
+        match self.space.mode {
+            ActionMode::Absolute => {
+                let before = self.action;
+                let (a, action) = self.space.absolute([before[0] + d[0], before[1] + d[1]]);
+                self.action = a;
+                (action, [a[0] - before[0], a[1] - before[1]])
+            }
+            ActionMode::Delta => {
+                let (d, action) = self.space.delta(d);
+                (action, d)
+            }
+        }
+    }
+}
+
+impl Policy for GoalSeeking {
+    fn reset(&mut self, action: [f64; 2]) {
+        self.action = action;
+        self.goal = None;
+    }
+
+    fn act(&mut self, input: PolicyInput<'_>) -> Result<Decision> {
+        let Some(goal) = input.goal else {
+            self.goal = None;
+            return Ok(Decision::default());
+        };
+        let image = goal.image().flatten_all()?.to_vec1::<f32>()?;
+        let cached = self
+            .goal
+            .as_ref()
+            .is_some_and(|e| e.context == input.context && e.image == image);
+        let est = match &self.goal {
+            Some(e) if cached => e.belief,
+            _ => {
+                let gm = localize(input.model, goal.image(), &self.config, self.config.goal_steps)?;
+                let belief = gm.best_belief();
+                self.goal = Some(GoalEstimate {
+                    image,
+                    context: input.context,
+                    belief,
+                });
+                belief
+            }
+        };
+        let (action, motion) = self.toward(est, input.percept.best_belief(), input.steps);
+        let (x, y) = self.space.area.denormalize(est[0], est[1]);
+        Ok(Decision {
+            action: Some(action),
+            nonfinite: false,
+            motion,
+            record: PolicyRecord {
+                goal_belief_m: Some([x, y]),
+            },
+        })
+    }
+
+    fn action_state(&self) -> [f64; 2] {
+        self.action
+    }
+
+    fn clone_box(&self) -> Box<dyn Policy> {
+        Box::new(self.clone())
+    }
+}

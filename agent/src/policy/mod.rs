@@ -1,0 +1,73 @@
+//! Policies: from the step's percept (and a goal image) to an action.
+//!
+//! - [`ActiveInference`]: the thesis' action, descending the same free
+//!   energy as perception, `a_dot = -J^T (o - g(mu)) / Sigma_o` (eq. 6),
+//!   integrated by Euler (eq. 7).
+//! - [`GoalSeeking`]: beyond the thesis, localize the goal image with the
+//!   multi-hypothesis search, then move from the belief towards it.
+//!
+//! Both express their action through the agent's [`ActionSpace`]: an
+//! absolute normalised position clipped to the action bounds, or a relative
+//! move clipped to `max_delta` and scaled to metres.
+
+mod action_space;
+mod active_inference;
+mod goal_seeking;
+
+pub use action_space::ActionSpace;
+pub use active_inference::ActiveInference;
+pub use goal_seeking::GoalSeeking;
+
+use crate::error::Result;
+use crate::models::GenerativeModel;
+use crate::observation::Goal;
+use crate::perception::Percept;
+use crate::record::{AgentAction, PolicyRecord};
+
+/// What a policy step is given.
+#[derive(Clone, Copy)]
+pub struct PolicyInput<'a> {
+    /// The active context's generative model.
+    pub model: &'a dyn GenerativeModel,
+    /// The active context (decoder index).
+    pub context: usize,
+    /// The goal, when navigating; without one no action is taken.
+    pub goal: Option<&'a Goal>,
+    /// This step's percept.
+    pub percept: &'a Percept,
+    /// Steps taken since the reset (before this one).
+    pub steps: usize,
+}
+
+/// What a policy decided.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Decision {
+    /// The action; `None` without a goal or when its rate was non-finite.
+    pub action: Option<AgentAction>,
+    /// The action rate was non-finite: no action, the state unchanged.
+    pub nonfinite: bool,
+    /// The commanded move, normalised, for the perception's motion
+    /// prediction (zero when the policy does not predict motion).
+    pub motion: [f64; 2],
+    /// The policy's own details for the step record.
+    pub record: PolicyRecord,
+}
+
+/// Chooses actions (see the module docs).
+///
+/// The agent steps a clone ([`Policy::clone_box`]) and keeps it only when
+/// the whole step succeeds.
+pub trait Policy: Send + Sync {
+    /// Starts a run with the absolute action state at `action` (normalised,
+    /// within the action bounds).
+    fn reset(&mut self, action: [f64; 2]);
+
+    /// One decision.
+    fn act(&mut self, input: PolicyInput<'_>) -> Result<Decision>;
+
+    /// The absolute action state `a`, normalised (unused by relative moves).
+    fn action_state(&self) -> [f64; 2];
+
+    /// A boxed copy of the current state.
+    fn clone_box(&self) -> Box<dyn Policy>;
+}

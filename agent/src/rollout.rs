@@ -1,0 +1,113 @@
+//! The one loop of every run: the agent observes the env's camera frame,
+//! steps, and its action goes back to the env through [`Env::step`] (driving
+//! and collisions are the env's, as for any other policy).
+//!
+//! Start the episode first ([`Env::reset`], which fixes the start pose and,
+//! in navigation, the goal whose rendered frame becomes the agent's goal
+//! image) and the agent ([`Agent::reset`]); then iterate [`rollout`]. A step
+//! without an action (perception only) leaves the robot where it is. The
+//! rollout ends after `steps` steps or with the env's episode.
+
+use aifnav_env::{Action, Env, Frame, Pose, Transition};
+
+use crate::agent::Agent;
+use crate::error::Result;
+use crate::observation::Goal;
+use crate::record::StepRecord;
+
+/// One step of a rollout.
+#[derive(Debug, Clone)]
+pub struct RolloutStep {
+    /// What the agent did and believed.
+    pub record: StepRecord,
+    /// The true pose the observation was taken at.
+    pub pose: Pose,
+    /// The camera frame the agent observed.
+    pub observation: Frame,
+    /// The env's answer to the action; `None` when the agent did not act.
+    pub transition: Option<Transition>,
+    /// The true pose after the step.
+    pub pose_after: Pose,
+}
+
+/// A running rollout: an iterator of [`RolloutStep`]s (see the module docs).
+pub struct Rollout<'a> {
+    agent: &'a mut Agent,
+    env: &'a mut Env,
+    goal: Option<Goal>,
+    remaining: usize,
+}
+
+/// Runs `agent` in `env`'s current episode for at most `steps` steps.
+///
+/// Errors when the env's goal frame cannot serve as a goal image.
+pub fn rollout<'a>(agent: &'a mut Agent, env: &'a mut Env, steps: usize) -> Result<Rollout<'a>> {
+    let goal = env.goal_frame().map(Goal::new).transpose()?;
+    Ok(Rollout {
+        agent,
+        env,
+        goal,
+        remaining: steps,
+    })
+}
+
+impl Rollout<'_> {
+    /// The next step, or `None` when the rollout is over.
+    pub fn step(&mut self) -> Result<Option<RolloutStep>> {
+        if self.remaining == 0 {
+            return Ok(None);
+        }
+        let pose = self.env.scene().pose();
+        let observation = self.env.frame().clone();
+        let record =
+            self.agent
+                .step_with_truth(&observation, self.goal.as_ref(), [pose.x, pose.y])?;
+        let transition = match &record.action {
+            Some(a) => Some(self.env.step_in_place(a.to_env())?),
+            None => None,
+        };
+        self.remaining -= 1;
+        if transition
+            .as_ref()
+            .is_some_and(|t| t.terminated || t.truncated)
+        {
+            self.remaining = 0;
+        }
+        Ok(Some(RolloutStep {
+            record,
+            pose,
+            observation,
+            transition,
+            pose_after: self.env.scene().pose(),
+        }))
+    }
+
+    /// Moves the robot by an action of the experiment's own between agent
+    /// steps (a scripted motion, e.g. the turn of thesis fig. 14); the agent
+    /// sees its result in the next step. Ends the rollout with the episode.
+    pub fn drive(&mut self, action: Action) -> Result<Transition> {
+        let t = self.env.step_in_place(action)?;
+        if t.terminated || t.truncated {
+            self.remaining = 0;
+        }
+        Ok(t)
+    }
+
+    /// The agent.
+    pub fn agent(&self) -> &Agent {
+        self.agent
+    }
+
+    /// The env.
+    pub fn env(&self) -> &Env {
+        self.env
+    }
+}
+
+impl Iterator for Rollout<'_> {
+    type Item = Result<RolloutStep>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        self.step().transpose()
+    }
+}

@@ -5,7 +5,8 @@
 //! the same step in one batch and the reported one is the lowest in free
 //! energy; with `K = 1` this is exactly the thesis.
 //!
-//! Beliefs are not clipped (the original code did not clip them), but an
+//! Beliefs are not clipped (as in the original code; docs/thesis.md,
+//! 'Inference loop'), but an
 //! update that would carry a belief more than
 //! [`crate::config::MAX_BELIEF_EXCURSION`] area extents beyond the area is
 //! discarded as diverged, and a non-finite one as non-finite: the belief

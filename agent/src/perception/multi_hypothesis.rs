@@ -8,7 +8,7 @@
 //! the hypothesis of lowest free energy. Plain gradient descent from one
 //! start ends in local minima from far starts; LM from one start moves only
 //! about an edge-blur width per step; the many starts are the global part
-//! and LM the refiner.
+//! and LM the refiner (docs/thesis.md, 'Method').
 //!
 //! [`MultiHypothesisSearch`] is this search as the agent's perception: the
 //! free energy it reports is eq. 3's at the *updated* beliefs (LM evaluates

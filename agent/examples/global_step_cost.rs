@@ -6,9 +6,9 @@
 //! `CANDLE_NUM_THREADS=1 cargo run --release -p aifnav-agent --example global_step_cost`
 
 use aifnav_agent::GenerativeModel;
+use aifnav_agent::GlobalConfig;
 use aifnav_agent::analytic::PeriodicBlobModel;
 use aifnav_agent::decoder::Decoder;
-use aifnav_agent::GlobalConfig;
 use aifnav_agent::step_cost::{StepCost, localization_cost, step_cost};
 use candle_core::{Device, Tensor};
 use rand::SeedableRng;

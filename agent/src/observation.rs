@@ -94,4 +94,3 @@ impl Goal {
         &self.image
     }
 }
-

@@ -172,4 +172,3 @@ pub struct PolicyRecord {
     #[serde(default)]
     pub goal_belief_m: Option<[f64; 2]>,
 }
-

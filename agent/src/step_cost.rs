@@ -15,10 +15,10 @@ use std::time::Instant;
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{AgentError, Result};
 use crate::config::GlobalConfig;
-use crate::perception::{MultiHypothesis, localize};
+use crate::error::{AgentError, Result};
 use crate::models::GenerativeModel;
+use crate::perception::{MultiHypothesis, localize};
 
 /// The measured cost of one `K`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -32,10 +32,10 @@ use aifnav_env::Area;
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
-use crate::observation::Observation;
 use crate::error::{AgentError, Result};
 use crate::gauss_newton::{Linearisation, LmParams, refine};
 use crate::models::GenerativeModel;
+use crate::observation::Observation;
 
 /// A 2x2 matrix, row-major.
 pub type Mat2 = [[f64; 2]; 2];

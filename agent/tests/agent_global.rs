@@ -7,11 +7,11 @@
 use std::sync::Arc;
 
 use aifnav_agent::analytic::PeriodicBlobModel;
-use aifnav_agent::{InferenceMode, global_localize};
 use aifnav_agent::uncertainty::{Calibration, NoiseModel};
 use aifnav_agent::{
     ActionMode, Agent, AgentConfig, AgentError, AgentModels, GlobalConfig, Goal, StepRecord,
 };
+use aifnav_agent::{InferenceMode, global_localize};
 use aifnav_env::Area;
 use candle_core::{Device, Tensor};
 

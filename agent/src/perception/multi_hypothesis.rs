@@ -143,7 +143,6 @@ pub fn localize(
     Ok(mh)
 }
 
-
 /// The multi-hypothesis search as the agent's perception (see the module
 /// docs).
 #[derive(Debug, Clone)]
@@ -211,8 +210,7 @@ impl Perception for MultiHypothesisSearch {
                     .iter()
                     .map(|m| [m[0] + shift[0], m[1] + shift[1]])
                     .collect();
-                let initial =
-                    (!self.from_cover || input.steps > 0).then_some(shifted.as_slice());
+                let initial = (!self.from_cover || input.steps > 0).then_some(shifted.as_slice());
                 MultiHypothesis::new(model, obs, &self.config, initial)?
             }
         };

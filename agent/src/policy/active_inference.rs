@@ -66,7 +66,9 @@ impl Policy for ActiveInference {
         let dt = self.params.dt;
         let action = match self.space.mode {
             ActionMode::Absolute => {
-                let (a, action) = self.space.absolute(free_energy::euler(self.action, rate, dt));
+                let (a, action) = self
+                    .space
+                    .absolute(free_energy::euler(self.action, rate, dt));
                 self.action = a;
                 action
             }

@@ -57,7 +57,12 @@ impl GoalSeeking {
 
     /// The action toward the goal belief `goal` from the belief `belief`
     /// (both normalised), and the commanded move (normalised).
-    fn toward(&mut self, goal: [f64; 2], belief: [f64; 2], steps: usize) -> (AgentAction, [f64; 2]) {
+    fn toward(
+        &mut self,
+        goal: [f64; 2],
+        belief: [f64; 2],
+        steps: usize,
+    ) -> (AgentAction, [f64; 2]) {
         let g = &self.config;
         let (w, h) = self.space.area.extent();
         let mut d = [goal[0] - belief[0], goal[1] - belief[1]];
@@ -108,7 +113,12 @@ impl Policy for GoalSeeking {
         let est = match &self.goal {
             Some(e) if cached => e.belief,
             _ => {
-                let gm = localize(input.model, goal.image(), &self.config, self.config.goal_steps)?;
+                let gm = localize(
+                    input.model,
+                    goal.image(),
+                    &self.config,
+                    self.config.goal_steps,
+                )?;
                 let belief = gm.best_belief();
                 self.goal = Some(GoalEstimate {
                     image,

@@ -2,11 +2,10 @@
 //! are expressed, which perception and policy run ([`InferenceMode`]) and
 //! the parameters of the multi-hypothesis search ([`GlobalConfig`]).
 //!
-//! [`InferenceMode`] is read once, by [`crate::Agent::new`], to build the
-//! agent's parts: `thesis` is [`crate::perception::GradientDescent`] with
-//! [`crate::policy::ActiveInference`] (eqs. 3-7), `global` is
-//! [`crate::perception::MultiHypothesisSearch`] with
-//! [`crate::policy::GoalSeeking`].
+//! [`InferenceMode`] is read once, by `Agent::new`, to build the agent's
+//! parts: `thesis` is the perception `GradientDescent` with the policy
+//! `ActiveInference` (eqs. 3-7), `global` is `MultiHypothesisSearch` with
+//! `GoalSeeking`.
 
 use serde::{Deserialize, Serialize};
 

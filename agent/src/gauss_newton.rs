@@ -21,7 +21,7 @@
 //! nothing needs tuning to the decoder's sharpness. A trust cap
 //! ([`LmParams::max_step`]) bounds `|delta|`: a Gauss-Newton step is only
 //! meaningful within about the blur width of the image edges, so LM is a
-//! refiner and many starts are the global part ([`crate::perception::MultiHypothesisSearch`]).
+//! refiner and many starts are the global part (the agent's multi-hypothesis perception).
 //!
 //! # Cost
 //! [`LmState`] caches the linearisation (`g`, `J^T e`, `J^T J`) at every

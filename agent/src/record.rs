@@ -167,7 +167,7 @@ pub struct StepRecord {
 /// What the policy reports beyond the action.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PolicyRecord {
-    /// [`crate::policy::GoalSeeking`] with a goal: the goal image's own
+    /// The goal-seeking policy with a goal: the goal image's own
     /// localization, metres.
     #[serde(default)]
     pub goal_belief_m: Option<[f64; 2]>,

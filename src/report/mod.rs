@@ -1,5 +1,5 @@
-//! Figures and the markdown report of the thesis reproduction.
+//! Figures and animations of the thesis reproduction (the report's text is
+//! rendered from templates: [`crate::reproduce::report`]).
 
 pub mod animation;
-pub mod markdown;
 pub mod plots;

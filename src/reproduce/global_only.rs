@@ -188,7 +188,7 @@ pub fn run(cfg: &GlobalOnlyConfig) -> Result<GlobalReport> {
         timings,
     };
     let path = cfg.out.join("report.md");
-    std::fs::write(&path, report::render_global(&report))
+    std::fs::write(&path, report::render_global(&report)?)
         .with_context(|| path.display().to_string())?;
     eprintln!("wrote {}", path.display());
     Ok(report)

@@ -201,7 +201,7 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
         timings,
     };
     let path = cfg.out.join("report.md");
-    std::fs::write(&path, report::render(&report)).with_context(|| path.display().to_string())?;
+    std::fs::write(&path, report::render(&report)?).with_context(|| path.display().to_string())?;
     eprintln!("wrote {}", path.display());
     Ok(report)
 }

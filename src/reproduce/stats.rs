@@ -43,6 +43,17 @@ impl Summary {
             within_1: share(1.0),
         }
     }
+
+    /// Summarises the last error of every run (`runs[i]`: run `i`'s errors
+    /// per step; a run without any is left out).
+    pub fn of_last(runs: &[Vec<f64>]) -> Summary {
+        Summary::of(
+            &runs
+                .iter()
+                .filter_map(|e| e.last().copied())
+                .collect::<Vec<_>>(),
+        )
+    }
 }
 
 #[cfg(test)]

@@ -1,5 +1,6 @@
 //! Argument parsers shared by several subcommands.
 
+use aifnav_agent::jacobian_pass::JacobianPrecision;
 use aifnav_env::world::MAX_COORD;
 use aifnav_env::{Pose, World, WorldError};
 
@@ -104,8 +105,18 @@ pub struct AgentArgs {
     pub hypotheses: Option<u32>,
     /// Global mode: the Jacobian of the LM steps, `auto` (on AMX tiles where
     /// the CPU has them, else f32; the default) or `f32`.
-    #[arg(long, value_parser = super::reproduce::parse_jacobian)]
-    pub jacobian: Option<aifnav_agent::jacobian_pass::JacobianPrecision>,
+    #[arg(long, value_parser = parse_jacobian)]
+    pub jacobian: Option<JacobianPrecision>,
+}
+
+/// Parses `auto` or `f32` (the global mode's Jacobian: `--jacobian` of the
+/// agent flags and of `reproduce`).
+pub fn parse_jacobian(s: &str) -> Result<JacobianPrecision, String> {
+    match s.to_ascii_lowercase().as_str() {
+        "auto" => Ok(JacobianPrecision::Auto),
+        "f32" => Ok(JacobianPrecision::F32),
+        _ => Err(format!("`{s}`: expected `auto` or `f32`")),
+    }
 }
 
 /// Parses `thesis` or `global`.
@@ -229,7 +240,6 @@ pub fn set_world_context(
 mod tests {
     use super::*;
     use aifnav_agent::InferenceMode;
-    use aifnav_agent::jacobian_pass::JacobianPrecision;
 
     #[test]
     fn mode_and_hypotheses_flags_select_the_global_mode() {
@@ -254,9 +264,9 @@ mod tests {
         assert_eq!(c.mode, InferenceMode::Global);
         assert_eq!(c.global.hypotheses, 16);
         assert_eq!(c.global.jacobian, JacobianPrecision::Auto);
-        a.jacobian = Some(super::super::reproduce::parse_jacobian("F32").unwrap());
+        a.jacobian = Some(parse_jacobian("F32").unwrap());
         assert_eq!(a.resolve().unwrap().global.jacobian, JacobianPrecision::F32);
-        assert!(super::super::reproduce::parse_jacobian("bf16").is_err());
+        assert!(parse_jacobian("bf16").is_err());
     }
 }
 

@@ -67,22 +67,13 @@ pub struct ReproduceArgs {
     cost_hypotheses: Option<Vec<usize>>,
     /// The global mode's Jacobian: `auto` (on AMX tiles where the CPU has
     /// them: bf16 tangents, a bf16x3 image; else f32) or `f32`.
-    #[arg(long, default_value = "auto", value_parser = parse_jacobian)]
+    #[arg(long, default_value = "auto", value_parser = super::args::parse_jacobian)]
     jacobian: JacobianPrecision,
     /// With `--only global*`: global localization runs per K instead of 100
     /// (a tighter estimate of success and ellipse coverage; the thesis-mode
     /// comparison keeps 100).
     #[arg(long)]
     global_runs: Option<usize>,
-}
-
-/// Parses `auto` or `f32`.
-pub fn parse_jacobian(s: &str) -> Result<JacobianPrecision, String> {
-    match s.to_ascii_lowercase().as_str() {
-        "auto" => Ok(JacobianPrecision::Auto),
-        "f32" => Ok(JacobianPrecision::F32),
-        _ => Err(format!("`{s}`: expected `auto` or `f32`")),
-    }
 }
 
 fn parse_profile(s: &str) -> Result<Profile, String> {

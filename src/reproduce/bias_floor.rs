@@ -23,7 +23,7 @@ use anyhow::{Result, bail};
 use candle_core::Tensor;
 use serde::Serialize;
 
-use super::global::median;
+use super::stats::{TOL_M, TOL_TIGHT_M, median};
 
 /// An answer closer than this to the floor is in its basin, metres.
 pub const SAME_BASIN_M: f64 = 0.02;
@@ -163,8 +163,8 @@ pub fn summarize_floor(runs: &[FloorRun]) -> FloorSummary {
     FloorSummary {
         n,
         floor_median_m: median(&runs.iter().map(|r| r.floor_error_m).collect::<Vec<_>>()),
-        floor_within_0_10: share(&|r| r.floor_error_m <= super::global::TOL_TIGHT_M),
-        floor_within_0_25: share(&|r| r.floor_error_m <= super::global::TOL_M),
+        floor_within_0_10: share(&|r| r.floor_error_m <= TOL_TIGHT_M),
+        floor_within_0_25: share(&|r| r.floor_error_m <= TOL_M),
         at_floor: share(&|r| r.verdict == Verdict::AtFloor),
         inference_miss: share(&|r| r.verdict == Verdict::InferenceMiss),
         decoder_ambiguity: share(&|r| r.verdict == Verdict::DecoderAmbiguity),

@@ -48,12 +48,8 @@ use super::bias_floor::{FloorRun, floor_runs};
 use super::localization::frames_tensor;
 use super::navigation::{self, NavigationResult, NavigationSpec};
 use super::sampling::free_position;
+use super::stats::{TOL_M, TOL_TIGHT_M, median, share};
 use super::stopwatch::process_cpu_ns;
-
-/// The localization success radius, metres.
-pub const TOL_TIGHT_M: f64 = 0.10;
-/// The thesis-style success radius, metres.
-pub const TOL_M: f64 = 0.25;
 
 /// Global navigation steps of the quick profile (see [`GlobalSpec::new`]).
 pub const QUICK_NAVIGATION_STEPS: usize = 40;
@@ -158,22 +154,6 @@ pub fn inside_ellipse(
     cov_m
         .and_then(|c| mahalanobis2(e, c))
         .is_some_and(|d| d <= chi2_2_quantile(confidence))
-}
-
-/// Share of `true` in `flags` (NaN when empty).
-pub fn share(flags: &[bool]) -> f64 {
-    flags.iter().filter(|&&f| f).count() as f64 / flags.len() as f64
-}
-
-/// The median of `v` (NaN when empty).
-pub fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    match s.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => s[n / 2],
-        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
-    }
 }
 
 /// The calibration file of a world's decoder: the calibration and what it

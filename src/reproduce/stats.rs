@@ -1,6 +1,28 @@
-//! Summary statistics of a set of final errors.
+//! Summary statistics of errors: shares, medians and the success radii the
+//! experiments count against.
 
 use serde::Serialize;
+
+/// The global mode's localization success radius, metres.
+pub const TOL_TIGHT_M: f64 = 0.10;
+/// The thesis-style success radius, metres.
+pub const TOL_M: f64 = 0.25;
+
+/// Share of `true` in `flags` (NaN when empty).
+pub fn share(flags: &[bool]) -> f64 {
+    flags.iter().filter(|&&f| f).count() as f64 / flags.len() as f64
+}
+
+/// The median of `v` (NaN when empty).
+pub fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    match s.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => s[n / 2],
+        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
+    }
+}
 
 /// Mean, spread and success rates of errors in metres.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -59,6 +81,15 @@ impl Summary {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn shares_and_medians_of_odd_even_and_empty_sets() {
+        assert_eq!(share(&[true, false, true, true]), 0.75);
+        assert!(share(&[]).is_nan());
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert!(median(&[]).is_nan());
+    }
 
     #[test]
     fn summary_of_known_values() {

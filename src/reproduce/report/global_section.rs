@@ -5,10 +5,10 @@ use serde::Serialize;
 
 use super::formatting::{cell, opt, pct};
 use crate::reproduce::bias_floor::{FLOOR_STEPS, SAME_BASIN_M, summarize_floor};
-use crate::reproduce::global::{GlobalResult, share, summarize};
+use crate::reproduce::global::{GlobalResult, summarize};
 use crate::reproduce::localization::LocalizationResult;
 use crate::reproduce::navigation::NavigationResult;
-use crate::reproduce::stats::Summary;
+use crate::reproduce::stats::{Summary, share};
 
 /// What section 6 is rendered from.
 #[derive(Serialize)]

@@ -97,7 +97,7 @@ pub struct AgentArgs {
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=aifnav_agent::agent::MAX_MEMORY as i64), allow_negative_numbers = true)]
     pub memory: Option<u32>,
     /// Inference mode: `thesis` (eqs. 3-7, the default) or `global`
-    /// (multi-hypothesis Levenberg-Marquardt from anywhere, issue 7).
+    /// (multi-hypothesis Levenberg-Marquardt from anywhere, beyond the thesis).
     #[arg(long, value_parser = parse_mode)]
     pub mode: Option<aifnav_agent::InferenceMode>,
     /// Global mode: number of hypotheses K (default 32).

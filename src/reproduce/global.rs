@@ -1,4 +1,4 @@
-//! Beyond the thesis (issue 7): the agent's `global` mode on real rendered
+//! Beyond the thesis: the agent's `global` mode on real rendered
 //! frames at lim = 8 (the whole area), next to the thesis mode.
 //!
 //! Three experiments per world:
@@ -65,7 +65,7 @@ pub struct GlobalSpec {
     pub calibration_frames: usize,
     /// Localization runs per `K` (thesis-sized: 100).
     pub localization_runs: usize,
-    /// Localization steps (the issue's target: <= 20).
+    /// Localization steps (the target: <= 20).
     pub localization_steps: usize,
     /// Navigation runs (50; 0 = no navigation experiment).
     pub navigation_runs: usize,

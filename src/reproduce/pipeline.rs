@@ -181,7 +181,7 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
     output::context_switch(&cfg.out, &switch, &["env 0 (squares)", "env 1 (circles)"])?;
     timings.push(Timing::new("context switch", &t));
 
-    // 6. Beyond the thesis (issue 7): the global mode at lim = 8.
+    // 6. Beyond the thesis: the global mode at lim = 8.
     let t = Stopwatch::start();
     let global = run_global(cfg, &bank, &models_dir, &worlds, &models, &localizations)?;
     timings.push(Timing::new("global mode", &t));

@@ -51,5 +51,5 @@ pub use observation::{Goal, Observation};
 pub use perception::Perception;
 pub use policy::Policy;
 pub use record::{AgentAction, ContextRecord, Health, HypothesisRecord, PolicyRecord, StepRecord};
-pub use rollout::{Rollout, RolloutStep, rollout};
+pub use rollout::{Rollout, RolloutStep, fixed_length_env, rollout};
 pub use uncertainty::{Calibration, Ellipse};

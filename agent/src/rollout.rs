@@ -8,12 +8,25 @@
 //! without an action (perception only) leaves the robot where it is. The
 //! rollout ends after `steps` steps or with the env's episode.
 
-use aifnav_env::{Action, Env, Frame, Pose, Transition};
+use aifnav_env::{Action, Env, EnvBuilder, Frame, Pose, Task, Transition, World};
 
 use crate::agent::Agent;
 use crate::error::Result;
 use crate::observation::Goal;
 use crate::record::StepRecord;
+
+/// The env of a fixed-length run of an agent in `world`: the agent's moves
+/// are executed as commanded (no per-step clip below the area's extent,
+/// which bounds them anyway), and reaching the goal does not end the episode
+/// (the thesis' runs have a fixed length of `steps`).
+pub fn fixed_length_env(world: World, task: Task, steps: usize) -> EnvBuilder {
+    let (w, h) = world.area().extent();
+    EnvBuilder::new(world)
+        .task(task)
+        .max_step(w.max(h))
+        .terminate_at_goal(false)
+        .max_episode_steps(steps.max(1))
+}
 
 /// One step of a rollout.
 #[derive(Debug, Clone)]

@@ -2,8 +2,8 @@
 //! sec. 3.3) with a per-step table and an optional GIF.
 
 use aifnav::report::animation::RunAnimation;
-use aifnav_agent::{Agent, rollout};
-use aifnav_env::{EnvBuilder, ResetOptions, Task};
+use aifnav_agent::{Agent, fixed_length_env, rollout};
+use aifnav_env::{ResetOptions, Task};
 use anyhow::{Context, Result};
 use clap::Args;
 
@@ -36,15 +36,7 @@ pub fn run(a: NavigateArgs) -> Result<()> {
     let mut agent = Agent::new(bank.agent_models()?, config)?;
     let start = pose_in(&world, a.start);
     let goal = pose_in(&world, a.goal);
-    // The agent's moves are the env's to execute, unclipped (the area's
-    // extent bounds them), for the run's full length.
-    let (w, h) = world.area().extent();
-    let mut env = EnvBuilder::new(world)
-        .task(Task::Navigation)
-        .max_step(w.max(h))
-        .terminate_at_goal(false)
-        .max_episode_steps(a.run.steps as usize)
-        .build()?;
+    let mut env = fixed_length_env(world, Task::Navigation, a.run.steps as usize).build()?;
     env.scene().check_pose(goal).context("the goal pose")?;
     env.scene().check_pose(start).context("the start pose")?;
     let options = ResetOptions {

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use aifnav_env::{RenderQuality, Renderer, Scene};
+use aifnav_env::{EnvBuilder, RenderQuality, ResetOptions};
 use anyhow::Context;
 use clap::Args;
 
@@ -49,12 +49,15 @@ impl From<Quality> for RenderQuality {
 /// Runs `aifnav render`.
 pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     let world = load_world(&a.world)?;
-    let mut scene = Scene::new(&world);
     let pose = pose_in(&world, a.pose);
-    scene.teleport(pose)?;
-    let mut renderer = Renderer::new(&scene, a.quality.into());
-    let mut frame = renderer.new_frame();
-    renderer.render(&scene, &pose, &mut frame);
+    let mut env = EnvBuilder::new(world).quality(a.quality.into()).build()?;
+    let options = ResetOptions {
+        pose: Some(pose),
+        ..ResetOptions::default()
+    };
+    env.reset_in_place(None, options)?;
+    let frame = env.frame().clone();
+    let world = env.world();
     let img = image::RgbImage::from_raw(
         frame.width() as u32,
         frame.height() as u32,

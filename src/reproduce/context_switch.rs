@@ -1,15 +1,16 @@
 //! Experiment 5 (thesis fig. 14): context switching in `two_walls`.
 //!
 //! The robot stands still; for the first `turn_step` steps it faces the
-//! squares wall (+y), then it is turned by pi to face the circles wall. The
+//! squares wall (+y), then the env turns it by pi to face the circles wall
+//! (one [`rollout`], the turn a scripted [`aifnav_agent::Rollout::drive`]). The
 //! agent labels every frame with the classifier (eq. 9) and uses the mode
 //! of its last n labels (eq. 8); we record the memory's class shares per
 //! step and the step at which the active decoder changed.
 
 use std::time::Instant;
 
-use aifnav_agent::{Agent, AgentConfig, AgentModels};
-use aifnav_env::{Pose, RenderQuality, Renderer, Scene, World};
+use aifnav_agent::{Agent, AgentConfig, AgentModels, fixed_length_env, rollout};
+use aifnav_env::{Action, Pose, ResetOptions, Task, World};
 use anyhow::{Result, bail};
 use serde::Serialize;
 
@@ -53,12 +54,17 @@ pub fn run(
         bail!("the context-switch experiment needs a classifier");
     }
     let t0 = Instant::now();
-    let mut scene = Scene::new(world);
-    let mut renderer = Renderer::new(&scene, RenderQuality::Default);
+    let facing = world.spec().start_yaw;
+    let mut env = fixed_length_env(world.clone(), Task::Localization, spec.steps)
+        .max_turn(std::f64::consts::PI)
+        .build()?;
+    let options = ResetOptions {
+        pose: Some(Pose::new(spec.position[0], spec.position[1], facing)),
+        ..ResetOptions::default()
+    };
+    env.reset_in_place(None, options)?;
     let mut agent = Agent::new(models.clone(), spec.config.clone())?;
     agent.reset(spec.position)?;
-    let mut frame = renderer.new_frame();
-    let facing = world.spec().start_yaw;
     let mut out = ContextSwitchResult {
         spec: spec.clone(),
         labels: Vec::new(),
@@ -67,16 +73,18 @@ pub fn run(
         switch_step: None,
         seconds: 0.0,
     };
+    let mut run = rollout(&mut agent, &mut env, spec.steps)?;
     for step in 1..=spec.steps {
-        let yaw = if step <= spec.turn_step {
-            facing
-        } else {
-            facing + std::f64::consts::PI
+        if step == spec.turn_step + 1 {
+            run.drive(Action::Delta {
+                dx: 0.0,
+                dy: 0.0,
+                dyaw: std::f64::consts::PI,
+            })?;
+        }
+        let Some(rec) = run.step()?.map(|s| s.record) else {
+            bail!("step {step}: the env ended the run");
         };
-        let pose = Pose::new(spec.position[0], spec.position[1], yaw);
-        scene.teleport(pose)?;
-        renderer.render(&scene, &pose, &mut frame);
-        let rec = agent.step(&frame, None)?;
         let Some(label) = rec.context.label else {
             bail!("step {step}: the classifier gave no label");
         };

@@ -10,8 +10,8 @@
 //!    settings match.
 //! 2. **Global localization**: for every `K` of [`GlobalSpec::hypotheses`],
 //!    `runs` true poses uniform over the area, each localized from the
-//!    seeded cover by [`aifnav_agent::global_localize`] for `steps`
-//!    steps; measured: success within 0.10 m and 0.25 m, median error,
+//!    seeded cover by one [`aifnav_agent::rollout`] of `steps` steps in a
+//!    localization env reset at the true pose; measured: success within 0.10 m and 0.25 m, median error,
 //!    steps to converge ([`steps_to_converge`]), calibration coverage (share
 //!    of runs whose truth is inside the last step's 95% ellipse,
 //!    [`inside_ellipse`]) and the cost per hypothesis-step (wall and CPU of
@@ -24,7 +24,6 @@
 use std::path::Path;
 use std::time::Instant;
 
-use aifnav_agent::global_localize;
 use aifnav_agent::jacobian_pass::JacobianPrecision;
 use aifnav_agent::model_bank::ModelBank;
 use aifnav_agent::profile::Profile;
@@ -34,9 +33,10 @@ use aifnav_agent::uncertainty::{
     coverage, mahalanobis2,
 };
 use aifnav_agent::{
-    AgentConfig, AgentModels, GenerativeModel, GlobalConfig, Observation, StepRecord,
+    Agent, AgentConfig, AgentModels, GenerativeModel, GlobalConfig, Observation, StepRecord,
+    fixed_length_env, rollout,
 };
-use aifnav_env::{Frame, Pose, RenderQuality, Renderer, Scene, World};
+use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, Task, World};
 use anyhow::{Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -211,24 +211,49 @@ pub struct CalibrationResult {
     pub seconds: f64,
 }
 
-/// Renders frames at `n` free poses uniform over the area, seeded.
+/// Renders frames at `n` free poses uniform over the area, seeded: the env's
+/// observation after a reset at each pose.
 fn render_poses(world: &World, n: usize, seed: u64) -> Result<(Vec<Frame>, Vec<[f64; 2]>)> {
-    let mut scene = Scene::new(world);
-    let mut renderer = Renderer::new(&scene, RenderQuality::Default);
+    let mut env = EnvBuilder::new(world.clone()).build()?;
     let yaw = world.spec().start_yaw;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut frames = Vec::with_capacity(n);
     let mut truth = Vec::with_capacity(n);
     for _ in 0..n {
-        let p = free_position(&scene, f64::INFINITY, &mut rng)?;
-        let pose = Pose::new(p[0], p[1], yaw);
-        scene.teleport(pose)?;
-        let mut f = renderer.new_frame();
-        renderer.render(&scene, &pose, &mut f);
-        frames.push(f);
+        let p = free_position(env.scene(), f64::INFINITY, &mut rng)?;
+        let options = ResetOptions {
+            pose: Some(Pose::new(p[0], p[1], yaw)),
+            ..ResetOptions::default()
+        };
+        env.reset_in_place(None, options)?;
+        frames.push(env.frame().clone());
         truth.push(p);
     }
     Ok((frames, truth))
+}
+
+/// One global localization run: the agent of `config` (global mode) from
+/// its seeded cover, `steps` steps in a localization env reset at `truth`.
+fn localize_run(
+    world: &World,
+    models: &AgentModels,
+    config: &AgentConfig,
+    truth: [f64; 2],
+    steps: usize,
+) -> Result<Vec<StepRecord>> {
+    let mut env = fixed_length_env(world.clone(), Task::Localization, steps).build()?;
+    let options = ResetOptions {
+        pose: Some(Pose::new(truth[0], truth[1], world.spec().start_yaw)),
+        ..ResetOptions::default()
+    };
+    env.reset_in_place(None, options)?;
+    let mut agent = Agent::new(models.clone(), config.clone())?;
+    // The beliefs come from the cover; the action state is unused.
+    let (x, y) = models.area.denormalize(0.5, 0.5);
+    agent.reset([x, y])?;
+    rollout(&mut agent, &mut env, steps)?
+        .map(|s| Ok(s?.record))
+        .collect()
 }
 
 /// Calibrates `decoder` of `world` on `frames` held-out frames (poses from
@@ -409,11 +434,10 @@ pub fn localization(
     let config = global_config(k, spec.jacobian, vec![calibration.clone()]);
     let t0 = Instant::now();
     let cpu0 = process_cpu_ns();
-    let records: Vec<Vec<StepRecord>> = frames
+    let records: Vec<Vec<StepRecord>> = truth
         .par_iter()
-        .zip(&truth)
-        .map(|(f, t)| global_localize(models, f.into(), &config, steps, Some(*t)))
-        .collect::<std::result::Result<_, _>>()?;
+        .map(|t| localize_run(world, models, &config, *t, steps))
+        .collect::<Result<_>>()?;
     let seconds = t0.elapsed().as_secs_f64();
     let cpu = cpu0.zip(process_cpu_ns()).map(|(a, b)| b.saturating_sub(a));
     let threads = rayon::current_num_threads();

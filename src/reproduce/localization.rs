@@ -1,17 +1,20 @@
 //! Experiment 2 (thesis figs. 6-9): localization by perceptual inference.
 //!
 //! Each run: a true position uniform over the area, a fixed observation of
-//! it, and a belief that starts uniform in `[-lim, lim]^2` and descends free
-//! energy for `steps` steps (eqs. 3-4). The runs are independent, so they go
-//! through the decoder as one batch ([`free_energy::perceptual_step`] with
-//! one observation per hypothesis): numerically the same as running one
-//! single-belief [`aifnav_agent::Agent`] per run.
+//! it (the env's frame after a reset there), and a belief that starts
+//! uniform in `[-lim, lim]^2` and descends free energy for `steps` steps
+//! (eqs. 3-4). The robot does not move, so the runs are independent
+//! perception-only runs; they go through the decoder as one batch
+//! ([`free_energy::perceptual_step`] with one observation per hypothesis)
+//! instead of one [`aifnav_agent::rollout`] each: the same update as a
+//! single-belief [`aifnav_agent::Agent`] per run, 100 runs in one decoder
+//! call.
 
 use std::time::Instant;
 
 use aifnav_agent::GenerativeModel;
 use aifnav_agent::free_energy::{self, FreeEnergyParams, is_finite2};
-use aifnav_env::{Pose, RenderQuality, Renderer, Scene, World};
+use aifnav_env::{EnvBuilder, Pose, ResetOptions, World};
 use anyhow::Result;
 use candle_core::{Device, Tensor};
 use rand::SeedableRng;
@@ -99,14 +102,14 @@ pub fn run(
     spec: &LocalizationSpec,
 ) -> Result<LocalizationResult> {
     let t0 = Instant::now();
-    let mut scene = Scene::new(world);
+    let mut env = EnvBuilder::new(world.clone()).build()?;
     let area = *world.area();
     let yaw = world.spec().start_yaw;
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let mut truth = Vec::with_capacity(spec.runs);
     let mut start = Vec::with_capacity(spec.runs);
     for _ in 0..spec.runs {
-        truth.push(free_position(&scene, f64::INFINITY, &mut rng)?);
+        truth.push(free_position(env.scene(), f64::INFINITY, &mut rng)?);
         start.push(belief_position(spec.lim, &mut rng));
     }
     let norm = |p: [f64; 2]| area.normalize(p[0], p[1]);
@@ -116,15 +119,15 @@ pub fn run(
     };
     let obs = match spec.source {
         ObservationSource::Camera => {
-            let mut renderer = Renderer::new(&scene, RenderQuality::Default);
             let frames = truth
                 .iter()
                 .map(|t| {
-                    let pose = Pose::new(t[0], t[1], yaw);
-                    scene.teleport(pose)?;
-                    let mut f = renderer.new_frame();
-                    renderer.render(&scene, &pose, &mut f);
-                    Ok(f)
+                    let options = ResetOptions {
+                        pose: Some(Pose::new(t[0], t[1], yaw)),
+                        ..ResetOptions::default()
+                    };
+                    env.reset_in_place(None, options)?;
+                    Ok(env.frame().clone())
                 })
                 .collect::<Result<Vec<_>>>()?;
             frames_tensor(&frames)?

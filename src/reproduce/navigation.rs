@@ -4,12 +4,12 @@
 //! action at its true start (docs/thesis.md, 'Inference loop'), the goal is
 //! the rendered frame at a position uniform over the area, and every step the
 //! agent sees the camera frame at the robot's pose, updates belief and action (eqs. 5-7)
-//! and the robot is teleported to the action's target (stopped at contacts).
-//! Runs are independent and run in parallel (rayon), each with its own
-//! [`Agent`], scene and renderer.
+//! and the env moves the robot to the action's target (stopped at contacts):
+//! one [`rollout`] of a fixed length. Runs are independent and run in
+//! parallel (rayon), each with its own [`Agent`] and env.
 
-use aifnav_agent::{Agent, AgentConfig, AgentModels, Goal};
-use aifnav_env::{Pose, RenderQuality, Renderer, Scene, World};
+use aifnav_agent::{Agent, AgentConfig, AgentModels, fixed_length_env, rollout};
+use aifnav_env::{Pose, ResetOptions, Task, World};
 use anyhow::Result;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -73,36 +73,28 @@ fn one_run(
     goal: [f64; 2],
     steps: usize,
 ) -> Result<Run> {
-    let mut scene = Scene::new(world);
-    let mut renderer = Renderer::new(&scene, RenderQuality::Default);
     let yaw = world.spec().start_yaw;
-    let goal_pose = Pose::new(goal[0], goal[1], yaw);
-    let mut goal_frame = renderer.new_frame();
-    renderer.render(&scene, &goal_pose, &mut goal_frame);
-    let goal_image = Goal::new(&goal_frame)?;
-    scene.teleport(Pose::new(start[0], start[1], yaw))?;
+    let mut env = fixed_length_env(world.clone(), Task::Navigation, steps).build()?;
+    let options = ResetOptions {
+        pose: Some(Pose::new(start[0], start[1], yaw)),
+        goal: Some(Pose::new(goal[0], goal[1], yaw)),
+        ..ResetOptions::default()
+    };
+    env.reset_in_place(None, options)?;
     let mut agent = Agent::new(models.clone(), config.clone())?;
     agent.reset(start)?;
-    let mut frame = renderer.new_frame();
     let mut run = Run {
         positions: vec![start],
         beliefs: vec![start],
         nonfinite: 0,
     };
-    for _ in 0..steps {
-        let pose = scene.pose();
-        renderer.render(&scene, &pose, &mut frame);
-        let rec = agent.step(&frame, Some(&goal_image))?;
-        if !rec.health.is_ok() {
+    for step in rollout(&mut agent, &mut env, steps)? {
+        let step = step?;
+        if !step.record.health.is_ok() {
             run.nonfinite += 1;
         }
-        if let Some(action) = rec.action {
-            let t = action.target_m([pose.x, pose.y]);
-            scene.move_towards(Pose::new(t[0], t[1], yaw))?;
-        }
-        let p = scene.pose();
-        run.positions.push([p.x, p.y]);
-        run.beliefs.push(rec.belief_m);
+        run.positions.push([step.pose_after.x, step.pose_after.y]);
+        run.beliefs.push(step.record.belief_m);
     }
     Ok(run)
 }
@@ -111,13 +103,14 @@ fn one_run(
 /// world's class is used; without a classifier, `config.initial_context`).
 pub fn run(world: &World, models: &AgentModels, spec: &NavigationSpec) -> Result<NavigationResult> {
     let t0 = Stopwatch::start();
-    let scene = Scene::new(world);
+    let sampler = fixed_length_env(world.clone(), Task::Navigation, spec.steps).build()?;
+    let scene = sampler.scene();
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let mut start = Vec::with_capacity(spec.runs);
     let mut goal = Vec::with_capacity(spec.runs);
     for _ in 0..spec.runs {
-        start.push(free_position(&scene, spec.lim, &mut rng)?);
-        goal.push(free_position(&scene, f64::INFINITY, &mut rng)?);
+        start.push(free_position(scene, spec.lim, &mut rng)?);
+        goal.push(free_position(scene, f64::INFINITY, &mut rng)?);
     }
     let runs = start
         .par_iter()

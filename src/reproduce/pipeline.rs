@@ -9,7 +9,7 @@ use aifnav_agent::model_bank::ModelBank;
 use aifnav_agent::profile::Profile;
 use aifnav_agent::training::classifier_eval;
 use aifnav_agent::{AgentConfig, AgentModels, FreeEnergyParams, GenerativeModel};
-use aifnav_env::{Frame, Pose, RenderQuality, Renderer, Scene, World};
+use aifnav_env::{EnvBuilder, Frame, Pose, RenderQuality, ResetOptions, World};
 use anyhow::{Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -351,14 +351,15 @@ fn sensory_predictions(
     let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(300));
     let (mut top, mut bottom, mut out) = (Vec::new(), Vec::new(), Vec::new());
     for (class, world) in worlds.iter().enumerate() {
-        let mut scene = Scene::new(world);
-        let mut renderer = Renderer::new(&scene, RenderQuality::Default);
+        let mut env = EnvBuilder::new(world.clone()).build()?;
         for _ in 0..2 {
-            let p = free_position(&scene, f64::INFINITY, &mut rng)?;
-            let pose = Pose::new(p[0], p[1], world.spec().start_yaw);
-            scene.teleport(pose)?;
-            let mut frame = renderer.new_frame();
-            renderer.render(&scene, &pose, &mut frame);
+            let p = free_position(env.scene(), f64::INFINITY, &mut rng)?;
+            let options = ResetOptions {
+                pose: Some(Pose::new(p[0], p[1], world.spec().start_yaw)),
+                ..ResetOptions::default()
+            };
+            env.reset_in_place(None, options)?;
+            let frame = env.frame().clone();
             let mu = world.area().normalize(p[0], p[1]);
             let pred = models.decoders[class]
                 .predict(&aifnav_agent::free_energy::belief_tensor(&[mu])?)?

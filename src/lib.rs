@@ -9,4 +9,5 @@ pub use aifnav_env as env;
 pub mod fuzz_entry;
 pub mod report;
 pub mod reproduce;
+pub mod step_cost;
 pub mod training;

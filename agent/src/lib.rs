@@ -28,7 +28,6 @@ pub mod optim;
 pub mod profile;
 pub mod resume;
 pub mod safetensors_io;
-pub mod step_cost;
 pub mod training;
 pub mod uncertainty;
 

@@ -16,7 +16,7 @@
 //!    of runs whose truth is inside the last step's 95% ellipse,
 //!    [`inside_ellipse`]) and the cost per hypothesis-step (wall and CPU of
 //!    the whole parallel experiment, and one core in the steady state by
-//!    [`aifnav_agent::step_cost::step_cost`]).
+//!    [`crate::step_cost::step_cost`]).
 //! 3. **Global navigation**: starts and goals uniform over the area, the
 //!    thesis experiment's loop ([`super::navigation`]) with the global
 //!    config; measured: success within 0.25 m and final distance.
@@ -28,7 +28,6 @@ use aifnav_agent::global::global_localize;
 use aifnav_agent::jacobian_pass::JacobianPrecision;
 use aifnav_agent::model_bank::ModelBank;
 use aifnav_agent::profile::Profile;
-use aifnav_agent::step_cost::{StepCost, step_cost};
 use aifnav_agent::uncertainty::{
     Calibration, CalibrationConfig, Ellipse, Mat2, calibrate, calibration_samples, chi2_2_quantile,
     coverage, mahalanobis2,
@@ -42,6 +41,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+use crate::step_cost::{StepCost, step_cost};
 
 use super::ExperimentSizes;
 use super::bias_floor::{FloorRun, floor_runs};

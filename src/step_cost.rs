@@ -3,7 +3,7 @@
 //! runs) can be read off:
 //! - [`step_cost`]: one [`MultiHypothesis::step`] (a batched LM step with its
 //!   resampling) in the steady state after a warm-up step;
-//! - [`localization_cost`]: whole localizations ([`crate::global::localize`]:
+//! - [`localization_cost`]: whole localizations ([`aifnav_agent::global::localize`]:
 //!   the initial linearisation plus `steps` steps from the cover), the
 //!   number the "ms per hypothesis-step" target is about.
 //!
@@ -15,9 +15,8 @@ use std::time::Instant;
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{AgentError, Result};
-use crate::global::{GlobalConfig, MultiHypothesis, localize};
-use crate::models::GenerativeModel;
+use aifnav_agent::global::{GlobalConfig, MultiHypothesis, localize};
+use aifnav_agent::{AgentError, GenerativeModel, Result};
 
 /// The measured cost of one `K`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

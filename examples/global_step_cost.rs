@@ -3,13 +3,13 @@
 //! the thesis decoder with random weights (the timing does not depend on the
 //! weights' values).
 //!
-//! `CANDLE_NUM_THREADS=1 cargo run --release -p aifnav-agent --example global_step_cost`
+//! `CANDLE_NUM_THREADS=1 cargo run --release --example global_step_cost`
 
-use aifnav_agent::GenerativeModel;
-use aifnav_agent::analytic::PeriodicBlobModel;
-use aifnav_agent::decoder::Decoder;
-use aifnav_agent::global::GlobalConfig;
-use aifnav_agent::step_cost::{StepCost, localization_cost, step_cost};
+use aifnav::agent::GenerativeModel;
+use aifnav::agent::analytic::PeriodicBlobModel;
+use aifnav::agent::decoder::Decoder;
+use aifnav::agent::global::GlobalConfig;
+use aifnav::step_cost::{StepCost, localization_cost, step_cost};
 use candle_core::{Device, Tensor};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -32,7 +32,7 @@ fn print(title: &str, costs: &[StepCost]) {
     }
 }
 
-fn table(name: &str, model: &dyn GenerativeModel, steps: usize) -> aifnav_agent::Result<()> {
+fn table(name: &str, model: &dyn GenerativeModel, steps: usize) -> aifnav::agent::Result<()> {
     let obs = model.predict(&Tensor::from_vec(vec![0.3f32, 0.7], (1, 2), &Device::Cpu)?)?;
     let cfg = GlobalConfig::default();
     let ks = [1, 16, 32, 64];
@@ -47,7 +47,7 @@ fn table(name: &str, model: &dyn GenerativeModel, steps: usize) -> aifnav_agent:
     Ok(())
 }
 
-fn main() -> aifnav_agent::Result<()> {
+fn main() -> aifnav::agent::Result<()> {
     if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
         // SAFETY: set before any other thread exists.
         unsafe { std::env::set_var("CANDLE_NUM_THREADS", "1") };
@@ -55,7 +55,7 @@ fn main() -> aifnav_agent::Result<()> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
-        .map_err(|e| aifnav_agent::AgentError::Invalid(e.to_string()))?;
+        .map_err(|e| aifnav::agent::AgentError::Invalid(e.to_string()))?;
     pool.install(|| {
         let analytic =
             PeriodicBlobModel::new([3, 80, 80], 3.0, 0.3, 0.08, 0.6).expect("valid analytic model");

@@ -12,11 +12,11 @@
 
 use std::path::PathBuf;
 
-use aifnav::agent::checkpoint::load_decoder;
 use aifnav::agent::dataset::{EnvSource, sample};
 use aifnav::agent::gauss_newton::LmParams;
-use aifnav::agent::profile::Profile;
+use aifnav::agent::profile::{Profile, ProfileSpecs};
 use aifnav::env::{RenderQuality, World};
+use aifnav::nn::checkpoint::load_decoder;
 use aifnav::reproduce::bias_floor::{floor_runs, summarize_floor};
 use anyhow::{Context, bail};
 

@@ -7,9 +7,9 @@
 //! cargo run --release --example context_switch -- models
 //! ```
 
-use aifnav::agent::model_bank::ModelBank;
-use aifnav::agent::{Agent, AgentConfig};
+use aifnav::agent::{Agent, AgentConfig, AgentModels};
 use aifnav::env::{Pose, Renderer, Scene, World};
+use aifnav::nn::model_bank::ModelBank;
 
 fn main() -> anyhow::Result<()> {
     let dir = std::env::args().nth(1).unwrap_or("models".into());
@@ -18,7 +18,7 @@ fn main() -> anyhow::Result<()> {
     let mut scene = Scene::new(&world);
     let mut renderer = Renderer::new(&scene, Default::default());
     let mut frame = renderer.new_frame();
-    let mut agent = Agent::new(bank.agent_models()?, AgentConfig::thesis())?;
+    let mut agent = Agent::new(AgentModels::from_bank(&bank)?, AgentConfig::thesis())?;
     agent.reset([0.0, 0.0])?;
     for step in 1..=30 {
         let yaw = if step <= 14 {

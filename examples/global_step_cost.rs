@@ -7,8 +7,8 @@
 
 use aifnav::agent::GenerativeModel;
 use aifnav::agent::analytic::PeriodicBlobModel;
-use aifnav::agent::decoder::Decoder;
 use aifnav::agent::global::GlobalConfig;
+use aifnav::nn::decoder::Decoder;
 use aifnav::step_cost::{StepCost, localization_cost, step_cost};
 use candle_core::{Device, Tensor};
 use rand::SeedableRng;

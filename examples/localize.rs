@@ -6,9 +6,9 @@
 //! cargo run --release --example localize -- models
 //! ```
 
-use aifnav::agent::model_bank::ModelBank;
-use aifnav::agent::{Agent, AgentConfig};
+use aifnav::agent::{Agent, AgentConfig, AgentModels};
 use aifnav::env::{Pose, Renderer, Scene, World};
+use aifnav::nn::model_bank::ModelBank;
 
 fn main() -> anyhow::Result<()> {
     let dir = std::env::args().nth(1).unwrap_or("models".into());
@@ -25,7 +25,7 @@ fn main() -> anyhow::Result<()> {
 
     // The thesis' localization runs used Sigma_o = 1000.
     let config = AgentConfig::thesis().with_sigma_o(1000.0);
-    let mut agent = Agent::new(bank.agent_models()?, config)?;
+    let mut agent = Agent::new(AgentModels::from_bank(&bank)?, config)?;
     agent.reset([-1.0, 0.0])?;
     for _ in 0..100 {
         let rec = agent.step_with_truth(&frame, None, [truth.x, truth.y])?;

@@ -6,9 +6,9 @@
 //! cargo run --release --example navigate -- models
 //! ```
 
-use aifnav::agent::model_bank::ModelBank;
-use aifnav::agent::{Agent, AgentConfig, Goal};
+use aifnav::agent::{Agent, AgentConfig, AgentModels, Goal};
 use aifnav::env::{EnvBuilder, Pose, ResetOptions, Task, World};
+use aifnav::nn::model_bank::ModelBank;
 
 fn main() -> anyhow::Result<()> {
     let dir = std::env::args().nth(1).unwrap_or("models".into());
@@ -27,7 +27,7 @@ fn main() -> anyhow::Result<()> {
     let (obs, info) = env.reset(Some(0), options)?;
     let goal = Goal::new(obs.goal.as_ref().expect("navigation has a goal"))?;
 
-    let mut agent = Agent::new(bank.agent_models()?, AgentConfig::thesis())?;
+    let mut agent = Agent::new(AgentModels::from_bank(&bank)?, AgentConfig::thesis())?;
     agent.reset([info.pose.x, info.pose.y])?;
     let mut frame = obs.image;
     loop {

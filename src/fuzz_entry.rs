@@ -8,11 +8,11 @@
 
 use std::path::{Path, PathBuf};
 
-use aifnav_agent::checkpoint::{load_classifier, load_decoder, paths};
 use aifnav_agent::{AgentError, ContextModel, GenerativeModel};
 use aifnav_env::{
     Action, EnvBuilder, EnvError, Pose, ResetOptions, World, WorldError, WorldFormat,
 };
+use aifnav_nn::checkpoint::{load_classifier, load_decoder, paths};
 use candle_core::{Device, Tensor};
 
 /// Separates the JSON metadata from the safetensors bytes in a checkpoint

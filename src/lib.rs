@@ -1,10 +1,11 @@
 //! aifnav: context-aware active inference for robot navigation.
 //!
-//! A facade over the workspace crates ([`env`](mod@env), [`agent`](mod@agent)) plus the thesis
-//! reproduction ([`reproduce`]) and its figures and report ([`report`]).
+//! A facade over the workspace crates ([`env`](mod@env), [`nn`](mod@nn), [`agent`](mod@agent))
+//! plus the thesis reproduction ([`reproduce`]) and its figures and report ([`report`]).
 
 pub use aifnav_agent as agent;
 pub use aifnav_env as env;
+pub use aifnav_nn as nn;
 
 pub mod fuzz_entry;
 pub mod report;

@@ -5,12 +5,12 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use aifnav_agent::checkpoint::{ModelKind, WorldInfo, new_meta, read_meta};
 use aifnav_agent::dataset::{Dataset, EnvSource, FrameSource, sample};
-use aifnav_agent::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
 use aifnav_agent::profile::{Profile, ProfileSpec};
 use aifnav_agent::training::{TrainConfig, train_classifier, train_decoder};
 use aifnav_env::{RenderQuality, World};
+use aifnav_nn::checkpoint::{ModelKind, WorldInfo, new_meta, read_meta};
+use aifnav_nn::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
 use anyhow::{Context, Result};
 
 /// What to train.
@@ -51,7 +51,7 @@ pub struct TrainedModel {
     /// `decoder <world>` or `classifier`.
     pub name: String,
     /// Training summary as stored in the checkpoint.
-    pub summary: aifnav_agent::checkpoint::TrainingSummary,
+    pub summary: aifnav_nn::checkpoint::TrainingSummary,
 }
 
 /// The class of each world of `worlds`: the worlds' own `class_index` when
@@ -163,7 +163,7 @@ pub fn bank_matches(dir: &Path, req: &TrainRequest) -> bool {
     let Ok(srcs) = sources(req) else {
         return false;
     };
-    let same = |m: &aifnav_agent::checkpoint::CheckpointMeta, infos: Vec<WorldInfo>| {
+    let same = |m: &aifnav_nn::checkpoint::CheckpointMeta, infos: Vec<WorldInfo>| {
         // A classifier trains on every world's training split.
         let samples = req.spec.train_per_world * infos.len();
         m.worlds == infos
@@ -192,7 +192,7 @@ pub fn bank_matches(dir: &Path, req: &TrainRequest) -> bool {
 /// existing bank in `req.out` is extended.
 pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> {
     // Before the datasets are rendered: see `retain_freed_memory`.
-    aifnav_agent::ops::heap_retention::retain_freed_memory();
+    aifnav_nn::ops::heap_retention::retain_freed_memory();
     let spec = req.spec;
     let srcs = sources(req)?;
     let mut bank = if ModelBank::index_path(&req.out).exists() {

@@ -13,11 +13,6 @@ use std::process::Command;
 use std::sync::Arc;
 
 use aifnav::agent::analytic::GaussianBlobModel;
-use aifnav::agent::checkpoint::{self, ModelKind, TrainingSummary, WorldInfo, new_meta};
-use aifnav::agent::classifier::Classifier;
-use aifnav::agent::decoder::Decoder;
-use aifnav::agent::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
-use aifnav::agent::safetensors_io::{Entry, read_file, write_file};
 use aifnav::agent::{
     Agent, AgentConfig, AgentError, AgentModels, GenerativeModel, Goal, InferenceMode,
 };
@@ -25,6 +20,11 @@ use aifnav::env::{
     Action, ActionMode, Area, Env, EnvBuilder, EnvError, Pose, PoseError, ResetOptions, Task,
     VectorEnv, World, WorldError, WorldFormat,
 };
+use aifnav::nn::checkpoint::{self, ModelKind, TrainingSummary, WorldInfo, new_meta};
+use aifnav::nn::classifier::Classifier;
+use aifnav::nn::decoder::Decoder;
+use aifnav::nn::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
+use aifnav::nn::safetensors_io::{Entry, read_file, write_file};
 use candle_core::{Device, Tensor};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -274,7 +274,8 @@ impl Fixture {
                 }
                 Layer::ModelFile => {
                     let bank = ModelBank::load(&self.bank)?;
-                    let mut agent = Agent::new(bank.agent_models()?, AgentConfig::thesis())?;
+                    let mut agent =
+                        Agent::new(AgentModels::from_bank(&bank)?, AgentConfig::thesis())?;
                     agent.reset([0.0, 0.0])?;
                     Ok(())
                 }

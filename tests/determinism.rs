@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use aifnav::training::{TrainRequest, train_bank};
-use aifnav_agent::profile::Profile;
-use aifnav_agent::safetensors_io::read_file;
+use aifnav_agent::profile::{Profile, ProfileSpecs};
 use aifnav_env::{RenderQuality, World};
+use aifnav_nn::safetensors_io::read_file;
 
 /// Runs the binary with `threads` rayon threads and returns its `digest:`.
 fn digest(threads: usize, args: &[&str]) -> String {
@@ -113,7 +113,7 @@ fn max_weight_diff(a: &Path, b: &Path) -> f32 {
 
 fn final_losses(dir: &Path, stem: &str) -> (f64, f64) {
     let text = std::fs::read_to_string(dir.join(format!("{stem}.json"))).unwrap();
-    let meta: aifnav_agent::checkpoint::CheckpointMeta = serde_json::from_str(&text).unwrap();
+    let meta: aifnav_nn::checkpoint::CheckpointMeta = serde_json::from_str(&text).unwrap();
     (meta.training.final_train_loss, meta.training.final_val_loss)
 }
 

@@ -5,7 +5,7 @@
 //! decoder is refused with a message naming what the bank has. Numbers are
 //! meaningless at this size.
 
-use aifnav::agent::profile::Profile;
+use aifnav::agent::profile::{Profile, ProfileSpecs};
 use aifnav::env::{RenderQuality, World};
 use aifnav::reproduce::ExperimentSizes;
 use aifnav::reproduce::global_only::{GlobalOnlyConfig, run};
@@ -43,7 +43,7 @@ fn global_section_alone_on_a_single_world_bank() {
         hypotheses: Some(vec![4, 8]),
         cost_hypotheses: None,
         localization_only: false,
-        jacobian: aifnav_agent::jacobian_pass::JacobianPrecision::Auto,
+        jacobian: aifnav_nn::jacobian_pass::JacobianPrecision::Auto,
         global_runs: None,
     };
     let r = run(&cfg).unwrap();

@@ -19,7 +19,7 @@ fn tiny_reproduction_writes_every_artefact_and_reuses_models() {
         cache: None,
         progress: false,
         decoder_epochs: Some(2),
-        jacobian: aifnav_agent::jacobian_pass::JacobianPrecision::Auto,
+        jacobian: aifnav_nn::jacobian_pass::JacobianPrecision::Auto,
     };
     let first = run(&cfg).unwrap();
     assert!(!first.reused_models);

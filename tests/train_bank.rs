@@ -3,9 +3,9 @@
 //! `squares` instead of overwriting it), and a run whose result could not be
 //! saved as a complete bank is refused before any training.
 
-use aifnav::agent::model_bank::ModelBank;
-use aifnav::agent::profile::Profile;
+use aifnav::agent::profile::{Profile, ProfileSpecs};
 use aifnav::env::{RenderQuality, World};
+use aifnav::nn::model_bank::ModelBank;
 use aifnav::training::{TrainRequest, train_bank, world_classes};
 
 fn world(name: &str) -> World {
@@ -40,7 +40,7 @@ fn scratch(tag: &str) -> std::path::PathBuf {
 
 /// The squares decoder's image at one pose.
 fn squares_prediction(bank: &ModelBank) -> Vec<f32> {
-    use aifnav::agent::models::GenerativeModel;
+    use aifnav::nn::models::GenerativeModel;
     let mu = candle_core::Tensor::new(&[[0.3f32, 0.6]], &candle_core::Device::Cpu).unwrap();
     let d = &bank.decoders().unwrap()[0];
     assert_eq!(d.meta.worlds[0].name, "squares");

@@ -11,11 +11,11 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use aifnav_agent::checkpoint::load_decoder;
 use aifnav_agent::global::global_localize;
 use aifnav_agent::uncertainty::{CalibrationConfig, calibrate, calibration_samples, coverage};
 use aifnav_agent::{Agent, AgentConfig, AgentModels, GlobalConfig, Goal, Observation};
 use aifnav_env::{Frame, Pose, RenderQuality, Renderer, Scene, World};
+use aifnav_nn::checkpoint::load_decoder;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;

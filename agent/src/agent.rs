@@ -95,6 +95,7 @@
 use std::sync::Arc;
 
 use aifnav_env::{Area, Frame};
+use aifnav_nn::models::{ContextModel, GenerativeModel};
 use candle_core::{DType, Device, Tensor};
 use serde::{Deserialize, Serialize};
 
@@ -104,7 +105,6 @@ use crate::free_energy::{self, FreeEnergy, FreeEnergyParams, is_finite2};
 use crate::gauss_newton;
 use crate::global::{self, GlobalConfig, InferenceMode, MultiHypothesis};
 use crate::hypotheses::Cover;
-use crate::models::{ContextModel, GenerativeModel};
 use crate::uncertainty::{self, Calibration, Ellipse, Mat2};
 
 /// Longest context memory accepted (the window is allocated up front).

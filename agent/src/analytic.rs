@@ -23,12 +23,11 @@
 //! [`image`]: GaussianBlobModel::image
 //! [`jacobian_rows`]: GaussianBlobModel::jacobian_rows
 
+use aifnav_nn::error::{AgentError, Result};
+use aifnav_nn::models::{ContextModel, GenerativeModel};
 use candle_core::{DType, Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-use crate::error::{AgentError, Result};
-use crate::models::{ContextModel, GenerativeModel};
 
 /// Reads a `(K, 2)` belief tensor into host rows.
 fn beliefs(mu: &Tensor) -> Result<Vec<[f64; 2]>> {

@@ -11,13 +11,13 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use aifnav_env::{Area, Frame, Pose, RenderQuality, Renderer, Scene, World};
+use aifnav_nn::safetensors_io::{Entry, read_file, write_file};
 use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::error::{AgentError, Result};
-use crate::safetensors_io::{Entry, read_file, write_file};
 
 /// Image shape of every dataset `[C, H, W]`.
 pub const IMAGE_SHAPE: [usize; 3] = [3, 80, 80];

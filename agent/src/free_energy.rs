@@ -32,11 +32,11 @@
 //! 80x80x3 images (about 1e5 against 1e-2), so [`FreeEnergy`] reports every
 //! term separately as well as the total.
 
+use aifnav_nn::models::GenerativeModel;
 use candle_core::{DType, Device, Tensor};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AgentError, Result};
-use crate::models::GenerativeModel;
 
 /// The scalars of the update rules (thesis appendix A).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

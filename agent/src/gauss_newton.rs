@@ -31,12 +31,12 @@
 //! [`LmParams::min_step`]); a new observation costs one more call to
 //! relinearise all `K`.
 
+use aifnav_nn::models::GenerativeModel;
 use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AgentError, Result};
 use crate::free_energy::{belief_tensor, check_images};
-use crate::models::GenerativeModel;
 
 /// The Levenberg-Marquardt parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

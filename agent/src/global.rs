@@ -12,6 +12,8 @@
 //! start moves only about an edge-blur width per step; the many starts are
 //! the global part and LM the refiner (method-notes).
 
+use aifnav_nn::jacobian_pass::JacobianPrecision;
+use aifnav_nn::models::GenerativeModel;
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
@@ -19,8 +21,6 @@ use crate::agent::{Agent, AgentConfig, AgentModels, Observation, StepRecord};
 use crate::error::{AgentError, Result};
 use crate::gauss_newton::{LmOutcome, LmParams, LmState};
 use crate::hypotheses::{Cover, ResampleParams, select_for_resampling};
-use crate::jacobian_pass::JacobianPrecision;
-use crate::models::GenerativeModel;
 
 /// Which inference [`crate::Agent::step`] runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

@@ -14,14 +14,14 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+use aifnav_nn::decoder::Decoder;
+use aifnav_nn::safetensors_io::{Entry, read_file, write_file};
 use candle_core::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
 
-use crate::decoder::Decoder;
 use crate::error::{AgentError, Result};
 use crate::optim::Adam;
 use crate::profile::ProfileSpec;
-use crate::safetensors_io::{Entry, read_file, write_file};
 
 /// Format tag of the resume file.
 pub const RESUME_FORMAT: &str = "aifnav-decoder-resume-1";
@@ -113,7 +113,7 @@ pub fn save(
         entries.push(Entry::f32(
             &format!("weight.{name}"),
             dims.clone(),
-            &crate::ops::to_vec(&t)?,
+            &aifnav_nn::ops::to_vec(&t)?,
         ));
         entries.push(Entry::f32(&format!("adam_m.{name}"), dims.clone(), &m[i]));
         entries.push(Entry::f32(&format!("adam_v.{name}"), dims, &v[i]));

@@ -7,20 +7,20 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::profile::{Profile, ProfileSpec};
+use aifnav_nn::checkpoint::TrainingSummary;
+use aifnav_nn::classifier::Classifier;
+use aifnav_nn::decoder::Decoder;
+use aifnav_nn::models::{ContextModel, GenerativeModel};
 use candle_core::{Device, Tensor};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 
-use crate::checkpoint::TrainingSummary;
-use crate::classifier::Classifier;
 use crate::dataset::Dataset;
-use crate::decoder::Decoder;
 use crate::error::{AgentError, Result};
-use crate::models::{ContextModel, GenerativeModel};
 use crate::optim::{Adam, AnnealedStepLr, Optimizer, Sgd, StepLr};
-use crate::profile::{Profile, ProfileSpec};
 use crate::resume;
 
 /// Samples per evaluation batch (no autograd, so memory is the only limit).
@@ -166,8 +166,8 @@ pub fn train_decoder(
     let (init_from, init_hash) = match &cfg.init {
         None => (None, None),
         Some(stem) => {
-            let meta = crate::checkpoint::load_decoder_weights(stem, &decoder)?;
-            let path = crate::checkpoint::paths(stem).0;
+            let meta = aifnav_nn::checkpoint::load_decoder_weights(stem, &decoder)?;
+            let path = aifnav_nn::checkpoint::paths(stem).0;
             let bytes = std::fs::read(&path).map_err(|e| AgentError::file(&path, e.to_string()))?;
             let t = &meta.training;
             let what = format!(
@@ -407,9 +407,9 @@ pub fn decoder_step(
     target: &Tensor,
     rng: &mut ChaCha8Rng,
 ) -> Result<f32> {
-    crate::ops::heap_retention::retain_freed_memory();
+    aifnav_nn::ops::heap_retention::retain_freed_memory();
     let (pred, pass) = decoder.forward_fused(mu, Some(rng))?;
-    let loss = crate::ops::mse::mse(&pred, target)?;
+    let loss = aifnav_nn::ops::mse::mse(&pred, target)?;
     let mut grads = loss.backward()?;
     pass.add_grads(&mut grads)?;
     opt.step(&grads)?;
@@ -424,7 +424,7 @@ pub fn classifier_step(
     images: &Tensor,
     labels: &Tensor,
 ) -> Result<f32> {
-    crate::ops::heap_retention::retain_freed_memory();
+    aifnav_nn::ops::heap_retention::retain_freed_memory();
     let logits = classifier.forward_t(images)?;
     let loss = candle_nn::loss::cross_entropy(&logits, labels)?;
     let grads = loss.backward()?;
@@ -436,6 +436,7 @@ pub fn classifier_step(
 mod tests {
     use super::*;
     use crate::dataset::{FrameSource, SyntheticSource, sample};
+    use crate::profile::ProfileSpecs;
 
     fn cfg() -> TrainConfig {
         TrainConfig {
@@ -464,7 +465,7 @@ mod tests {
 
     #[test]
     fn fine_tuning_starts_from_the_checkpoint_and_anneals_to_zero() {
-        use crate::checkpoint::{ModelKind, WorldInfo, load_decoder, new_meta, save_decoder};
+        use aifnav_nn::checkpoint::{ModelKind, WorldInfo, load_decoder, new_meta, save_decoder};
         let ds = sample(&SyntheticSource { class: 0 }, 30, 5, None).unwrap();
         let (train, val) = (ds.slice(0, 20), ds.slice(20, 30));
         let dir = std::env::temp_dir().join(format!("aifnav-finetune-{}", std::process::id()));

@@ -29,13 +29,13 @@
 use std::path::Path;
 
 use aifnav_env::Area;
+use aifnav_nn::models::GenerativeModel;
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::Observation;
 use crate::error::{AgentError, Result};
 use crate::gauss_newton::{Linearisation, LmParams, refine};
-use crate::models::GenerativeModel;
 
 /// A 2x2 matrix, row-major.
 pub type Mat2 = [[f64; 2]; 2];

@@ -5,12 +5,12 @@ use std::convert::Infallible;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use aifnav_agent::checkpoint::{ModelKind, TrainingSummary, WorldInfo, new_meta};
-use aifnav_agent::classifier::Classifier;
-use aifnav_agent::decoder::Decoder;
-use aifnav_agent::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
-use aifnav_agent::{Agent, AgentAction, AgentConfig, AgentError, Goal, StepRecord};
+use aifnav_agent::{Agent, AgentAction, AgentConfig, AgentError, AgentModels, Goal, StepRecord};
 use aifnav_env::{Area, Frame};
+use aifnav_nn::checkpoint::{ModelKind, TrainingSummary, WorldInfo, new_meta};
+use aifnav_nn::classifier::Classifier;
+use aifnav_nn::decoder::Decoder;
+use aifnav_nn::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
 use numpy::prelude::*;
 use numpy::{PyArray3, PyUntypedArray};
 use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyTypeError, PyValueError};
@@ -199,7 +199,7 @@ impl PyAgent {
                     .collect::<Vec<_>>();
                 let classifier = bank.classifier().is_some();
                 let area = bank.area()?;
-                let agent = Agent::new(bank.agent_models()?, config)?;
+                let agent = Agent::new(AgentModels::from_bank(&bank)?, config)?;
                 Ok((agent, worlds, classifier, area))
             })
             .map_err(agent_err)?;

@@ -105,7 +105,7 @@ pub struct AgentArgs {
     /// Global mode: the Jacobian of the LM steps, `auto` (on AMX tiles where
     /// the CPU has them, else f32; the default) or `f32`.
     #[arg(long, value_parser = super::reproduce::parse_jacobian)]
-    pub jacobian: Option<aifnav_agent::jacobian_pass::JacobianPrecision>,
+    pub jacobian: Option<aifnav_nn::jacobian_pass::JacobianPrecision>,
 }
 
 /// Parses `thesis` or `global`.
@@ -173,7 +173,7 @@ impl AgentArgs {
 pub fn with_models_calibration(
     mut config: aifnav_agent::AgentConfig,
     dir: &std::path::Path,
-    bank: &aifnav_agent::model_bank::ModelBank,
+    bank: &aifnav_nn::model_bank::ModelBank,
 ) -> aifnav_agent::AgentConfig {
     if config.calibration.is_empty()
         && let Some(c) = aifnav::reproduce::global::load_calibrations(dir, bank)
@@ -184,8 +184,8 @@ pub fn with_models_calibration(
 }
 
 /// Loads a model bank directory with a message that says what to do.
-pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_agent::model_bank::ModelBank> {
-    aifnav_agent::model_bank::ModelBank::load(dir).map_err(|e| {
+pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_nn::model_bank::ModelBank> {
+    aifnav_nn::model_bank::ModelBank::load(dir).map_err(|e| {
         anyhow::anyhow!(
             "cannot load the models in {}: {e}\n(train them with `aifnav train --out {}` or `aifnav reproduce`)",
             dir.display(),
@@ -200,7 +200,7 @@ pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_agent::model_
 pub fn set_world_context(
     config: &mut aifnav_agent::AgentConfig,
     world: &World,
-    bank: &aifnav_agent::model_bank::ModelBank,
+    bank: &aifnav_nn::model_bank::ModelBank,
     dir: &std::path::Path,
 ) -> anyhow::Result<()> {
     let Some(class) = world.class_index() else {
@@ -229,7 +229,7 @@ pub fn set_world_context(
 mod tests {
     use super::*;
     use aifnav_agent::InferenceMode;
-    use aifnav_agent::jacobian_pass::JacobianPrecision;
+    use aifnav_nn::jacobian_pass::JacobianPrecision;
 
     #[test]
     fn mode_and_hypotheses_flags_select_the_global_mode() {

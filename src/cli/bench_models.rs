@@ -11,12 +11,12 @@ use super::args::parse_count;
 use std::time::Instant;
 
 use aifnav_agent::GenerativeModel;
-use aifnav_agent::checkpoint;
-use aifnav_agent::classifier::Classifier;
-use aifnav_agent::decoder::Decoder;
-use aifnav_agent::jacobian_pass::{JacobianPrecision, relative_distance};
 use aifnav_agent::optim::{Adam, Sgd};
 use aifnav_agent::training::{classifier_step, decoder_step};
+use aifnav_nn::checkpoint;
+use aifnav_nn::classifier::Classifier;
+use aifnav_nn::decoder::Decoder;
+use aifnav_nn::jacobian_pass::{JacobianPrecision, relative_distance};
 use anyhow::Context;
 use candle_core::{Device, Tensor};
 use clap::Args;
@@ -117,7 +117,7 @@ const CTRAIN: &str = "classifier SGD training step, batch 200";
 fn bench(a: &ModelsArgs) -> anyhow::Result<()> {
     // As training does before its first step (here before any row, so
     // that every row runs on the same allocator settings).
-    aifnav_agent::ops::heap_retention::retain_freed_memory();
+    aifnav_nn::ops::heap_retention::retain_freed_memory();
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let fresh = Decoder::new(&mut rng)?;
     let trained = match &a.decoder {

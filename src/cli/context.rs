@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use aifnav::reproduce::context_switch::{self, ContextSwitchSpec};
+use aifnav_agent::AgentModels;
 use anyhow::Result;
 use clap::Args;
 
@@ -41,7 +42,7 @@ pub fn run(a: ContextArgs) -> Result<()> {
         position: [a.position.0, a.position.1],
         config: a.agent.resolve()?,
     };
-    let r = context_switch::run(&world, &bank.agent_models()?, &spec)?;
+    let r = context_switch::run(&world, &AgentModels::from_bank(&bank)?, &spec)?;
     println!(
         "{:>5} {:>6} {:>7} {:>8}",
         "step", "label", "active", "ratios"

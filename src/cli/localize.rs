@@ -2,7 +2,7 @@
 //! per-step table and an optional GIF.
 
 use aifnav::report::animation::RunAnimation;
-use aifnav_agent::{Agent, InferenceMode};
+use aifnav_agent::{Agent, AgentModels, InferenceMode};
 use aifnav_env::{Frame, RenderQuality, Renderer, Scene};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -36,7 +36,7 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
     let mut config = a.agent.resolve()?;
     set_world_context(&mut config, &world, &bank, &a.run.models)?;
     let config = with_models_calibration(config, &a.run.models, &bank);
-    let mut agent = Agent::new(bank.agent_models()?, config)?;
+    let mut agent = Agent::new(AgentModels::from_bank(&bank)?, config)?;
     let mut scene = Scene::new(&world);
     let truth = pose_in(&world, a.truth);
     scene.teleport(truth).context("the true pose")?;

@@ -2,7 +2,7 @@
 //! sec. 3.3) with a per-step table and an optional GIF.
 
 use aifnav::report::animation::RunAnimation;
-use aifnav_agent::{Agent, Goal};
+use aifnav_agent::{Agent, AgentModels, Goal};
 use aifnav_env::{Pose, RenderQuality, Renderer, Scene};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -33,7 +33,7 @@ pub fn run(a: NavigateArgs) -> Result<()> {
     let bank = load_models(&a.run.models)?;
     let mut config = a.agent.resolve()?;
     set_world_context(&mut config, &world, &bank, &a.run.models)?;
-    let mut agent = Agent::new(bank.agent_models()?, config)?;
+    let mut agent = Agent::new(AgentModels::from_bank(&bank)?, config)?;
     let mut scene = Scene::new(&world);
     let start = pose_in(&world, a.start);
     let goal = pose_in(&world, a.goal);

@@ -9,7 +9,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use aifnav_agent::{Agent, Goal};
+use aifnav_agent::{Agent, AgentModels, Goal};
 use aifnav_env::{EnvBuilder, ResetOptions, Task, VectorEnv};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
@@ -329,7 +329,7 @@ fn soak_agent(a: &AgentSoakArgs) -> Result<()> {
     let bank = load_models(&a.models)?;
     let mut config = a.agent.resolve()?;
     set_world_context(&mut config, &world, &bank, &a.models)?;
-    let mut agent = Agent::new(bank.agent_models()?, config)?;
+    let mut agent = Agent::new(AgentModels::from_bank(&bank)?, config)?;
     let mut env = EnvBuilder::new(world).task(Task::Navigation).build()?;
     let mut digest = opts.digest.then(RunDigest::default);
     let mut nonfinite_steps = 0u64;

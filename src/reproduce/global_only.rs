@@ -10,12 +10,12 @@
 use std::path::PathBuf;
 
 use aifnav_agent::AgentModels;
-use aifnav_agent::model_bank::ModelBank;
 use aifnav_agent::profile::Profile;
 use aifnav_env::World;
+use aifnav_nn::model_bank::ModelBank;
 use anyhow::{Context, Result, bail};
 
-use aifnav_agent::jacobian_pass::JacobianPrecision;
+use aifnav_nn::jacobian_pass::JacobianPrecision;
 
 use super::ExperimentSizes;
 use super::global::{self, GlobalSpec};

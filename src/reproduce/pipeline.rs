@@ -5,11 +5,11 @@
 use std::path::{Path, PathBuf};
 
 use aifnav_agent::dataset::{EnvSource, sample};
-use aifnav_agent::model_bank::ModelBank;
-use aifnav_agent::profile::Profile;
+use aifnav_agent::profile::{Profile, ProfileSpecs};
 use aifnav_agent::training::classifier_eval;
 use aifnav_agent::{AgentConfig, AgentModels, FreeEnergyParams, GenerativeModel};
 use aifnav_env::{Frame, Pose, RenderQuality, Renderer, Scene, World};
+use aifnav_nn::model_bank::ModelBank;
 use anyhow::{Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -44,7 +44,7 @@ pub struct ReproduceConfig {
     /// Decoder epochs override (e.g. for tests).
     pub decoder_epochs: Option<usize>,
     /// How the decoders compute the global mode's Jacobian.
-    pub jacobian: aifnav_agent::jacobian_pass::JacobianPrecision,
+    pub jacobian: aifnav_nn::jacobian_pass::JacobianPrecision,
 }
 
 /// The thesis' lims (half-widths of the start area, metres).
@@ -96,7 +96,7 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
         },
         &t,
     ));
-    let models = bank.agent_models()?;
+    let models = AgentModels::from_bank(&bank)?;
 
     // 1. Sensory predictions (fig. 5).
     let t = Stopwatch::start();

@@ -5,7 +5,6 @@
 //! update runs on raw slices and writes each parameter back once.
 
 pub mod adam;
-pub mod param_epoch;
 pub mod schedule;
 pub mod sgd;
 
@@ -13,6 +12,7 @@ pub use adam::Adam;
 pub use schedule::{AnnealedStepLr, StepLr};
 pub use sgd::Sgd;
 
+use aifnav_nn::param_epoch;
 use candle_core::backprop::GradStore;
 use candle_core::{Tensor, Var};
 
@@ -38,8 +38,8 @@ pub(crate) fn apply(
 ) -> Result<()> {
     for (i, var) in vars.iter().enumerate() {
         let Some(g) = grads.get(var) else { continue };
-        let new = crate::ops::with_slice(var.as_tensor(), |p| {
-            crate::ops::with_slice(g, |g| update(i, p, g))
+        let new = aifnav_nn::ops::with_slice(var.as_tensor(), |p| {
+            aifnav_nn::ops::with_slice(g, |g| update(i, p, g))
         })??;
         var.set(&Tensor::from_vec(new, var.shape(), var.device())?)?;
         param_epoch::bump();

@@ -99,7 +99,7 @@ impl ParamSet {
                 )));
             }
             var.set(t)?;
-            crate::optim::param_epoch::bump();
+            crate::param_epoch::bump();
         }
         if let Some(extra) = map
             .keys()

@@ -55,7 +55,7 @@ pub(crate) fn storage_slice<'a>(s: &'a Storage, l: &Layout) -> candle_core::Resu
 
 /// Runs `f` on the contiguous f32 data of a CPU tensor (copying only when
 /// the tensor is not contiguous).
-pub(crate) fn with_slice<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> candle_core::Result<R> {
+pub fn with_slice<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> candle_core::Result<R> {
     let t = t.contiguous()?;
     let (st, l) = t.storage_and_layout();
     match &*st {
@@ -65,7 +65,7 @@ pub(crate) fn with_slice<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> candle_c
 }
 
 /// Copies a CPU tensor's data out as a `Vec<f32>` in row-major order.
-pub(crate) fn to_vec(t: &Tensor) -> candle_core::Result<Vec<f32>> {
+pub fn to_vec(t: &Tensor) -> candle_core::Result<Vec<f32>> {
     with_slice(t, <[f32]>::to_vec)
 }
 

@@ -110,7 +110,7 @@ pub struct CheckpointMeta {
     pub kind: ModelKind,
     /// Architecture tag ([`DECODER_ARCH`] or [`CLASSIFIER_ARCH`]).
     pub architecture: String,
-    /// Version of `aifnav-agent` that wrote it.
+    /// Version of `aifnav-nn` (the workspace's version) that wrote it.
     pub crate_version: String,
     /// The world of a decoder, or the classes of a classifier in order.
     pub worlds: Vec<WorldInfo>,

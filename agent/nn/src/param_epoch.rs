@@ -1,9 +1,10 @@
 //! A process-wide counter of parameter writes.
 //!
-//! Every write of trained parameters in this crate (an optimizer step,
-//! loading a checkpoint into a [`crate::init::ParamSet`]) bumps it, so data
-//! derived from parameters (the decoder's transposed fully connected
-//! weights) can tell whether it is still current by comparing epochs.
+//! Every write of trained parameters (an optimizer step of `aifnav-train`,
+//! loading a checkpoint into a parameter set: `init::ParamSet::load_map`)
+//! bumps it, so data derived from parameters (the decoder's transposed fully
+//! connected weights) can tell whether it is still current by comparing
+//! epochs.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 

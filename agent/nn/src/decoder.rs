@@ -25,7 +25,7 @@ use crate::ops::conv2d::ConvSpec;
 use crate::ops::dropout::{MaskMul, mask_mul};
 use crate::ops::linear::{self, LinearSpec};
 use crate::ops::{gemv, storage_slice};
-use crate::optim::param_epoch;
+use crate::param_epoch;
 
 /// Architecture tag stored in checkpoints.
 pub const DECODER_ARCH: &str = "aifnav-decoder-v1: Linear(2,1024)-ReLU-Linear(1024,3200)-ReLU-\
@@ -648,69 +648,6 @@ mod tests {
         d
     }
 
-    fn rel_dist(a: &Tensor, b: &Tensor) -> f64 {
-        crate::jacobian_pass::relative_distance(a, b).unwrap()
-    }
-
-    #[test]
-    fn amx_jacobian_agrees_with_the_f32_kernels_to_its_precision() {
-        if !crate::ops::amx::available() {
-            eprintln!("no AMX on this machine: the AMX Jacobian is not exercised");
-            return;
-        }
-        let f32_path = decoder();
-        let mut amx = f32_path.clone();
-        amx.set_jacobian_precision(JacobianPrecision::Auto);
-        assert!(amx.jacobian_precision().uses_amx());
-        for mu in [
-            mus(),
-            Tensor::from_vec(vec![0.42f32, 0.61], (1, 2), &Device::Cpu).unwrap(),
-        ] {
-            let (img_f, j_f) = f32_path.jacobian(&mu).unwrap();
-            let (img_a, j_a) = amx.jacobian(&mu).unwrap();
-            assert_eq!(j_a.dims(), j_f.dims());
-            // The image: three bf16 products per product (~2^-16 each).
-            assert_close(&img_a, &img_f, 1e-4, "AMX vs f32 image");
-            assert!(
-                rel_dist(&img_a, &img_f) < 1e-4,
-                "AMX image relative distance"
-            );
-            // bf16 operands (8 significant bits) through eight layers: the
-            // Jacobian differs from the f32 one by ~0.65% (measured on this
-            // decoder); 2% would mean a wrong tap or mask, not rounding.
-            let rel = rel_dist(&j_a, &j_f);
-            assert!(
-                rel > 0.0 && rel < 0.02,
-                "AMX Jacobian relative distance {rel}"
-            );
-            // The same directions: J^T e agrees with the f32 VJP as closely.
-            let e = crate::ops::tests_util::rand_tensor(img_f.dims(), 11);
-            let k = mu.dims()[0];
-            let jte = j_a
-                .transpose(1, 2)
-                .unwrap()
-                .matmul(&e.reshape((k, 19200, 1)).unwrap())
-                .unwrap()
-                .reshape((k, 2))
-                .unwrap();
-            let rel = rel_dist(&jte, &f32_path.vjp(&mu, &e).unwrap());
-            assert!(rel < 0.02, "AMX J^T e relative distance {rel}");
-        }
-        // Derived weights follow parameter writes: after an SGD step the
-        // tangents are those of the new weights.
-        let e = crate::ops::tests_util::rand_tensor(&[3, 3, 80, 80], 12);
-        let mut opt = crate::optim::Sgd::new(amx.params().vars(), 0.5, 0.0);
-        let loss = crate::ops::mse::mse(&amx.forward_t(&mus(), None).unwrap(), &e).unwrap();
-        crate::optim::Optimizer::step(&mut opt, &loss.backward().unwrap()).unwrap();
-        let (_, j_f) = f32_path.jacobian(&mus()).unwrap();
-        let (_, j_a) = amx.jacobian(&mus()).unwrap();
-        let rel = rel_dist(&j_a, &j_f);
-        assert!(
-            rel < 0.02,
-            "after a step: AMX Jacobian relative distance {rel}"
-        );
-    }
-
     fn mus() -> Tensor {
         Tensor::from_vec(
             vec![0.3f32, 0.7, 0.55, 0.2, 0.9, 0.45],
@@ -859,53 +796,6 @@ mod tests {
                 1e-5,
                 name,
             );
-        }
-    }
-
-    #[test]
-    fn single_hypothesis_paths_match_autograd_and_follow_weight_updates() {
-        // Batch 1 runs the fully connected layers on the cached transposed
-        // weights (jacobian: 3 columns); after an optimizer step the cache
-        // must be rebuilt, so every check runs before and after one.
-        let d = decoder();
-        let mu = Tensor::from_vec(vec![0.42f32, 0.61], (1, 2), &Device::Cpu).unwrap();
-        let e = crate::ops::tests_util::rand_tensor(&[1, 3, 80, 80], 10);
-        let mut opt = crate::optim::Sgd::new(d.params().vars(), 0.5, 0.0);
-        for round in 0..2 {
-            let mv = Var::from_tensor(&mu).unwrap();
-            let graph = d.forward_t(&mv, None).unwrap();
-            assert_close(&d.predict(&mu).unwrap(), &graph, 1e-5, "predict");
-            let g = (&graph * &e)
-                .unwrap()
-                .sum_all()
-                .unwrap()
-                .backward()
-                .unwrap();
-            let want = g.get(&mv).unwrap();
-            assert_close(&d.vjp(&mu, &e).unwrap(), want, 1e-5, "vjp");
-            let (img, j) = d.jacobian(&mu).unwrap();
-            assert_close(&img, &graph, 1e-5, "jacobian primal");
-            let jte = j
-                .transpose(1, 2)
-                .unwrap()
-                .matmul(&e.reshape((1, 19200, 1)).unwrap())
-                .unwrap()
-                .reshape((1, 2))
-                .unwrap();
-            assert_close(&jte, want, 1e-5, "J^T e");
-            if round == 0 {
-                let loss = crate::ops::mse::mse(&d.forward_t(&mu, None).unwrap(), &e).unwrap();
-                crate::optim::Optimizer::step(&mut opt, &loss.backward().unwrap()).unwrap();
-                let moved = (d.forward_t(&mu, None).unwrap() - &graph)
-                    .unwrap()
-                    .abs()
-                    .unwrap()
-                    .max_all()
-                    .unwrap()
-                    .to_scalar::<f32>()
-                    .unwrap();
-                assert!(moved > 1e-4, "the step must change the prediction");
-            }
         }
     }
 

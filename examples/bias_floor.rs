@@ -12,12 +12,12 @@
 
 use std::path::PathBuf;
 
-use aifnav::agent::dataset::{EnvSource, sample};
 use aifnav::agent::gauss_newton::LmParams;
-use aifnav::agent::profile::{Profile, ProfileSpecs};
 use aifnav::env::{RenderQuality, World};
 use aifnav::nn::checkpoint::load_decoder;
 use aifnav::reproduce::bias_floor::{floor_runs, summarize_floor};
+use aifnav::train::dataset::{EnvSource, sample};
+use aifnav::train::profile::{Profile, ProfileSpecs};
 use anyhow::{Context, bail};
 
 fn main() -> anyhow::Result<()> {

@@ -5,12 +5,12 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use aifnav_agent::dataset::{Dataset, EnvSource, FrameSource, sample};
-use aifnav_agent::profile::{Profile, ProfileSpec};
-use aifnav_agent::training::{TrainConfig, train_classifier, train_decoder};
 use aifnav_env::{RenderQuality, World};
 use aifnav_nn::checkpoint::{ModelKind, WorldInfo, new_meta, read_meta};
 use aifnav_nn::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
+use aifnav_train::dataset::{Dataset, EnvSource, FrameSource, sample};
+use aifnav_train::profile::{Profile, ProfileSpec};
+use aifnav_train::training::{TrainConfig, train_classifier, train_decoder};
 use anyhow::{Context, Result};
 
 /// What to train.
@@ -38,7 +38,7 @@ pub struct TrainRequest {
     /// Show progress bars.
     pub progress: bool,
     /// Continue each decoder from its resume file in `out` (written after
-    /// every epoch, see `aifnav_agent::resume`) when there is one.
+    /// every epoch, see `aifnav_train::resume`) when there is one.
     pub resume: bool,
     /// A model bank directory whose decoder of each world starts that
     /// world's training (fine-tuning) instead of a fresh initialisation.

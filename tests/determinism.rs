@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use aifnav::training::{TrainRequest, train_bank};
-use aifnav_agent::profile::{Profile, ProfileSpecs};
 use aifnav_env::{RenderQuality, World};
 use aifnav_nn::safetensors_io::read_file;
+use aifnav_train::profile::{Profile, ProfileSpecs};
 
 /// Runs the binary with `threads` rayon threads and returns its `digest:`.
 fn digest(threads: usize, args: &[&str]) -> String {

@@ -5,10 +5,10 @@
 //! decoder is refused with a message naming what the bank has. Numbers are
 //! meaningless at this size.
 
-use aifnav::agent::profile::{Profile, ProfileSpecs};
 use aifnav::env::{RenderQuality, World};
 use aifnav::reproduce::ExperimentSizes;
 use aifnav::reproduce::global_only::{GlobalOnlyConfig, run};
+use aifnav::train::profile::{Profile, ProfileSpecs};
 use aifnav::training::{TrainRequest, train_bank};
 
 #[test]

@@ -2,9 +2,9 @@
 //! meaningless at this size; the test checks that every artefact is
 //! produced, consistent, and that cached models are reused).
 
-use aifnav::agent::profile::Profile;
 use aifnav::reproduce::ExperimentSizes;
 use aifnav::reproduce::pipeline::{ReproduceConfig, run};
+use aifnav::train::profile::Profile;
 
 #[test]
 fn tiny_reproduction_writes_every_artefact_and_reuses_models() {

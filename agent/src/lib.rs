@@ -11,16 +11,11 @@ pub mod agent;
 pub mod analytic;
 pub mod bank_models;
 pub mod context;
-pub mod dataset;
 pub mod error;
 pub mod free_energy;
 pub mod gauss_newton;
 pub mod global;
 pub mod hypotheses;
-pub mod optim;
-pub mod profile;
-pub mod resume;
-pub mod training;
 pub mod uncertainty;
 
 pub use agent::{

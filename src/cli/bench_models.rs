@@ -11,12 +11,12 @@ use super::args::parse_count;
 use std::time::Instant;
 
 use aifnav_agent::GenerativeModel;
-use aifnav_agent::optim::{Adam, Sgd};
-use aifnav_agent::training::{classifier_step, decoder_step};
 use aifnav_nn::checkpoint;
 use aifnav_nn::classifier::Classifier;
 use aifnav_nn::decoder::Decoder;
 use aifnav_nn::jacobian_pass::{JacobianPrecision, relative_distance};
+use aifnav_train::optim::{Adam, Sgd};
+use aifnav_train::training::{classifier_step, decoder_step};
 use anyhow::Context;
 use candle_core::{Device, Tensor};
 use clap::Args;

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use aifnav::reproduce::ExperimentSizes;
 use aifnav::reproduce::global_only::{self, GlobalOnlyConfig};
 use aifnav::reproduce::pipeline::{self, ReproduceConfig};
-use aifnav_agent::profile::Profile;
 use aifnav_nn::jacobian_pass::JacobianPrecision;
+use aifnav_train::profile::Profile;
 use anyhow::Context;
 use clap::Args;
 

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use aifnav::training::{TrainRequest, train_bank};
-use aifnav_agent::profile::{Profile, ProfileSpecs};
+use aifnav_train::profile::{Profile, ProfileSpecs};
 use anyhow::Context;
 use clap::Args;
 

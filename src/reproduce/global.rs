@@ -25,7 +25,6 @@ use std::path::Path;
 use std::time::Instant;
 
 use aifnav_agent::global::global_localize;
-use aifnav_agent::profile::Profile;
 use aifnav_agent::uncertainty::{
     Calibration, CalibrationConfig, Ellipse, Mat2, calibrate, calibration_samples, chi2_2_quantile,
     coverage, mahalanobis2,
@@ -36,6 +35,7 @@ use aifnav_agent::{
 use aifnav_env::{Frame, Pose, RenderQuality, Renderer, Scene, World};
 use aifnav_nn::jacobian_pass::JacobianPrecision;
 use aifnav_nn::model_bank::ModelBank;
+use aifnav_train::profile::Profile;
 use anyhow::{Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

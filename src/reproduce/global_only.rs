@@ -10,9 +10,9 @@
 use std::path::PathBuf;
 
 use aifnav_agent::AgentModels;
-use aifnav_agent::profile::Profile;
 use aifnav_env::World;
 use aifnav_nn::model_bank::ModelBank;
+use aifnav_train::profile::Profile;
 use anyhow::{Context, Result, bail};
 
 use aifnav_nn::jacobian_pass::JacobianPrecision;

@@ -4,12 +4,12 @@
 
 use std::path::{Path, PathBuf};
 
-use aifnav_agent::dataset::{EnvSource, sample};
-use aifnav_agent::profile::{Profile, ProfileSpecs};
-use aifnav_agent::training::classifier_eval;
 use aifnav_agent::{AgentConfig, AgentModels, FreeEnergyParams, GenerativeModel};
 use aifnav_env::{Frame, Pose, RenderQuality, Renderer, Scene, World};
 use aifnav_nn::model_bank::ModelBank;
+use aifnav_train::dataset::{EnvSource, sample};
+use aifnav_train::profile::{Profile, ProfileSpecs};
+use aifnav_train::training::classifier_eval;
 use anyhow::{Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

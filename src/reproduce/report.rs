@@ -1,6 +1,6 @@
 //! `report.md`: every experiment's numbers next to the thesis'.
 
-use aifnav_agent::profile::Profile;
+use aifnav_train::profile::Profile;
 
 use super::bias_floor::summarize_floor;
 use super::context_switch::ContextSwitchResult;

@@ -1,13 +1,13 @@
 //! The decoder's derived weights (the transposed fully connected weights,
 //! the AMX pass) follow the parameter writes of an optimizer step: these
 //! tests need both the networks (`aifnav-nn`) and the optimizers, so they
-//! live above both (moved from `decoder.rs`'s unit tests).
+//! live with the optimizers (moved from `decoder.rs`'s unit tests).
 
-use aifnav_agent::optim::{Optimizer, Sgd};
 use aifnav_nn::GenerativeModel;
 use aifnav_nn::decoder::Decoder;
 use aifnav_nn::jacobian_pass::JacobianPrecision;
 use aifnav_nn::ops::mse::mse;
+use aifnav_train::optim::{Optimizer, Sgd};
 use candle_core::{Device, Tensor, Var};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

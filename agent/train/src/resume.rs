@@ -1,8 +1,8 @@
 //! Resumable decoder training.
 //!
 //! The thesis profile trains a decoder for an hour or more. After every
-//! epoch [`crate::training::train_decoder`] can write one file,
-//! `<stem>.resume.safetensors`, holding everything the rest of the run
+//! epoch the decoder's training loop (`training::train_decoder`, which uses
+//! this module) can write one file, `<stem>.resume.safetensors`, holding everything the rest of the run
 //! depends on: the weights, Adam's moments and step count, the shuffled
 //! sample order, the positions of the shuffle and dropout RNG streams, the
 //! elapsed time and the last losses (the scalars as safetensors metadata).

@@ -1,0 +1,17 @@
+//! # aifnav-train
+//!
+//! Training of aifnav's networks (`aifnav-nn`) on frames sampled from
+//! `aifnav-env`: seeded datasets with a safetensors cache ([`dataset`]),
+//! optimizers with PyTorch's update rules and learning-rate schedules
+//! ([`optim`]), the training profiles' numbers ([`profile`]), the training
+//! loops with progress bars and CSV logs ([`training`]) and a decoder run's
+//! resumable state ([`resume`]).
+
+pub mod dataset;
+pub mod error;
+pub mod optim;
+pub mod profile;
+pub mod resume;
+pub mod training;
+
+pub use error::{AgentError, Result};

@@ -6,10 +6,10 @@
 //! `CANDLE_NUM_THREADS=1 cargo run --release --example global_step_cost`
 
 use aifnav::agent::GenerativeModel;
-use aifnav::agent::analytic::PeriodicBlobModel;
 use aifnav::agent::global::GlobalConfig;
 use aifnav::nn::decoder::Decoder;
 use aifnav::step_cost::{StepCost, localization_cost, step_cost};
+use aifnav_testkit::analytic::PeriodicBlobModel;
 use candle_core::{Device, Tensor};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -12,7 +12,6 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
 
-use aifnav::agent::analytic::GaussianBlobModel;
 use aifnav::agent::{
     Agent, AgentConfig, AgentError, AgentModels, GenerativeModel, Goal, InferenceMode,
 };
@@ -25,6 +24,7 @@ use aifnav::nn::classifier::Classifier;
 use aifnav::nn::decoder::Decoder;
 use aifnav::nn::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
 use aifnav::nn::safetensors_io::{Entry, read_file, write_file};
+use aifnav_testkit::analytic::GaussianBlobModel;
 use candle_core::{Device, Tensor};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -3,12 +3,12 @@
 
 use std::sync::Arc;
 
-use aifnav::agent::analytic::{ChannelClassifier, GaussianBlobModel};
 use aifnav::agent::{AgentConfig, AgentModels, FreeEnergyParams, GenerativeModel};
 use aifnav::env::World;
 use aifnav::reproduce::context_switch::{self, ContextSwitchSpec};
 use aifnav::reproduce::localization::{self, LocalizationSpec, ObservationSource};
 use aifnav::reproduce::stats::Summary;
+use aifnav_testkit::analytic::{ChannelClassifier, GaussianBlobModel};
 
 fn blob() -> GaussianBlobModel {
     GaussianBlobModel::coloured([3, 16, 16], 0.8, 0).unwrap()

@@ -351,7 +351,7 @@ pub fn is_finite2(v: [f64; 2]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analytic::{GaussianBlobModel, LinearImageModel};
+    use aifnav_testkit::analytic::{GaussianBlobModel, LinearImageModel};
 
     const SHAPE: [usize; 3] = [3, 6, 5];
     const N: usize = 90;

@@ -8,7 +8,6 @@
 //! `aifnav-env`.
 
 pub mod agent;
-pub mod analytic;
 pub mod bank_models;
 pub mod context;
 pub mod error;

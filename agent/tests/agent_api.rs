@@ -4,13 +4,13 @@
 
 use std::sync::Arc;
 
-use aifnav_agent::analytic::{ChannelClassifier, GaussianBlobModel};
 use aifnav_agent::free_energy::{self, FreeEnergyParams};
 use aifnav_agent::{
     ActionMode, Agent, AgentAction, AgentConfig, AgentError, AgentModels, ContextModel,
     GenerativeModel, Goal, Result,
 };
 use aifnav_env::{Area, Frame};
+use aifnav_testkit::analytic::{ChannelClassifier, GaussianBlobModel};
 use candle_core::{DType, Device, Tensor};
 
 const AREA: Area = Area {

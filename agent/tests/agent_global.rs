@@ -6,13 +6,13 @@
 
 use std::sync::Arc;
 
-use aifnav_agent::analytic::PeriodicBlobModel;
 use aifnav_agent::global::{InferenceMode, global_localize};
 use aifnav_agent::uncertainty::{Calibration, NoiseModel};
 use aifnav_agent::{
     ActionMode, Agent, AgentConfig, AgentError, AgentModels, GlobalConfig, Goal, StepRecord,
 };
 use aifnav_env::Area;
+use aifnav_testkit::analytic::PeriodicBlobModel;
 use candle_core::{Device, Tensor};
 
 const AREA: Area = Area {

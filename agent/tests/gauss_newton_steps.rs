@@ -2,10 +2,10 @@
 //! known optima: convergence where the thesis' fixed-dt step oscillates or
 //! crawls, adaptive damping, batching.
 
-use aifnav_agent::analytic::{GaussianBlobModel, LinearImageModel, PeriodicBlobModel};
 use aifnav_agent::free_energy::{FreeEnergyParams, perceptual_step};
 use aifnav_agent::gauss_newton::{LmParams, LmState, damped_step, linearise};
 use aifnav_agent::{GenerativeModel, Result};
+use aifnav_testkit::analytic::{GaussianBlobModel, LinearImageModel, PeriodicBlobModel};
 use candle_core::{DType, Device, Tensor};
 
 const SHAPE: [usize; 3] = [3, 10, 10];

@@ -5,9 +5,9 @@
 
 use std::sync::Arc;
 
-use aifnav_agent::analytic::PeriodicBlobModel;
 use aifnav_agent::{Agent, AgentConfig, AgentError, AgentModels, GlobalConfig, Goal};
 use aifnav_env::Area;
+use aifnav_testkit::analytic::PeriodicBlobModel;
 use candle_core::{Device, Tensor};
 
 const AREA: Area = Area {

@@ -5,11 +5,11 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use aifnav_agent::analytic::PeriodicBlobModel;
 use aifnav_agent::free_energy::{FreeEnergyParams, perceptual_step};
 use aifnav_agent::global::{GlobalConfig, MultiHypothesis, localize};
 use aifnav_agent::hypotheses::{Cover, ResampleParams, radical_inverse, select_for_resampling};
 use aifnav_agent::{GenerativeModel, Result};
+use aifnav_testkit::analytic::PeriodicBlobModel;
 use candle_core::{Device, Tensor};
 
 const SHAPE: [usize; 3] = [3, 16, 16];

@@ -2,8 +2,8 @@
 //! start, then only the hypotheses that still move; a converged batch costs
 //! nothing more, and [`refine`] reaches the known optimum of a linear model.
 
-use aifnav_agent::analytic::LinearImageModel;
 use aifnav_agent::gauss_newton::{LmParams, LmState, refine};
+use aifnav_testkit::analytic::LinearImageModel;
 use candle_core::{Device, Tensor};
 
 const SHAPE: [usize; 3] = [3, 10, 10];

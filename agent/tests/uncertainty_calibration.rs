@@ -5,7 +5,6 @@
 //! inflation is calibrated on held-out poses.
 
 use aifnav_agent::Observation;
-use aifnav_agent::analytic::LinearImageModel;
 use aifnav_agent::free_energy::{FreeEnergyParams, gauss_newton_curvature};
 use aifnav_agent::gauss_newton::{LmParams, LmState, linearise};
 use aifnav_agent::uncertainty::{
@@ -13,6 +12,7 @@ use aifnav_agent::uncertainty::{
     chi2_2_quantile, coverage, ellipse, fit_inflation, inverse, to_metres,
 };
 use aifnav_env::Area;
+use aifnav_testkit::analytic::LinearImageModel;
 use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -177,7 +177,7 @@ mod tests {
 
     use std::sync::Arc;
 
-    use aifnav_agent::analytic::PeriodicBlobModel;
+    use aifnav_testkit::analytic::PeriodicBlobModel;
     use candle_core::Device;
 
     const AREA: Area = Area {

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """PyTorch reference for `aifnav bench models` (optional; needs torch).
 
-Builds the same decoder and classifier as aifnav-agent and prints the same
+Builds the same decoder and classifier as aifnav-nn and prints the same
 four key lines, on one thread by default, so the ratio can be measured side
 by side on any machine:
 

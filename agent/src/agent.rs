@@ -46,7 +46,6 @@ use crate::context::{ClassifierVote, ContextInference, ContextMemory, FixedConte
 use crate::error::{AgentError, Result};
 use crate::free_energy::is_finite2;
 use crate::gauss_newton::Linearisation;
-use crate::models::{ContextModel, GenerativeModel};
 use crate::observation::{Goal, Observation};
 use crate::perception::{
     BeliefStart, GradientDescent, MultiHypothesisSearch, Perception, PerceptionInput,
@@ -54,6 +53,7 @@ use crate::perception::{
 use crate::policy::{ActionSpace, ActiveInference, GoalSeeking, Policy, PolicyInput};
 use crate::record::{ContextRecord, Health, HypothesisRecord, StepRecord};
 use crate::uncertainty::{self, Mat2};
+use aifnav_nn::models::{ContextModel, GenerativeModel};
 
 /// The models an agent runs on.
 #[derive(Clone)]

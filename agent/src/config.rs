@@ -13,8 +13,8 @@ use crate::error::{AgentError, Result};
 use crate::free_energy::FreeEnergyParams;
 use crate::gauss_newton::LmParams;
 use crate::hypotheses::ResampleParams;
-use crate::jacobian_pass::JacobianPrecision;
 use crate::uncertainty::Calibration;
+use aifnav_nn::jacobian_pass::JacobianPrecision;
 
 /// Longest context memory accepted (the window is allocated up front).
 pub const MAX_MEMORY: usize = 1 << 20;

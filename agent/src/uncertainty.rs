@@ -34,8 +34,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{AgentError, Result};
 use crate::gauss_newton::{Linearisation, LmParams, refine};
-use crate::models::GenerativeModel;
 use crate::observation::Observation;
+use aifnav_nn::models::GenerativeModel;
 
 /// A 2x2 matrix, row-major.
 pub type Mat2 = [[f64; 2]; 2];

@@ -1,8 +1,8 @@
 //! Argument parsers shared by several subcommands.
 
-use aifnav_agent::jacobian_pass::JacobianPrecision;
 use aifnav_env::world::MAX_COORD;
 use aifnav_env::{Pose, World, WorldError};
+use aifnav_nn::jacobian_pass::JacobianPrecision;
 
 /// Parses `X,Y` or `X,Y,YAW` (metres, radians; each finite within
 /// `+-MAX_COORD`, the world-file limit); a missing yaw is `None`.
@@ -184,7 +184,7 @@ impl AgentArgs {
 pub fn with_models_calibration(
     mut config: aifnav_agent::AgentConfig,
     dir: &std::path::Path,
-    bank: &aifnav_agent::model_bank::ModelBank,
+    bank: &aifnav_nn::model_bank::ModelBank,
 ) -> aifnav_agent::AgentConfig {
     if config.calibration.is_empty()
         && let Some(c) = aifnav::reproduce::global::load_calibrations(dir, bank)
@@ -195,8 +195,8 @@ pub fn with_models_calibration(
 }
 
 /// Loads a model bank directory with a message that says what to do.
-pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_agent::model_bank::ModelBank> {
-    aifnav_agent::model_bank::ModelBank::load(dir).map_err(|e| {
+pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_nn::model_bank::ModelBank> {
+    aifnav_nn::model_bank::ModelBank::load(dir).map_err(|e| {
         anyhow::anyhow!(
             "cannot load the models in {}: {e}\n(train them with `aifnav train --out {}` or `aifnav reproduce`)",
             dir.display(),
@@ -211,7 +211,7 @@ pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_agent::model_
 pub fn set_world_context(
     config: &mut aifnav_agent::AgentConfig,
     world: &World,
-    bank: &aifnav_agent::model_bank::ModelBank,
+    bank: &aifnav_nn::model_bank::ModelBank,
     dir: &std::path::Path,
 ) -> anyhow::Result<()> {
     let Some(class) = world.class_index() else {

@@ -2,7 +2,7 @@
 //! per-step table and an optional GIF.
 
 use aifnav::report::animation::RunAnimation;
-use aifnav_agent::{Agent, InferenceMode, rollout};
+use aifnav_agent::{Agent, AgentModels, InferenceMode, rollout};
 use aifnav_env::{EnvBuilder, Frame, ResetOptions, Task};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -36,7 +36,7 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
     let mut config = a.agent.resolve()?;
     set_world_context(&mut config, &world, &bank, &a.run.models)?;
     let config = with_models_calibration(config, &a.run.models, &bank);
-    let mut agent = Agent::new(bank.agent_models()?, config)?;
+    let mut agent = Agent::new(AgentModels::from_bank(&bank)?, config)?;
     let truth = pose_in(&world, a.truth);
     let mut env = EnvBuilder::new(world).task(Task::Localization).build()?;
     let options = ResetOptions {

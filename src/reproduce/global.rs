@@ -16,7 +16,7 @@
 //!    of runs whose truth is inside the last step's 95% ellipse,
 //!    [`inside_ellipse`]) and the cost per hypothesis-step (wall and CPU of
 //!    the whole parallel experiment, and one core in the steady state by
-//!    [`aifnav_agent::step_cost::step_cost`]).
+//!    [`crate::step_cost::step_cost`]).
 //! 3. **Global navigation**: starts and goals uniform over the area, the
 //!    thesis experiment's loop ([`super::navigation`]) with the global
 //!    config; measured: success within 0.25 m and final distance.
@@ -24,10 +24,6 @@
 use std::path::Path;
 use std::time::Instant;
 
-use aifnav_agent::jacobian_pass::JacobianPrecision;
-use aifnav_agent::model_bank::ModelBank;
-use aifnav_agent::profile::Profile;
-use aifnav_agent::step_cost::{StepCost, step_cost};
 use aifnav_agent::uncertainty::{
     Calibration, CalibrationConfig, Ellipse, Mat2, calibrate, calibration_samples, chi2_2_quantile,
     coverage, mahalanobis2,
@@ -37,11 +33,16 @@ use aifnav_agent::{
     fixed_length_env, rollout,
 };
 use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, Task, World};
+use aifnav_nn::jacobian_pass::JacobianPrecision;
+use aifnav_nn::model_bank::ModelBank;
+use aifnav_train::profile::Profile;
 use anyhow::{Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+use crate::step_cost::{StepCost, step_cost};
 
 use super::ExperimentSizes;
 use super::bias_floor::{FloorRun, floor_runs};

@@ -7,7 +7,7 @@ use candle_core::{DType, Tensor};
 
 use super::{ContextInference, ContextMemory, ContextStep};
 use crate::error::{AgentError, Result};
-use crate::models::ContextModel;
+use aifnav_nn::models::ContextModel;
 
 /// Softmax of finite logits.
 fn softmax(logits: &[f64]) -> Vec<f64> {

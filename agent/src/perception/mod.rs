@@ -20,7 +20,7 @@ use candle_core::Tensor;
 use crate::error::Result;
 use crate::free_energy::FreeEnergy;
 use crate::gauss_newton::Linearisation;
-use crate::models::GenerativeModel;
+use aifnav_nn::models::GenerativeModel;
 
 /// How a run's beliefs start.
 #[derive(Debug, Clone, PartialEq)]

@@ -24,7 +24,7 @@ use crate::error::Result;
 use crate::free_energy::{FreeEnergy, FreeEnergyParams, is_finite2};
 use crate::gauss_newton::{LmOutcome, LmState};
 use crate::hypotheses::{Cover, select_for_resampling};
-use crate::models::GenerativeModel;
+use aifnav_nn::models::GenerativeModel;
 
 /// What one [`MultiHypothesis::step`] did.
 #[derive(Debug, Clone, PartialEq)]

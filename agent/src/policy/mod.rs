@@ -19,10 +19,10 @@ pub use active_inference::ActiveInference;
 pub use goal_seeking::GoalSeeking;
 
 use crate::error::Result;
-use crate::models::GenerativeModel;
 use crate::observation::Goal;
 use crate::perception::Percept;
 use crate::record::{AgentAction, PolicyRecord};
+use aifnav_nn::models::GenerativeModel;
 
 /// What a policy step is given.
 #[derive(Clone, Copy)]

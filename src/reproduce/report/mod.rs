@@ -8,7 +8,7 @@ mod formatting;
 mod global_section;
 mod template;
 
-use aifnav_agent::profile::Profile;
+use aifnav_train::profile::Profile;
 use anyhow::Result;
 use serde::Serialize;
 

@@ -1,8 +1,8 @@
 //! Resumable decoder training.
 //!
 //! The thesis profile trains a decoder for an hour or more. After every
-//! epoch [`crate::training::train_decoder`] can write one file,
-//! `<stem>.resume.safetensors`, holding everything the rest of the run
+//! epoch the decoder's training loop (`training::train_decoder`, which uses
+//! this module) can write one file, `<stem>.resume.safetensors`, holding everything the rest of the run
 //! depends on: the weights, Adam's moments and step count, the shuffled
 //! sample order, the positions of the shuffle and dropout RNG streams, the
 //! elapsed time and the last losses (the scalars as safetensors metadata).
@@ -14,14 +14,14 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+use aifnav_nn::decoder::Decoder;
+use aifnav_nn::safetensors_io::{Entry, read_file, write_file};
 use candle_core::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
 
-use crate::decoder::Decoder;
 use crate::error::{AgentError, Result};
 use crate::optim::Adam;
 use crate::profile::ProfileSpec;
-use crate::safetensors_io::{Entry, read_file, write_file};
 
 /// Format tag of the resume file.
 pub const RESUME_FORMAT: &str = "aifnav-decoder-resume-1";
@@ -113,7 +113,7 @@ pub fn save(
         entries.push(Entry::f32(
             &format!("weight.{name}"),
             dims.clone(),
-            &crate::ops::to_vec(&t)?,
+            &aifnav_nn::ops::to_vec(&t)?,
         ));
         entries.push(Entry::f32(&format!("adam_m.{name}"), dims.clone(), &m[i]));
         entries.push(Entry::f32(&format!("adam_v.{name}"), dims, &v[i]));

@@ -3,7 +3,7 @@
 //! runs) can be read off:
 //! - [`step_cost`]: one [`MultiHypothesis::step`] (a batched LM step with its
 //!   resampling) in the steady state after a warm-up step;
-//! - [`localization_cost`]: whole localizations ([`crate::perception::localize`]:
+//! - [`localization_cost`]: whole localizations ([`aifnav_agent::perception::localize`]:
 //!   the initial linearisation plus `steps` steps from the cover), the
 //!   number the global mode's "ms per hypothesis-step" target is about.
 //!
@@ -15,10 +15,9 @@ use std::time::Instant;
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
-use crate::config::GlobalConfig;
-use crate::error::{AgentError, Result};
-use crate::models::GenerativeModel;
-use crate::perception::{MultiHypothesis, localize};
+use aifnav_agent::GlobalConfig;
+use aifnav_agent::perception::{MultiHypothesis, localize};
+use aifnav_agent::{AgentError, GenerativeModel, Result};
 
 /// The measured cost of one `K`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

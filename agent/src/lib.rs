@@ -9,7 +9,7 @@
 //!
 //! The agent ([`agent`]) coordinates three parts, each a trait with the
 //! thesis' rule and a beyond-the-thesis one: [`context`] (which world),
-//! [`perception`] (where am I) and [`policy`] (what to do); [`rollout`]
+//! [`perception`] (where am I) and [`policy`] (what to do); [`rollout()`]
 //! runs it in the env.
 
 pub mod agent;

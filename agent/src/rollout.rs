@@ -4,7 +4,7 @@
 //!
 //! Start the episode first ([`Env::reset`], which fixes the start pose and,
 //! in navigation, the goal whose rendered frame becomes the agent's goal
-//! image) and the agent ([`Agent::reset`]); then iterate [`rollout`]. A step
+//! image) and the agent ([`Agent::reset`]); then iterate [`rollout()`]. A step
 //! without an action (perception only) leaves the robot where it is. The
 //! rollout ends after `steps` steps or with the env's episode.
 

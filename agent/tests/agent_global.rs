@@ -11,7 +11,6 @@ use aifnav_agent::{
     ActionMode, Agent, AgentConfig, AgentError, AgentModels, GlobalConfig, Goal, StepRecord,
 };
 use aifnav_agent::{InferenceMode, global_localize};
-use aifnav_agent::{InferenceMode, global_localize};
 use aifnav_env::Area;
 use aifnav_testkit::analytic::PeriodicBlobModel;
 use candle_core::{Device, Tensor};

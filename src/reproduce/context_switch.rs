@@ -2,7 +2,7 @@
 //!
 //! The robot stands still; for the first `turn_step` steps it faces the
 //! squares wall (+y), then the env turns it by pi to face the circles wall
-//! (one [`rollout`], the turn a scripted [`aifnav_agent::Rollout::drive`]). The
+//! (one [`rollout()`], the turn a scripted [`aifnav_agent::Rollout::drive`]). The
 //! agent labels every frame with the classifier (eq. 9) and uses the mode
 //! of its last n labels (eq. 8); we record the memory's class shares per
 //! step and the step at which the active decoder changed.

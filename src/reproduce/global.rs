@@ -10,7 +10,7 @@
 //!    settings match.
 //! 2. **Global localization**: for every `K` of [`GlobalSpec::hypotheses`],
 //!    `runs` true poses uniform over the area, each localized from the
-//!    seeded cover by one [`aifnav_agent::rollout`] of `steps` steps in a
+//!    seeded cover by one [`aifnav_agent::rollout()`] of `steps` steps in a
 //!    localization env reset at the true pose; measured: success within 0.10 m and 0.25 m, median error,
 //!    steps to converge ([`steps_to_converge`]), calibration coverage (share
 //!    of runs whose truth is inside the last step's 95% ellipse,

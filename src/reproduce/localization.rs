@@ -6,7 +6,7 @@
 //! (eqs. 3-4). The robot does not move, so the runs are independent
 //! perception-only runs; they go through the decoder as one batch
 //! ([`free_energy::perceptual_step`] with one observation per hypothesis)
-//! instead of one [`aifnav_agent::rollout`] each: the same update as a
+//! instead of one [`aifnav_agent::rollout()`] each: the same update as a
 //! single-belief [`aifnav_agent::Agent`] per run, 100 runs in one decoder
 //! call.
 

@@ -5,7 +5,7 @@
 //! the rendered frame at a position uniform over the area, and every step the
 //! agent sees the camera frame at the robot's pose, updates belief and action (eqs. 5-7)
 //! and the env moves the robot to the action's target (stopped at contacts):
-//! one [`rollout`] of a fixed length. Runs are independent and run in
+//! one [`rollout()`] of a fixed length. Runs are independent and run in
 //! parallel (rayon), each with its own [`Agent`] and env.
 
 use aifnav_agent::{Agent, AgentConfig, AgentModels, fixed_length_env, rollout};

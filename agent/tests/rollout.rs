@@ -4,9 +4,9 @@
 
 use std::sync::Arc;
 
-use aifnav_nn::decoder::Decoder;
 use aifnav_agent::{Agent, AgentConfig, AgentModels, InferenceMode, fixed_length_env, rollout};
 use aifnav_env::{Pose, ResetOptions, Task, World};
+use aifnav_nn::decoder::Decoder;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

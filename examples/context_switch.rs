@@ -7,29 +7,37 @@
 //! cargo run --release --example context_switch -- models
 //! ```
 
-use aifnav::agent::{Agent, AgentConfig, AgentModels};
-use aifnav::env::{Pose, Renderer, Scene, World};
+use aifnav::agent::{Agent, AgentConfig, AgentModels, fixed_length_env, rollout};
+use aifnav::env::{Action, Pose, ResetOptions, Task, World};
 use aifnav::nn::model_bank::ModelBank;
 
 fn main() -> anyhow::Result<()> {
     let dir = std::env::args().nth(1).unwrap_or("models".into());
     let bank = ModelBank::load(dir.as_ref())?;
     let world = World::builtin("two_walls")?;
-    let mut scene = Scene::new(&world);
-    let mut renderer = Renderer::new(&scene, Default::default());
-    let mut frame = renderer.new_frame();
+    let mut env = fixed_length_env(world, Task::Localization, 30)
+        .max_turn(std::f64::consts::PI)
+        .build()?;
+    let options = ResetOptions {
+        pose: Some(Pose::new(0.0, 0.0, std::f64::consts::FRAC_PI_2)),
+        ..ResetOptions::default()
+    };
+    env.reset(None, options)?;
     let mut agent = Agent::new(AgentModels::from_bank(&bank)?, AgentConfig::thesis())?;
     agent.reset([0.0, 0.0])?;
+    let mut run = rollout(&mut agent, &mut env, 30)?;
     for step in 1..=30 {
-        let yaw = if step <= 14 {
-            std::f64::consts::FRAC_PI_2
-        } else {
-            -std::f64::consts::FRAC_PI_2
+        if step == 15 {
+            // Turn to face the circles wall.
+            run.drive(Action::Delta {
+                dx: 0.0,
+                dy: 0.0,
+                dyaw: std::f64::consts::PI,
+            })?;
+        }
+        let Some(rec) = run.step()?.map(|s| s.record) else {
+            break;
         };
-        let pose = Pose::new(0.0, 0.0, yaw);
-        scene.teleport(pose)?;
-        renderer.render(&scene, &pose, &mut frame);
-        let rec = agent.step(&frame, None)?;
         println!(
             "step {step:>2}: label {:?}, memory {:?}, decoder {}{}",
             rec.context.label,

@@ -6,8 +6,8 @@
 //! cargo run --release --example localize -- models
 //! ```
 
-use aifnav::agent::{Agent, AgentConfig, AgentModels};
-use aifnav::env::{Pose, Renderer, Scene, World};
+use aifnav::agent::{Agent, AgentConfig, AgentModels, rollout};
+use aifnav::env::{EnvBuilder, Pose, ResetOptions, World};
 use aifnav::nn::model_bank::ModelBank;
 
 fn main() -> anyhow::Result<()> {
@@ -15,20 +15,21 @@ fn main() -> anyhow::Result<()> {
     let bank = ModelBank::load(dir.as_ref())?;
     let world = World::builtin("squares")?;
 
-    // The observation: the camera frame at the true pose.
+    // The robot stands at the true pose; the agent sees its camera frame.
     let truth = Pose::new(2.0, 3.0, world.spec().start_yaw);
-    let mut scene = Scene::new(&world);
-    scene.teleport(truth)?;
-    let mut renderer = Renderer::new(&scene, Default::default());
-    let mut frame = renderer.new_frame();
-    renderer.render(&scene, &truth, &mut frame);
+    let mut env = EnvBuilder::new(world).build()?;
+    let options = ResetOptions {
+        pose: Some(truth),
+        ..ResetOptions::default()
+    };
+    env.reset(None, options)?;
 
     // The thesis' localization runs used Sigma_o = 1000.
     let config = AgentConfig::thesis().with_sigma_o(1000.0);
     let mut agent = Agent::new(AgentModels::from_bank(&bank)?, config)?;
     agent.reset([-1.0, 0.0])?;
-    for _ in 0..100 {
-        let rec = agent.step_with_truth(&frame, None, [truth.x, truth.y])?;
+    for step in rollout(&mut agent, &mut env, 100)? {
+        let rec = step?.record;
         if rec.step % 10 == 0 {
             println!(
                 "step {:>3}: belief ({:6.2}, {:6.2}) m, error {:.3} m, F {:.4}",

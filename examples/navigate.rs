@@ -6,7 +6,7 @@
 //! cargo run --release --example navigate -- models
 //! ```
 
-use aifnav::agent::{Agent, AgentConfig, AgentModels, Goal};
+use aifnav::agent::{Agent, AgentConfig, AgentModels, rollout};
 use aifnav::env::{EnvBuilder, Pose, ResetOptions, Task, World};
 use aifnav::nn::model_bank::ModelBank;
 
@@ -24,34 +24,30 @@ fn main() -> anyhow::Result<()> {
         goal: Some(Pose::new(2.0, 1.0, yaw)),
         world: None,
     };
-    let (obs, info) = env.reset(Some(0), options)?;
-    let goal = Goal::new(obs.goal.as_ref().expect("navigation has a goal"))?;
+    let (_, info) = env.reset(Some(0), options)?;
 
     let mut agent = Agent::new(AgentModels::from_bank(&bank)?, AgentConfig::thesis())?;
     agent.reset([info.pose.x, info.pose.y])?;
-    let mut frame = obs.image;
-    loop {
-        let rec = agent.step(&frame, Some(&goal))?;
-        let action = rec.action.expect("a goal gives an action").to_env();
-        let step = env.step(action)?;
+    // The goal image is the env's goal frame; the rollout ends with the episode.
+    for step in rollout(&mut agent, &mut env, 100)? {
+        let t = step?.transition.expect("a goal gives an action");
         println!(
             "step {:>3}: robot ({:6.2}, {:6.2}), {:.3} m to the goal",
-            step.info.step,
-            step.info.pose.x,
-            step.info.pose.y,
-            step.info.distance.unwrap_or(f64::NAN)
+            t.info.step,
+            t.info.pose.x,
+            t.info.pose.y,
+            t.info.distance.unwrap_or(f64::NAN)
         );
-        if step.terminated || step.truncated {
+        if t.terminated || t.truncated {
             println!(
                 "{}",
-                if step.terminated {
+                if t.terminated {
                     "reached the goal"
                 } else {
                     "out of steps"
                 }
             );
-            return Ok(());
         }
-        frame = step.obs.image;
     }
+    Ok(())
 }

@@ -9,7 +9,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use aifnav_agent::{Agent, AgentModels, Goal};
+use aifnav_agent::{Agent, AgentModels, rollout};
 use aifnav_env::{EnvBuilder, ResetOptions, Task, VectorEnv};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
@@ -334,39 +334,47 @@ fn soak_agent(a: &AgentSoakArgs) -> Result<()> {
     let mut digest = opts.digest.then(RunDigest::default);
     let mut nonfinite_steps = 0u64;
     let mut episodes = 0u64;
-    let mut goal = start_episode(&mut env, &mut agent, Some(opts.seed))?;
+    start_episode(&mut env, &mut agent, Some(opts.seed))?;
     let mut sampler = Sampler::new(&format!("agent ({:?} mode)", agent.config().mode), opts)?;
-    for step in 1..=opts.steps {
-        let rec = agent.step(env.frame(), Some(&goal))?;
-        if !rec.health.is_ok() {
-            nonfinite_steps += 1;
-        }
-        let t = match rec.action {
-            Some(action) => env.step_in_place(action.to_env())?,
-            None => anyhow::bail!("the agent returned no action for a navigation step"),
-        };
-        if let Some(d) = &mut digest {
-            let p = t.info.pose;
-            d.f64s(&rec.belief_m);
-            d.f64s(&[rec.free_energy.energy(), rec.mse]);
-            d.f64s(&rec.action.map_or([f64::NAN; 2], |x| x.target_m([p.x, p.y])));
-            d.f64s(&[p.x, p.y, p.yaw, t.reward]);
-            d.u64(rec.context.active as u64);
-            // Global mode: every hypothesis and the Laplace covariance too.
-            for h in &rec.hypotheses {
-                d.f64s(&h.belief_m);
-                d.f64s(&[h.free_energy.energy(), h.mse]);
+    let mut step = 0;
+    // One rollout per episode; the env ends it.
+    while step < opts.steps {
+        let mut ended = false;
+        let mut run = rollout(&mut agent, &mut env, (opts.steps - step) as usize)?;
+        while let Some(s) = run.step()? {
+            step += 1;
+            let rec = &s.record;
+            if !rec.health.is_ok() {
+                nonfinite_steps += 1;
             }
-            if let Some(c) = rec.covariance_m {
-                d.f64s(&[c[0][0], c[0][1], c[1][0], c[1][1]]);
+            let t = s
+                .transition
+                .as_ref()
+                .context("the agent returned no action for a navigation step")?;
+            if let Some(d) = &mut digest {
+                let p = t.info.pose;
+                d.f64s(&rec.belief_m);
+                d.f64s(&[rec.free_energy.energy(), rec.mse]);
+                d.f64s(&rec.action.map_or([f64::NAN; 2], |x| x.target_m([p.x, p.y])));
+                d.f64s(&[p.x, p.y, p.yaw, t.reward]);
+                d.u64(rec.context.active as u64);
+                // Global mode: every hypothesis and the Laplace covariance too.
+                for h in &rec.hypotheses {
+                    d.f64s(&h.belief_m);
+                    d.f64s(&[h.free_energy.energy(), h.mse]);
+                }
+                if let Some(c) = rec.covariance_m {
+                    d.f64s(&[c[0][0], c[0][1], c[1][0], c[1][1]]);
+                }
+                d.bytes(run.env().frame().as_bytes());
             }
-            d.bytes(env.frame().as_bytes());
+            ended = t.terminated || t.truncated;
+            sampler.tick(step)?;
         }
-        if t.terminated || t.truncated {
+        if ended {
             episodes += 1;
-            goal = start_episode(&mut env, &mut agent, None)?;
+            start_episode(&mut env, &mut agent, None)?;
         }
-        sampler.tick(step)?;
     }
     println!("episodes: {episodes}");
     println!("nonfinite_steps: {nonfinite_steps}");
@@ -375,13 +383,11 @@ fn soak_agent(a: &AgentSoakArgs) -> Result<()> {
 }
 
 /// Resets the env (seeded the first time) and the agent's belief to the
-/// start pose, as in the thesis' navigation runs; returns the goal image.
-fn start_episode(env: &mut aifnav_env::Env, agent: &mut Agent, seed: Option<u64>) -> Result<Goal> {
+/// start pose, as in the thesis' navigation runs (the rollout takes the
+/// env's goal frame as the goal image).
+fn start_episode(env: &mut aifnav_env::Env, agent: &mut Agent, seed: Option<u64>) -> Result<()> {
     env.reset_in_place(seed, ResetOptions::default())?;
     let start = env.info().pose;
     agent.reset([start.x, start.y])?;
-    let goal = env
-        .goal_frame()
-        .context("a navigation env has a goal frame")?;
-    Ok(Goal::new(goal)?)
+    Ok(())
 }

@@ -21,7 +21,7 @@
 //! nothing needs tuning to the decoder's sharpness. A trust cap
 //! ([`LmParams::max_step`]) bounds `|delta|`: a Gauss-Newton step is only
 //! meaningful within about the blur width of the image edges, so LM is a
-//! refiner and many starts are the global part ([`crate::global`]).
+//! refiner and many starts are the global part (the agent's multi-hypothesis perception).
 //!
 //! # Cost
 //! [`LmState`] caches the linearisation (`g`, `J^T e`, `J^T J`) at every
@@ -31,12 +31,12 @@
 //! [`LmParams::min_step`]); a new observation costs one more call to
 //! relinearise all `K`.
 
+use aifnav_nn::models::GenerativeModel;
 use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AgentError, Result};
 use crate::free_energy::{belief_tensor, check_images};
-use crate::models::GenerativeModel;
 
 /// The Levenberg-Marquardt parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -2,6 +2,7 @@
 
 use aifnav_env::world::MAX_COORD;
 use aifnav_env::{Pose, World, WorldError};
+use aifnav_nn::jacobian_pass::JacobianPrecision;
 
 /// Parses `X,Y` or `X,Y,YAW` (metres, radians; each finite within
 /// `+-MAX_COORD`, the world-file limit); a missing yaw is `None`.
@@ -93,7 +94,7 @@ pub struct AgentArgs {
     #[arg(long, value_parser = parse_positive, allow_negative_numbers = true)]
     pub dt: Option<f64>,
     /// Context memory length n (thesis 10; at most 2^20).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=aifnav_agent::agent::MAX_MEMORY as i64), allow_negative_numbers = true)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=aifnav_agent::config::MAX_MEMORY as i64), allow_negative_numbers = true)]
     pub memory: Option<u32>,
     /// Inference mode: `thesis` (eqs. 3-7, the default) or `global`
     /// (multi-hypothesis Levenberg-Marquardt from anywhere, beyond the thesis).
@@ -104,8 +105,18 @@ pub struct AgentArgs {
     pub hypotheses: Option<u32>,
     /// Global mode: the Jacobian of the LM steps, `auto` (on AMX tiles where
     /// the CPU has them, else f32; the default) or `f32`.
-    #[arg(long, value_parser = super::reproduce::parse_jacobian)]
-    pub jacobian: Option<aifnav_agent::jacobian_pass::JacobianPrecision>,
+    #[arg(long, value_parser = parse_jacobian)]
+    pub jacobian: Option<JacobianPrecision>,
+}
+
+/// Parses `auto` or `f32` (the global mode's Jacobian: `--jacobian` of the
+/// agent flags and of `reproduce`).
+pub fn parse_jacobian(s: &str) -> Result<JacobianPrecision, String> {
+    match s.to_ascii_lowercase().as_str() {
+        "auto" => Ok(JacobianPrecision::Auto),
+        "f32" => Ok(JacobianPrecision::F32),
+        _ => Err(format!("`{s}`: expected `auto` or `f32`")),
+    }
 }
 
 /// Parses `thesis` or `global`.
@@ -173,7 +184,7 @@ impl AgentArgs {
 pub fn with_models_calibration(
     mut config: aifnav_agent::AgentConfig,
     dir: &std::path::Path,
-    bank: &aifnav_agent::model_bank::ModelBank,
+    bank: &aifnav_nn::model_bank::ModelBank,
 ) -> aifnav_agent::AgentConfig {
     if config.calibration.is_empty()
         && let Some(c) = aifnav::reproduce::global::load_calibrations(dir, bank)
@@ -184,8 +195,8 @@ pub fn with_models_calibration(
 }
 
 /// Loads a model bank directory with a message that says what to do.
-pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_agent::model_bank::ModelBank> {
-    aifnav_agent::model_bank::ModelBank::load(dir).map_err(|e| {
+pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_nn::model_bank::ModelBank> {
+    aifnav_nn::model_bank::ModelBank::load(dir).map_err(|e| {
         anyhow::anyhow!(
             "cannot load the models in {}: {e}\n(train them with `aifnav train --out {}` or `aifnav reproduce`)",
             dir.display(),
@@ -200,7 +211,7 @@ pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_agent::model_
 pub fn set_world_context(
     config: &mut aifnav_agent::AgentConfig,
     world: &World,
-    bank: &aifnav_agent::model_bank::ModelBank,
+    bank: &aifnav_nn::model_bank::ModelBank,
     dir: &std::path::Path,
 ) -> anyhow::Result<()> {
     let Some(class) = world.class_index() else {
@@ -229,7 +240,6 @@ pub fn set_world_context(
 mod tests {
     use super::*;
     use aifnav_agent::InferenceMode;
-    use aifnav_agent::jacobian_pass::JacobianPrecision;
 
     #[test]
     fn mode_and_hypotheses_flags_select_the_global_mode() {
@@ -254,9 +264,9 @@ mod tests {
         assert_eq!(c.mode, InferenceMode::Global);
         assert_eq!(c.global.hypotheses, 16);
         assert_eq!(c.global.jacobian, JacobianPrecision::Auto);
-        a.jacobian = Some(super::super::reproduce::parse_jacobian("F32").unwrap());
+        a.jacobian = Some(parse_jacobian("F32").unwrap());
         assert_eq!(a.resolve().unwrap().global.jacobian, JacobianPrecision::F32);
-        assert!(super::super::reproduce::parse_jacobian("bf16").is_err());
+        assert!(parse_jacobian("bf16").is_err());
     }
 }
 

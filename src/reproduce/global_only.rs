@@ -10,12 +10,12 @@
 use std::path::PathBuf;
 
 use aifnav_agent::AgentModels;
-use aifnav_agent::model_bank::ModelBank;
-use aifnav_agent::profile::Profile;
 use aifnav_env::World;
+use aifnav_nn::model_bank::ModelBank;
+use aifnav_train::profile::Profile;
 use anyhow::{Context, Result, bail};
 
-use aifnav_agent::jacobian_pass::JacobianPrecision;
+use aifnav_nn::jacobian_pass::JacobianPrecision;
 
 use super::ExperimentSizes;
 use super::global::{self, GlobalSpec};
@@ -188,7 +188,7 @@ pub fn run(cfg: &GlobalOnlyConfig) -> Result<GlobalReport> {
         timings,
     };
     let path = cfg.out.join("report.md");
-    std::fs::write(&path, report::render_global(&report))
+    std::fs::write(&path, report::render_global(&report)?)
         .with_context(|| path.display().to_string())?;
     eprintln!("wrote {}", path.display());
     Ok(report)

@@ -1,0 +1,127 @@
+//! What the training profiles stand for: the thesis' sizes, a quick one for
+//! the ~15-minute reproduction, and a tiny one for tests. The names
+//! ([`Profile`]) are `aifnav-nn`'s, which records them in checkpoints, and
+//! are re-exported here; their numbers ([`ProfileSpec`]) live with the
+//! training, reached by [`ProfileSpecs::spec`].
+
+pub use aifnav_nn::profile::Profile;
+use serde::{Deserialize, Serialize};
+
+/// The numbers a profile stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProfileSpec {
+    /// Samples rendered per world.
+    pub samples_per_world: usize,
+    /// Of which used for training (the rest validates).
+    pub train_per_world: usize,
+    /// Decoder epochs.
+    pub decoder_epochs: usize,
+    /// Maximum classifier epochs (stops early at 100% validation accuracy).
+    pub classifier_max_epochs: usize,
+    /// Mini-batch size (the original code used 100).
+    pub batch: usize,
+    /// Decoder Adam learning rate.
+    pub decoder_lr: f64,
+    /// StepLR period in epochs.
+    pub lr_step: usize,
+    /// StepLR factor.
+    pub lr_gamma: f64,
+    /// Final decoder epochs whose rate decays along a half cosine from its
+    /// StepLR value to 0, per mini-batch ([`crate::optim::AnnealedStepLr`]);
+    /// 0 (every profile): the thesis' StepLR throughout.
+    #[serde(default)]
+    pub decoder_anneal_epochs: usize,
+    /// Classifier SGD learning rate.
+    pub classifier_lr: f64,
+    /// Classifier SGD momentum.
+    pub classifier_momentum: f64,
+    /// Stop classifier training at the first epoch with 100% validation
+    /// accuracy (the thesis' rule); `false` runs all its epochs.
+    pub classifier_early_stop: bool,
+}
+
+impl ProfileSpec {
+    /// The spec with `epochs` decoder epochs; an anneal longer than that is
+    /// shortened to the whole run.
+    pub fn with_decoder_epochs(self, epochs: usize) -> Self {
+        Self {
+            decoder_epochs: epochs,
+            decoder_anneal_epochs: self.decoder_anneal_epochs.min(epochs),
+            ..self
+        }
+    }
+}
+
+/// The numbers of each [`Profile`]: `Profile::Quick.spec()`.
+pub trait ProfileSpecs {
+    /// The numbers of this profile.
+    fn spec(self) -> ProfileSpec;
+}
+
+impl ProfileSpecs for Profile {
+    fn spec(self) -> ProfileSpec {
+        let thesis = ProfileSpec {
+            samples_per_world: 10_000,
+            train_per_world: 7_000,
+            decoder_epochs: 200,
+            classifier_max_epochs: 50,
+            batch: 100,
+            decoder_lr: 1e-3,
+            lr_step: 20,
+            lr_gamma: 0.95,
+            decoder_anneal_epochs: 0,
+            classifier_lr: 1e-3,
+            classifier_momentum: 0.9,
+            classifier_early_stop: true,
+        };
+        match self {
+            Profile::Thesis => thesis,
+            // 735 decoder steps (a separate PyTorch implementation passed the
+            // thesis' 0.0069 after ~700; docs/thesis.md, 'Method'): ~3-5 min
+            // per decoder on 2 cores.
+            // The anneal: held-out bias floor median 0.067 -> 0.038 m, 74% ->
+            // 88% within 0.10 m (`examples/bias_floor.rs`, docs/results/annealed).
+            Profile::Quick => ProfileSpec {
+                samples_per_world: 3_000,
+                train_per_world: 2_100,
+                decoder_epochs: 35,
+                classifier_max_epochs: 15,
+                decoder_anneal_epochs: 15,
+                ..thesis
+            },
+            Profile::Tiny => ProfileSpec {
+                samples_per_world: 60,
+                train_per_world: 40,
+                decoder_epochs: 12,
+                classifier_max_epochs: 10,
+                batch: 10,
+                ..thesis
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_thesis_keeps_its_schedule_and_anneals_fit_their_runs() {
+        // The thesis profile is the thesis' StepLR, untouched.
+        let t = Profile::Thesis.spec();
+        assert_eq!(t.decoder_anneal_epochs, 0);
+        assert_eq!((t.decoder_lr, t.lr_step, t.lr_gamma), (1e-3, 20, 0.95));
+        for p in Profile::ALL {
+            let s = p.spec();
+            assert!(s.decoder_anneal_epochs <= s.decoder_epochs, "{p}");
+            assert_eq!(Profile::parse(p.name()).unwrap(), p);
+        }
+        assert_eq!(Profile::Quick.spec().decoder_anneal_epochs, 15);
+        // Fewer epochs than the anneal: the whole run anneals.
+        let short = Profile::Quick.spec().with_decoder_epochs(5);
+        assert_eq!((short.decoder_epochs, short.decoder_anneal_epochs), (5, 5));
+        let long = Profile::Quick.spec().with_decoder_epochs(50);
+        assert_eq!((long.decoder_epochs, long.decoder_anneal_epochs), (50, 15));
+        assert!(Profile::parse("nope").is_err());
+    }
+}

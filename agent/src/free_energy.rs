@@ -31,12 +31,21 @@
 //! The log normalisers do not depend on `mu` and dwarf the error terms for
 //! 80x80x3 images (about 1e5 against 1e-2), so [`FreeEnergy`] reports every
 //! term separately as well as the total.
+//!
+//! # Pose dimension
+//! Every function is generic over the pose dimension `D` (2: `(x, y)`, 3:
+//! with the heading; [`crate::pose`]). The decoder takes the encoded pose
+//! `u = encode(mu)` and its products `(dg/du)^T e` are pulled back to the
+//! pose by the chain rule, `J = dg/dmu = (dg/du) (du/dmu)`; for `D = 2` the
+//! encoding is the identity and the numbers are the decoder's own.
 
 use aifnav_nn::models::GenerativeModel;
 use candle_core::{DType, Device, Tensor};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AgentError, Result};
+use crate::pose::PoseSpace;
+use crate::pose::linalg::{self, Mat};
 
 /// The scalars of the update rules (thesis appendix A).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -135,15 +144,16 @@ impl FreeEnergy {
     }
 }
 
-/// Everything one evaluation of the generative model at `K` beliefs yields.
+/// Everything one evaluation of the generative model at `K` beliefs of `D`
+/// coordinates yields.
 #[derive(Debug, Clone)]
-pub struct Evaluation {
+pub struct Evaluation<const D: usize = 2> {
     /// `g(mu)`, `(K, C, H, W)`.
     pub prediction: Tensor,
-    /// `J^T e_o` per hypothesis (summed over all pixels).
-    pub jt_sensory: Vec<[f64; 2]>,
+    /// `J^T e_o` per hypothesis (summed over all pixels), `J = dg/dmu`.
+    pub jt_sensory: Vec<[f64; D]>,
     /// `J^T e_g` per hypothesis, with a goal.
-    pub jt_goal: Option<Vec<[f64; 2]>>,
+    pub jt_goal: Option<Vec<[f64; D]>>,
     /// Free energy per hypothesis.
     pub free_energy: Vec<FreeEnergy>,
     /// Mean squared sensory error `|e_o|^2 / N` per hypothesis.
@@ -152,18 +162,58 @@ pub struct Evaluation {
     pub goal_mse: Option<Vec<f64>>,
 }
 
-/// The `(K, 2)` f32 belief tensor the [`GenerativeModel`] takes.
-pub fn belief_tensor(mu: &[[f64; 2]]) -> Result<Tensor> {
-    let data: Vec<f32> = mu.iter().flat_map(|m| [m[0] as f32, m[1] as f32]).collect();
-    Ok(Tensor::from_vec(data, (mu.len(), 2), &Device::Cpu)?)
+/// The `(K, input_width)` f32 tensor of the encoded beliefs the
+/// [`GenerativeModel`] takes ([`PoseSpace::encode`]; `(K, 2)`, the beliefs
+/// as they are, for `D = 2`).
+pub fn belief_tensor<const D: usize>(mu: &[[f64; D]]) -> Result<Tensor> {
+    let data: Vec<f32> = mu
+        .iter()
+        .flat_map(PoseSpace::<D>::encode)
+        .map(|v| v as f32)
+        .collect();
+    Ok(Tensor::from_vec(
+        data,
+        (mu.len(), PoseSpace::<D>::input_width()),
+        &Device::Cpu,
+    )?)
 }
 
-fn rows2(t: &Tensor) -> Result<Vec<[f64; 2]>> {
-    Ok(t.to_dtype(DType::F64)?
-        .to_vec2::<f64>()?
-        .into_iter()
-        .map(|r| [r[0], r[1]])
+/// The rows of a `(R, input_width)` product `(dg/du)^T e` as pose
+/// gradients `J^T e` (the chain rule at `mu[r % K]`).
+fn pose_rows<const D: usize>(t: &Tensor, mu: &[[f64; D]]) -> Result<Vec<[f64; D]>> {
+    let w = PoseSpace::<D>::input_width();
+    if t.dims().len() != 2 || t.dim(1)? != w {
+        return Err(AgentError::Invalid(format!(
+            "model vjp returned {:?}, expected (rows, {w})",
+            t.dims()
+        )));
+    }
+    let rows = t.to_dtype(DType::F64)?.to_vec2::<f64>()?;
+    Ok(rows
+        .iter()
+        .enumerate()
+        .map(|(r, row)| PoseSpace::<D>::encode_jacobian(&mu[r % mu.len()]).pull_back(row))
         .collect())
+}
+
+/// The pose Jacobian `J = (dg/du) E` as a `(K, N, D)` f64 tensor from the
+/// decoder's `(K, N, input_width)` input Jacobian; for `D = 2` the input
+/// Jacobian itself (in f64).
+fn pose_jacobian<const D: usize>(jac: &Tensor, mu: &[[f64; D]]) -> Result<Tensor> {
+    let jac = jac.to_dtype(DType::F64)?;
+    if D == 2 {
+        return Ok(jac);
+    }
+    let (k, n, w) = jac.dims3()?;
+    let data = jac.flatten_all()?.to_vec1::<f64>()?;
+    let mut out = Vec::with_capacity(k * n * D);
+    for (h, m) in mu.iter().enumerate().take(k) {
+        let e = PoseSpace::<D>::encode_jacobian(m);
+        for row in data[h * n * w..(h + 1) * n * w].chunks_exact(w) {
+            out.extend(e.pull_back(row));
+        }
+    }
+    Ok(Tensor::from_vec(out, (k, n, D), &Device::Cpu)?)
 }
 
 /// Row-wise `|e|^2` in f64 of a `(K, ...)` tensor.
@@ -189,19 +239,19 @@ pub(crate) fn check_images(what: &str, t: &Tensor, k: usize, shape: [usize; 3]) 
 
 /// Evaluates `g` at the beliefs `mu` (normalised, one row per hypothesis)
 /// against the observation `obs` and optional goal image: the prediction,
-/// errors, `J^T e` products and free energies.
+/// errors, `J^T e` products (with respect to the pose) and free energies.
 ///
 /// `obs` and `goal` are f32 `(1, C, H, W)` (shared by all hypotheses) or
 /// `(K, C, H, W)` (one per hypothesis, e.g. independent runs batched
 /// together). With a goal, the two products are one model call on a `2K`
 /// batch.
-pub fn evaluate(
+pub fn evaluate<const D: usize>(
     model: &dyn GenerativeModel,
-    mu: &[[f64; 2]],
+    mu: &[[f64; D]],
     obs: &Tensor,
     goal: Option<&Tensor>,
     params: &FreeEnergyParams,
-) -> Result<Evaluation> {
+) -> Result<Evaluation<D>> {
     let k = mu.len();
     if k == 0 {
         return Err(AgentError::Invalid("no belief hypotheses".into()));
@@ -225,7 +275,7 @@ pub fn evaluate(
     let e_o = obs.to_dtype(DType::F32)?.broadcast_sub(&prediction_f32)?;
     let sq_o = squared_norms(&e_o)?;
     let (jt_sensory, jt_goal, sq_g) = match goal {
-        None => (rows2(&model.vjp(&mu_t, &e_o)?)?, None, None),
+        None => (pose_rows(&model.vjp(&mu_t, &e_o)?, mu)?, None, None),
         Some(g) => {
             let e_g = g.to_dtype(DType::F32)?.broadcast_sub(&prediction_f32)?;
             let sq_g = squared_norms(&e_g)?;
@@ -234,7 +284,7 @@ pub fn evaluate(
                 &Tensor::cat(&[&mu_t, &mu_t], 0)?,
                 &Tensor::cat(&[&e_o, &e_g], 0)?,
             )?;
-            let rows = rows2(&both)?;
+            let rows = pose_rows(&both, mu)?;
             (rows[..k].to_vec(), Some(rows[k..].to_vec()), Some(sq_g))
         }
     };
@@ -258,17 +308,18 @@ pub fn evaluate(
 
 /// The belief rate `mu_dot = J^T e_o / Sigma_o + beta J^T e_g / Sigma_mu`
 /// (eq. 5; eq. 3 when the evaluation had no goal): `-dF/dmu`.
-pub fn belief_rate(eval: &Evaluation, p: &FreeEnergyParams) -> Vec<[f64; 2]> {
-    let mut rate: Vec<[f64; 2]> = eval
+pub fn belief_rate<const D: usize>(eval: &Evaluation<D>, p: &FreeEnergyParams) -> Vec<[f64; D]> {
+    let mut rate: Vec<[f64; D]> = eval
         .jt_sensory
         .iter()
-        .map(|j| [j[0] / p.sigma_o, j[1] / p.sigma_o])
+        .map(|j| j.map(|v| v / p.sigma_o))
         .collect();
     if let Some(goal) = &eval.jt_goal {
         let w = p.beta / p.sigma_mu;
         for (r, j) in rate.iter_mut().zip(goal) {
-            r[0] += w * j[0];
-            r[1] += w * j[1];
+            for (rd, jd) in r.iter_mut().zip(j) {
+                *rd += w * jd;
+            }
         }
     }
     rate
@@ -276,32 +327,34 @@ pub fn belief_rate(eval: &Evaluation, p: &FreeEnergyParams) -> Vec<[f64; 2]> {
 
 /// The action rate `a_dot = -J^T e_o / Sigma_o` (eq. 6): `-dF/da` with
 /// `do/da` approximated by the decoder Jacobian `J`.
-pub fn action_rate(eval: &Evaluation, p: &FreeEnergyParams) -> Vec<[f64; 2]> {
+pub fn action_rate<const D: usize>(eval: &Evaluation<D>, p: &FreeEnergyParams) -> Vec<[f64; D]> {
     eval.jt_sensory
         .iter()
-        .map(|j| [-j[0] / p.sigma_o, -j[1] / p.sigma_o])
+        .map(|j| j.map(|v| -v / p.sigma_o))
         .collect()
 }
 
-/// One Euler step `x + dt * rate` (eqs. 4 and 7).
-pub fn euler(x: [f64; 2], rate: [f64; 2], dt: f64) -> [f64; 2] {
-    [x[0] + dt * rate[0], x[1] + dt * rate[1]]
+/// One Euler step `x + dt * rate` (eqs. 4 and 7), per coordinate (a heading
+/// is not wrapped here; [`perceptual_step`] wraps its beliefs).
+pub fn euler<const D: usize>(x: [f64; D], rate: [f64; D], dt: f64) -> [f64; D] {
+    std::array::from_fn(|i| x[i] + dt * rate[i])
 }
 
 /// One perceptual-inference step (eqs. 3-4) for every hypothesis:
-/// `mu + dt * J^T (o - g(mu)) / Sigma_o`, with the evaluation it used.
-/// Non-finite results are returned as they are; callers guard them.
-pub fn perceptual_step(
+/// `mu + dt * J^T (o - g(mu)) / Sigma_o` (a heading wrapped into
+/// `[-pi, pi)`), with the evaluation it used. Non-finite results are
+/// returned as they are; callers guard them.
+pub fn perceptual_step<const D: usize>(
     model: &dyn GenerativeModel,
-    mu: &[[f64; 2]],
+    mu: &[[f64; D]],
     obs: &Tensor,
     params: &FreeEnergyParams,
-) -> Result<(Vec<[f64; 2]>, Evaluation)> {
+) -> Result<(Vec<[f64; D]>, Evaluation<D>)> {
     let eval = evaluate(model, mu, obs, None, params)?;
     let next = mu
         .iter()
         .zip(belief_rate(&eval, params))
-        .map(|(&m, r)| euler(m, r, params.dt))
+        .map(|(&m, r)| PoseSpace::<D>::wrap(euler(m, r, params.dt)))
         .collect();
     Ok((next, eval))
 }
@@ -309,26 +362,28 @@ pub fn perceptual_step(
 /// The Gauss-Newton curvature of `F` (the Hessian `H` of the Laplace
 /// approximation without second derivatives of `g`) at every belief:
 /// `H = J^T J (1 / Sigma_o + [with a goal] beta / Sigma_mu)`, a symmetric
-/// 2x2 matrix per hypothesis from the full Jacobian. For a linear `g` this is
-/// the exact Hessian; its inverse is the Laplace posterior covariance under
-/// this noise model.
-pub fn gauss_newton_curvature(
+/// `D x D` matrix per hypothesis from the full pose Jacobian `J = dg/dmu`
+/// (the decoder's input Jacobian through the encoding's). For a `g` linear
+/// in the pose this is the exact Hessian; its inverse is the Laplace
+/// posterior covariance under this noise model.
+pub fn gauss_newton_curvature<const D: usize>(
     model: &dyn GenerativeModel,
-    mu: &[[f64; 2]],
+    mu: &[[f64; D]],
     with_goal: bool,
     params: &FreeEnergyParams,
-) -> Result<Vec<[[f64; 2]; 2]>> {
+) -> Result<Vec<Mat<D>>> {
     let k = mu.len();
     let n: usize = model.image_shape().iter().product();
+    let width = PoseSpace::<D>::input_width();
     let (_, jac) = model.jacobian(&belief_tensor(mu)?)?;
-    if jac.dims() != [k, n, 2] {
+    if jac.dims() != [k, n, width] {
         return Err(AgentError::Invalid(format!(
-            "model Jacobian is {:?}, expected ({k}, {n}, 2)",
+            "model Jacobian is {:?}, expected ({k}, {n}, {width})",
             jac.dims()
         )));
     }
-    // J^T J per hypothesis in f64: (K, 2, N) x (K, N, 2).
-    let jac = jac.to_dtype(DType::F64)?;
+    // J^T J per hypothesis in f64: (K, D, N) x (K, N, D).
+    let jac = pose_jacobian(&jac, mu)?;
     let jtj = jac.transpose(1, 2)?.contiguous()?.matmul(&jac)?;
     let w = 1.0 / params.sigma_o
         + if with_goal {
@@ -339,13 +394,18 @@ pub fn gauss_newton_curvature(
     Ok(jtj
         .to_vec3::<f64>()?
         .into_iter()
-        .map(|m| [[w * m[0][0], w * m[0][1]], [w * m[1][0], w * m[1][1]]])
+        .map(|m| std::array::from_fn(|a| std::array::from_fn(|b| w * m[a][b])))
         .collect())
 }
 
-/// `true` when both components are finite.
+/// `true` when every component is finite.
+pub fn is_finite<const D: usize>(v: [f64; D]) -> bool {
+    linalg::is_finite(&v)
+}
+
+/// `true` when both components of a 2-D pose are finite ([`is_finite`]).
 pub fn is_finite2(v: [f64; 2]) -> bool {
-    v[0].is_finite() && v[1].is_finite()
+    is_finite(v)
 }
 
 #[cfg(test)]
@@ -608,10 +668,85 @@ mod tests {
         }
         let m = LinearImageModel::random(SHAPE, 1);
         let obs = image_tensor(&m.image([0.5, 0.5]));
-        assert!(evaluate(&m, &[], &obs, None, &ok).is_err());
+        assert!(evaluate::<2>(&m, &[], &obs, None, &ok).is_err());
         let wrong = Tensor::zeros((1, 3, 5, 6), DType::F32, &Device::Cpu).unwrap();
         assert!(evaluate(&m, &[[0.5, 0.5]], &wrong, None, &ok).is_err());
         let two = Tensor::cat(&[&obs, &obs], 0).unwrap();
         assert!(evaluate(&m, &[[0.5, 0.5]; 3], &two, None, &ok).is_err());
+    }
+
+    #[test]
+    fn three_dof_rate_and_curvature_follow_the_chain_rule() {
+        use crate::pose::test_model::LinearInputModel;
+        use std::f64::consts::PI;
+        let m = LinearInputModel::random(SHAPE, 9);
+        let p = params();
+        let mu0: [f64; 3] = [0.4375, 0.5625, 2.9]; // x, y exact in f32
+        let o = m.image([0.5, 0.5, -3.0]);
+        let og = m.image([0.7, 0.3, 1.0]);
+        let o32: Vec<f64> = o.iter().map(|&v| v as f32 as f64).collect();
+        let og32: Vec<f64> = og.iter().map(|&v| v as f32 as f64).collect();
+        let f = |mu: [f64; 3]| {
+            let g = m.image(mu);
+            let sq = |t: &[f64]| {
+                t.iter()
+                    .zip(&g)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>()
+            };
+            FreeEnergy::from_squared_errors(sq(&o32), Some(sq(&og32)), N, &p).energy()
+        };
+        let h = 1e-5;
+        let grad: [f64; 3] = std::array::from_fn(|d| {
+            let (mut a, mut b) = (mu0, mu0);
+            a[d] += h;
+            b[d] -= h;
+            (f(a) - f(b)) / (2.0 * h)
+        });
+        let (obs, goal) = (
+            m.image_tensor([0.5, 0.5, -3.0]),
+            m.image_tensor([0.7, 0.3, 1.0]),
+        );
+        let eval = evaluate(&m, &[mu0], &obs, Some(&goal), &p).unwrap();
+        let rate = belief_rate(&eval, &p)[0];
+        let scale = grad.iter().fold(0.0f64, |s, g| s.max(g.abs()));
+        assert!(scale > 1e-3);
+        for d in 0..3 {
+            // The f32 input (cos h, sin h rounded) and predictions: ~1e-6.
+            assert!(
+                (rate[d] + grad[d]).abs() < 1e-5 * scale,
+                "{rate:?} vs -{grad:?}"
+            );
+        }
+        // The curvature is J^T J / Sigma_o with J = W E(h), by hand in f64.
+        let curv = gauss_newton_curvature(&m, &[mu0], false, &p).unwrap()[0];
+        let e = PoseSpace::<3>::encode_jacobian(&mu0);
+        let mut want = [[0.0; 3]; 3];
+        let jac = m.jacobian(&belief_tensor(&[mu0]).unwrap()).unwrap().1;
+        let rows = jac.squeeze(0).unwrap().to_vec2::<f32>().unwrap();
+        for r in &rows {
+            let r64: Vec<f64> = r.iter().map(|&v| v as f64).collect();
+            let j = e.pull_back(&r64);
+            for a in 0..3 {
+                for b in 0..3 {
+                    want[a][b] += j[a] * j[b];
+                }
+            }
+        }
+        for a in 0..3 {
+            for b in 0..3 {
+                assert!(close(curv[a][b], want[a][b] / p.sigma_o, 1e-12), "{curv:?}");
+            }
+        }
+        // A step keeps the heading wrapped; the input tensor is (K, 4).
+        assert_eq!(belief_tensor(&[mu0, mu0]).unwrap().dims(), [2, 4]);
+        let big = FreeEnergyParams { dt: 1e4, ..p };
+        let (next, _) = perceptual_step(&m, &[[0.5, 0.5, PI - 1e-3]], &obs, &big).unwrap();
+        assert!((-PI..PI).contains(&next[0][2]), "{next:?}");
+        assert!(is_finite(next[0]) && !is_finite([0.0, f64::NAN, 0.0]));
+        // A 2-input model cannot take 3-DoF beliefs.
+        let m2 = LinearImageModel::random(SHAPE, 3);
+        assert!(evaluate(&m2, &[mu0], &obs, None, &p).is_err());
+        assert!(gauss_newton_curvature(&m2, &[mu0], false, &p).is_err());
     }
 }

@@ -1,16 +1,18 @@
 //! Where the `K` belief hypotheses of global inference start and how they
 //! are pruned and resampled.
 //!
-//! - [`Cover`]: a low-discrepancy cover of the normalised area `[0, 1]^2`,
-//!   the Halton sequence in bases 2 and 3 with a seeded Cranley-Patterson
-//!   rotation (a random shift modulo 1). Any prefix of it is spread evenly
-//!   (no clusters, no holes of more than a few `1/sqrt(K)`), which is what a
-//!   multi-start needs; the shift makes different seeds give different,
-//!   reproducible covers. Continuing the sequence gives fresh points that
-//!   avoid the ones already used.
+//! - [`Cover`]: a low-discrepancy cover of the normalised area `[0, 1]^2`
+//!   (and, for a 3-DoF pose, of the headings `[-pi, pi)`), the Halton
+//!   sequence in bases 2 and 3 (and 5 for the heading) with a seeded
+//!   Cranley-Patterson rotation (a random shift modulo 1). Any prefix of it
+//!   is spread evenly (no clusters, no holes of more than a few
+//!   `1/sqrt(K)`), which is what a multi-start needs; the shift makes
+//!   different seeds give different, reproducible covers. Continuing the
+//!   sequence gives fresh points that avoid the ones already used.
 //! - [`select_for_resampling`]: which hypotheses to give up, by free energy
 //!   (the prediction error, never the true pose): duplicates that converged
-//!   onto a better hypothesis and the worst fraction. They are replaced by
+//!   onto a better hypothesis (by the wrapped pose difference,
+//!   [`PoseSpace::difference`]) and the worst fraction. They are replaced by
 //!   the next cover points, so the batch keeps exploring the area while the
 //!   best hypotheses keep refining.
 
@@ -19,6 +21,11 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AgentError, Result};
+use crate::pose::{PoseSpace, linalg, wrap_angle};
+
+/// The Halton bases of the coordinates: 2 and 3 for the position, 5 for a
+/// heading.
+const HALTON_BASES: [u64; 3] = [2, 3, 5];
 
 /// The radical inverse of `i` in `base` (van der Corput), in `[0, 1)`.
 pub fn radical_inverse(mut i: u64, base: u64) -> f64 {
@@ -32,33 +39,50 @@ pub fn radical_inverse(mut i: u64, base: u64) -> f64 {
     r
 }
 
-/// A seeded, rotated Halton(2, 3) sequence over `[0, 1]^2`.
+/// A seeded, rotated Halton sequence over the normalised poses of `D`
+/// coordinates: Halton(2, 3) over `[0, 1]^2` for `D = 2`, Halton(2, 3, 5)
+/// with the third coordinate mapped to a heading `-pi + 2 pi u` in
+/// `[-pi, pi)` for `D = 3`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Cover {
-    shift: [f64; 2],
+pub struct Cover<const D: usize = 2> {
+    shift: [f64; D],
     next: u64,
 }
 
-impl Cover {
-    /// The cover of `seed` (the shift is drawn from ChaCha8 of the seed).
+impl Cover<2> {
+    /// The cover of the area (`D = 2`) of `seed`: [`Cover::seeded`].
     pub fn new(seed: u64) -> Self {
+        Self::seeded(seed)
+    }
+}
+
+impl<const D: usize> Cover<D> {
+    /// The cover of `seed`: the shift is `D` draws from ChaCha8 of the seed,
+    /// one per coordinate in order (a 2-D cover's are the first two of a
+    /// 3-D one's).
+    pub fn seeded(seed: u64) -> Self {
+        let () = PoseSpace::<D>::SUPPORTED;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         Self {
-            shift: [rng.random::<f64>(), rng.random::<f64>()],
+            shift: std::array::from_fn(|_| rng.random::<f64>()),
             next: 1,
         }
     }
 
     /// The next `n` points.
-    pub fn take(&mut self, n: usize) -> Vec<[f64; 2]> {
+    pub fn take(&mut self, n: usize) -> Vec<[f64; D]> {
         (0..n)
             .map(|_| {
                 let i = self.next;
                 self.next += 1;
-                [
-                    (radical_inverse(i, 2) + self.shift[0]).fract(),
-                    (radical_inverse(i, 3) + self.shift[1]).fract(),
-                ]
+                std::array::from_fn(|c| {
+                    let u = (radical_inverse(i, HALTON_BASES[c]) + self.shift[c]).fract();
+                    if PoseSpace::<D>::is_heading(c) {
+                        wrap_angle(-std::f64::consts::PI + std::f64::consts::TAU * u)
+                    } else {
+                        u
+                    }
+                })
             })
             .collect()
     }
@@ -78,8 +102,8 @@ pub struct ResampleParams {
     /// Share of the hypotheses (the worst by free energy) replaced each time,
     /// in `[0, 1)`.
     pub fraction: f64,
-    /// A hypothesis closer than this (normalised) to a better one is a
-    /// duplicate and is replaced.
+    /// A hypothesis closer than this (normalised; a heading in radians) to
+    /// a better one is a duplicate and is replaced.
     pub merge_radius: f64,
 }
 
@@ -115,12 +139,14 @@ impl ResampleParams {
 }
 
 /// The hypotheses to replace, ascending: every non-finite one, every one
-/// within `merge_radius` of a better kept one, and the worst
-/// `floor(fraction * K)` of the rest; never the best. `energy` is the free
-/// energy (or any monotone function of it, e.g. the squared error) of each
-/// belief. Deterministic: ties are broken by index.
-pub fn select_for_resampling(
-    beliefs: &[[f64; 2]],
+/// within `merge_radius` of a better kept one (the Euclidean length of the
+/// wrapped difference, [`PoseSpace::difference`]; a heading counts in
+/// radians), and the worst `floor(fraction * K)` of the rest; never the
+/// best. `energy` is the free energy (or any monotone function of it, e.g.
+/// the squared error) of each belief. Deterministic: ties are broken by
+/// index.
+pub fn select_for_resampling<const D: usize>(
+    beliefs: &[[f64; D]],
     energy: &[f64],
     params: &ResampleParams,
 ) -> Vec<usize> {
@@ -138,10 +164,10 @@ pub fn select_for_resampling(
     let mut kept: Vec<usize> = Vec::with_capacity(k);
     for (rank, &i) in order.iter().enumerate() {
         let b = beliefs[i];
-        let finite = energy[i].is_finite() && b[0].is_finite() && b[1].is_finite();
-        let duplicate = kept
-            .iter()
-            .any(|&j| (beliefs[j][0] - b[0]).hypot(beliefs[j][1] - b[1]) < params.merge_radius);
+        let finite = energy[i].is_finite() && linalg::is_finite(&b);
+        let duplicate = kept.iter().any(|&j| {
+            linalg::norm(&PoseSpace::<D>::difference(beliefs[j], b)) < params.merge_radius
+        });
         if rank > 0 && (!finite || duplicate) {
             replace[i] = true;
         } else {
@@ -159,4 +185,58 @@ pub fn select_for_resampling(
         }
     }
     (0..k).filter(|&i| replace[i]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use std::f64::consts::PI;
+
+    use super::*;
+
+    #[test]
+    fn a_three_dof_cover_extends_the_planar_one_with_spread_headings() {
+        let planar = Cover::new(7).take(64);
+        assert_eq!(Cover::<2>::seeded(7).take(64), planar);
+        let mut cover = Cover::<3>::seeded(7);
+        let poses = cover.take(64);
+        assert_eq!(cover.taken(), 64);
+        // Its position is the planar cover's, point for point.
+        for (p, q) in poses.iter().zip(&planar) {
+            assert_eq!([p[0], p[1]], *q);
+            assert!((-PI..PI).contains(&p[2]), "{p:?}");
+        }
+        // Every eighth of the circle holds 5 to 11 of the 64 headings (8 on
+        // average).
+        let mut sectors = [0usize; 8];
+        for p in &poses {
+            sectors[(((p[2] + PI) / (2.0 * PI) * 8.0) as usize).min(7)] += 1;
+        }
+        assert!(
+            sectors.iter().all(|&c| (5..=11).contains(&c)),
+            "{sectors:?}"
+        );
+        assert_ne!(Cover::<3>::seeded(8).take(4), poses[..4]);
+    }
+
+    #[test]
+    fn headings_across_the_seam_are_duplicates() {
+        let params = ResampleParams {
+            every: 1,
+            fraction: 0.0,
+            merge_radius: 0.01,
+        };
+        // 2 is 0.004 rad from 0 the short way (across +-pi); 1 differs by
+        // 2 pi - 0.004 the long way round only in name.
+        let beliefs = [
+            [0.5, 0.5, PI - 0.002],
+            [0.5, 0.5, 0.0],
+            [0.5, 0.5, -PI + 0.002],
+            [0.5, 0.5, f64::NAN],
+        ];
+        let energy = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(
+            select_for_resampling(&beliefs, &energy, &params),
+            vec![2, 3]
+        );
+    }
 }

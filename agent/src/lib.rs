@@ -23,6 +23,7 @@ pub mod hypotheses;
 pub mod observation;
 pub mod perception;
 pub mod policy;
+pub mod pose;
 pub mod record;
 pub mod rollout;
 pub mod uncertainty;

@@ -290,6 +290,6 @@ fn correlated_noise_makes_the_naive_ellipse_over_confident_until_calibrated() {
     // The samples behind it are the same as from the lower-level routine.
     let s = calibration_samples(&m, &AREA, &obs[..10], &truths[..10], &config).unwrap();
     assert_eq!(s.len(), 10);
-    assert!(fit_inflation(&[], 0.95).is_err());
+    assert!(fit_inflation::<2>(&[], 0.95).is_err());
     assert!(calibration_samples(&m, &AREA, &obs[..3], &truths[..2], &config).is_err());
 }

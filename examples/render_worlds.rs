@@ -5,7 +5,7 @@
 //! cargo run --release --example render_worlds -- [OUT_DIR]
 //! ```
 
-use aifnav::env::{Pose, Renderer, Scene, World, world::BUILTIN_WORLDS};
+use aifnav::env::{EnvBuilder, Frame, Pose, World, world::BUILTIN_WORLDS};
 use image::{RgbImage, imageops};
 
 fn main() -> anyhow::Result<()> {
@@ -24,12 +24,12 @@ fn main() -> anyhow::Result<()> {
     let mut sheet = None;
     for (row, name) in BUILTIN_WORLDS.iter().enumerate() {
         let world = World::builtin(name)?;
-        let mut scene = Scene::new(&world);
-        let mut renderer = Renderer::new(&scene, Default::default());
-        let mut frame = renderer.new_frame();
+        let mut env = EnvBuilder::new(world).build()?;
+        let [h, w, _] = env.frame_shape();
+        let mut frame = Frame::new(w, h);
         for (col, pose) in poses.iter().enumerate() {
-            scene.teleport(*pose)?;
-            renderer.render(&scene, pose, &mut frame);
+            env.scene().check_pose(*pose)?;
+            env.render_at(pose, &mut frame);
             let (w, h) = (frame.width() as u32, frame.height() as u32);
             let img = RgbImage::from_raw(w, h, frame.as_bytes().to_vec()).expect("frame size");
             let path = out.join(format!("{name}_{col}.png"));

@@ -9,8 +9,8 @@ pub use aifnav_env as env;
 pub use aifnav_nn as nn;
 pub use aifnav_train as train;
 
+pub mod bank_training;
 pub mod fuzz_entry;
 pub mod report;
 pub mod reproduce;
 pub mod step_cost;
-pub mod training;

@@ -13,7 +13,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use aifnav::training::{TrainRequest, train_bank};
+use aifnav::bank_training::{TrainRequest, train_bank};
 use aifnav_env::{RenderQuality, World};
 use aifnav_nn::safetensors_io::read_file;
 use aifnav_train::profile::{Profile, ProfileSpecs};

@@ -5,11 +5,11 @@
 //! decoder is refused with a message naming what the bank has. Numbers are
 //! meaningless at this size.
 
+use aifnav::bank_training::{TrainRequest, train_bank};
 use aifnav::env::{RenderQuality, World};
 use aifnav::reproduce::ExperimentSizes;
 use aifnav::reproduce::global_only::{GlobalOnlyConfig, run};
 use aifnav::train::profile::{Profile, ProfileSpecs};
-use aifnav::training::{TrainRequest, train_bank};
 
 #[test]
 fn global_section_alone_on_a_single_world_bank() {

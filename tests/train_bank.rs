@@ -3,10 +3,10 @@
 //! `squares` instead of overwriting it), and a run whose result could not be
 //! saved as a complete bank is refused before any training.
 
+use aifnav::bank_training::{TrainRequest, train_bank, world_classes};
 use aifnav::env::{RenderQuality, World};
 use aifnav::nn::model_bank::ModelBank;
 use aifnav::train::profile::{Profile, ProfileSpecs};
-use aifnav::training::{TrainRequest, train_bank, world_classes};
 
 fn world(name: &str) -> World {
     World::builtin(name).unwrap()

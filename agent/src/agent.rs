@@ -46,7 +46,7 @@ use crate::context::{ClassifierVote, ContextInference, ContextMemory, FixedConte
 use crate::error::{AgentError, Result};
 use crate::free_energy::is_finite2;
 use crate::gauss_newton::Linearisation;
-use crate::observation::{Goal, Observation};
+use crate::observation::{Goal, ObservedImage};
 use crate::perception::{
     BeliefStart, GradientDescent, MultiHypothesisSearch, Perception, PerceptionInput,
 };
@@ -276,7 +276,7 @@ impl Agent {
     /// attractor and the action (eqs. 5-7).
     pub fn step<'a>(
         &mut self,
-        obs: impl Into<Observation<'a>>,
+        obs: impl Into<ObservedImage<'a>>,
         goal: Option<&Goal>,
     ) -> Result<StepRecord> {
         self.step_inner(obs.into(), goal, None)
@@ -286,7 +286,7 @@ impl Agent {
     /// true position `truth_m`.
     pub fn step_with_truth<'a>(
         &mut self,
-        obs: impl Into<Observation<'a>>,
+        obs: impl Into<ObservedImage<'a>>,
         goal: Option<&Goal>,
         truth_m: [f64; 2],
     ) -> Result<StepRecord> {
@@ -300,7 +300,7 @@ impl Agent {
 
     fn step_inner(
         &mut self,
-        obs: Observation<'_>,
+        obs: ObservedImage<'_>,
         goal: Option<&Goal>,
         truth_m: Option<[f64; 2]>,
     ) -> Result<StepRecord> {
@@ -489,7 +489,7 @@ impl Agent {
 /// the errors. The run is deterministic given `config.global.seed`.
 pub fn global_localize(
     models: &AgentModels,
-    obs: Observation<'_>,
+    obs: ObservedImage<'_>,
     config: &AgentConfig,
     steps: usize,
     truth_m: Option<[f64; 2]>,

@@ -16,6 +16,11 @@ use crate::hypotheses::ResampleParams;
 use crate::uncertainty::Calibration;
 use aifnav_nn::jacobian_pass::JacobianPrecision;
 
+/// How the action of eqs. 6-7 is handed to the world: the env's own action
+/// modes, `Pose` (the thesis: `a` is the absolute target position, the
+/// agent's default) or `Delta` (a relative move `dt * a_dot`, in metres).
+pub use aifnav_env::ActionMode;
+
 /// Longest context memory accepted (the window is allocated up front).
 pub const MAX_MEMORY: usize = 1 << 20;
 
@@ -33,17 +38,6 @@ pub const MAX_BELIEF_EXCURSION: f64 = 10.0;
 pub(crate) fn within_excursion(u: [f64; 2]) -> bool {
     u.iter()
         .all(|v| (-MAX_BELIEF_EXCURSION..=1.0 + MAX_BELIEF_EXCURSION).contains(v))
-}
-
-/// How the action of eqs. 6-7 is handed to the world.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ActionMode {
-    /// The thesis: `a` is the absolute normalised target position.
-    #[default]
-    Absolute,
-    /// A relative move `dt * a_dot`, in metres.
-    Delta,
 }
 
 /// Parameters of the agent; `Default` is the thesis appendix A.
@@ -91,7 +85,7 @@ impl Default for AgentConfig {
             beta: p.beta,
             dt: p.dt,
             memory: 10,
-            action_mode: ActionMode::Absolute,
+            action_mode: ActionMode::Pose,
             action_bounds: [0.0, 1.0],
             max_delta: 1.0,
             initial_context: 0,

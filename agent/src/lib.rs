@@ -36,7 +36,7 @@ pub use config::{ActionMode, AgentConfig, GlobalConfig, InferenceMode};
 pub use context::{ContextInference, ContextMemory};
 pub use error::{AgentError, Result};
 pub use free_energy::{FreeEnergy, FreeEnergyParams};
-pub use observation::{Goal, Observation};
+pub use observation::{Goal, ObservedImage};
 pub use perception::Perception;
 pub use policy::Policy;
 pub use record::{AgentAction, ContextRecord, Health, HypothesisRecord, PolicyRecord, StepRecord};

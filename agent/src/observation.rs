@@ -1,4 +1,4 @@
-//! What the agent is given each step: an [`Observation`] (a camera frame or
+//! What the agent is given each step: an [`ObservedImage`] (a camera frame or
 //! a prepared tensor) and, for navigation, a [`Goal`] image.
 
 use aifnav_env::Frame;
@@ -9,30 +9,30 @@ use crate::error::{AgentError, Result};
 /// An observation: a camera frame (8-bit HWC) or a prepared float CHW tensor
 /// in `[0, 1]`, `(C, H, W)` or `(1, C, H, W)`.
 #[derive(Debug, Clone, Copy)]
-pub enum Observation<'a> {
+pub enum ObservedImage<'a> {
     /// A camera frame, converted by [`Frame::write_chw_f32`].
     Frame(&'a Frame),
     /// A CHW tensor.
     Tensor(&'a Tensor),
 }
 
-impl<'a> From<&'a Frame> for Observation<'a> {
+impl<'a> From<&'a Frame> for ObservedImage<'a> {
     fn from(f: &'a Frame) -> Self {
-        Observation::Frame(f)
+        ObservedImage::Frame(f)
     }
 }
 
-impl<'a> From<&'a Tensor> for Observation<'a> {
+impl<'a> From<&'a Tensor> for ObservedImage<'a> {
     fn from(t: &'a Tensor) -> Self {
-        Observation::Tensor(t)
+        ObservedImage::Tensor(t)
     }
 }
 
-impl Observation<'_> {
+impl ObservedImage<'_> {
     /// The observation as a finite `(1, C, H, W)` f32 tensor.
     pub fn to_tensor(&self) -> Result<Tensor> {
         match *self {
-            Observation::Frame(f) => {
+            ObservedImage::Frame(f) => {
                 let mut buf = vec![0f32; 3 * f.width() * f.height()];
                 f.write_chw_f32(&mut buf);
                 Ok(Tensor::from_vec(
@@ -41,7 +41,7 @@ impl Observation<'_> {
                     &Device::Cpu,
                 )?)
             }
-            Observation::Tensor(t) => {
+            ObservedImage::Tensor(t) => {
                 let t = match t.rank() {
                     3 => t.unsqueeze(0)?,
                     4 if t.dim(0)? == 1 => t.clone(),
@@ -82,8 +82,8 @@ pub struct Goal {
 }
 
 impl Goal {
-    /// A goal from a camera frame or CHW tensor (see [`Observation`]).
-    pub fn new<'a>(obs: impl Into<Observation<'a>>) -> Result<Self> {
+    /// A goal from a camera frame or CHW tensor (see [`ObservedImage`]).
+    pub fn new<'a>(obs: impl Into<ObservedImage<'a>>) -> Result<Self> {
         Ok(Self {
             image: obs.into().to_tensor()?,
         })

@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{AgentError, Result};
 use crate::gauss_newton::{Linearisation, LmParams, refine};
-use crate::observation::Observation;
+use crate::observation::ObservedImage;
 use crate::pose::{PoseSpace, linalg, serde_arrays};
 use aifnav_nn::models::GenerativeModel;
 
@@ -377,7 +377,7 @@ impl Default for CalibrationConfig {
 pub fn calibration_samples<const D: usize>(
     model: &dyn GenerativeModel,
     area: &Area,
-    observations: &[Observation<'_>],
+    observations: &[ObservedImage<'_>],
     truth_m: &[[f64; D]],
     config: &CalibrationConfig,
 ) -> Result<Vec<CalibrationSample<D>>> {
@@ -403,7 +403,7 @@ pub fn calibration_samples<const D: usize>(
     {
         let rows = obs
             .iter()
-            .map(Observation::to_tensor)
+            .map(ObservedImage::to_tensor)
             .collect::<Result<Vec<_>>>()?;
         let batch = Tensor::cat(&rows, 0)?;
         let start: Vec<[f64; D]> = truth.iter().map(|t| space.normalize(*t)).collect();
@@ -429,7 +429,7 @@ pub fn calibration_samples<const D: usize>(
 pub fn calibrate<const D: usize>(
     model: &dyn GenerativeModel,
     area: &Area,
-    observations: &[Observation<'_>],
+    observations: &[ObservedImage<'_>],
     truth_m: &[[f64; D]],
     config: &CalibrationConfig,
 ) -> Result<Calibration> {
@@ -545,7 +545,7 @@ mod tests {
             .iter()
             .map(|t| m.image_tensor(space.normalize(*t)))
             .collect();
-        let obs: Vec<Observation<'_>> = tensors.iter().map(Observation::from).collect();
+        let obs: Vec<ObservedImage<'_>> = tensors.iter().map(ObservedImage::from).collect();
         let config = CalibrationConfig {
             noise: NoiseModel::Fixed { variance: 1e-4 },
             ..CalibrationConfig::default()

@@ -4,7 +4,7 @@
 //! and with correlated noise the naive ellipse is over-confident until the
 //! inflation is calibrated on held-out poses.
 
-use aifnav_agent::Observation;
+use aifnav_agent::ObservedImage;
 use aifnav_agent::free_energy::{FreeEnergyParams, gauss_newton_curvature};
 use aifnav_agent::gauss_newton::{LmParams, LmState, linearise};
 use aifnav_agent::uncertainty::{
@@ -254,7 +254,7 @@ fn correlated_noise_makes_the_naive_ellipse_over_confident_until_calibrated() {
         .iter()
         .map(|t| noisy(&m, AREA.normalize(t[0], t[1]), 0.05, block, &mut rng))
         .collect();
-    let obs: Vec<Observation<'_>> = frames.iter().map(Observation::from).collect();
+    let obs: Vec<ObservedImage<'_>> = frames.iter().map(ObservedImage::from).collect();
     let config = CalibrationConfig {
         lm: LmParams {
             lambda_init: 1e-9,

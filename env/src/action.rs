@@ -16,7 +16,9 @@ pub enum ActionMode {
     Delta,
     /// The thesis' action: an absolute target position, `(x, y)` in `[-1, 1]`
     /// mapped linearly onto the area (`-1` = minimum, `1` = maximum); the
-    /// robot is teleported there (stopped at the first contact).
+    /// robot is teleported there (stopped at the first contact). Also read
+    /// as `"absolute"` (the agent's action of eq. 7 is this absolute target).
+    #[serde(alias = "absolute")]
     Pose,
 }
 

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use aifnav::training::{TrainRequest, train_bank};
+use aifnav::bank_training::{TrainRequest, train_bank};
 use aifnav_train::profile::{Profile, ProfileSpecs};
 use anyhow::Context;
 use clap::Args;

@@ -29,7 +29,7 @@ use aifnav_agent::uncertainty::{
     coverage, mahalanobis2,
 };
 use aifnav_agent::{
-    Agent, AgentConfig, AgentModels, GenerativeModel, GlobalConfig, Observation, StepRecord,
+    Agent, AgentConfig, AgentModels, GenerativeModel, GlobalConfig, ObservedImage, StepRecord,
     fixed_length_env, rollout,
 };
 use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, Task, World};
@@ -289,7 +289,7 @@ pub fn calibrate_world(
     };
     // The check's poses: another seed than the fit's and the experiments'.
     let (frames_v, truth) = render_poses(world, frames, seed.wrapping_add(1))?;
-    let obs: Vec<Observation<'_>> = frames_v.iter().map(Observation::from).collect();
+    let obs: Vec<ObservedImage<'_>> = frames_v.iter().map(ObservedImage::from).collect();
     let config = CalibrationConfig::default();
     let samples = calibration_samples(decoder, world.area(), &obs, &truth, &config)?;
     Ok(CalibrationResult {
@@ -313,7 +313,7 @@ fn fit_world(
     seed: u64,
 ) -> Result<Calibration> {
     let (frames_v, truth) = render_poses(world, frames, seed)?;
-    let obs: Vec<Observation<'_>> = frames_v.iter().map(Observation::from).collect();
+    let obs: Vec<ObservedImage<'_>> = frames_v.iter().map(ObservedImage::from).collect();
     let calibration = calibrate(
         decoder,
         world.area(),
@@ -446,7 +446,7 @@ pub fn localization(
     // One core, steady state, on the first frame.
     let one_core = match frames.first() {
         Some(f) if cost_steps > 0 => {
-            let obs = Observation::from(f).to_tensor()?;
+            let obs = ObservedImage::from(f).to_tensor()?;
             let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
             let c = pool.install(|| {
                 step_cost(
@@ -759,7 +759,7 @@ pub fn run(
         if spec.cost_steps > 0 && !spec.cost_hypotheses.is_empty() {
             // The first test frame of the localization experiment.
             let (frames, _) = render_poses(world, 1, seed.wrapping_add(800))?;
-            let obs = Observation::from(&frames[0]).to_tensor()?;
+            let obs = ObservedImage::from(&frames[0]).to_tensor()?;
             let config = global_config(1, spec.jacobian, vec![cal.calibration.clone()]);
             let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
             let costs = pool.install(|| {

@@ -52,7 +52,7 @@ pub struct LocalizationSpec {
     pub runs: usize,
     /// Steps per run.
     pub steps: usize,
-    /// Observation source.
+    /// Where the observed images come from.
     pub source: ObservationSource,
     /// Update parameters (the thesis' localization used `Sigma_o = 1000`).
     pub params: FreeEnergyParams,

@@ -21,8 +21,8 @@ use super::report::{self, ClassificationResult, PredictionResult, Report, Timing
 use super::sampling::free_position;
 use super::stopwatch::Stopwatch;
 use super::{ExperimentSizes, output};
+use crate::bank_training::{TrainRequest, TrainedModel, bank_matches, train_bank};
 use crate::report::plots;
-use crate::training::{TrainRequest, TrainedModel, bank_matches, train_bank};
 
 /// Everything `aifnav reproduce` needs to know.
 #[derive(Debug, Clone)]

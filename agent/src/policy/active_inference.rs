@@ -65,7 +65,7 @@ impl Policy for ActiveInference {
         // Eq. 7.
         let dt = self.params.dt;
         let action = match self.space.mode {
-            ActionMode::Absolute => {
+            ActionMode::Pose => {
                 let (a, action) = self
                     .space
                     .absolute(free_energy::euler(self.action, rate, dt));

@@ -80,7 +80,7 @@ impl GoalSeeking {
             d = [d[0] * s, d[1] * s];
         }
         match self.space.mode {
-            ActionMode::Absolute => {
+            ActionMode::Pose => {
                 let before = self.action;
                 let (a, action) = self.space.absolute([before[0] + d[0], before[1] + d[1]]);
                 self.action = a;

@@ -1,8 +1,8 @@
 //! Datasets of (normalised pose, image) pairs sampled from a world: uniform
 //! random poses in the world's area (rejecting poses where the robot would
-//! collide), teleport, render. Seeded and reproducible; rendering is
-//! parallel (each worker owns its `Scene` and `Renderer`); an optional
-//! safetensors cache skips re-rendering.
+//! collide), rendered there. Seeded and reproducible; rendering is parallel
+//! (each worker owns an [`Env`] and renders through [`Env::render_at`]); an
+//! optional safetensors cache skips re-rendering.
 //!
 //! Images are stored as CHW `u8` (what the camera produces) and converted to
 //! `[0, 1]` floats per batch: a thesis-size dataset is 192 MB instead of 768.
@@ -10,7 +10,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use aifnav_env::{Area, Frame, Pose, RenderQuality, Renderer, Scene, World};
+use aifnav_env::{Area, Env, EnvBuilder, Frame, Pose, RenderQuality, World};
 use aifnav_nn::safetensors_io::{Entry, read_file, write_file};
 use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
@@ -136,6 +136,14 @@ impl EnvSource {
     pub fn world(&self) -> &World {
         &self.world
     }
+
+    /// An env on the world that renders at the source's quality: poses are
+    /// checked and frames rendered through the env's public API.
+    fn env(&self) -> Result<Env> {
+        Ok(EnvBuilder::new(self.world.clone())
+            .quality(self.quality)
+            .build()?)
+    }
 }
 
 /// FNV-1a, a stable hash for cache keys.
@@ -168,7 +176,8 @@ impl FrameSource for EnvSource {
     }
 
     fn sample_poses(&self, n: usize, rng: &mut ChaCha8Rng) -> Result<Vec<Pose>> {
-        let scene = Scene::new(&self.world);
+        let env = self.env()?;
+        let scene = env.scene();
         let area = self.area();
         let yaw = self.world.spec().start_yaw;
         let mut poses = Vec::with_capacity(n);
@@ -204,12 +213,15 @@ impl FrameSource for EnvSource {
         out.par_chunks_mut(chunk * IMAGE_LEN)
             .zip(poses.par_chunks(chunk))
             .try_for_each(|(buf, ps)| -> Result<()> {
-                let mut scene = Scene::new(&self.world);
-                let mut renderer = Renderer::new(&scene, self.quality);
-                let mut frame = renderer.new_frame();
+                let mut env = self.env()?;
+                let [h, w, _] = env.frame_shape();
+                let mut frame = Frame::new(w, h);
                 for (img, pose) in buf.chunks_exact_mut(IMAGE_LEN).zip(ps) {
-                    scene.teleport(*pose).map_err(aifnav_env::EnvError::from)?;
-                    renderer.render(&scene, pose, &mut frame);
+                    // Only valid robot poses (a body that fits) are rendered.
+                    env.scene()
+                        .check_pose(*pose)
+                        .map_err(aifnav_env::EnvError::from)?;
+                    env.render_at(pose, &mut frame);
                     hwc_to_chw(&frame, img);
                 }
                 Ok(())
@@ -437,7 +449,7 @@ mod tests {
         let world = World::builtin("squares").unwrap();
         let src = EnvSource::new(world.clone(), None, RenderQuality::Fast).unwrap();
         let ds = sample(&src, 8, 1, None).unwrap();
-        let scene = Scene::new(&world);
+        let scene = aifnav_env::Scene::new(&world);
         assert_eq!(ds.len(), 8);
         for (p, n) in ds.poses_m.iter().zip(ds.poses.chunks_exact(2)) {
             assert!(

@@ -18,7 +18,7 @@ use super::localization::LocalizationResult;
 use super::navigation::NavigationResult;
 use super::stats::Summary;
 use super::stopwatch::Stopwatch;
-use crate::training::TrainedModel;
+use crate::bank_training::TrainedModel;
 use formatting::{cell, opt, pct};
 use global_section::GlobalSection;
 

@@ -121,7 +121,9 @@ pub fn localization_cost(
             let cpu0 = thread_cpu_ns();
             for _ in 0..repeats {
                 let s = Instant::now();
-                rows += localize(model, obs, &cfg, steps)?.state().decoder_rows();
+                rows += localize::<2>(model, obs, &cfg, steps)?
+                    .state()
+                    .decoder_rows();
                 t.push(s.elapsed().as_secs_f64() * 1e3 / steps as f64);
             }
             let cpu = cpu0

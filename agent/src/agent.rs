@@ -12,10 +12,13 @@
 //!
 //! [`AgentConfig::mode`] picks the perception and policy once, in
 //! [`Agent::new`]; `step` is the same for every choice and builds the
-//! [`StepRecord`] once from the parts' outputs. Beliefs are kept in
-//! normalised coordinates (`[0, 1]^2` over the area, the thesis'
-//! `(p + 8) / 16`) in `f64`; [`Agent::reset`] and the records also speak
-//! metres.
+//! [`StepRecord`] once from the parts' outputs.
+//!
+//! The agent is generic over the pose dimension `D` ([`crate::pose`]):
+//! [`Agent`] is the thesis' `D = 2` (position), `Agent<3>` adds the heading.
+//! Beliefs are kept in normalised coordinates ([`PoseSpace`]: the position
+//! in `[0, 1]^2` over the area, the thesis' `(p + 8) / 16`) in `f64`;
+//! [`Agent::reset`] and the records also speak metres (and radians).
 //!
 //! # Non-finite guard
 //! A hypothesis whose free energy, rate (the gradient `J^T e`) or new belief
@@ -44,15 +47,17 @@ use candle_core::Tensor;
 use crate::config::{AgentConfig, InferenceMode, MAX_BELIEF_EXCURSION, within_excursion};
 use crate::context::{ClassifierVote, ContextInference, ContextMemory, FixedContext};
 use crate::error::{AgentError, Result};
-use crate::free_energy::is_finite2;
+use crate::free_energy::is_finite;
 use crate::gauss_newton::Linearisation;
 use crate::observation::{Goal, ObservedImage};
 use crate::perception::{
     BeliefStart, GradientDescent, MultiHypothesisSearch, Perception, PerceptionInput,
 };
 use crate::policy::{ActionSpace, ActiveInference, GoalSeeking, Policy, PolicyInput};
+use crate::pose::PoseSpace;
+use crate::pose::linalg::Mat;
 use crate::record::{ContextRecord, Health, HypothesisRecord, StepRecord};
-use crate::uncertainty::{self, Mat2};
+use crate::uncertainty;
 use aifnav_nn::models::{ContextModel, GenerativeModel};
 
 /// The models an agent runs on.
@@ -91,20 +96,21 @@ impl std::fmt::Debug for AgentModels {
     }
 }
 
-/// The free-energy agent (see the module docs).
-pub struct Agent {
+/// The free-energy agent over `D`-coordinate poses (see the module docs).
+pub struct Agent<const D: usize = 2> {
     models: AgentModels,
     config: AgentConfig,
     shape: [usize; 3],
     area: Area,
+    space: PoseSpace<D>,
     context: Box<dyn ContextInference>,
-    perception: Box<dyn Perception>,
-    policy: Box<dyn Policy>,
+    perception: Box<dyn Perception<D>>,
+    policy: Box<dyn Policy<D>>,
     steps: usize,
     prediction: Option<Tensor>,
 }
 
-impl std::fmt::Debug for Agent {
+impl<const D: usize> std::fmt::Debug for Agent<D> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Agent")
             .field("models", &self.models)
@@ -118,14 +124,22 @@ impl std::fmt::Debug for Agent {
 }
 
 impl Agent {
-    /// An agent on `models` with `config`, its belief and action at the
-    /// centre of the area until [`Agent::reset`].
+    /// The thesis' agent over positions `(x, y)` on `models` with `config`:
+    /// [`Agent::for_poses`] with `D = 2`.
+    pub fn new(models: AgentModels, config: AgentConfig) -> Result<Self> {
+        Self::for_poses(models, config)
+    }
+}
+
+impl<const D: usize> Agent<D> {
+    /// An agent over `D`-coordinate poses on `models` with `config`, its
+    /// belief and action at the centre of the area until [`Agent::reset`].
     ///
     /// Errors ([`AgentError::Invalid`]) on an invalid config, no decoders,
     /// decoders of different image shapes, an `initial_context` without a
     /// decoder, a classifier with more classes than decoders, or a
     /// degenerate area.
-    pub fn new(mut models: AgentModels, config: AgentConfig) -> Result<Self> {
+    pub fn for_poses(mut models: AgentModels, config: AgentConfig) -> Result<Self> {
         config.validate()?;
         // The global mode's Jacobian setting, on every model that has one.
         for d in &mut models.decoders {
@@ -184,7 +198,7 @@ impl Agent {
         // The one place the mode is read: it picks the parts.
         let params = config.params();
         let space = ActionSpace::new(&config, models.area);
-        let (perception, policy): (Box<dyn Perception>, Box<dyn Policy>) = match config.mode {
+        let (perception, policy): (Box<dyn Perception<D>>, Box<dyn Policy<D>>) = match config.mode {
             InferenceMode::Thesis => (
                 Box::new(GradientDescent::new(params, config.uncertainty)),
                 Box::new(ActiveInference::new(space, params)),
@@ -196,6 +210,7 @@ impl Agent {
         };
         Ok(Self {
             area: models.area,
+            space: PoseSpace::new(models.area),
             models,
             config,
             shape,
@@ -217,7 +232,7 @@ impl Agent {
     ///
     /// Errors ([`AgentError::Invalid`]) on a non-finite position or one
     /// beyond the [`MAX_BELIEF_EXCURSION`] box.
-    pub fn reset(&mut self, belief_m: [f64; 2]) -> Result<()> {
+    pub fn reset(&mut self, belief_m: [f64; D]) -> Result<()> {
         let mu = self.checked_beliefs(&[belief_m], belief_m)?;
         self.start(BeliefStart::From(mu[0]), belief_m);
         Ok(())
@@ -228,7 +243,7 @@ impl Agent {
     ///
     /// Errors ([`AgentError::Invalid`]) on no hypotheses, a non-finite
     /// position, or a belief beyond the [`MAX_BELIEF_EXCURSION`] box.
-    pub fn reset_hypotheses(&mut self, beliefs_m: &[[f64; 2]], action_m: [f64; 2]) -> Result<()> {
+    pub fn reset_hypotheses(&mut self, beliefs_m: &[[f64; D]], action_m: [f64; D]) -> Result<()> {
         let mu = self.checked_beliefs(beliefs_m, action_m)?;
         self.start(BeliefStart::Given(mu), action_m);
         Ok(())
@@ -236,7 +251,7 @@ impl Agent {
 
     /// The beliefs `beliefs_m`, normalised, after checking them and the
     /// action position `action_m`.
-    fn checked_beliefs(&self, beliefs_m: &[[f64; 2]], action_m: [f64; 2]) -> Result<Vec<[f64; 2]>> {
+    fn checked_beliefs(&self, beliefs_m: &[[f64; D]], action_m: [f64; D]) -> Result<Vec<[f64; D]>> {
         if beliefs_m.is_empty() {
             return Err(AgentError::Invalid(
                 "at least one belief hypothesis is needed".into(),
@@ -245,11 +260,11 @@ impl Agent {
         if let Some(b) = beliefs_m
             .iter()
             .chain([&action_m])
-            .find(|b| !is_finite2(**b))
+            .find(|b| !is_finite(**b))
         {
             return Err(AgentError::Invalid(format!("non-finite position {b:?}")));
         }
-        let mu: Vec<[f64; 2]> = beliefs_m.iter().map(|b| self.normalize(*b)).collect();
+        let mu: Vec<[f64; D]> = beliefs_m.iter().map(|b| self.space.normalize(*b)).collect();
         if let Some(i) = mu.iter().position(|u| !within_excursion(*u)) {
             return Err(AgentError::Invalid(format!(
                 "belief {:?} m is more than {MAX_BELIEF_EXCURSION} area extents outside the area {:?}",
@@ -262,10 +277,11 @@ impl Agent {
 
     /// Resets every part for a run from `start` with the action at
     /// `action_m`.
-    fn start(&mut self, start: BeliefStart, action_m: [f64; 2]) {
-        let space = ActionSpace::new(&self.config, self.area);
+    fn start(&mut self, start: BeliefStart<D>, action_m: [f64; D]) {
+        let space = ActionSpace::<D>::new(&self.config, self.area);
         self.perception.reset(start);
-        self.policy.reset(space.clip(self.normalize(action_m)));
+        self.policy
+            .reset(space.clip(self.space.normalize(action_m)));
         self.context.reset();
         self.steps = 0;
         self.prediction = None;
@@ -278,21 +294,21 @@ impl Agent {
         &mut self,
         obs: impl Into<ObservedImage<'a>>,
         goal: Option<&Goal>,
-    ) -> Result<StepRecord> {
+    ) -> Result<StepRecord<D>> {
         self.step_inner(obs.into(), goal, None)
     }
 
-    /// [`Agent::step`], also reporting the belief error in metres against the
-    /// true position `truth_m`.
+    /// [`Agent::step`], also reporting the belief's position error in metres
+    /// against the true pose `truth_m`.
     pub fn step_with_truth<'a>(
         &mut self,
         obs: impl Into<ObservedImage<'a>>,
         goal: Option<&Goal>,
-        truth_m: [f64; 2],
-    ) -> Result<StepRecord> {
-        if !is_finite2(truth_m) {
+        truth_m: [f64; D],
+    ) -> Result<StepRecord<D>> {
+        if !is_finite(truth_m) {
             return Err(AgentError::Invalid(format!(
-                "non-finite true position {truth_m:?}"
+                "non-finite true pose {truth_m:?}"
             )));
         }
         self.step_inner(obs.into(), goal, Some(truth_m))
@@ -302,8 +318,8 @@ impl Agent {
         &mut self,
         obs: ObservedImage<'_>,
         goal: Option<&Goal>,
-        truth_m: Option<[f64; 2]>,
-    ) -> Result<StepRecord> {
+        truth_m: Option<[f64; D]>,
+    ) -> Result<StepRecord<D>> {
         let o = obs.to_tensor()?;
         let shape = self.shape;
         let check = |what: &str, t: &Tensor| {
@@ -346,18 +362,18 @@ impl Agent {
             .linearisation
             .as_ref()
             .and_then(|l| self.covariance_m(c.active, l));
-        let hypotheses: Vec<HypothesisRecord> = percept
+        let hypotheses: Vec<HypothesisRecord<D>> = percept
             .hypotheses
             .iter()
             .map(|h| {
-                let belief_m = self.denormalize(h.belief);
+                let belief_m = self.space.denormalize(h.belief);
                 HypothesisRecord {
                     prior: h.prior,
                     belief: h.belief,
                     belief_m,
                     free_energy: h.free_energy,
                     mse: h.mse,
-                    pose_error_m: truth_m.map(|t| (belief_m[0] - t[0]).hypot(belief_m[1] - t[1])),
+                    pose_error_m: truth_m.map(|t| PoseSpace::<D>::position_distance(&belief_m, &t)),
                     finite: !h.discarded,
                     resampled: h.resampled,
                 }
@@ -405,7 +421,7 @@ impl Agent {
 
     /// The calibrated Laplace covariance (metres^2) of a fit by decoder
     /// `context`.
-    fn covariance_m(&self, context: usize, lin: &Linearisation) -> Option<Mat2> {
+    fn covariance_m(&self, context: usize, lin: &Linearisation<D>) -> Option<Mat<D>> {
         let n = self.shape.iter().product();
         self.config
             .calibration_for(context)
@@ -413,32 +429,28 @@ impl Agent {
             .map(|c| uncertainty::to_metres(c, &self.area))
     }
 
-    fn normalize(&self, p: [f64; 2]) -> [f64; 2] {
-        self.area.normalize(p[0], p[1])
-    }
-
-    fn denormalize(&self, u: [f64; 2]) -> [f64; 2] {
-        let (x, y) = self.area.denormalize(u[0], u[1]);
-        [x, y]
-    }
-
     /// The reported belief (lowest free energy at the last step), normalised.
-    pub fn belief(&self) -> [f64; 2] {
+    pub fn belief(&self) -> [f64; D] {
         self.perception.beliefs()[self.perception.best()]
     }
 
     /// The reported belief in metres.
-    pub fn belief_m(&self) -> [f64; 2] {
-        self.denormalize(self.belief())
+    pub fn belief_m(&self) -> [f64; D] {
+        self.space.denormalize(self.belief())
     }
 
     /// All belief hypotheses, normalised.
-    pub fn hypotheses(&self) -> &[[f64; 2]] {
+    pub fn hypotheses(&self) -> &[[f64; D]] {
         self.perception.beliefs()
     }
 
+    /// The pose space of the beliefs (normalisation over the area).
+    pub fn pose_space(&self) -> &PoseSpace<D> {
+        &self.space
+    }
+
     /// The absolute action `a`, normalised (unused in `Delta` mode).
-    pub fn action(&self) -> [f64; 2] {
+    pub fn action(&self) -> [f64; D] {
         self.policy.action_state()
     }
 
@@ -487,18 +499,17 @@ impl Agent {
 /// included). Returns every step's record: the best belief (metres), its
 /// Laplace covariance and 95% ellipse, all hypotheses, and with `truth_m`
 /// the errors. The run is deterministic given `config.global.seed`.
-pub fn global_localize(
+pub fn global_localize<const D: usize>(
     models: &AgentModels,
     obs: ObservedImage<'_>,
     config: &AgentConfig,
     steps: usize,
-    truth_m: Option<[f64; 2]>,
-) -> Result<Vec<StepRecord>> {
+    truth_m: Option<[f64; D]>,
+) -> Result<Vec<StepRecord<D>>> {
     let config = config.clone().with_mode(InferenceMode::Global);
-    let mut agent = Agent::new(models.clone(), config)?;
+    let mut agent = Agent::<D>::for_poses(models.clone(), config)?;
     // The beliefs come from the cover; the action state is unused.
-    let (x, y) = models.area.denormalize(0.5, 0.5);
-    agent.reset([x, y])?;
+    agent.reset(agent.pose_space().denormalize(PoseSpace::<D>::centre()))?;
     let obs = obs.to_tensor()?;
     (0..steps)
         .map(|_| match truth_m {

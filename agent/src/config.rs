@@ -34,9 +34,11 @@ pub const MAX_HYPOTHESES: usize = 1 << 16;
 /// thesis-mode updates beyond it are discarded as diverged.
 pub const MAX_BELIEF_EXCURSION: f64 = 10.0;
 
-/// Whether a normalised belief lies within the excursion box.
-pub(crate) fn within_excursion(u: [f64; 2]) -> bool {
-    u.iter()
+/// Whether a normalised belief's position lies within the excursion box (a
+/// heading is wrapped, never out of range).
+pub(crate) fn within_excursion<const D: usize>(u: [f64; D]) -> bool {
+    u[..crate::pose::POSITION]
+        .iter()
         .all(|v| (-MAX_BELIEF_EXCURSION..=1.0 + MAX_BELIEF_EXCURSION).contains(v))
 }
 

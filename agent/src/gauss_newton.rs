@@ -386,7 +386,7 @@ impl<const D: usize> LmState<D> {
         let mu: Vec<[f64; D]> = self
             .mu
             .iter()
-            .map(|m| PoseSpace::<D>::wrap(std::array::from_fn(|i| m[i] + shift[i])))
+            .map(|m| PoseSpace::<D>::translate(*m, shift))
             .collect();
         let (lin, predictions) = linearise_rows(model, &mu, &o, shared)?;
         self.rows += mu.len();

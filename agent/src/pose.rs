@@ -128,6 +128,26 @@ impl<const D: usize> PoseSpace<D> {
         mu
     }
 
+    /// The normalised centre of the area, heading 0: where beliefs and the
+    /// action sit before a run starts.
+    pub fn centre() -> [f64; D] {
+        let () = Self::SUPPORTED;
+        std::array::from_fn(|i| if Self::is_heading(i) { 0.0 } else { 0.5 })
+    }
+
+    /// `mu` moved by `delta` (a commanded move, normalised), the heading
+    /// wrapped: the motion prediction of a belief.
+    pub fn translate(mu: [f64; D], delta: [f64; D]) -> [f64; D] {
+        Self::wrap(std::array::from_fn(|i| mu[i] + delta[i]))
+    }
+
+    /// The distance in metres between the positions of two metric poses
+    /// (the heading is not part of it).
+    pub fn position_distance(a: &[f64; D], b: &[f64; D]) -> f64 {
+        let () = Self::SUPPORTED;
+        (a[0] - b[0]).hypot(a[1] - b[1])
+    }
+
     /// `a - b` per coordinate, the heading difference wrapped into
     /// `[-pi, pi)` (the shorter way round).
     pub fn difference(a: [f64; D], b: [f64; D]) -> [f64; D] {

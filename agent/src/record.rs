@@ -5,40 +5,46 @@
 use serde::{Deserialize, Serialize};
 
 use crate::free_energy::FreeEnergy;
-use crate::uncertainty::{Ellipse, Mat2};
+use crate::pose::PoseSpace;
+use crate::pose::linalg::Mat;
+use crate::uncertainty::Ellipse;
 
-/// The action of one step.
+/// The action of one step, over `D`-coordinate poses.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum AgentAction {
-    /// Go to an absolute position (eq. 7's `a`).
+pub enum AgentAction<const D: usize = 2> {
+    /// Go to an absolute pose (eq. 7's `a`).
     Absolute {
         /// `a`, normalised.
-        normalised: [f64; 2],
-        /// `a` in metres: where to teleport the robot.
-        target_m: [f64; 2],
+        #[serde(with = "crate::pose::serde_arrays::vector")]
+        normalised: [f64; D],
+        /// `a` in metres (and radians): where to teleport the robot.
+        #[serde(with = "crate::pose::serde_arrays::vector")]
+        target_m: [f64; D],
     },
     /// Move by an offset.
     Delta {
-        /// `dt * a_dot`, normalised, clipped to `+-max_delta`.
-        normalised: [f64; 2],
-        /// The offset in metres.
-        offset_m: [f64; 2],
+        /// `dt * a_dot`, normalised, the position clipped to `+-max_delta`.
+        #[serde(with = "crate::pose::serde_arrays::vector")]
+        normalised: [f64; D],
+        /// The offset in metres (and radians).
+        #[serde(with = "crate::pose::serde_arrays::vector")]
+        offset_m: [f64; D],
     },
 }
 
-impl AgentAction {
-    /// The metric position this action aims for from `current_m`.
-    pub fn target_m(&self, current_m: [f64; 2]) -> [f64; 2] {
+impl<const D: usize> AgentAction<D> {
+    /// The metric pose this action aims for from `current_m`.
+    pub fn target_m(&self, current_m: [f64; D]) -> [f64; D] {
         match *self {
             AgentAction::Absolute { target_m, .. } => target_m,
-            AgentAction::Delta { offset_m, .. } => {
-                [current_m[0] + offset_m[0], current_m[1] + offset_m[1]]
-            }
+            AgentAction::Delta { offset_m, .. } => PoseSpace::<D>::translate(current_m, offset_m),
         }
     }
 
-    /// The equivalent env action (`Goto` or `Delta` without turning).
+    /// The equivalent env action: `Goto` the target position (the env keeps
+    /// the heading), or `Delta` by the offset, turning by its heading change
+    /// when the pose has one.
     pub fn to_env(&self) -> aifnav_env::Action {
         match *self {
             AgentAction::Absolute { target_m, .. } => aifnav_env::Action::Goto {
@@ -48,7 +54,11 @@ impl AgentAction {
             AgentAction::Delta { offset_m, .. } => aifnav_env::Action::Delta {
                 dx: offset_m[0],
                 dy: offset_m[1],
-                dyaw: 0.0,
+                dyaw: if D == 3 {
+                    offset_m[crate::pose::HEADING]
+                } else {
+                    0.0
+                },
             },
         }
     }
@@ -56,18 +66,22 @@ impl AgentAction {
 
 /// One hypothesis after a step.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct HypothesisRecord {
+pub struct HypothesisRecord<const D: usize = 2> {
     /// The belief `g` was evaluated at (before the update), normalised.
-    pub prior: [f64; 2],
+    #[serde(with = "crate::pose::serde_arrays::vector")]
+    pub prior: [f64; D],
     /// The updated belief `mu_{t+1}`, normalised.
-    pub belief: [f64; 2],
+    #[serde(with = "crate::pose::serde_arrays::vector")]
+    pub belief: [f64; D],
     /// The updated belief in metres.
-    pub belief_m: [f64; 2],
+    #[serde(with = "crate::pose::serde_arrays::vector")]
+    pub belief_m: [f64; D],
     /// Free energy at `prior`.
     pub free_energy: FreeEnergy,
     /// Image MSE `|o - g(prior)|^2 / N`.
     pub mse: f64,
-    /// Distance in metres of `belief_m` to the true pose, when given.
+    /// Distance in metres of `belief_m`'s position to the true position,
+    /// when given.
     pub pose_error_m: Option<f64>,
     /// `false` when the update was non-finite (or, thesis mode, diverged)
     /// and discarded.
@@ -125,15 +139,17 @@ impl Health {
 /// Everything one step produced: the reported belief and what it rests on,
 /// the action, the context, every hypothesis and the policy's details.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StepRecord {
+pub struct StepRecord<const D: usize = 2> {
     /// Steps since the last reset, from 1.
     pub step: usize,
     /// Index of the reported (lowest free energy) hypothesis.
     pub best: usize,
     /// The best updated belief, normalised.
-    pub belief: [f64; 2],
+    #[serde(with = "crate::pose::serde_arrays::vector")]
+    pub belief: [f64; D],
     /// The best updated belief, metres.
-    pub belief_m: [f64; 2],
+    #[serde(with = "crate::pose::serde_arrays::vector")]
+    pub belief_m: [f64; D],
     /// The best hypothesis' free energy (at its prior belief).
     pub free_energy: FreeEnergy,
     /// The best hypothesis' image MSE.
@@ -144,31 +160,39 @@ pub struct StepRecord {
     pub pose_error_m: Option<f64>,
     /// The action (with a goal), `None` for perception-only steps or when
     /// the action rate was non-finite.
-    pub action: Option<AgentAction>,
+    pub action: Option<AgentAction<D>>,
     /// Context memory and classifier output.
     pub context: ContextRecord,
     /// Every hypothesis.
-    pub hypotheses: Vec<HypothesisRecord>,
+    pub hypotheses: Vec<HypothesisRecord<D>>,
     /// What was discarded as non-finite.
     pub health: Health,
     /// Laplace posterior covariance of `belief_m`, metres^2 (global mode
     /// always; thesis mode with [`crate::AgentConfig::uncertainty`]); `None` when
     /// `J^T J` is singular.
-    #[serde(default)]
-    pub covariance_m: Option<Mat2>,
+    #[serde(default, with = "crate::pose::serde_arrays::option_matrix")]
+    pub covariance_m: Option<Mat<D>>,
     /// The 95% ellipse of `covariance_m` around `belief_m`.
     #[serde(default)]
     pub ellipse_95: Option<Ellipse>,
     /// The policy's own part.
     #[serde(flatten)]
-    pub policy: PolicyRecord,
+    pub policy: PolicyRecord<D>,
 }
 
 /// What the policy reports beyond the action.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct PolicyRecord {
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyRecord<const D: usize = 2> {
     /// The goal-seeking policy with a goal: the goal image's own
     /// localization, metres.
-    #[serde(default)]
-    pub goal_belief_m: Option<[f64; 2]>,
+    #[serde(default, with = "crate::pose::serde_arrays::option_vector")]
+    pub goal_belief_m: Option<[f64; D]>,
+}
+
+impl<const D: usize> Default for PolicyRecord<D> {
+    fn default() -> Self {
+        Self {
+            goal_belief_m: None,
+        }
+    }
 }

@@ -13,6 +13,7 @@ use aifnav_env::{Action, Env, EnvBuilder, Frame, Pose, Task, Transition, World};
 use crate::agent::Agent;
 use crate::error::Result;
 use crate::observation::Goal;
+use crate::pose::PoseSpace;
 use crate::record::StepRecord;
 
 /// The env of a fixed-length run of an agent in `world`: the agent's moves
@@ -30,9 +31,9 @@ pub fn fixed_length_env(world: World, task: Task, steps: usize) -> EnvBuilder {
 
 /// One step of a rollout.
 #[derive(Debug, Clone)]
-pub struct RolloutStep {
+pub struct RolloutStep<const D: usize = 2> {
     /// What the agent did and believed.
-    pub record: StepRecord,
+    pub record: StepRecord<D>,
     /// The true pose the observation was taken at.
     pub pose: Pose,
     /// The camera frame the agent observed.
@@ -44,8 +45,8 @@ pub struct RolloutStep {
 }
 
 /// A running rollout: an iterator of [`RolloutStep`]s (see the module docs).
-pub struct Rollout<'a> {
-    agent: &'a mut Agent,
+pub struct Rollout<'a, const D: usize = 2> {
+    agent: &'a mut Agent<D>,
     env: &'a mut Env,
     goal: Option<Goal>,
     remaining: usize,
@@ -54,7 +55,11 @@ pub struct Rollout<'a> {
 /// Runs `agent` in `env`'s current episode for at most `steps` steps.
 ///
 /// Errors when the env's goal frame cannot serve as a goal image.
-pub fn rollout<'a>(agent: &'a mut Agent, env: &'a mut Env, steps: usize) -> Result<Rollout<'a>> {
+pub fn rollout<'a, const D: usize>(
+    agent: &'a mut Agent<D>,
+    env: &'a mut Env,
+    steps: usize,
+) -> Result<Rollout<'a, D>> {
     let goal = env.goal_frame().map(Goal::new).transpose()?;
     Ok(Rollout {
         agent,
@@ -64,17 +69,18 @@ pub fn rollout<'a>(agent: &'a mut Agent, env: &'a mut Env, steps: usize) -> Resu
     })
 }
 
-impl Rollout<'_> {
+impl<const D: usize> Rollout<'_, D> {
     /// The next step, or `None` when the rollout is over.
-    pub fn step(&mut self) -> Result<Option<RolloutStep>> {
+    pub fn step(&mut self) -> Result<Option<RolloutStep<D>>> {
         if self.remaining == 0 {
             return Ok(None);
         }
         let pose = self.env.scene().pose();
         let observation = self.env.frame().clone();
-        let record =
-            self.agent
-                .step_with_truth(&observation, self.goal.as_ref(), [pose.x, pose.y])?;
+        let truth = PoseSpace::<D>::coordinates(&pose);
+        let record = self
+            .agent
+            .step_with_truth(&observation, self.goal.as_ref(), truth)?;
         let transition = match &record.action {
             Some(a) => Some(self.env.step_in_place(a.to_env())?),
             None => None,
@@ -107,7 +113,7 @@ impl Rollout<'_> {
     }
 
     /// The agent.
-    pub fn agent(&self) -> &Agent {
+    pub fn agent(&self) -> &Agent<D> {
         self.agent
     }
 
@@ -117,8 +123,8 @@ impl Rollout<'_> {
     }
 }
 
-impl Iterator for Rollout<'_> {
-    type Item = Result<RolloutStep>;
+impl<const D: usize> Iterator for Rollout<'_, D> {
+    type Item = Result<RolloutStep<D>>;
 
     fn next(&mut self) -> Option<Self::Item> {
         self.step().transpose()

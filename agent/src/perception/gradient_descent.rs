@@ -15,19 +15,20 @@
 use super::{BeliefStart, HypothesisPercept, Percept, Perception, PerceptionInput};
 use crate::config::within_excursion;
 use crate::error::Result;
-use crate::free_energy::{self, FreeEnergyParams, is_finite2};
+use crate::free_energy::{self, FreeEnergyParams, is_finite};
 use crate::gauss_newton;
+use crate::pose::PoseSpace;
 
 /// Gradient descent on free energy (see the module docs).
 #[derive(Debug, Clone)]
-pub struct GradientDescent {
+pub struct GradientDescent<const D: usize = 2> {
     params: FreeEnergyParams,
     uncertainty: bool,
-    mu: Vec<[f64; 2]>,
+    mu: Vec<[f64; D]>,
     best: usize,
 }
 
-impl GradientDescent {
+impl<const D: usize> GradientDescent<D> {
     /// Descent with the scalars `params`; `uncertainty` also linearises the
     /// decoder at the reported belief for its Laplace covariance (one more
     /// Jacobian call per step; not part of the thesis update).
@@ -35,14 +36,14 @@ impl GradientDescent {
         Self {
             params,
             uncertainty,
-            mu: vec![[0.5, 0.5]],
+            mu: vec![PoseSpace::<D>::centre()],
             best: 0,
         }
     }
 }
 
-impl Perception for GradientDescent {
-    fn reset(&mut self, start: BeliefStart) {
+impl<const D: usize> Perception<D> for GradientDescent<D> {
+    fn reset(&mut self, start: BeliefStart<D>) {
         self.mu = match start {
             BeliefStart::Given(mu) => mu,
             BeliefStart::From(u) => vec![u],
@@ -50,7 +51,7 @@ impl Perception for GradientDescent {
         self.best = 0;
     }
 
-    fn perceive(&mut self, input: PerceptionInput<'_>) -> Result<Percept> {
+    fn perceive(&mut self, input: PerceptionInput<'_>) -> Result<Percept<D>> {
         let p = &self.params;
         // Eqs. 3-5 and 4.
         let eval = free_energy::evaluate(input.model, &self.mu, input.obs, input.goal, p)?;
@@ -59,7 +60,7 @@ impl Perception for GradientDescent {
         let (mut nonfinite, mut diverged) = (Vec::new(), Vec::new());
         for (i, (m, r)) in mu.iter_mut().zip(&rates).enumerate() {
             let next = free_energy::euler(*m, *r, p.dt);
-            if !(eval.free_energy[i].total.is_finite() && is_finite2(*r) && is_finite2(next)) {
+            if !(eval.free_energy[i].total.is_finite() && is_finite(*r) && is_finite(next)) {
                 nonfinite.push(i);
             } else if !within_excursion(next) {
                 diverged.push(i);
@@ -108,9 +109,9 @@ impl Perception for GradientDescent {
     }
 
     /// The thesis' beliefs do not follow the commanded moves.
-    fn predict_motion(&mut self, _delta: [f64; 2]) {}
+    fn predict_motion(&mut self, _delta: [f64; D]) {}
 
-    fn beliefs(&self) -> &[[f64; 2]] {
+    fn beliefs(&self) -> &[[f64; D]] {
         &self.mu
     }
 
@@ -118,7 +119,7 @@ impl Perception for GradientDescent {
         self.best
     }
 
-    fn clone_box(&self) -> Box<dyn Perception> {
+    fn clone_box(&self) -> Box<dyn Perception<D>> {
         Box::new(self.clone())
     }
 }

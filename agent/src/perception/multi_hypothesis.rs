@@ -1,7 +1,7 @@
 //! Multi-hypothesis search (beyond the thesis): `K` beliefs start on a
 //! low-discrepancy cover of the area ([`crate::hypotheses::Cover`]), all
 //! descend the sensory free energy of eq. 3 together by Levenberg-Marquardt
-//! steps ([`crate::gauss_newton`]), one decoder call on the `(K, 2)` batch
+//! steps ([`crate::gauss_newton`]), one decoder call on the `K` beliefs
 //! per step, and every [`crate::hypotheses::ResampleParams::every`] steps
 //! duplicates and the worst are replaced by fresh cover points
 //! ([`crate::hypotheses::select_for_resampling`]). The reported belief is
@@ -21,41 +21,54 @@ use candle_core::{DType, Tensor};
 use super::{BeliefStart, HypothesisPercept, Percept, Perception, PerceptionInput};
 use crate::config::GlobalConfig;
 use crate::error::Result;
-use crate::free_energy::{FreeEnergy, FreeEnergyParams, is_finite2};
+use crate::free_energy::{FreeEnergy, FreeEnergyParams, is_finite};
 use crate::gauss_newton::{LmOutcome, LmState};
 use crate::hypotheses::{Cover, select_for_resampling};
+use crate::pose::PoseSpace;
 use aifnav_nn::models::GenerativeModel;
 
 /// What one [`MultiHypothesis::step`] did.
 #[derive(Debug, Clone, PartialEq)]
-pub struct MultiStep {
+pub struct MultiStep<const D: usize = 2> {
     /// The LM outcome of every hypothesis.
-    pub outcomes: Vec<LmOutcome>,
+    pub outcomes: Vec<LmOutcome<D>>,
     /// Hypotheses replaced by fresh cover points after the LM step.
     pub resampled: Vec<usize>,
 }
 
 /// `K` hypotheses under LM descent with pruning and resampling.
 #[derive(Debug, Clone)]
-pub struct MultiHypothesis {
-    lm: LmState,
-    cover: Cover,
+pub struct MultiHypothesis<const D: usize = 2> {
+    lm: LmState<D>,
+    cover: Cover<D>,
     config: GlobalConfig,
     steps: usize,
 }
 
 impl MultiHypothesis {
-    /// Starts at `initial` beliefs (normalised), or at the first
-    /// `config.hypotheses` points of the seeded cover; resampling continues
-    /// the cover. One Jacobian call.
+    /// [`MultiHypothesis::start`] over positions (`D = 2`).
     pub fn new(
         model: &dyn GenerativeModel,
         obs: &Tensor,
         config: &GlobalConfig,
         initial: Option<&[[f64; 2]]>,
     ) -> Result<Self> {
+        Self::start(model, obs, config, initial)
+    }
+}
+
+impl<const D: usize> MultiHypothesis<D> {
+    /// Starts at `initial` beliefs (normalised), or at the first
+    /// `config.hypotheses` points of the seeded cover; resampling continues
+    /// the cover. One Jacobian call.
+    pub fn start(
+        model: &dyn GenerativeModel,
+        obs: &Tensor,
+        config: &GlobalConfig,
+        initial: Option<&[[f64; D]]>,
+    ) -> Result<Self> {
         config.validate()?;
-        let mut cover = Cover::new(config.seed);
+        let mut cover = Cover::seeded(config.seed);
         let start = match initial {
             Some(m) => m.to_vec(),
             None => cover.take(config.hypotheses),
@@ -70,7 +83,7 @@ impl MultiHypothesis {
 
     /// One LM step of all hypotheses against `obs` (relinearising first if
     /// it changed), then resampling when due.
-    pub fn step(&mut self, model: &dyn GenerativeModel, obs: &Tensor) -> Result<MultiStep> {
+    pub fn step(&mut self, model: &dyn GenerativeModel, obs: &Tensor) -> Result<MultiStep<D>> {
         self.lm.set_observation(model, obs)?;
         let outcomes = self.lm.step(model, &self.config.lm)?;
         self.steps += 1;
@@ -99,14 +112,14 @@ impl MultiHypothesis {
     pub fn shift(
         &mut self,
         model: &dyn GenerativeModel,
-        shift: [f64; 2],
+        shift: [f64; D],
         obs: &Tensor,
     ) -> Result<()> {
         self.lm.shift(model, shift, obs)
     }
 
     /// The LM state (beliefs, linearisations, predictions, damping).
-    pub fn state(&self) -> &LmState {
+    pub fn state(&self) -> &LmState<D> {
         &self.lm
     }
 
@@ -116,7 +129,7 @@ impl MultiHypothesis {
     }
 
     /// The best belief, normalised.
-    pub fn best_belief(&self) -> [f64; 2] {
+    pub fn best_belief(&self) -> [f64; D] {
         self.lm.beliefs()[self.best()]
     }
 
@@ -130,13 +143,13 @@ impl MultiHypothesis {
 /// [`MultiHypothesis`] from the seeded cover; returns the final state (its
 /// [`MultiHypothesis::best_belief`] is the answer). `steps * K`
 /// hypothesis-steps in `steps + 1 + resamplings` decoder calls.
-pub fn localize(
+pub fn localize<const D: usize>(
     model: &dyn GenerativeModel,
     obs: &Tensor,
     config: &GlobalConfig,
     steps: usize,
-) -> Result<MultiHypothesis> {
-    let mut mh = MultiHypothesis::new(model, obs, config, None)?;
+) -> Result<MultiHypothesis<D>> {
+    let mut mh = MultiHypothesis::start(model, obs, config, None)?;
     for _ in 0..steps {
         mh.step(model, obs)?;
     }
@@ -146,51 +159,51 @@ pub fn localize(
 /// The multi-hypothesis search as the agent's perception (see the module
 /// docs).
 #[derive(Debug, Clone)]
-pub struct MultiHypothesisSearch {
+pub struct MultiHypothesisSearch<const D: usize = 2> {
     config: GlobalConfig,
     params: FreeEnergyParams,
-    mu: Vec<[f64; 2]>,
+    mu: Vec<[f64; D]>,
     best: usize,
     /// The hypotheses under LM descent and the context they were built on;
     /// `None` until the first step after a reset.
-    search: Option<(MultiHypothesis, usize)>,
+    search: Option<(MultiHypothesis<D>, usize)>,
     /// Start from the seeded cover instead of the given beliefs.
     from_cover: bool,
     /// The commanded move since the last step, normalised.
-    pending_shift: [f64; 2],
+    pending_shift: [f64; D],
 }
 
-impl MultiHypothesisSearch {
+impl<const D: usize> MultiHypothesisSearch<D> {
     /// The search of `config`; `params` only scale the reported free energy
     /// (`Sigma_o`).
     pub fn new(config: GlobalConfig, params: FreeEnergyParams) -> Self {
         Self {
             config,
             params,
-            mu: vec![[0.5, 0.5]],
+            mu: vec![PoseSpace::<D>::centre()],
             best: 0,
             search: None,
             from_cover: false,
-            pending_shift: [0.0, 0.0],
+            pending_shift: [0.0; D],
         }
     }
 }
 
-impl Perception for MultiHypothesisSearch {
-    fn reset(&mut self, start: BeliefStart) {
+impl<const D: usize> Perception<D> for MultiHypothesisSearch<D> {
+    fn reset(&mut self, start: BeliefStart<D>) {
         (self.mu, self.from_cover) = match start {
             BeliefStart::Given(mu) => (mu, false),
             BeliefStart::From(_) => (
-                Cover::new(self.config.seed).take(self.config.hypotheses),
+                Cover::seeded(self.config.seed).take(self.config.hypotheses),
                 true,
             ),
         };
         self.best = 0;
         self.search = None;
-        self.pending_shift = [0.0, 0.0];
+        self.pending_shift = [0.0; D];
     }
 
-    fn perceive(&mut self, input: PerceptionInput<'_>) -> Result<Percept> {
+    fn perceive(&mut self, input: PerceptionInput<'_>) -> Result<Percept<D>> {
         let (model, obs) = (input.model, input.obs);
         let n: usize = model.image_shape().iter().product();
         let shift = self.pending_shift;
@@ -199,22 +212,22 @@ impl Perception for MultiHypothesisSearch {
         // commanded move shifts them and relinearises on `obs`.
         let mut mh = match self.search.take() {
             Some((mut mh, c)) if c == input.context => {
-                if shift != [0.0, 0.0] {
+                if shift != [0.0; D] {
                     mh.shift(model, shift, obs)?;
                 }
                 mh
             }
             _ => {
-                let shifted: Vec<[f64; 2]> = self
+                let shifted: Vec<[f64; D]> = self
                     .mu
                     .iter()
-                    .map(|m| [m[0] + shift[0], m[1] + shift[1]])
+                    .map(|m| PoseSpace::<D>::translate(*m, shift))
                     .collect();
                 let initial = (!self.from_cover || input.steps > 0).then_some(shifted.as_slice());
-                MultiHypothesis::new(model, obs, &self.config, initial)?
+                MultiHypothesis::start(model, obs, &self.config, initial)?
             }
         };
-        self.pending_shift = [0.0, 0.0];
+        self.pending_shift = [0.0; D];
         let prior = mh.state().beliefs().to_vec();
 
         // One batched LM step on eq. 3's free energy (no goal attractor: the
@@ -225,7 +238,7 @@ impl Perception for MultiHypothesisSearch {
         let mu = st.beliefs().to_vec();
         let lins = st.linearisations();
         let nonfinite: Vec<usize> = (0..lins.len())
-            .filter(|&i| !(lins[i].is_finite() && is_finite2(mu[i])))
+            .filter(|&i| !(lins[i].is_finite() && is_finite(mu[i])))
             .collect();
         let goal_mse = match input.goal {
             Some(g) => {
@@ -271,11 +284,11 @@ impl Perception for MultiHypothesisSearch {
         Ok(percept)
     }
 
-    fn predict_motion(&mut self, delta: [f64; 2]) {
+    fn predict_motion(&mut self, delta: [f64; D]) {
         self.pending_shift = delta;
     }
 
-    fn beliefs(&self) -> &[[f64; 2]] {
+    fn beliefs(&self) -> &[[f64; D]] {
         &self.mu
     }
 
@@ -283,7 +296,7 @@ impl Perception for MultiHypothesisSearch {
         self.best
     }
 
-    fn clone_box(&self) -> Box<dyn Perception> {
+    fn clone_box(&self) -> Box<dyn Perception<D>> {
         Box::new(self.clone())
     }
 }

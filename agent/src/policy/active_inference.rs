@@ -17,34 +17,35 @@
 use super::{ActionSpace, Decision, Policy, PolicyInput};
 use crate::config::ActionMode;
 use crate::error::{AgentError, Result};
-use crate::free_energy::{self, FreeEnergyParams, is_finite2};
+use crate::free_energy::{self, FreeEnergyParams, is_finite};
+use crate::pose::PoseSpace;
 use crate::record::PolicyRecord;
 
 /// Active inference on the free energy of eq. 5 (see the module docs).
 #[derive(Debug, Clone)]
-pub struct ActiveInference {
-    space: ActionSpace,
+pub struct ActiveInference<const D: usize = 2> {
+    space: ActionSpace<D>,
     params: FreeEnergyParams,
-    action: [f64; 2],
+    action: [f64; D],
 }
 
-impl ActiveInference {
+impl<const D: usize> ActiveInference<D> {
     /// The policy over `space` with the scalars `params` (`Sigma_o`, `dt`).
-    pub fn new(space: ActionSpace, params: FreeEnergyParams) -> Self {
+    pub fn new(space: ActionSpace<D>, params: FreeEnergyParams) -> Self {
         Self {
             space,
             params,
-            action: [0.5, 0.5],
+            action: PoseSpace::<D>::centre(),
         }
     }
 }
 
-impl Policy for ActiveInference {
-    fn reset(&mut self, action: [f64; 2]) {
+impl<const D: usize> Policy<D> for ActiveInference<D> {
+    fn reset(&mut self, action: [f64; D]) {
         self.action = action;
     }
 
-    fn act(&mut self, input: PolicyInput<'_>) -> Result<Decision> {
+    fn act(&mut self, input: PolicyInput<'_, D>) -> Result<Decision<D>> {
         if input.goal.is_none() {
             return Ok(Decision::default());
         }
@@ -55,8 +56,8 @@ impl Policy for ActiveInference {
             )
         })?;
         // Eq. 6.
-        let rate = [-j[0] / self.params.sigma_o, -j[1] / self.params.sigma_o];
-        if p.hypotheses[p.best].discarded || !is_finite2(rate) {
+        let rate: [f64; D] = std::array::from_fn(|i| -j[i] / self.params.sigma_o);
+        if p.hypotheses[p.best].discarded || !is_finite(rate) {
             return Ok(Decision {
                 nonfinite: true,
                 ..Decision::default()
@@ -73,21 +74,21 @@ impl Policy for ActiveInference {
                 action
             }
             // The env's position integrates relative moves; `a` is unused.
-            ActionMode::Delta => self.space.delta([dt * rate[0], dt * rate[1]]).1,
+            ActionMode::Delta => self.space.delta(rate.map(|r| dt * r)).1,
         };
         Ok(Decision {
             action: Some(action),
             nonfinite: false,
-            motion: [0.0, 0.0],
+            motion: [0.0; D],
             record: PolicyRecord::default(),
         })
     }
 
-    fn action_state(&self) -> [f64; 2] {
+    fn action_state(&self) -> [f64; D] {
         self.action
     }
 
-    fn clone_box(&self) -> Box<dyn super::Policy> {
+    fn clone_box(&self) -> Box<dyn super::Policy<D>> {
         Box::new(self.clone())
     }
 }

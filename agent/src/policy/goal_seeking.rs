@@ -25,32 +25,33 @@ use super::{ActionSpace, Decision, Policy, PolicyInput};
 use crate::config::{ActionMode, GlobalConfig};
 use crate::error::Result;
 use crate::perception::localize;
+use crate::pose::{POSITION, PoseSpace};
 use crate::record::{AgentAction, PolicyRecord};
 
 /// The goal image's own localization, cached per goal image and decoder.
 #[derive(Debug, Clone)]
-struct GoalEstimate {
+struct GoalEstimate<const D: usize> {
     image: Vec<f32>,
     context: usize,
-    belief: [f64; 2],
+    belief: [f64; D],
 }
 
 /// Localize the goal, then go there (see the module docs).
 #[derive(Debug, Clone)]
-pub struct GoalSeeking {
-    space: ActionSpace,
+pub struct GoalSeeking<const D: usize = 2> {
+    space: ActionSpace<D>,
     config: GlobalConfig,
-    action: [f64; 2],
-    goal: Option<GoalEstimate>,
+    action: [f64; D],
+    goal: Option<GoalEstimate<D>>,
 }
 
-impl GoalSeeking {
+impl<const D: usize> GoalSeeking<D> {
     /// The policy over `space` with the navigation parameters of `config`.
-    pub fn new(space: ActionSpace, config: GlobalConfig) -> Self {
+    pub fn new(space: ActionSpace<D>, config: GlobalConfig) -> Self {
         Self {
             space,
             config,
-            action: [0.5, 0.5],
+            action: PoseSpace::<D>::centre(),
             goal: None,
         }
     }
@@ -59,32 +60,35 @@ impl GoalSeeking {
     /// (both normalised), and the commanded move (normalised).
     fn toward(
         &mut self,
-        goal: [f64; 2],
-        belief: [f64; 2],
+        goal: [f64; D],
+        belief: [f64; D],
         steps: usize,
-    ) -> (AgentAction, [f64; 2]) {
+    ) -> (AgentAction<D>, [f64; D]) {
         let g = &self.config;
         let (w, h) = self.space.area.extent();
-        let mut d = [goal[0] - belief[0], goal[1] - belief[1]];
+        let mut d = PoseSpace::<D>::difference(goal, belief);
         // Perception first: no move until the belief has settled.
         if steps < g.settle_steps {
-            d = [0.0, 0.0];
+            d = [0.0; D];
         }
         let len_m = (d[0] * w).hypot(d[1] * h);
         // Arrived: stop (see `GlobalConfig::arrive_m`).
         if len_m < g.arrive_m {
-            d = [0.0, 0.0];
+            d = [0.0; D];
         }
+        // At most `max_move_m` of travel; a heading turns along with it.
         if len_m > g.max_move_m {
             let s = g.max_move_m / len_m;
-            d = [d[0] * s, d[1] * s];
+            for v in &mut d[..POSITION] {
+                *v *= s;
+            }
         }
         match self.space.mode {
             ActionMode::Pose => {
                 let before = self.action;
-                let (a, action) = self.space.absolute([before[0] + d[0], before[1] + d[1]]);
+                let (a, action) = self.space.absolute(PoseSpace::<D>::translate(before, d));
                 self.action = a;
-                (action, [a[0] - before[0], a[1] - before[1]])
+                (action, PoseSpace::<D>::difference(a, before))
             }
             ActionMode::Delta => {
                 let (d, action) = self.space.delta(d);
@@ -94,13 +98,13 @@ impl GoalSeeking {
     }
 }
 
-impl Policy for GoalSeeking {
-    fn reset(&mut self, action: [f64; 2]) {
+impl<const D: usize> Policy<D> for GoalSeeking<D> {
+    fn reset(&mut self, action: [f64; D]) {
         self.action = action;
         self.goal = None;
     }
 
-    fn act(&mut self, input: PolicyInput<'_>) -> Result<Decision> {
+    fn act(&mut self, input: PolicyInput<'_, D>) -> Result<Decision<D>> {
         let Some(goal) = input.goal else {
             self.goal = None;
             return Ok(Decision::default());
@@ -129,22 +133,21 @@ impl Policy for GoalSeeking {
             }
         };
         let (action, motion) = self.toward(est, input.percept.best_belief(), input.steps);
-        let (x, y) = self.space.area.denormalize(est[0], est[1]);
         Ok(Decision {
             action: Some(action),
             nonfinite: false,
             motion,
             record: PolicyRecord {
-                goal_belief_m: Some([x, y]),
+                goal_belief_m: Some(PoseSpace::<D>::new(self.space.area).denormalize(est)),
             },
         })
     }
 
-    fn action_state(&self) -> [f64; 2] {
+    fn action_state(&self) -> [f64; D] {
         self.action
     }
 
-    fn clone_box(&self) -> Box<dyn Policy> {
+    fn clone_box(&self) -> Box<dyn Policy<D>> {
         Box::new(self.clone())
     }
 }

@@ -26,7 +26,7 @@ use aifnav_nn::models::GenerativeModel;
 
 /// What a policy step is given.
 #[derive(Clone, Copy)]
-pub struct PolicyInput<'a> {
+pub struct PolicyInput<'a, const D: usize = 2> {
     /// The active context's generative model.
     pub model: &'a dyn GenerativeModel,
     /// The active context (decoder index).
@@ -34,40 +34,52 @@ pub struct PolicyInput<'a> {
     /// The goal, when navigating; without one no action is taken.
     pub goal: Option<&'a Goal>,
     /// This step's percept.
-    pub percept: &'a Percept,
+    pub percept: &'a Percept<D>,
     /// Steps taken since the reset (before this one).
     pub steps: usize,
 }
 
 /// What a policy decided.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Decision {
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decision<const D: usize = 2> {
     /// The action; `None` without a goal or when its rate was non-finite.
-    pub action: Option<AgentAction>,
+    pub action: Option<AgentAction<D>>,
     /// The action rate was non-finite: no action, the state unchanged.
     pub nonfinite: bool,
     /// The commanded move, normalised, for the perception's motion
     /// prediction (zero when the policy does not predict motion).
-    pub motion: [f64; 2],
+    pub motion: [f64; D],
     /// The policy's own details for the step record.
-    pub record: PolicyRecord,
+    pub record: PolicyRecord<D>,
+}
+
+impl<const D: usize> Default for Decision<D> {
+    /// No action, no motion.
+    fn default() -> Self {
+        Self {
+            action: None,
+            nonfinite: false,
+            motion: [0.0; D],
+            record: PolicyRecord::default(),
+        }
+    }
 }
 
 /// Chooses actions (see the module docs).
 ///
 /// The agent steps a clone ([`Policy::clone_box`]) and keeps it only when
 /// the whole step succeeds.
-pub trait Policy: Send + Sync {
+pub trait Policy<const D: usize = 2>: Send + Sync {
     /// Starts a run with the absolute action state at `action` (normalised,
     /// within the action bounds).
-    fn reset(&mut self, action: [f64; 2]);
+    fn reset(&mut self, action: [f64; D]);
 
     /// One decision.
-    fn act(&mut self, input: PolicyInput<'_>) -> Result<Decision>;
+    fn act(&mut self, input: PolicyInput<'_, D>) -> Result<Decision<D>>;
 
     /// The absolute action state `a`, normalised (unused by relative moves).
-    fn action_state(&self) -> [f64; 2];
+    fn action_state(&self) -> [f64; D];
 
     /// A boxed copy of the current state.
-    fn clone_box(&self) -> Box<dyn Policy>;
+    fn clone_box(&self) -> Box<dyn Policy<D>>;
 }

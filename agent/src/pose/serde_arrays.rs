@@ -3,7 +3,7 @@
 //! in serde's own array form: a tuple of `D` elements, i.e. the JSON
 //! `[a, b]` and `[[a, b], [c, d]]` a `[f64; 2]` and `[[f64; 2]; 2]` have
 //! always been. Use as `#[serde(with = "crate::pose::serde_arrays::vector")]`
-//! (or `matrix`).
+//! (or `matrix`, `option_vector`, `option_matrix`, `vectors`).
 
 use std::fmt;
 use std::marker::PhantomData;
@@ -95,6 +95,69 @@ pub mod matrix {
     }
 }
 
+/// `Option<[f64; D]>` as `null` or a `D`-tuple (use with `#[serde(default)]`
+/// where the field may be missing).
+pub mod option_vector {
+    use super::*;
+
+    /// Serialises `v` as serde serialises `Option<[f64; N]>`.
+    pub fn serialize<S: Serializer, const D: usize>(
+        v: &Option<[f64; D]>,
+        serializer: S,
+    ) -> Result<S::Ok, S::Error> {
+        v.map(Tuple).serialize(serializer)
+    }
+
+    /// Deserialises what [`serialize`] wrote.
+    pub fn deserialize<'de, De: Deserializer<'de>, const D: usize>(
+        deserializer: De,
+    ) -> Result<Option<[f64; D]>, De::Error> {
+        Option::<Tuple<f64, D>>::deserialize(deserializer).map(|t| t.map(|t| t.0))
+    }
+}
+
+/// `Option<[[f64; D]; D]>` as `null` or a `D`-tuple of `D`-tuples.
+pub mod option_matrix {
+    use super::*;
+
+    /// Serialises `m` as serde serialises `Option<[[f64; N]; N]>`.
+    pub fn serialize<S: Serializer, const D: usize>(
+        m: &Option<[[f64; D]; D]>,
+        serializer: S,
+    ) -> Result<S::Ok, S::Error> {
+        m.map(|m| Tuple(m.map(Tuple))).serialize(serializer)
+    }
+
+    /// Deserialises what [`serialize`] wrote.
+    pub fn deserialize<'de, De: Deserializer<'de>, const D: usize>(
+        deserializer: De,
+    ) -> Result<Option<[[f64; D]; D]>, De::Error> {
+        Option::<Tuple<Tuple<f64, D>, D>>::deserialize(deserializer)
+            .map(|t| t.map(|t| t.0.map(|r| r.0)))
+    }
+}
+
+/// `Vec<[f64; D]>` as a sequence of `D`-tuples.
+pub mod vectors {
+    use super::*;
+
+    /// Serialises `v` as serde serialises `Vec<[f64; N]>`.
+    pub fn serialize<S: Serializer, const D: usize>(
+        v: &[[f64; D]],
+        serializer: S,
+    ) -> Result<S::Ok, S::Error> {
+        serializer.collect_seq(v.iter().map(|p| Tuple(*p)))
+    }
+
+    /// Deserialises what [`serialize`] wrote.
+    pub fn deserialize<'de, De: Deserializer<'de>, const D: usize>(
+        deserializer: De,
+    ) -> Result<Vec<[f64; D]>, De::Error> {
+        Vec::<Tuple<f64, D>>::deserialize(deserializer)
+            .map(|v| v.into_iter().map(|t| t.0).collect())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use serde::{Deserialize, Serialize};
@@ -111,6 +174,48 @@ mod tests {
     struct Concrete {
         v: [f64; 2],
         m: [[f64; 2]; 2],
+    }
+
+    #[derive(Debug, PartialEq, Serialize, Deserialize)]
+    struct GenericOptions<const D: usize> {
+        #[serde(default, with = "super::option_vector")]
+        v: Option<[f64; D]>,
+        #[serde(default, with = "super::option_matrix")]
+        m: Option<[[f64; D]; D]>,
+        #[serde(with = "super::vectors")]
+        all: Vec<[f64; D]>,
+    }
+
+    #[derive(Debug, PartialEq, Serialize, Deserialize)]
+    struct ConcreteOptions {
+        #[serde(default)]
+        v: Option<[f64; 2]>,
+        #[serde(default)]
+        m: Option<[[f64; 2]; 2]>,
+        all: Vec<[f64; 2]>,
+    }
+
+    #[test]
+    fn options_and_lists_are_serdes_own_json() {
+        for (v, m) in [
+            (None, None),
+            (Some([0.5, -2.0]), Some([[1.0, 0.1], [0.1, 2.0]])),
+        ] {
+            let all = vec![[1.0, 2.0], [3.0, 4.5]];
+            let g = GenericOptions::<2> {
+                v,
+                m,
+                all: all.clone(),
+            };
+            let c = ConcreteOptions { v, m, all };
+            let text = serde_json::to_string(&g).unwrap();
+            assert_eq!(text, serde_json::to_string(&c).unwrap());
+            assert_eq!(serde_json::from_str::<GenericOptions<2>>(&text).unwrap(), g);
+        }
+        // A missing optional field reads as `None`, as serde's own does.
+        let g: GenericOptions<3> = serde_json::from_str(r#"{"all":[[1,2,3]]}"#).unwrap();
+        assert_eq!((g.v, g.m, g.all), (None, None, vec![[1.0, 2.0, 3.0]]));
+        assert!(serde_json::from_str::<GenericOptions<3>>(r#"{"all":[[1,2]]}"#).is_err());
     }
 
     #[test]

@@ -13,7 +13,7 @@ use std::process::Command;
 use std::sync::Arc;
 
 use aifnav::agent::{
-    Agent, AgentConfig, AgentError, AgentModels, GenerativeModel, Goal, InferenceMode,
+    Agent, AgentConfig, AgentError, AgentModels, GenerativeModel, Goal, InferenceMode, rollout,
 };
 use aifnav::env::{
     Action, ActionMode, Area, Env, EnvBuilder, EnvError, Pose, PoseError, ResetOptions, Task,
@@ -1486,6 +1486,32 @@ fn cases() -> Vec<Case> {
             |fx| {
                 fx.agent
                     .step_with_truth(&view(&blob(), [0.0, 0.0]), None, [INF, 0.0])?;
+                Ok(())
+            }
+        ),
+        case!(
+            "rollout_before_reset",
+            AgentInput,
+            "`rollout` on an env never reset",
+            "EnvError::State",
+            "call reset before step",
+            |fx| {
+                let mut env = squares().build()?;
+                rollout(&mut fx.agent, &mut env, 1)?;
+                Ok(())
+            }
+        ),
+        case!(
+            "rollout_after_episode_end",
+            AgentInput,
+            "`rollout` on an episode that ended",
+            "EnvError::State",
+            "the episode has ended",
+            |fx| {
+                let mut env = squares().max_episode_steps(1).build()?;
+                env.reset(Some(0), ResetOptions::default())?;
+                env.step(Action::Goto { x: 0.0, y: 0.0 })?;
+                rollout(&mut fx.agent, &mut env, 1)?;
                 Ok(())
             }
         ),

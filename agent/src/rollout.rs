@@ -54,12 +54,15 @@ pub struct Rollout<'a, const D: usize = 2> {
 
 /// Runs `agent` in `env`'s current episode for at most `steps` steps.
 ///
-/// Errors when the env's goal frame cannot serve as a goal image.
+/// Errors when the env cannot step (before its first reset, or after the
+/// episode ended: [`Env::check_can_step`]) and when its goal frame cannot
+/// serve as a goal image; the agent is not stepped.
 pub fn rollout<'a, const D: usize>(
     agent: &'a mut Agent<D>,
     env: &'a mut Env,
     steps: usize,
 ) -> Result<Rollout<'a, D>> {
+    env.check_can_step()?;
     let goal = env.goal_frame().map(Goal::new).transpose()?;
     Ok(Rollout {
         agent,

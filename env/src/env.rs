@@ -533,20 +533,24 @@ impl Env {
         })
     }
 
+    /// `Ok` when [`Env::step`] may be called: after a reset and before the
+    /// episode ended; otherwise the error `step` would return.
+    pub fn check_can_step(&self) -> Result<(), EnvError> {
+        match self.done {
+            None => Err(EnvError::State("call reset before step".into())),
+            Some(true) => Err(EnvError::State(
+                "the episode has ended (terminated or truncated): call reset".into(),
+            )),
+            Some(false) => Ok(()),
+        }
+    }
+
     /// [`Env::step`] without copying the frames out.
     ///
     /// Errors (and leaves the env unchanged) on a non-finite action, before
     /// the first reset, and after the episode ended (call `reset`).
     pub fn step_in_place(&mut self, action: Action) -> Result<Transition, EnvError> {
-        match self.done {
-            None => return Err(EnvError::State("call reset before step".into())),
-            Some(true) => {
-                return Err(EnvError::State(
-                    "the episode has ended (terminated or truncated): call reset".into(),
-                ));
-            }
-            Some(false) => {}
-        }
+        self.check_can_step()?;
         action.validate()?;
         let before = self.goal.map(|g| self.scene.pose().distance(&g));
         let target = action.target(

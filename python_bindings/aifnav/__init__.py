@@ -32,9 +32,19 @@ The thesis' free-energy agent runs from Python on a model bank written by
     for _ in range(100):
         record = agent.step(obs)  # dict: belief, free_energy, action, context, ...
         obs, reward, terminated, truncated, info = env.step(record["env_action"])
+
+or the same loop in Rust, the one the CLI and the experiments run
+(:func:`aifnav.rollout`)::
+
+    obs, info = env.reset(seed=0)
+    agent.reset(info["pose"][:2])
+    for step in aifnav.rollout(agent, env, 100):
+        print(step["belief_m"], step["pose"], step["reward"])
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import gymnasium
 
@@ -74,6 +84,34 @@ def register_envs() -> None:
 
 register_envs()
 
+
+def rollout(agent: Agent, env: gymnasium.Env[Any, Any], steps: int) -> list[dict[str, Any]]:
+    """Runs ``agent`` in ``env``'s current episode for at most ``steps``
+    steps through the Rust rollout (the loop of the CLI and the experiments:
+    the agent observes the camera frame and, navigating, the goal frame; its
+    action goes to the env in metres; the run ends with the episode) and
+    returns one dict per step: :meth:`Agent.step`'s record plus ``pose``
+    (the true ``[x, y, yaw]`` of the observed frame) and ``reward``,
+    ``terminated``, ``truncated``, ``info`` (after the env step, ``None``
+    for steps without an action).
+
+    ``env`` is an aifnav env or a wrapper of one (``gymnasium.make``'s);
+    the run steps ``env.unwrapped``, so wrappers see none of its steps.
+    Reset both first: ``env.reset(...)`` and ``agent.reset(...)``.
+
+    Raises ``TypeError`` for another kind of env or a non-integer
+    ``steps``, ``ValueError`` for a negative one, ``RuntimeError`` when the
+    env was not reset or its episode has ended.
+    """
+    base = env.unwrapped
+    if not isinstance(base, AifnavEnv):
+        raise TypeError(f"rollout needs an aifnav env (or a wrapper of one), got {type(base).__name__}")
+    if isinstance(steps, bool) or not isinstance(steps, int):
+        raise TypeError(f"steps must be an int, got {type(steps).__name__}")
+    if steps < 0:
+        raise ValueError(f"steps = {steps} must be >= 0")
+    return _core.rollout(agent, base._core, steps)
+
 __all__ = [
     "Agent",
     "ENV_IDS",
@@ -82,4 +120,5 @@ __all__ = [
     "AifnavEnv",
     "AifnavVectorEnv",
     "register_envs",
+    "rollout",
 ]

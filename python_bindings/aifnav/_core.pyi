@@ -215,6 +215,10 @@ class Agent:
         env's ``[-1, 1]^2`` pose action, else ``None``), ``context``,
         ``hypotheses``, ``health``."""
 
+def rollout(agent: Agent, env: CoreEnv, steps: int) -> list[dict[str, Any]]:
+    """The Rust rollout of ``agent`` in the core env ``env`` for at most
+    ``steps`` steps; see :func:`aifnav.rollout`."""
+
 def write_untrained_bank(
     path: str | os.PathLike[str], worlds: Sequence[str], classifier: bool = True, seed: int = 0
 ) -> None:

@@ -340,24 +340,7 @@ impl PyAgent {
                 }
             })?
             .map_err(agent_err)?;
-        let value = serde_json::to_value(&record)
-            .map_err(|e| PyRuntimeError::new_err(format!("step record: {e}")))?;
-        let d = to_py(py, &value)?.cast_into::<PyDict>()?;
-        let env_action = match record.action {
-            Some(AgentAction::Absolute { normalised, .. }) => Some(vec![
-                (2.0 * normalised[0] - 1.0).clamp(-1.0, 1.0),
-                (2.0 * normalised[1] - 1.0).clamp(-1.0, 1.0),
-            ]),
-            _ => None,
-        };
-        match env_action {
-            Some(a) => d.set_item(
-                "env_action",
-                numpy::PyArray1::from_vec(py, a.into_iter().map(|x| x as f32).collect()),
-            )?,
-            None => d.set_item("env_action", py.None())?,
-        }
-        Ok(d)
+        record_dict(py, &record)
     }
 
     fn __repr__(&self) -> String {
@@ -366,6 +349,40 @@ impl PyAgent {
             self.worlds, self.classifier, self.shape
         )
     }
+}
+
+impl PyAgent {
+    /// The guarded Rust agent.
+    pub(crate) fn guarded(&self) -> &Guarded<Agent> {
+        &self.agent
+    }
+}
+
+/// The Python dict of a step record (see `Agent.step`): the record's fields
+/// plus `env_action`, the absolute action as the `[-1, 1]^2` action of an
+/// env in `action_mode="pose"` (else `None`).
+pub(crate) fn record_dict<'py>(
+    py: Python<'py>,
+    record: &StepRecord,
+) -> PyResult<Bound<'py, PyDict>> {
+    let value = serde_json::to_value(record)
+        .map_err(|e| PyRuntimeError::new_err(format!("step record: {e}")))?;
+    let d = to_py(py, &value)?.cast_into::<PyDict>()?;
+    let env_action = match record.action {
+        Some(AgentAction::Absolute { normalised, .. }) => Some(vec![
+            (2.0 * normalised[0] - 1.0).clamp(-1.0, 1.0),
+            (2.0 * normalised[1] - 1.0).clamp(-1.0, 1.0),
+        ]),
+        _ => None,
+    };
+    match env_action {
+        Some(a) => d.set_item(
+            "env_action",
+            numpy::PyArray1::from_vec(py, a.into_iter().map(|x| x as f32).collect()),
+        )?,
+        None => d.set_item("env_action", py.None())?,
+    }
+    Ok(d)
 }
 
 /// Writes a model bank of *untrained* (randomly initialised, seeded) models

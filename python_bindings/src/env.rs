@@ -115,6 +115,21 @@ pub struct CoreEnv {
 }
 
 impl CoreEnv {
+    /// The guarded Rust env.
+    pub(crate) fn guarded(&self) -> &Guarded<Env> {
+        &self.env
+    }
+
+    /// Steps after which `step` reports `truncated` (`None`: never).
+    pub(crate) fn limit(&self) -> Option<usize> {
+        self.limit
+    }
+
+    /// The success radius (metres) the info dicts report against.
+    pub(crate) fn radius(&self) -> f64 {
+        self.radius
+    }
+
     fn observation<'py>(&self, py: Python<'py>, s: Snapshot) -> PyResult<Bound<'py, PyAny>> {
         let goal = s
             .goal

@@ -14,6 +14,7 @@
 //! reach pyo3 as `PanicException`.
 
 use std::any::Any;
+use std::convert::Infallible;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, PoisonError};
@@ -116,39 +117,77 @@ impl<T: Send> Guarded<T> {
         }
     }
 
+    /// Runs `f` on the locked state (the GIL already released).
+    fn locked<R, E>(
+        &self,
+        recover: bool,
+        f: impl FnOnce(&mut T) -> Result<R, E>,
+    ) -> Result<Result<R, E>, Fault> {
+        // The panic is caught inside the lock, so the mutex is never
+        // poisoned by `f`; `into_inner` covers anything else.
+        let mut state = self.state.lock().unwrap_or_else(PoisonError::into_inner);
+        if !recover && self.broken.load(Ordering::SeqCst) {
+            return Err(Fault::Broken);
+        }
+        match catch_unwind(AssertUnwindSafe(|| f(&mut state))) {
+            Ok(r) => {
+                if recover && r.is_ok() {
+                    self.broken.store(false, Ordering::SeqCst);
+                }
+                Ok(r)
+            }
+            Err(p) => {
+                self.broken.store(true, Ordering::SeqCst);
+                Err(Fault::Panicked(panic_message(p.as_ref())))
+            }
+        }
+    }
+
+    fn fault_err(&self, fault: Fault) -> PyErr {
+        match fault {
+            Fault::Broken => InternalError::new_err(format!(
+                "the {} is unusable after an internal error (a Rust panic): call reset()",
+                self.what
+            )),
+            Fault::Panicked(m) => internal_error(self.what, &m),
+        }
+    }
+
     fn call<R: Send, E: Send>(
         &self,
         py: Python<'_>,
         recover: bool,
         f: impl FnOnce(&mut T) -> Result<R, E> + Send,
     ) -> PyResult<Result<R, E>> {
-        py.detach(|| {
-            // The panic is caught inside the lock, so the mutex is never
-            // poisoned by `f`; `into_inner` covers anything else.
-            let mut state = self.state.lock().unwrap_or_else(PoisonError::into_inner);
-            if !recover && self.broken.load(Ordering::SeqCst) {
-                return Err(Fault::Broken);
-            }
-            match catch_unwind(AssertUnwindSafe(|| f(&mut state))) {
-                Ok(r) => {
-                    if recover && r.is_ok() {
-                        self.broken.store(false, Ordering::SeqCst);
-                    }
-                    Ok(r)
-                }
-                Err(p) => {
+        py.detach(|| self.locked(recover, f))
+            .map_err(|fault| self.fault_err(fault))
+    }
+
+    /// [`Guarded::run`] on this state and `other`'s together, both locked
+    /// (this one first: a caller pairing two states always locks them in
+    /// one order). A panic in `f` breaks both.
+    pub fn run_with<U: Send, R: Send, E: Send>(
+        &self,
+        other: &Guarded<U>,
+        py: Python<'_>,
+        f: impl FnOnce(&mut T, &mut U) -> Result<R, E> + Send,
+    ) -> PyResult<Result<R, E>> {
+        let r = py.detach(|| {
+            self.locked(false, |t| {
+                Ok::<_, Infallible>(other.locked(false, |u| f(t, u)))
+            })
+        });
+        match r {
+            Err(fault) => Err(self.fault_err(fault)),
+            Ok(Err(never)) => match never {},
+            Ok(Ok(Err(fault))) => {
+                if matches!(fault, Fault::Panicked(_)) {
                     self.broken.store(true, Ordering::SeqCst);
-                    Err(Fault::Panicked(panic_message(p.as_ref())))
                 }
+                Err(other.fault_err(fault))
             }
-        })
-        .map_err(|fault| match fault {
-            Fault::Broken => InternalError::new_err(format!(
-                "the {} is unusable after an internal error (a Rust panic): call reset()",
-                self.what
-            )),
-            Fault::Panicked(m) => internal_error(self.what, &m),
-        })
+            Ok(Ok(Ok(r))) => Ok(r),
+        }
     }
 
     /// Runs `f` on the state with the GIL released; `InternalError` if `f`

@@ -28,6 +28,7 @@ pub mod config;
 pub mod env;
 pub mod errors;
 pub mod info;
+pub mod rollout;
 pub mod vector;
 
 pub use agent::PyAgent;
@@ -40,6 +41,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreEnv>()?;
     m.add_class::<PyAgent>()?;
     m.add_function(wrap_pyfunction!(agent::write_untrained_bank, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout::rollout, m)?)?;
     m.add_class::<CoreVectorEnv>()?;
     m.add_function(wrap_pyfunction!(bench::bench_rust_steps, m)?)?;
     m.add_function(wrap_pyfunction!(config::builtin_worlds, m)?)?;

@@ -170,7 +170,7 @@ def soak_agent(args: argparse.Namespace) -> None:
     if args.mode == "global":
         config = {"mode": "global", "global": {"hypotheses": args.hypotheses}}
     agent = aifnav.Agent.load(args.models, **config)
-    env = gym.make(args.env_id, action_mode="pose")
+    env = gym.make(args.env_id, action_mode="absolute")
     digest = hashlib.blake2b(digest_size=16) if args.digest else None
     nonfinite = episodes = 0
 

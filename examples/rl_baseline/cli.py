@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         f"`{command}` on {started:%Y-%m-%d %H:%M} UTC, {platform.machine()} with {os.cpu_count()} cores "
         f"(shared: load average 1/5/15 min {load_start} at the start, {load_end} at the end), "
         f"total wall time {total:.0f} s ({total / 60:.1f} min). "
-        f"{len(pairs)} fixed (start, goal) pairs of `{ENV_ID}` (`action_mode=\"pose\"`, the thesis' absolute "
+        f"{len(pairs)} fixed (start, goal) pairs of `{ENV_ID}` (`action_mode=\"absolute\"`, the thesis' "
         f"action; seeds {pairs[0].seed}..{pairs[-1].seed}, in `pairs.json`), at most 100 steps each; an episode ends "
         "when the robot is within 0.25 m of the goal (the env's success)."
     )

@@ -15,7 +15,7 @@ __all__ = ["ENV_ID", "ENV_KWARGS", "Pair", "make_pairs", "read_pairs", "write_pa
 #: The navigation env of the comparison.
 ENV_ID = "aifnav/SquaresNav-v0"
 #: Every env of the comparison uses the thesis' absolute (pose) action.
-ENV_KWARGS: dict[str, object] = {"action_mode": "pose"}
+ENV_KWARGS: dict[str, object] = {"action_mode": "absolute"}
 _FORMAT = "aifnav-rl-pairs-1"
 
 

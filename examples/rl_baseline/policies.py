@@ -51,7 +51,7 @@ class AgentPolicy:
     """The free-energy agent (:class:`aifnav.Agent`) on a model bank, one
     episode at a time.
 
-    The env must be in ``action_mode="pose"``: the agent's absolute action is
+    The env must be in ``action_mode="absolute"``: the agent's absolute action is
     its ``env_action``. A step without an action (the global mode's first
     perception-only steps) holds the robot where it is. ``reset`` gets the
     true start, as in the thesis (the thesis mode starts its belief there;

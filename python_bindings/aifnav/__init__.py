@@ -4,6 +4,7 @@ Importing the package registers the environments (Gymnasium 1.x has no
 plugin entry points)::
 
     import gymnasium
+from gymnasium.envs.registration import WrapperSpec
     import aifnav  # noqa: F401  (registers the ids)
 
     env = gymnasium.make("aifnav/Squares-v0")
@@ -22,16 +23,24 @@ Registered ids (all with ``max_episode_steps=100``):
 
 See :class:`aifnav.AifnavEnv` for spaces, rewards and arguments.
 
-The thesis' free-energy agent runs from Python on a model bank written by
-``aifnav train``::
+``help(env)`` on what ``gymnasium.make`` returns shows the env's
+description (spaces, rewards, arguments; :class:`aifnav.MadeEnv`).
 
-    agent = aifnav.Agent.load("models/", action_mode="absolute")
-    env = gymnasium.make("aifnav/SquaresNav-v0", action_mode="pose")
+The thesis' free-energy agent runs from Python on a model bank: the one
+``./scripts/reproduce.sh`` writes to ``runs/quick/models``, or any written
+by ``aifnav train``. The global mode localizes from anywhere in the area
+and reaches the goal; the thesis mode (the default, the thesis' own rules)
+needs the belief started at the true pose and ends metres off::
+
+    agent = aifnav.Agent.load("runs/quick/models", mode="global", hypotheses=32)
+    env = gymnasium.make("aifnav/SquaresNav-v0", action_mode="absolute")
     obs, info = env.reset(seed=0)
-    agent.reset(info["pose"][:2])
+    agent.reset([0.0, 0.0])  # global mode: the beliefs start from a cover of the area
     for _ in range(100):
         record = agent.step(obs)  # dict: belief, free_energy, action, context, ...
         obs, reward, terminated, truncated, info = env.step(record["env_action"])
+        if terminated or truncated:
+            break
 """
 
 from __future__ import annotations
@@ -40,7 +49,7 @@ import gymnasium
 
 from aifnav import _core
 from aifnav._core import Agent
-from aifnav.envs import RESET_OPTIONS, AifnavEnv, AifnavVectorEnv
+from aifnav.envs import RESET_OPTIONS, AifnavEnv, AifnavVectorEnv, MadeEnv
 
 __version__: str = _core.__version__
 
@@ -59,7 +68,11 @@ MAX_EPISODE_STEPS = 100
 
 
 def register_envs() -> None:
-    """Registers :data:`ENV_IDS` with Gymnasium (done on import; idempotent)."""
+    """Registers :data:`ENV_IDS` with Gymnasium (done on import; idempotent).
+
+    ``gymnasium.make`` wraps each env in :class:`MadeEnv` last, which only
+    carries the env's docstring for ``help(env)``.
+    """
     for env_id, kwargs in ENV_IDS.items():
         if env_id in gymnasium.registry:
             continue
@@ -69,6 +82,9 @@ def register_envs() -> None:
             vector_entry_point="aifnav.envs:AifnavVectorEnv",
             max_episode_steps=MAX_EPISODE_STEPS,
             kwargs=dict(kwargs),
+            additional_wrappers=(
+                WrapperSpec(name="MadeEnv", entry_point="aifnav.envs:MadeEnv", kwargs={}),
+            ),
         )
 
 
@@ -81,5 +97,6 @@ __all__ = [
     "RESET_OPTIONS",
     "AifnavEnv",
     "AifnavVectorEnv",
+    "MadeEnv",
     "register_envs",
 ]

@@ -173,15 +173,21 @@ class Agent:
 
     @staticmethod
     def load(path: str | os.PathLike[str], **config: Any) -> Agent:
-        """Loads the model bank in ``path`` with the thesis' parameters,
-        overridden by keyword arguments (``sigma_o``, ``sigma_mu``, ``beta``,
-        ``dt``, ``memory``, ``action_mode`` = ``"absolute"`` | ``"delta"``,
-        ``action_bounds``, ``max_delta``, ``initial_context``, ``mode`` =
-        ``"thesis"`` | ``"global"``, ``global`` = a dict of the global mode's
-        settings such as ``hypotheses`` and ``jacobian`` = ``"auto"`` (AMX
-        tiles where the CPU has them) | ``"f32"``). Raises
-        ``FileNotFoundError`` (no directory, no ``bank.json``, a missing model
-        file) or ``ValueError`` (corrupt files, bad parameters)."""
+        """Loads the model bank in ``path`` (a directory such as
+        ``runs/quick/models``, which ``./scripts/reproduce.sh`` writes, or its
+        ``bank.json``) with the thesis' parameters, overridden by keyword
+        arguments: ``sigma_o``, ``sigma_mu``, ``beta``, ``dt``, ``memory``,
+        ``action_mode`` = ``"absolute"`` (alias ``"pose"``) | ``"delta"``,
+        ``action_bounds``, ``max_delta``, ``initial_context``,
+        ``uncertainty``, ``mode`` = ``"thesis"`` | ``"global"``, and the
+        global mode's settings as keywords too (``hypotheses``, ``seed``,
+        ``goal_steps``, ``max_move_m``, ``settle_steps``, ``arrive_m``,
+        ``jacobian`` = ``"auto"`` | ``"f32"``, ``lm``, ``resample``) or as a
+        ``global`` dict: ``Agent.load("runs/quick/models", mode="global",
+        hypotheses=16)``. Raises ``FileNotFoundError`` (no directory, no
+        ``bank.json``, a missing model file), ``ValueError`` (corrupt files, a
+        file other than ``bank.json``, unknown or out-of-range parameters) or
+        ``TypeError`` (a parameter of the wrong type)."""
     @property
     def worlds(self) -> list[str]:
         """The worlds of the decoders, index = context class."""
@@ -212,7 +218,7 @@ class Agent:
         ``"goal"`` is used when ``goal`` is not given): a dict with ``step``,
         ``belief``, ``belief_m``, ``free_energy``, ``mse``, ``goal_mse``,
         ``pose_error_m``, ``action``, ``env_action`` (absolute actions as an
-        env's ``[-1, 1]^2`` pose action, else ``None``), ``context``,
+        env's ``[-1, 1]^2`` action in ``action_mode="absolute"``, else ``None``), ``context``,
         ``hypotheses``, ``health``."""
 
 def write_untrained_bank(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections.abc import Mapping, Sequence
 from typing import Any, SupportsFloat, Union
 
@@ -22,15 +23,17 @@ from numpy.typing import NDArray
 
 from aifnav import _core
 
-__all__ = ["AifnavEnv", "AifnavVectorEnv", "RESET_OPTIONS"]
+__all__ = ["AifnavEnv", "AifnavVectorEnv", "MadeEnv", "RESET_OPTIONS"]
 
 #: Keys accepted in ``reset(options=...)``.
 RESET_OPTIONS = ("pose", "goal")
 
 _TASKS = ("localization", "navigation")
-_ACTION_MODES = ("delta", "pose")
+_ACTION_MODES = ("delta", "absolute")
+#: Former names still accepted: ``action_mode="pose"`` is ``"absolute"``.
+_ACTION_ALIASES = {"pose": "absolute"}
 _QUALITIES = ("fast", "default", "reference")
-_RENDER_MODES = ("rgb_array",)
+_RENDER_MODES = ("rgb_array", "human")
 _U64 = (1 << 64) - 1
 
 Obs = Union[NDArray[np.uint8], dict[str, NDArray[np.uint8]]]
@@ -91,7 +94,10 @@ def _core_kwargs(
     return {
         "world": world_str,
         "task": _choice("task", task, _TASKS),
-        "action_mode": _choice("action_mode", action_mode, _ACTION_MODES),
+        "action_mode": _choice(
+            "action_mode", _ACTION_ALIASES.get(action_mode, action_mode) if isinstance(action_mode, str) else action_mode,
+            _ACTION_MODES,
+        ),
         "max_step": _real("max_step", max_step),
         "max_turn": _real("max_turn", max_turn),
         "turn": turn,
@@ -101,26 +107,98 @@ def _core_kwargs(
     }
 
 
-def _render_args(render_mode: Any, render_scale: Any) -> tuple[str | None, int]:
-    if render_mode is not None and render_mode not in _RENDER_MODES:
+def _render_args(render_mode: Any, render_scale: Any, *, vector: bool = False) -> tuple[str | None, int]:
+    modes = ("rgb_array",) if vector else _RENDER_MODES
+    if render_mode is not None and render_mode not in modes:
         raise ValueError(
-            f"render_mode = {render_mode!r}: expected None or 'rgb_array' "
-            "(for a window use gymnasium.make(..., render_mode='human'), "
-            "which wraps rgb_array in gymnasium's HumanRendering)"
+            f"render_mode = {render_mode!r}: expected None or {' or '.join(repr(m) for m in modes)}"
         )
     scale = _int_or_none("render_scale", render_scale, 1)
     if scale is None or scale > _core.MAX_RENDER_SCALE:
         raise ValueError(f"render_scale = {render_scale} must be within 1..={_core.MAX_RENDER_SCALE}")
+    if render_mode == "human":
+        _check_human()
     return render_mode, scale
 
 
-def _spaces(frame_shape: tuple[int, int, int], navigation: bool, action_dim: int) -> tuple[spaces.Space[Any], spaces.Space[Any]]:
+def _check_human() -> None:
+    """Refuses ``render_mode="human"`` where no window can open."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise RuntimeError(
+            "render_mode='human' opens a window, but there is no display (neither DISPLAY nor "
+            "WAYLAND_DISPLAY is set); on a headless machine use render_mode='rgb_array' "
+            "(e.g. with gymnasium.wrappers.RecordVideo)"
+        )
+    try:
+        import pygame  # noqa: F401
+    except ImportError as e:
+        raise gym.error.DependencyNotInstalled(
+            "render_mode='human' draws its window with pygame, which is not installed: "
+            "pip install pygame (or use render_mode='rgb_array')"
+        ) from e
+
+
+class _Window:
+    """The ``human`` render mode's pygame window."""
+
+    def __init__(self, fps: int) -> None:
+        import pygame
+
+        self.pygame = pygame
+        self.fps = fps
+        self.screen: Any = None
+        self.clock = pygame.time.Clock()
+
+    def show(self, frame: NDArray[np.uint8]) -> None:
+        pg = self.pygame
+        if self.screen is None:
+            pg.init()
+            pg.display.init()
+            pg.display.set_caption("aifnav")
+            self.screen = pg.display.set_mode((frame.shape[1], frame.shape[0]))
+        surface = pg.surfarray.make_surface(np.transpose(frame, (1, 0, 2)))
+        self.screen.blit(surface, (0, 0))
+        pg.event.pump()
+        pg.display.flip()
+        self.clock.tick(self.fps)
+
+    def close(self) -> None:
+        if self.screen is not None:
+            self.pygame.display.quit()
+            self.pygame.quit()
+            self.screen = None
+
+
+def _rebuild(cls: type, kwargs: dict[str, Any], state: dict[str, Any]) -> Any:
+    """Unpickles an env: a new one built from its configuration."""
+    env = cls(**kwargs)
+    env.__dict__.update(state)
+    return env
+
+
+_LAYOUTS = ("dict", "side_by_side")
+
+
+def _layout(value: Any, navigation: bool) -> bool:
+    """Validates ``observation_layout``; whether it is ``side_by_side``."""
+    layout = _choice("observation_layout", value, _LAYOUTS)
+    if layout == "side_by_side" and not navigation:
+        raise ValueError("observation_layout='side_by_side' needs a navigation env (it puts the goal frame beside the camera frame)")
+    return layout == "side_by_side"
+
+
+def _spaces(
+    frame_shape: tuple[int, int, int], navigation: bool, action_dim: int, side_by_side: bool = False
+) -> tuple[spaces.Space[Any], spaces.Space[Any]]:
     image = spaces.Box(0, 255, frame_shape, np.uint8)
-    obs: spaces.Space[Any] = (
-        spaces.Dict({"image": image, "goal": spaces.Box(0, 255, frame_shape, np.uint8)})
-        if navigation
-        else image
-    )
+    obs: spaces.Space[Any]
+    if side_by_side:
+        h, w, c = frame_shape
+        obs = spaces.Box(0, 255, (h, 2 * w, c), np.uint8)
+    elif navigation:
+        obs = spaces.Dict({"image": image, "goal": spaces.Box(0, 255, frame_shape, np.uint8)})
+    else:
+        obs = image
     return obs, spaces.Box(-1.0, 1.0, (action_dim,), np.float32)
 
 
@@ -145,8 +223,9 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
       axes, scaled by ``max_step`` metres (``[-1, 1]`` -> ``[-max_step,
       max_step]``, default 0.5 m); with ``turn=True`` a third component turns
       by up to ``max_turn`` radians.
-    - ``action_mode="pose"`` (the thesis' action): an absolute target
-      position, ``[-1, 1]^2`` mapped linearly onto the area (``-1`` = the
+    - ``action_mode="absolute"`` (the thesis' action, the agent's
+      ``action_mode`` of the same name; ``"pose"``, its former name, is
+      accepted as an alias): an absolute target position, ``[-1, 1]^2`` mapped linearly onto the area (``-1`` = the
       minimum, ``1`` = the maximum coordinate; ``[-8, 8]^2`` m in the thesis
       worlds); the robot is teleported there, stopped at the first contact.
 
@@ -157,7 +236,12 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
     Localization: the camera frame, ``Box(0, 255, (80, 80, 3), uint8)``
     (HWC; the shape comes from the world's camera). Navigation:
     ``Dict({"image": <camera frame>, "goal": <the frame at the goal pose>})``,
-    the goal frame fixed for the episode.
+    the goal frame fixed for the episode. With
+    ``observation_layout="side_by_side"`` (navigation only) the two frames
+    are one image, camera left and goal right, ``Box(0, 255, (80, 160, 3),
+    uint8)``: the layout Gymnasium's image wrappers (``GrayscaleObservation``,
+    ``ResizeObservation``, ``NormalizeObservation``), which take a ``Box``
+    only, and CNN policies expect.
 
     ## Rewards
     Navigation: the decrease of the distance to the goal this step, in metres
@@ -181,15 +265,17 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
     ## Arguments
     ```python
     import aifnav, gymnasium
-    env = gymnasium.make("aifnav/SquaresNav-v0", action_mode="pose")
+    env = gymnasium.make("aifnav/SquaresNav-v0", action_mode="absolute")
     env = gymnasium.make("aifnav/World-v0", world="my_world.toml", task="navigation")
+    env = gymnasium.make("aifnav/Squares-v0", render_mode="rgb_array", render_scale=2)
     ```
 
     - ``world``: a built-in world (``"squares"``, ``"circles"``,
       ``"two_walls"``) or the path of a world file (TOML, or JSON by
       extension); missing files raise ``FileNotFoundError``.
     - ``task``: ``"localization"`` or ``"navigation"``.
-    - ``action_mode``: ``"delta"`` or ``"pose"`` (see Action Space).
+    - ``action_mode``: ``"delta"`` or ``"absolute"`` (alias ``"pose"``; see
+      Action Space).
     - ``max_step``: metres per unit of a delta action (default 0.5).
     - ``max_turn``, ``turn``: turn component of delta actions (default off).
     - ``success_radius``: navigation success radius in metres (default 0.25).
@@ -197,10 +283,21 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
       left to ``gymnasium.make``'s ``TimeLimit``).
     - ``quality``: renderer quality, ``"fast"``, ``"default"`` or
       ``"reference"`` (slow, for tests).
-    - ``render_mode``: ``None`` or ``"rgb_array"`` (the camera frame and, in
-      navigation, the goal frame to its right, upscaled ``render_scale``
-      times, default 4). ``gymnasium.make(..., render_mode="human")`` shows
-      it in a window through Gymnasium's ``HumanRendering`` (needs pygame).
+    - ``observation_layout``: ``"dict"`` (default) or ``"side_by_side"``
+      (navigation; see Observation Space).
+    - ``render_mode``: ``None``, ``"rgb_array"`` (``render()`` returns the
+      camera frame and, in navigation, the goal frame to its right, upscaled
+      ``render_scale`` times, default 4: ``(80 * s, 80 * s, 3)`` or ``(80 *
+      s, 160 * s, 3)`` uint8) or ``"human"`` (that image in a pygame window,
+      updated on every reset and step; needs pygame and a display, else the
+      constructor raises ``DependencyNotInstalled`` / ``RuntimeError``).
+
+    ## Pickling
+    An env pickles as its configuration (the arguments above and its
+    ``spec``): unpickling, e.g. in a ``gymnasium.vector.AsyncVectorEnv`` or
+    stable-baselines3 ``SubprocVecEnv`` worker, builds a new env that needs
+    a ``reset`` (the episode in progress and the generator state are not
+    carried over).
 
     ## Info
     ``pose`` (``[x, y, yaw]`` float64 array), ``world`` (name),
@@ -215,7 +312,8 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
     ``reset`` was never given one, is drawn from ``np_random``.
 
     ## Version History
-    - v0: initial version.
+    - v0: initial version (``action_mode="absolute"`` was first called
+      ``"pose"``, still accepted).
     """
 
     metadata: dict[str, Any] = {"render_modes": list(_RENDER_MODES), "render_fps": 30}
@@ -233,17 +331,21 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
         quality: str = "default",
         render_mode: str | None = None,
         render_scale: int = 4,
+        observation_layout: str = "dict",
     ) -> None:
         """Builds the Rust env; arguments as in the class docstring."""
         kwargs = _core_kwargs(
             world, task, action_mode, max_step, max_turn, turn, success_radius, max_episode_steps, quality
         )
+        self._side_by_side = _layout(observation_layout, kwargs["task"] == "navigation")
         self.render_mode, self.render_scale = _render_args(render_mode, render_scale)
         self._core = _core.CoreEnv(**kwargs)
+        self._window: _Window | None = _Window(self.metadata["render_fps"]) if self.render_mode == "human" else None
         self.config: dict[str, Any] = kwargs
+        self.observation_layout: str = observation_layout
         self.navigation: bool = self._core.navigation
         self.observation_space, self.action_space = _spaces(
-            self._core.frame_shape, self.navigation, self._core.action_dim
+            self._core.frame_shape, self.navigation, self._core.action_dim, self._side_by_side
         )
         self._rust_seeded = False
 
@@ -265,9 +367,12 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
         else:
             rust_seed = None
         try:
-            return self._core.reset(rust_seed, pose, goal)
+            obs, info = self._core.reset(rust_seed, pose, goal)
         finally:
             self._rust_seeded = self._rust_seeded or rust_seed is not None
+        if self._window is not None:
+            self._window.show(self._core.render(self.render_scale))
+        return (_beside(obs, 1) if self._side_by_side else obs), info
 
     def step(self, action: Any) -> tuple[Obs, SupportsFloat, bool, bool, dict[str, Any]]:
         """Applies an action: ``(observation, reward, terminated, truncated, info)``.
@@ -275,10 +380,17 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
         Raises ``RuntimeError`` before the first reset and after the episode
         terminated (call ``reset``).
         """
-        return self._core.step(action)
+        obs, reward, terminated, truncated, info = self._core.step(action)
+        if self._window is not None:
+            self._window.show(self._core.render(self.render_scale))
+        return (_beside(obs, 1) if self._side_by_side else obs), reward, terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:
-        """The ``rgb_array`` frame (see the class docstring), or ``None``."""
+        """The ``rgb_array`` frame (see the class docstring); ``None`` in the
+        ``human`` mode (whose window is updated by ``reset`` and ``step``)
+        and without a render mode."""
+        if self.render_mode == "human":
+            return None
         if self.render_mode is None:
             gym.logger.warn(
                 "You are calling render method without specifying any render mode. "
@@ -294,8 +406,45 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
         return self._core.render_at(pose)
 
     def close(self) -> None:
-        """Nothing to release (the Rust env is freed with the object)."""
+        """Closes the ``human`` window, if any (the Rust env is freed with
+        the object)."""
+        if self._window is not None:
+            self._window.close()
         super().close()
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickles the configuration (see the class docstring)."""
+        kwargs = dict(
+            self.config,
+            render_mode=self.render_mode,
+            render_scale=self.render_scale,
+            observation_layout=self.observation_layout,
+        )
+        return (_rebuild, (type(self), kwargs, {"spec": self.spec}))
+
+
+def _beside(obs: dict[str, NDArray[np.uint8]], axis: int) -> NDArray[np.uint8]:
+    """The ``side_by_side`` layout: camera and goal frames along ``axis``
+    (the width: 1 for a frame, 2 for a batch)."""
+    return np.concatenate((obs["image"], obs["goal"]), axis=axis)
+
+
+class MadeEnv(gym.Wrapper[Obs, NDArray[np.float32], Obs, NDArray[np.float32]], gym.utils.RecordConstructorArgs):
+    """What ``gymnasium.make`` returns for an ``aifnav/...`` id: the env in
+    Gymnasium's wrappers (``TimeLimit`` of 100 steps, ``OrderEnforcing``,
+    the env checker), unchanged in behaviour; it only carries the env's
+    description, so that ``help(env)`` shows it. ``env.unwrapped`` is the
+    :class:`AifnavEnv`.
+    """
+
+    def __init__(self, env: gym.Env[Obs, NDArray[np.float32]]) -> None:
+        """Wraps ``env`` (done by ``gymnasium.make``)."""
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+
+
+assert MadeEnv.__doc__ is not None and AifnavEnv.__doc__ is not None
+MadeEnv.__doc__ = MadeEnv.__doc__ + "\n" + AifnavEnv.__doc__
 
 
 def _reset_options(
@@ -341,7 +490,7 @@ class AifnavVectorEnv(VectorEnv[Obs, NDArray[np.float32], NDArray[Any]]):
     """
 
     metadata: dict[str, Any] = {
-        "render_modes": list(_RENDER_MODES),
+        "render_modes": ["rgb_array"],
         "render_fps": 30,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
@@ -360,6 +509,7 @@ class AifnavVectorEnv(VectorEnv[Obs, NDArray[np.float32], NDArray[Any]]):
         quality: str = "default",
         render_mode: str | None = None,
         render_scale: int = 4,
+        observation_layout: str = "dict",
     ) -> None:
         """Builds the Rust vector env; arguments as in :class:`AifnavEnv`."""
         n = _int_or_none("num_envs", num_envs, 1)
@@ -368,13 +518,15 @@ class AifnavVectorEnv(VectorEnv[Obs, NDArray[np.float32], NDArray[Any]]):
         kwargs = _core_kwargs(
             world, task, action_mode, max_step, max_turn, turn, success_radius, max_episode_steps, quality
         )
-        self.render_mode, self.render_scale = _render_args(render_mode, render_scale)
+        self._side_by_side = _layout(observation_layout, kwargs["task"] == "navigation")
+        self.render_mode, self.render_scale = _render_args(render_mode, render_scale, vector=True)
         self._core = _core.CoreVectorEnv(n, **kwargs)
         self.config: dict[str, Any] = kwargs
+        self.observation_layout: str = observation_layout
         self.num_envs = n
         self.navigation: bool = self._core.navigation
         self.single_observation_space, self.single_action_space = _spaces(
-            self._core.frame_shape, self.navigation, self._core.action_dim
+            self._core.frame_shape, self.navigation, self._core.action_dim, self._side_by_side
         )
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
@@ -414,9 +566,10 @@ class AifnavVectorEnv(VectorEnv[Obs, NDArray[np.float32], NDArray[Any]]):
         else:
             rust_seed = None
         try:
-            return self._core.reset(rust_seed)
+            obs, infos = self._core.reset(rust_seed)
         finally:
             self._rust_seeded = self._rust_seeded or rust_seed is not None
+        return (_beside(obs, 2) if self._side_by_side else obs), infos
 
     def step(
         self, actions: Any
@@ -424,7 +577,8 @@ class AifnavVectorEnv(VectorEnv[Obs, NDArray[np.float32], NDArray[Any]]):
         """Steps every sub-env with its row of ``actions`` (``(num_envs,
         action_dim)``): ``(observations, rewards, terminated, truncated,
         infos)``. A bad batch raises before any sub-env moves."""
-        return self._core.step(actions)
+        obs, rewards, terminated, truncated, infos = self._core.step(actions)
+        return (_beside(obs, 2) if self._side_by_side else obs), rewards, terminated, truncated, infos
 
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
         """The ``rgb_array`` frame of every sub-env, or ``None``."""
@@ -434,3 +588,14 @@ class AifnavVectorEnv(VectorEnv[Obs, NDArray[np.float32], NDArray[Any]]):
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release (the Rust envs are freed with the object)."""
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickles the configuration, as :class:`AifnavEnv` does."""
+        kwargs = dict(
+            self.config,
+            num_envs=self.num_envs,
+            render_mode=self.render_mode,
+            render_scale=self.render_scale,
+            observation_layout=self.observation_layout,
+        )
+        return (_rebuild, (type(self), kwargs, {"spec": self.spec}))

@@ -41,6 +41,166 @@ pub fn agent_err(e: AgentError) -> PyErr {
     }
 }
 
+/// The model bank directory `./scripts/reproduce.sh` writes (the one the
+/// docs and error hints name).
+pub const DEFAULT_MODELS: &str = "runs/quick/models";
+
+/// The model bank directory of `path`: the directory itself, or the
+/// directory of a `bank.json` given instead.
+fn model_dir(path: PathBuf) -> PyResult<PathBuf> {
+    if path.is_file() {
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let dir = if dir.as_os_str().is_empty() { PathBuf::from(".") } else { dir };
+        if ModelBank::index_path(&dir).file_name() == path.file_name() {
+            return Ok(dir);
+        }
+        return Err(PyValueError::new_err(format!(
+            "{} is a file: Agent.load takes a model bank directory (the one holding {}), or that file",
+            path.display(),
+            ModelBank::index_path(Path::new("")).display()
+        )));
+    }
+    if !path.is_dir() {
+        return Err(PyFileNotFoundError::new_err(format!(
+            "model directory {} does not exist (`./scripts/reproduce.sh` writes {DEFAULT_MODELS}; \
+             or train one with `aifnav train --out DIR`)",
+            path.display()
+        )));
+    }
+    Ok(path)
+}
+
+/// The keys of a serialised struct (its field names).
+fn field_names<T: serde::Serialize>(value: &T) -> Vec<String> {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::Object(m)) => m.keys().cloned().collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// The agent's keyword arguments as an [`AgentConfig`]: every field of
+/// `AgentConfig` by name, the global mode's settings ([`GlobalConfig`]) by
+/// name too or in a `global` dict, `action_mode="pose"` as an alias of
+/// `"absolute"`; errors name the keyword in Python terms.
+fn agent_config(py: Python<'_>, config: Option<&Bound<'_, PyDict>>) -> PyResult<AgentConfig> {
+    let Some(c) = config.filter(|c| !c.is_empty()) else {
+        return Ok(AgentConfig::default());
+    };
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("allow_nan", false)?;
+    let json: String = py
+        .import("json")?
+        .call_method("dumps", (c,), Some(&kwargs))
+        .map_err(|e| {
+            if e.is_instance_of::<PyValueError>(py) {
+                PyValueError::new_err(format!("agent parameters must be finite numbers: {e}"))
+            } else {
+                PyTypeError::new_err(format!("agent parameters must be plain values: {e}"))
+            }
+        })?
+        .extract()?;
+    let serde_json::Value::Object(given) = serde_json::from_str(&json)
+        .map_err(|e| PyValueError::new_err(format!("agent parameters: {e}")))?
+    else {
+        return Err(PyTypeError::new_err("agent parameters must be keyword arguments"));
+    };
+    let defaults = AgentConfig::default();
+    let top = field_names(&defaults);
+    let global_keys = field_names(&defaults.global);
+    let mut out = serde_json::Map::new();
+    let mut global = serde_json::Map::new();
+    // Keys given at the top level that belong to the global mode, to name
+    // them in errors as the user typed them.
+    let mut moved: Vec<String> = Vec::new();
+    for (k, v) in given {
+        if k == "global" {
+            let serde_json::Value::Object(g) = v else {
+                return Err(PyTypeError::new_err(
+                    "global must be a dict of the global mode's settings (or pass them as keywords, e.g. hypotheses=16)",
+                ));
+            };
+            for (gk, gv) in g {
+                if global.insert(gk.clone(), gv).is_some() {
+                    return Err(PyValueError::new_err(format!(
+                        "{gk} is given both as a keyword and in global"
+                    )));
+                }
+            }
+        } else if top.contains(&k) {
+            let v = match (k.as_str(), v) {
+                ("action_mode", serde_json::Value::String(s)) if s == "pose" => {
+                    serde_json::Value::String("absolute".into())
+                }
+                (_, v) => v,
+            };
+            out.insert(k, v);
+        } else if global_keys.contains(&k) {
+            if global.insert(k.clone(), v).is_some() {
+                return Err(PyValueError::new_err(format!(
+                    "{k} is given both as a keyword and in global"
+                )));
+            }
+            moved.push(k);
+        } else {
+            let mut known: Vec<&String> = top.iter().chain(&global_keys).collect();
+            known.sort();
+            return Err(PyValueError::new_err(format!(
+                "unknown agent parameter {k:?}; the parameters are {}",
+                known.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+            )));
+        }
+    }
+    if !global.is_empty() {
+        out.insert("global".into(), serde_json::Value::Object(global));
+    }
+    serde_path_to_error::deserialize::<_, AgentConfig>(serde_json::Value::Object(out)).map_err(
+        |e| {
+            let mut name = e.path().to_string();
+            if let Some(rest) = name.strip_prefix("global.")
+                && moved.iter().any(|m| rest == m || rest.starts_with(&format!("{m}.")))
+            {
+                name = rest.to_string();
+            }
+            python_terms(&name, &e.into_inner().to_string())
+        },
+    )
+}
+
+/// A serde message about parameter `name` as a Python `TypeError` (wrong
+/// type) or `ValueError` (anything else), with Python's type names.
+fn python_terms(name: &str, msg: &str) -> PyErr {
+    let mut m = msg.to_string();
+    for (rust, python) in [
+        ("expected usize", "expected a non-negative int"),
+        ("expected u64", "expected a non-negative int"),
+        ("expected u32", "expected a non-negative int"),
+        ("expected f64", "expected a real number"),
+        ("expected f32", "expected a real number"),
+        ("expected a boolean", "expected a bool"),
+        ("expected a sequence", "expected a list"),
+        ("invalid type: string", "got str"),
+        ("invalid type: floating point", "got float"),
+        ("invalid type: integer", "got int"),
+        ("invalid type: boolean", "got bool"),
+        ("invalid type: sequence", "got list"),
+        ("invalid type: map", "got dict"),
+        ("invalid type: null", "got None"),
+        ("invalid value: integer", "got int"),
+        ("invalid value: floating point", "got float"),
+        ("invalid length", "wrong length"),
+        ("unknown field", "unknown key"),
+        ("unknown variant", "unknown value"),
+    ] {
+        m = m.replace(rust, python);
+    }
+    let m = m.replace('`', "'");
+    if msg.starts_with("invalid type") {
+        PyTypeError::new_err(format!("{name}: {m}"))
+    } else {
+        PyValueError::new_err(format!("{name}: {m}"))
+    }
+}
+
 /// A serde value as plain Python objects (dicts, lists, floats, ints,
 /// bools, strings, `None`).
 fn to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
@@ -112,11 +272,11 @@ fn point(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<[f64; 2]> {
 /// world, optionally the classifier).
 ///
 /// ```python
-/// agent = aifnav.Agent.load("models/", action_mode="absolute")
+/// agent = aifnav.Agent.load("runs/quick/models", mode="global")
 /// obs, info = env.reset(seed=0)                      # a navigation env
 /// agent.reset(info["pose"][:2])                      # the thesis starts at the true pose
 /// record = agent.step(obs["image"], goal=obs["goal"])
-/// obs, *_ = env.step(record["env_action"])           # pose action mode
+/// obs, *_ = env.step(record["env_action"])           # env in action_mode="absolute"
 /// ```
 #[pyclass(name = "Agent", module = "aifnav._core", frozen)]
 pub struct PyAgent {
@@ -129,44 +289,30 @@ pub struct PyAgent {
 
 #[pymethods]
 impl PyAgent {
-    /// Loads the model bank in `path` and builds an agent with the thesis'
-    /// parameters, overridden by keyword arguments (`sigma_o`, `sigma_mu`,
-    /// `beta`, `dt`, `memory`, `action_mode` = `"absolute"` | `"delta"`,
-    /// `action_bounds`, `max_delta`, `initial_context`, `mode` = `"thesis"` |
-    /// `"global"`, `global` = a dict of the global mode's settings such as
-    /// `hypotheses` and `jacobian` = `"auto"` (AMX tiles where the CPU has
-    /// them) | `"f32"`).
+    /// Loads the model bank in `path` (the directory `aifnav train` or
+    /// `./scripts/reproduce.sh` wrote, e.g. `runs/quick/models`, or its
+    /// `bank.json`) and builds an agent with the thesis' parameters,
+    /// overridden by keyword arguments: `sigma_o`, `sigma_mu`, `beta`, `dt`,
+    /// `memory`, `action_mode` = `"absolute"` (`"pose"` is accepted as an
+    /// alias, the env's old name) | `"delta"`, `action_bounds`, `max_delta`,
+    /// `initial_context`, `uncertainty`, `mode` = `"thesis"` | `"global"`,
+    /// and the global mode's settings as keywords too: `hypotheses`, `seed`,
+    /// `goal_steps`, `max_move_m`, `settle_steps`, `arrive_m`, `jacobian` =
+    /// `"auto"` (AMX tiles where the CPU has them) | `"f32"`, `lm` and
+    /// `resample` (dicts); `global={...}` (a dict of the same) also works.
+    ///
+    /// ```python
+    /// agent = aifnav.Agent.load("runs/quick/models", mode="global", hypotheses=16)
+    /// ```
     ///
     /// Raises `FileNotFoundError` (no directory, no `bank.json`, a missing
-    /// model file), `ValueError` (corrupt or mismatched files, bad
-    /// parameters), `TypeError` (unknown parameter types).
+    /// model file), `ValueError` (corrupt or mismatched files, a file other
+    /// than `bank.json`, unknown or out-of-range parameters), `TypeError`
+    /// (a parameter of the wrong type).
     #[staticmethod]
     #[pyo3(signature = (path, **config))]
     fn load(py: Python<'_>, path: PathBuf, config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let config = match config {
-            Some(c) if !c.is_empty() => {
-                let kwargs = PyDict::new(py);
-                kwargs.set_item("allow_nan", false)?;
-                let json: String = py
-                    .import("json")?
-                    .call_method("dumps", (c,), Some(&kwargs))
-                    .map_err(|e| {
-                        if e.is_instance_of::<PyValueError>(py) {
-                            PyValueError::new_err(format!(
-                                "agent parameters must be finite numbers: {e}"
-                            ))
-                        } else {
-                            PyTypeError::new_err(format!(
-                                "agent parameters must be plain values: {e}"
-                            ))
-                        }
-                    })?
-                    .extract()?;
-                serde_json::from_str::<AgentConfig>(&json)
-                    .map_err(|e| PyValueError::new_err(format!("agent parameters: {e}")))?
-            }
-            _ => AgentConfig::default(),
-        };
+        let config = agent_config(py, config)?;
         if config.memory > MAX_MEMORY {
             // `AgentConfig::validate` does not bound it, and the context
             // memory allocates its window up front (an abort, not an error).
@@ -175,20 +321,7 @@ impl PyAgent {
                 config.memory
             )));
         }
-        if !path.is_dir() {
-            return Err(PyFileNotFoundError::new_err(format!(
-                "model directory {} does not exist (train one with `aifnav train`)",
-                path.display()
-            )));
-        }
-        let index = ModelBank::index_path(&path);
-        if !index.is_file() {
-            return Err(PyFileNotFoundError::new_err(format!(
-                "{} is not a model bank: {} is missing (train one with `aifnav train`)",
-                path.display(),
-                index.display()
-            )));
-        }
+        let path = model_dir(path)?;
         let (agent, worlds, classifier, area) = py
             .detach(|| -> Result<_, AgentError> {
                 let bank = ModelBank::load(&path)?;
@@ -305,7 +438,7 @@ impl PyAgent {
     /// `goal_mse`, `pose_error_m` (with `truth`), `action` (`None`, or
     /// `{"absolute": {"normalised", "target_m"}}` / `{"delta":
     /// {"normalised", "offset_m"}}`), `env_action` (absolute actions as the
-    /// `[-1, 1]^2` action of an env in `action_mode="pose"`, else `None`),
+    /// `[-1, 1]^2` action of an env in `action_mode="absolute"`, else `None`),
     /// `context` (`active`, `switched`, `label`, `probabilities`, `ratios`),
     /// `hypotheses` and `health`.
     #[pyo3(signature = (obs, goal = None, truth = None))]

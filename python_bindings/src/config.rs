@@ -26,13 +26,14 @@ pub fn parse_task(s: &str) -> PyResult<Task> {
     }
 }
 
-/// Parses `delta` / `pose`.
+/// Parses `delta` / `absolute` (the agent's name for the thesis' action;
+/// `pose`, the env's former name, is an alias).
 pub fn parse_action_mode(s: &str) -> PyResult<ActionMode> {
     match s {
         "delta" => Ok(ActionMode::Delta),
-        "pose" => Ok(ActionMode::Pose),
+        "absolute" | "pose" => Ok(ActionMode::Pose),
         _ => Err(PyValueError::new_err(format!(
-            "action_mode = {s:?}: expected \"delta\" or \"pose\""
+            "action_mode = {s:?}: expected \"delta\" or \"absolute\" (alias \"pose\")"
         ))),
     }
 }
@@ -62,7 +63,7 @@ pub struct EnvArgs<'a> {
     pub world: &'a str,
     /// `localization` or `navigation`.
     pub task: &'a str,
-    /// `delta` or `pose`.
+    /// `delta` or `absolute` (alias `pose`).
     pub action_mode: &'a str,
     /// Largest move per step in delta mode, metres.
     pub max_step: f64,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -101,6 +102,14 @@ def _edit_meta(c: Ctx, edit: Callable[[dict[str, Any]], None]) -> object:
     edit(meta)
     path.write_text(json.dumps(meta))
     return aifnav.Agent.load(c.bank)
+
+
+def _human_without_display(c: Ctx) -> object:
+    saved = {k: os.environ.pop(k) for k in ("DISPLAY", "WAYLAND_DISPLAY") if k in os.environ}
+    try:
+        return AifnavEnv(render_mode="human")
+    finally:
+        os.environ.update(saved)
 
 
 def _set(d: dict[str, Any], key: str, value: Any) -> None:
@@ -212,7 +221,7 @@ CASES: list[Case] = [
     # ---- constructor arguments
     Case("arg_task", "constructor", "`task='flying'`", ValueError, "task", lambda c: AifnavEnv(task="flying")),
     Case("arg_task_type", "constructor", "`task=3`", TypeError, "task", lambda c: AifnavEnv(task=3)),
-    Case("arg_action_mode", "constructor", "`action_mode='teleport'`", ValueError, "action_mode", lambda c: AifnavEnv(action_mode="teleport")),
+    Case("arg_action_mode", "constructor", "`action_mode='teleport'`", ValueError, "action_mode = 'teleport': expected one of 'delta', 'absolute'", lambda c: AifnavEnv(action_mode="teleport")),
     Case("arg_quality", "constructor", "`quality='ultra'`", ValueError, "quality", lambda c: AifnavEnv(quality="ultra")),
     Case("arg_max_step_negative", "constructor", "`max_step=-1`", ValueError, "max_step", lambda c: AifnavEnv(max_step=-1.0)),
     Case("arg_max_step_nan", "constructor", "`max_step=nan`", ValueError, "max_step", lambda c: AifnavEnv(max_step=math.nan)),
@@ -223,7 +232,10 @@ CASES: list[Case] = [
     Case("arg_turn_with_pose", "constructor", "`turn=True, action_mode='pose'`", ValueError, "turn", lambda c: AifnavEnv(turn=True, action_mode="pose")),
     Case("arg_max_episode_steps_zero", "constructor", "`max_episode_steps=0`", ValueError, "max_episode_steps", lambda c: AifnavEnv(max_episode_steps=0)),
     Case("arg_max_episode_steps_float", "constructor", "`max_episode_steps=2.5`", TypeError, "max_episode_steps", lambda c: AifnavEnv(max_episode_steps=2.5)),
-    Case("arg_render_human", "constructor", "`render_mode='human'`", ValueError, "HumanRendering", lambda c: AifnavEnv(render_mode="human")),
+    Case("arg_render_human", "constructor", "`render_mode='human'` without a display", RuntimeError, "no display .* use render_mode='rgb_array'", _human_without_display),
+    Case("arg_render_human_vector", "constructor", "`render_mode='human'` on the native vector env", ValueError, "expected None or 'rgb_array'", lambda c: AifnavVectorEnv(render_mode="human")),
+    Case("arg_layout", "constructor", "`observation_layout='stacked'`", ValueError, "observation_layout = 'stacked': expected one of 'dict', 'side_by_side'", lambda c: AifnavEnv(task="navigation", observation_layout="stacked")),
+    Case("arg_layout_localization", "constructor", "`observation_layout='side_by_side'` without a goal", ValueError, "needs a navigation env", lambda c: AifnavEnv(observation_layout="side_by_side")),
     Case("arg_render_ansi", "constructor", "`render_mode='ansi'`", ValueError, "render_mode", lambda c: AifnavEnv(render_mode="ansi")),
     Case("arg_render_scale_zero", "constructor", "`render_scale=0`", ValueError, "render_scale", lambda c: AifnavEnv(render_scale=0)),
     Case("arg_render_scale_huge", "constructor", "`render_scale=1000`", ValueError, "render_scale", lambda c: AifnavEnv(render_scale=1000)),
@@ -253,7 +265,16 @@ CASES: list[Case] = [
     Case("agent_sigma_o_zero", "agent", "`sigma_o=0`", ValueError, "sigma_o must be finite and > 0", lambda c: aifnav.Agent.load(c.bank, sigma_o=0)),
     Case("agent_hypotheses_zero", "agent", "`mode='global', global={'hypotheses': 0}` (K = 0)", ValueError, "global.hypotheses must be >= 1", lambda c: aifnav.Agent.load(c.bank, mode="global", **{"global": {"hypotheses": 0}})),
     Case("agent_hypotheses_huge", "agent", "`global={'hypotheses': 10**12}`", ValueError, "exceeds the limit of 65536", lambda c: aifnav.Agent.load(c.bank, mode="global", **{"global": {"hypotheses": 10**12}})),
-    Case("agent_jacobian_unknown", "agent", "`global={'jacobian': 'bf16'}`", ValueError, "unknown variant `bf16`, expected `f32` or `auto`", lambda c: aifnav.Agent.load(c.bank, mode="global", **{"global": {"jacobian": "bf16"}})),
+    Case("agent_jacobian_unknown", "agent", "`global={'jacobian': 'bf16'}`", ValueError, "global.jacobian: unknown value 'bf16', expected 'f32' or 'auto'", lambda c: aifnav.Agent.load(c.bank, mode="global", **{"global": {"jacobian": "bf16"}})),
+    Case("agent_jacobian_keyword_unknown", "agent", "`jacobian='bf16'` (a keyword)", ValueError, "^jacobian: unknown value 'bf16', expected 'f32' or 'auto'$", lambda c: aifnav.Agent.load(c.bank, mode="global", jacobian="bf16")),
+    Case("agent_hypotheses_str", "agent", "`hypotheses='16'`", TypeError, "^hypotheses: got str \"16\", expected a non-negative int$", lambda c: aifnav.Agent.load(c.bank, mode="global", hypotheses="16")),
+    Case("agent_hypotheses_float", "agent", "`hypotheses=16.5`", TypeError, "^hypotheses: got float 16.5, expected a non-negative int$", lambda c: aifnav.Agent.load(c.bank, hypotheses=16.5)),
+    Case("agent_unknown_parameter", "agent", "`sigma=1` (no such parameter)", ValueError, "unknown agent parameter \"sigma\"; the parameters are ", lambda c: aifnav.Agent.load(c.bank, sigma=1)),
+    Case("agent_global_not_dict", "agent", "`global=16`", TypeError, "global must be a dict", lambda c: aifnav.Agent.load(c.bank, **{"global": 16})),
+    Case("agent_mode_unknown", "agent", "`mode='fast'`", ValueError, "^mode: unknown value 'fast', expected 'thesis' or 'global'$", lambda c: aifnav.Agent.load(c.bank, mode="fast")),
+    Case("agent_action_bounds_short", "agent", "`action_bounds=[0]`", ValueError, "^action_bounds: wrong length 1, expected an array of length 2$", lambda c: aifnav.Agent.load(c.bank, action_bounds=[0.0])),
+    Case("agent_load_other_file", "agent", "`Agent.load(<a decoder's JSON file>)`", ValueError, "is a file: Agent.load takes a model bank directory", lambda c: aifnav.Agent.load(c.bank / "decoder-squares.json")),
+    Case("agent_load_missing_dir", "agent", "`Agent.load('no/such/dir')`", FileNotFoundError, "does not exist .*runs/quick/models", lambda c: aifnav.Agent.load(c.tmp / "no" / "such")),
     Case("agent_reset_far_outside", "agent", "`reset([1e9, 0])`", ValueError, "area extents outside the area", lambda c: aifnav.Agent.load(c.bank).reset([1e9, 0.0])),
     Case("agent_obs_float", "agent", "a float32 frame", TypeError, "dtype float32", lambda c: aifnav.Agent.load(c.bank).step(np.zeros((80, 80, 3), F32))),
     Case("agent_obs_none", "agent", "`step(None)`", TypeError, "uint8 numpy array", lambda c: aifnav.Agent.load(c.bank).step(None)),

@@ -194,11 +194,15 @@ pub fn with_models_calibration(
     config
 }
 
+/// The model bank directory every command defaults to: the one the main job
+/// (`./scripts/reproduce.sh`, `aifnav reproduce --profile quick`) writes.
+pub const DEFAULT_MODELS: &str = "runs/quick/models";
+
 /// Loads a model bank directory with a message that says what to do.
 pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_nn::model_bank::ModelBank> {
     aifnav_nn::model_bank::ModelBank::load(dir).map_err(|e| {
         anyhow::anyhow!(
-            "cannot load the models in {}: {e}\n(train them with `aifnav train --out {}` or `aifnav reproduce`)",
+            "cannot load the models in {}: {e}\n(`./scripts/reproduce.sh` writes {DEFAULT_MODELS}; or train them with `aifnav train --out {}`)",
             dir.display(),
             dir.display()
         )
@@ -273,8 +277,8 @@ mod tests {
 /// What every single-run subcommand (`localize`, `navigate`) takes.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
-    /// Model bank directory (from `aifnav train` or `aifnav reproduce`).
-    #[arg(long, default_value = "models")]
+    /// Model bank directory (from `aifnav train` or `./scripts/reproduce.sh`).
+    #[arg(long, default_value = DEFAULT_MODELS)]
     pub models: std::path::PathBuf,
     /// Built-in world or world file.
     #[arg(long, default_value = "squares")]

@@ -7,14 +7,14 @@ use aifnav_agent::AgentModels;
 use anyhow::Result;
 use clap::Args;
 
-use super::args::{AgentArgs, load_models, load_world, parse_xy_yaw};
+use super::args::{AgentArgs, DEFAULT_MODELS, load_models, load_world, parse_xy_yaw};
 
 /// Turn the robot from one wall to the other and watch the context memory
 /// switch decoders (eqs. 8-9).
 #[derive(Debug, Args)]
 pub struct ContextArgs {
     /// Model bank directory (needs the classifier).
-    #[arg(long, default_value = "models")]
+    #[arg(long, default_value = DEFAULT_MODELS)]
     models: PathBuf,
     /// World with a wall of each class in front and behind.
     #[arg(long, default_value = "two_walls")]

@@ -14,9 +14,11 @@ pub struct RenderArgs {
     /// Built-in world (squares, circles, two_walls) or a world file (.toml/.json).
     #[arg(long, default_value = "squares")]
     world: String,
-    /// Robot pose `X,Y[,YAW]` in metres and radians (yaw defaults to the world's start yaw).
+    /// Robot pose `X,Y[,YAW]` in metres and radians (yaw defaults to the
+    /// world's start yaw; without `--pose`, the centre of the area at the
+    /// start yaw).
     #[arg(long, value_parser = parse_xy_yaw, allow_hyphen_values = true)]
-    pose: (f64, f64, Option<f64>),
+    pose: Option<(f64, f64, Option<f64>)>,
     /// Output PNG path.
     #[arg(long, default_value = "frame.png")]
     out: PathBuf,
@@ -49,7 +51,13 @@ impl From<Quality> for RenderQuality {
 /// Runs `aifnav render`.
 pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     let world = load_world(&a.world)?;
-    let pose = pose_in(&world, a.pose);
+    let pose = match a.pose {
+        Some(p) => pose_in(&world, p),
+        None => {
+            let [x0, x1, y0, y1] = world.area().as_array();
+            pose_in(&world, ((x0 + x1) / 2.0, (y0 + y1) / 2.0, None))
+        }
+    };
     let mut env = EnvBuilder::new(world).quality(a.quality.into()).build()?;
     let options = ResetOptions {
         pose: Some(pose),

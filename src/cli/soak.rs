@@ -16,7 +16,7 @@ use clap::{Args, Subcommand};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::args::{AgentArgs, load_models, load_world, set_world_context};
+use super::args::{AgentArgs, DEFAULT_MODELS, load_models, load_world, set_world_context};
 use super::bench_env::cpu_model;
 use super::run_digest::RunDigest;
 
@@ -73,7 +73,7 @@ pub struct AgentSoakArgs {
     #[command(flatten)]
     opts: SoakOptions,
     /// Model bank directory (from `aifnav train` or `aifnav reproduce`).
-    #[arg(long, default_value = "runs/quick/models")]
+    #[arg(long, default_value = DEFAULT_MODELS)]
     models: PathBuf,
     #[command(flatten)]
     agent: AgentArgs,

@@ -1,7 +1,7 @@
 # Sourced by the project's scripts: creates (once) the project's Python venv
 # in .venv with what the bindings and their tests need, activates it, and
-# pins PYO3_PYTHON so cargo and maturin build pyo3 for the same interpreter
-# (otherwise pyo3 rebuilds on every switch).
+# gives cargo and maturin the same pyo3 build settings (otherwise pyo3,
+# numpy and the bindings rebuild on every switch between them).
 # Optional extras: AIFNAV_PY_EXTRAS="rl" also installs stable-baselines3/torch.
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -38,3 +38,11 @@ case " ${AIFNAV_PY_EXTRAS:-} " in
     ;;
 esac
 export PYO3_PYTHON="$venv/bin/python"
+# maturin builds the extension with PYO3_BUILD_EXTENSION_MODULE=1 and, for
+# an abi3 wheel, a pyo3 config file of the stable ABI (CPython 3.10+); set
+# both for every build, so that `cargo clippy/doc/test --workspace` see the
+# same pyo3 build as `maturin develop/build` (maturin keeps a config file it
+# is given). The bindings' crate has no Rust tests (`test = false`): an
+# extension module does not link libpython.
+export PYO3_BUILD_EXTENSION_MODULE=1
+export PYO3_CONFIG_FILE="$root/python_bindings/pyo3-abi3.cfg"

@@ -1603,6 +1603,14 @@ fn cases() -> Vec<Case> {
             |_| cli(&["localize", "--models", "/nonexistent", "--truth", "0,0"])
         ),
         case!(
+            "cli_models_default_missing",
+            Cli,
+            "`localize` without `--models` where no main job ran",
+            "exit 1",
+            "(`./scripts/reproduce.sh` writes runs/quick/models; or train them with `aifnav train --out runs/quick/models`)",
+            |_| cli(&["localize", "--truth", "0,0"])
+        ),
+        case!(
             "cli_world_without_decoder",
             Cli,
             "`localize --world` a world of context class 2 on a bank with classes 0-1",

@@ -4,7 +4,6 @@ Importing the package registers the environments (Gymnasium 1.x has no
 plugin entry points)::
 
     import gymnasium
-from gymnasium.envs.registration import WrapperSpec
     import aifnav  # noqa: F401  (registers the ids)
 
     env = gymnasium.make("aifnav/Squares-v0")
@@ -23,8 +22,9 @@ Registered ids (all with ``max_episode_steps=100``):
 
 See :class:`aifnav.AifnavEnv` for spaces, rewards and arguments.
 
-``help(env)`` on what ``gymnasium.make`` returns shows the env's
-description (spaces, rewards, arguments; :class:`aifnav.MadeEnv`).
+``help(env.unwrapped)`` on what ``gymnasium.make`` returns (or
+``help(aifnav.AifnavEnv)``) describes the env: spaces, rewards, arguments
+(``help(env)`` itself shows Gymnasium's outermost wrapper, ``TimeLimit``).
 
 The thesis' free-energy agent runs from Python on a model bank: the one
 ``./scripts/reproduce.sh`` writes to ``runs/quick/models``, or any written
@@ -49,7 +49,7 @@ import gymnasium
 
 from aifnav import _core
 from aifnav._core import Agent
-from aifnav.envs import RESET_OPTIONS, AifnavEnv, AifnavVectorEnv, MadeEnv
+from aifnav.envs import RESET_OPTIONS, AifnavEnv, AifnavVectorEnv
 
 __version__: str = _core.__version__
 
@@ -68,11 +68,7 @@ MAX_EPISODE_STEPS = 100
 
 
 def register_envs() -> None:
-    """Registers :data:`ENV_IDS` with Gymnasium (done on import; idempotent).
-
-    ``gymnasium.make`` wraps each env in :class:`MadeEnv` last, which only
-    carries the env's docstring for ``help(env)``.
-    """
+    """Registers :data:`ENV_IDS` with Gymnasium (done on import; idempotent)."""
     for env_id, kwargs in ENV_IDS.items():
         if env_id in gymnasium.registry:
             continue
@@ -82,9 +78,6 @@ def register_envs() -> None:
             vector_entry_point="aifnav.envs:AifnavVectorEnv",
             max_episode_steps=MAX_EPISODE_STEPS,
             kwargs=dict(kwargs),
-            additional_wrappers=(
-                WrapperSpec(name="MadeEnv", entry_point="aifnav.envs:MadeEnv", kwargs={}),
-            ),
         )
 
 
@@ -97,6 +90,5 @@ __all__ = [
     "RESET_OPTIONS",
     "AifnavEnv",
     "AifnavVectorEnv",
-    "MadeEnv",
     "register_envs",
 ]

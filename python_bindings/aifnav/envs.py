@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from aifnav import _core
 
-__all__ = ["AifnavEnv", "AifnavVectorEnv", "MadeEnv", "RESET_OPTIONS"]
+__all__ = ["AifnavEnv", "AifnavVectorEnv", "RESET_OPTIONS"]
 
 #: Keys accepted in ``reset(options=...)``.
 RESET_OPTIONS = ("pose", "goal")
@@ -427,24 +427,6 @@ def _beside(obs: dict[str, NDArray[np.uint8]], axis: int) -> NDArray[np.uint8]:
     """The ``side_by_side`` layout: camera and goal frames along ``axis``
     (the width: 1 for a frame, 2 for a batch)."""
     return np.concatenate((obs["image"], obs["goal"]), axis=axis)
-
-
-class MadeEnv(gym.Wrapper[Obs, NDArray[np.float32], Obs, NDArray[np.float32]], gym.utils.RecordConstructorArgs):
-    """What ``gymnasium.make`` returns for an ``aifnav/...`` id: the env in
-    Gymnasium's wrappers (``TimeLimit`` of 100 steps, ``OrderEnforcing``,
-    the env checker), unchanged in behaviour; it only carries the env's
-    description, so that ``help(env)`` shows it. ``env.unwrapped`` is the
-    :class:`AifnavEnv`.
-    """
-
-    def __init__(self, env: gym.Env[Obs, NDArray[np.float32]]) -> None:
-        """Wraps ``env`` (done by ``gymnasium.make``)."""
-        gym.utils.RecordConstructorArgs.__init__(self)
-        gym.Wrapper.__init__(self, env)
-
-
-assert MadeEnv.__doc__ is not None and AifnavEnv.__doc__ is not None
-MadeEnv.__doc__ = MadeEnv.__doc__ + "\n" + AifnavEnv.__doc__
 
 
 def _reset_options(

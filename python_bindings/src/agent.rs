@@ -193,7 +193,19 @@ fn python_terms(name: &str, msg: &str) -> PyErr {
     ] {
         m = m.replace(rust, python);
     }
-    let m = m.replace('`', "'");
+    // serde quotes values in backticks: Python's quotes for strings, none
+    // for numbers
+    let m: String = m
+        .split('`')
+        .enumerate()
+        .map(|(i, part)| {
+            if i % 2 == 0 || part.parse::<f64>().is_ok() {
+                part.to_string()
+            } else {
+                format!("'{part}'")
+            }
+        })
+        .collect();
     if msg.starts_with("invalid type") {
         PyTypeError::new_err(format!("{name}: {m}"))
     } else {

@@ -24,7 +24,7 @@ def test_agent_runs_on_a_navigation_env(bank: Path) -> None:
     agent = aifnav.Agent.load(bank, action_mode="absolute")
     assert agent.worlds == ["squares", "circles"] and agent.has_classifier
     assert agent.frame_shape == (80, 80, 3) and agent.area == (-8.0, 8.0, -8.0, 8.0)
-    env = gym.make("aifnav/SquaresNav-v0", action_mode="pose")
+    env = gym.make("aifnav/SquaresNav-v0", action_mode="absolute")
     obs, info = env.reset(seed=0)
     agent.reset(info["pose"][:2])
     np.testing.assert_allclose(agent.belief, info["pose"][:2])

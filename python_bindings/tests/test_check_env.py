@@ -43,7 +43,7 @@ def test_wrapped_env_passes_the_passive_checker_without_warnings(env_id: str) ->
 
 # The default spaces, the thesis' absolute action (the RL baseline's setting,
 # examples/rl_baseline) and the 3-component turning action.
-SB3_VARIANTS: list[dict[str, object]] = [{}, {"action_mode": "pose"}, {"turn": True}]
+SB3_VARIANTS: list[dict[str, object]] = [{}, {"action_mode": "absolute"}, {"turn": True}]
 
 
 @pytest.mark.parametrize("variant", SB3_VARIANTS, ids=["default", "pose", "turn"])

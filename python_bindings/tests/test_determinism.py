@@ -64,7 +64,7 @@ def test_python_seed_is_the_rust_seed() -> None:
 
 
 def test_fixed_start_and_goal_poses() -> None:
-    env = gym.make("aifnav/SquaresNav-v0", action_mode="pose")
+    env = gym.make("aifnav/SquaresNav-v0", action_mode="absolute")
     _, info = env.reset(seed=0, options={"pose": [1.0, 2.0], "goal": [3.0, -4.0, 0.5]})
     np.testing.assert_allclose(info["pose"], [1.0, 2.0, np.pi / 2])
     np.testing.assert_allclose(info["goal"], [3.0, -4.0, 0.5])

@@ -1,6 +1,6 @@
 """What a new user types first: the agent's keyword arguments, the model
 path forms ``Agent.load`` takes, one name for the absolute action, ``help``
-on what ``gymnasium.make`` returns, and the ``human`` render mode."""
+on the env, the ``human`` render mode and the side-by-side layout."""
 
 from __future__ import annotations
 
@@ -69,13 +69,10 @@ def test_absolute_is_the_one_name_of_the_thesis_action(bank: Path) -> None:
     assert moved["image"].shape == (80, 80, 3)
 
 
-def test_help_on_a_made_env_shows_the_env_description() -> None:
+def test_help_on_the_unwrapped_env_shows_the_env_description() -> None:
     env = gym.make("aifnav/SquaresNav-v0")
-    text = pydoc.render_doc(env, renderer=pydoc.plaintext)
-    assert "## Observation Space" in text and "camera-only robot" in text
-    assert isinstance(env, aifnav.MadeEnv) and isinstance(env.unwrapped, aifnav.AifnavEnv)
-    # behaviour unchanged: the TimeLimit of 100 steps is still there
-    assert env.spec is not None and env.spec.max_episode_steps == 100
+    text = pydoc.render_doc(env.unwrapped, renderer=pydoc.plaintext)
+    assert "## Observation Space" in text and "camera-only robot" in text and "## Pickling" in text
 
 
 def test_human_mode_without_a_display_says_so(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -43,7 +43,7 @@ def test_spaces_and_metadata(env_id: str) -> None:
         assert env.observation_space == image
     assert env.action_space == spaces.Box(-1, 1, (2,), np.float32)
     assert env.metadata["render_fps"] == 30
-    assert env.metadata["render_modes"] == ["rgb_array"]
+    assert env.metadata["render_modes"] == ["rgb_array", "human"]
     obs, info = env.reset(seed=0)
     assert info["world"] == world
     assert set(info) >= {"pose", "world", "world_class", "step", "blocked"}

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -61,9 +60,11 @@ def test_an_episode_records_to_a_video_file(tmp_path: Path) -> None:
     assert back[0].shape[:2] == frames[0].shape[:2] == (320, 640)
 
 
-def test_human_mode_goes_through_human_rendering() -> None:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # gymnasium announces the wrapper
-        env = gym.make("aifnav/Squares-v0", render_mode="human")
-    assert isinstance(env, gym.wrappers.HumanRendering)
-    assert env.unwrapped.render_mode == "rgb_array"
+def test_human_mode_is_native_and_checked_up_front(monkeypatch: pytest.MonkeyPatch) -> None:
+    # the env renders `human` itself (gymnasium's HumanRendering is not
+    # applied), so the missing display is reported when the env is made
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert "human" in aifnav.AifnavEnv.metadata["render_modes"]
+    with pytest.raises(RuntimeError, match="no display"):
+        gym.make("aifnav/Squares-v0", render_mode="human")

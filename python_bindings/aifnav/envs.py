@@ -290,7 +290,9 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
       ``render_scale`` times, default 4: ``(80 * s, 80 * s, 3)`` or ``(80 *
       s, 160 * s, 3)`` uint8) or ``"human"`` (that image in a pygame window,
       updated on every reset and step; needs pygame and a display, else the
-      constructor raises ``DependencyNotInstalled`` / ``RuntimeError``).
+      constructor raises ``DependencyNotInstalled`` / ``RuntimeError``;
+      on such a machine run Gymnasium's ``check_env(env,
+      skip_render_check=True)``, as for its classic-control envs).
 
     ## Pickling
     An env pickles as its configuration (the arguments above and its

@@ -7,15 +7,22 @@ import warnings
 import gymnasium as gym
 import pytest
 from gymnasium.utils.env_checker import check_env
+from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
 from conftest import MAKE_KWARGS
+
+
+# The render check of `check_env` also makes the env in every declared
+# render mode, `human` included, which needs a display: skipped here as
+# Gymnasium advises for CI (its classic-control envs declare `human` too),
+# and the `rgb_array` mode is checked by the passive render checker.
 
 
 def test_gymnasium_check_env_passes_without_warnings(env_id: str) -> None:
     env = gym.make(env_id, **MAKE_KWARGS[env_id])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(env.unwrapped)
+        check_env(env.unwrapped, skip_render_check=True)
     assert [str(w.message) for w in caught] == []
     env.close()
 
@@ -24,7 +31,9 @@ def test_check_env_with_rgb_array_render_mode(env_id: str) -> None:
     env = gym.make(env_id, render_mode="rgb_array", **MAKE_KWARGS[env_id])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(env.unwrapped)
+        check_env(env.unwrapped, skip_render_check=True)
+        env.unwrapped.reset(seed=0)
+        env_render_passive_checker(env.unwrapped)
     env.close()
 
 

@@ -129,6 +129,7 @@ def test_every_public_name_has_a_docstring() -> None:
 
 def test_observation_shape_comes_from_the_world_camera(tmp_path: Path) -> None:
     from gymnasium.utils.env_checker import check_env
+    from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
     from conftest import WORLDS
 
@@ -140,6 +141,7 @@ def test_observation_shape_comes_from_the_world_camera(tmp_path: Path) -> None:
     obs, _ = env.reset(seed=0)
     assert obs["goal"].shape == (48, 64, 3)
     assert env.render().shape == (96, 256, 3)
-    check_env(env.unwrapped)
+    check_env(env.unwrapped, skip_render_check=True)  # the `human` mode needs a display
+    env_render_passive_checker(env.unwrapped)
     envs = gym.make_vec("aifnav/World-v0", num_envs=2, world=world)
     assert envs.reset(seed=0)[0].shape == (2, 48, 64, 3)

@@ -50,7 +50,11 @@ pub const DEFAULT_MODELS: &str = "runs/quick/models";
 fn model_dir(path: PathBuf) -> PyResult<PathBuf> {
     if path.is_file() {
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let dir = if dir.as_os_str().is_empty() { PathBuf::from(".") } else { dir };
+        let dir = if dir.as_os_str().is_empty() {
+            PathBuf::from(".")
+        } else {
+            dir
+        };
         if ModelBank::index_path(&dir).file_name() == path.file_name() {
             return Ok(dir);
         }
@@ -102,7 +106,9 @@ fn agent_config(py: Python<'_>, config: Option<&Bound<'_, PyDict>>) -> PyResult<
     let serde_json::Value::Object(given) = serde_json::from_str(&json)
         .map_err(|e| PyValueError::new_err(format!("agent parameters: {e}")))?
     else {
-        return Err(PyTypeError::new_err("agent parameters must be keyword arguments"));
+        return Err(PyTypeError::new_err(
+            "agent parameters must be keyword arguments",
+        ));
     };
     let defaults = AgentConfig::default();
     let top = field_names(&defaults);
@@ -146,7 +152,11 @@ fn agent_config(py: Python<'_>, config: Option<&Bound<'_, PyDict>>) -> PyResult<
             known.sort();
             return Err(PyValueError::new_err(format!(
                 "unknown agent parameter {k:?}; the parameters are {}",
-                known.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+                known
+                    .iter()
+                    .map(|s| s.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )));
         }
     }
@@ -157,7 +167,9 @@ fn agent_config(py: Python<'_>, config: Option<&Bound<'_, PyDict>>) -> PyResult<
         |e| {
             let mut name = e.path().to_string();
             if let Some(rest) = name.strip_prefix("global.")
-                && moved.iter().any(|m| rest == m || rest.starts_with(&format!("{m}.")))
+                && moved
+                    .iter()
+                    .any(|m| rest == m || rest.starts_with(&format!("{m}.")))
             {
                 name = rest.to_string();
             }

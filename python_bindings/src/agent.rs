@@ -83,7 +83,7 @@ fn field_names<T: serde::Serialize>(value: &T) -> Vec<String> {
 }
 
 /// The agent's keyword arguments as an [`AgentConfig`]: every field of
-/// `AgentConfig` by name, the global mode's settings ([`GlobalConfig`]) by
+/// `AgentConfig` by name, the global mode's settings (`GlobalConfig`) by
 /// name too or in a `global` dict, `action_mode="pose"` as an alias of
 /// `"absolute"`; errors name the keyword in Python terms.
 fn agent_config(py: Python<'_>, config: Option<&Bound<'_, PyDict>>) -> PyResult<AgentConfig> {

@@ -82,14 +82,14 @@ def test_grayscale_resize_and_normalize(env_id: str) -> None:
 
 def test_record_video_writes_an_mp4(env_id: str, tmp_path: Path) -> None:
     env = gym.make(env_id, render_mode="rgb_array", render_scale=1, max_episode_steps=6, **MAKE_KWARGS[env_id])
-    env = W.RecordVideo(env, str(tmp_path), episode_trigger=lambda e: True, disable_logger=True)
+    env = W.RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda e: True, disable_logger=True)
     env.reset(seed=0)
     done = False
     while not done:
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         done = terminated or truncated
     env.close()
-    videos = sorted(tmp_path.glob("*.mp4"))
+    videos = sorted((tmp_path / "videos").glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
 
 

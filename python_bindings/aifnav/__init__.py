@@ -22,22 +22,31 @@ Registered ids (all with ``max_episode_steps=100``):
 
 See :class:`aifnav.AifnavEnv` for spaces, rewards and arguments.
 
-The thesis' free-energy agent runs from Python on a model bank written by
-``aifnav train``::
+``help(env.unwrapped)`` on what ``gymnasium.make`` returns (or
+``help(aifnav.AifnavEnv)``) describes the env: spaces, rewards, arguments
+(``help(env)`` itself shows Gymnasium's outermost wrapper, ``TimeLimit``).
 
-    agent = aifnav.Agent.load("models/", action_mode="absolute")
-    env = gymnasium.make("aifnav/SquaresNav-v0", action_mode="pose")
+The thesis' free-energy agent runs from Python on a model bank: the one
+``./scripts/reproduce.sh`` writes to ``runs/quick/models``, or any written
+by ``aifnav train``. The global mode localizes from anywhere in the area
+and reaches the goal; the thesis mode (the default, the thesis' own rules)
+needs the belief started at the true pose and ends metres off::
+
+    agent = aifnav.Agent.load("runs/quick/models", mode="global", hypotheses=32)
+    env = gymnasium.make("aifnav/SquaresNav-v0", action_mode="absolute")
     obs, info = env.reset(seed=0)
-    agent.reset(info["pose"][:2])
+    agent.reset([0.0, 0.0])  # global mode: the beliefs start from a cover of the area
     for _ in range(100):
         record = agent.step(obs)  # dict: belief, free_energy, action, context, ...
         obs, reward, terminated, truncated, info = env.step(record["env_action"])
+        if terminated or truncated:
+            break
 
 or the same loop in Rust, the one the CLI and the experiments run
 (:func:`aifnav.rollout`)::
 
     obs, info = env.reset(seed=0)
-    agent.reset(info["pose"][:2])
+    agent.reset([0.0, 0.0])
     for step in aifnav.rollout(agent, env, 100):
         print(step["belief_m"], step["pose"], step["reward"])
 """

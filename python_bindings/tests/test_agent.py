@@ -24,7 +24,7 @@ def test_agent_runs_on_a_navigation_env(bank: Path) -> None:
     agent = aifnav.Agent.load(bank, action_mode="absolute")
     assert agent.worlds == ["squares", "circles"] and agent.has_classifier
     assert agent.frame_shape == (80, 80, 3) and agent.area == (-8.0, 8.0, -8.0, 8.0)
-    env = gym.make("aifnav/SquaresNav-v0", action_mode="pose")
+    env = gym.make("aifnav/SquaresNav-v0", action_mode="absolute")
     obs, info = env.reset(seed=0)
     agent.reset(info["pose"][:2])
     np.testing.assert_allclose(agent.belief, info["pose"][:2])
@@ -104,13 +104,13 @@ def test_missing_and_corrupt_model_files(bank: Path, tmp_path: Path) -> None:
     ("config", "exc", "match"),
     [
         ({"sigma_0": 1.0}, ValueError, "sigma_0"),
-        ({"sigma_o": "big"}, ValueError, "sigma_o|invalid type"),
+        ({"sigma_o": "big"}, TypeError, '^sigma_o: got str "big", expected a real number$'),
         ({"sigma_o": -1.0}, ValueError, "sigma_o"),
         ({"action_mode": "teleport"}, ValueError, "teleport"),
         ({"sigma_o": object()}, TypeError, "plain values"),
         ({"memory": 0}, ValueError, "memory"),
         ({"memory": 10**12}, ValueError, "memory"),
-        ({"memory": -1}, ValueError, "expected usize"),
+        ({"memory": -1}, ValueError, "^memory: got int -1, expected a non-negative int$"),
         ({"initial_context": 5}, ValueError, "initial_context"),
         ({"action_bounds": [2, -2]}, ValueError, "action_bounds"),
         ({"max_delta": -1.0}, ValueError, "max_delta"),

@@ -762,7 +762,7 @@ fn cases() -> Vec<Case> {
             "`turn = true` with `action_mode = pose`",
             "EnvError::Config",
             "turn = true needs action_mode = delta",
-            |_| build(squares().turn(true).action_mode(ActionMode::Pose))
+            |_| build(squares().turn(true).action_mode(ActionMode::Absolute))
         ),
         // world files
         case!(

@@ -76,7 +76,7 @@ proptest! {
         raw in prop::collection::vec((-1.0..=1.0f64, -1.0..=1.0f64), 1..30),
         pose_mode in any::<bool>(),
     ) {
-        let mode = if pose_mode { ActionMode::Pose } else { ActionMode::Delta };
+        let mode = if pose_mode { ActionMode::Absolute } else { ActionMode::Delta };
         let mut env = EnvBuilder::new(cluttered())
             .task(Task::Navigation)
             .action_mode(mode)

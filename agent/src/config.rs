@@ -17,7 +17,7 @@ use crate::uncertainty::Calibration;
 use aifnav_nn::jacobian_pass::JacobianPrecision;
 
 /// How the action of eqs. 6-7 is handed to the world: the env's own action
-/// modes, `Pose` (the thesis: `a` is the absolute target position, the
+/// modes, `Absolute` (the thesis: `a` is the absolute target position, the
 /// agent's default) or `Delta` (a relative move `dt * a_dot`, in metres).
 pub use aifnav_env::ActionMode;
 
@@ -87,7 +87,7 @@ impl Default for AgentConfig {
             beta: p.beta,
             dt: p.dt,
             memory: 10,
-            action_mode: ActionMode::Pose,
+            action_mode: ActionMode::Absolute,
             action_bounds: [0.0, 1.0],
             max_delta: 1.0,
             initial_context: 0,

@@ -317,7 +317,7 @@ fn config_defaults_are_the_thesis_and_invalid_values_are_rejected() {
         (5000.0, 1000.0, 1.0, 0.02, 10)
     );
     assert_eq!(d, AgentConfig::thesis());
-    assert_eq!(d.action_mode, ActionMode::Pose);
+    assert_eq!(d.action_mode, ActionMode::Absolute);
     assert!(d.validate().is_ok());
     let bad = [
         d.clone().with_sigma_o(0.0),

@@ -146,7 +146,7 @@ fn a_calibration_inflates_the_covariance() {
 #[test]
 fn global_mode_navigates_from_anywhere_to_the_goal_image() {
     let m = world();
-    for mode in [ActionMode::Pose, ActionMode::Delta] {
+    for mode in [ActionMode::Absolute, ActionMode::Delta] {
         for (start, goal_p) in [([-6.5, 6.0], [5.5, -6.0]), ([6.0, 6.5], [-2.0, -7.0])] {
             let cfg = global_config().with_action_mode(mode);
             let mut agent = Agent::new(AgentModels::single(m.clone(), AREA), cfg).unwrap();

@@ -17,9 +17,9 @@ pub enum ActionMode {
     /// The thesis' action: an absolute target position, `(x, y)` in `[-1, 1]`
     /// mapped linearly onto the area (`-1` = minimum, `1` = maximum); the
     /// robot is teleported there (stopped at the first contact). Also read
-    /// as `"absolute"` (the agent's action of eq. 7 is this absolute target).
-    #[serde(alias = "absolute")]
-    Pose,
+    /// as `"pose"`, its former name.
+    #[serde(alias = "pose")]
+    Absolute,
 }
 
 /// A physical action.
@@ -78,7 +78,7 @@ pub const ACTION_BOUND_TOLERANCE: f64 = 1e-6;
 /// Maps a normalised action vector onto an [`Action`].
 ///
 /// `Delta` takes 2 components `(dx, dy)` or, when `turn` is set, 3
-/// `(dx, dy, dyaw)`; `Pose` takes 2 `(x, y)`. Components must be finite and
+/// `(dx, dy, dyaw)`; `Absolute` takes 2 `(x, y)`. Components must be finite and
 /// within `[-1, 1]`; anything else is an [`EnvError::Action`].
 pub fn action_from_normalized(
     a: &[f64],
@@ -112,7 +112,7 @@ pub fn action_from_normalized(
             dy: c(a[1]) * max_step,
             dyaw: a.get(2).map_or(0.0, |&t| c(t) * max_turn),
         },
-        ActionMode::Pose => {
+        ActionMode::Absolute => {
             let (x, y) = area.denormalize((c(a[0]) + 1.0) / 2.0, (c(a[1]) + 1.0) / 2.0);
             Action::Goto { x, y }
         }
@@ -149,7 +149,7 @@ mod tests {
             }
         );
         let a =
-            action_from_normalized(&[1.0, -1.0], ActionMode::Pose, false, &AREA, 0.5, 0.3).unwrap();
+            action_from_normalized(&[1.0, -1.0], ActionMode::Absolute, false, &AREA, 0.5, 0.3).unwrap();
         assert_eq!(a, Action::Goto { x: 8.0, y: -8.0 });
         for bad in [
             vec![f64::NAN, 0.0],
@@ -157,7 +157,7 @@ mod tests {
             vec![0.0],
             vec![0.0, 0.0, 0.0],
         ] {
-            let e = action_from_normalized(&bad, ActionMode::Pose, false, &AREA, 0.5, 0.3);
+            let e = action_from_normalized(&bad, ActionMode::Absolute, false, &AREA, 0.5, 0.3);
             assert!(matches!(e, Err(EnvError::Action(_))), "{bad:?}");
         }
         assert_eq!(action_dim(ActionMode::Delta, true), 3);

@@ -138,7 +138,7 @@ impl EnvConfig {
         if self.max_episode_steps == 0 {
             return Err(EnvError::Config("max_episode_steps must be >= 1".into()));
         }
-        if self.turn && self.action_mode == ActionMode::Pose {
+        if self.turn && self.action_mode == ActionMode::Absolute {
             return Err(EnvError::Config(
                 "turn = true needs action_mode = delta (pose actions carry no heading)".into(),
             ));

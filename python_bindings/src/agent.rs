@@ -133,12 +133,7 @@ fn agent_config(py: Python<'_>, config: Option<&Bound<'_, PyDict>>) -> PyResult<
                 }
             }
         } else if top.contains(&k) {
-            let v = match (k.as_str(), v) {
-                ("action_mode", serde_json::Value::String(s)) if s == "pose" => {
-                    serde_json::Value::String("absolute".into())
-                }
-                (_, v) => v,
-            };
+            // `action_mode="pose"` is read by serde's alias of the mode.
             out.insert(k, v);
         } else if global_keys.contains(&k) {
             if global.insert(k.clone(), v).is_some() {
@@ -517,7 +512,7 @@ impl PyAgent {
 
 /// The Python dict of a step record (see `Agent.step`): the record's fields
 /// plus `env_action`, the absolute action as the `[-1, 1]^2` action of an
-/// env in `action_mode="pose"` (else `None`).
+/// env in `action_mode="absolute"` (else `None`).
 pub(crate) fn record_dict<'py>(
     py: Python<'py>,
     record: &StepRecord,

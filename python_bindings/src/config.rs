@@ -31,7 +31,7 @@ pub fn parse_task(s: &str) -> PyResult<Task> {
 pub fn parse_action_mode(s: &str) -> PyResult<ActionMode> {
     match s {
         "delta" => Ok(ActionMode::Delta),
-        "absolute" | "pose" => Ok(ActionMode::Pose),
+        "absolute" | "pose" => Ok(ActionMode::Absolute),
         _ => Err(PyValueError::new_err(format!(
             "action_mode = {s:?}: expected \"delta\" or \"absolute\" (alias \"pose\")"
         ))),

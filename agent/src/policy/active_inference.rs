@@ -66,7 +66,7 @@ impl<const D: usize> Policy<D> for ActiveInference<D> {
         // Eq. 7.
         let dt = self.params.dt;
         let action = match self.space.mode {
-            ActionMode::Pose => {
+            ActionMode::Absolute => {
                 let (a, action) = self
                     .space
                     .absolute(free_energy::euler(self.action, rate, dt));

@@ -84,7 +84,7 @@ impl<const D: usize> GoalSeeking<D> {
             }
         }
         match self.space.mode {
-            ActionMode::Pose => {
+            ActionMode::Absolute => {
                 let before = self.action;
                 let (a, action) = self.space.absolute(PoseSpace::<D>::translate(before, d));
                 self.action = a;

@@ -148,8 +148,8 @@ mod tests {
                 dyaw: 0.0
             }
         );
-        let a =
-            action_from_normalized(&[1.0, -1.0], ActionMode::Absolute, false, &AREA, 0.5, 0.3).unwrap();
+        let a = action_from_normalized(&[1.0, -1.0], ActionMode::Absolute, false, &AREA, 0.5, 0.3)
+            .unwrap();
         assert_eq!(a, Action::Goto { x: 8.0, y: -8.0 });
         for bad in [
             vec![f64::NAN, 0.0],

@@ -1,5 +1,5 @@
 //! `aifnav._core.rollout`: the agent's one env + agent loop
-//! ([`aifnav_agent::rollout`]) run on a core env from Python.
+//! ([`aifnav_agent::rollout()`]) run on a core env from Python.
 
 use aifnav_agent::{AgentError, StepRecord};
 use aifnav_env::{Info, Pose};

@@ -20,6 +20,9 @@ RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --workspace --quiet
 echo "== cargo test"
 cargo test --release --workspace
 echo "== python extension"
+# A version-specific extension left by an older (non-abi3) build would be
+# imported before the abi3 one maturin writes.
+rm -f python_bindings/aifnav/_core.cpython-*.so
 maturin develop --release --quiet -m python_bindings/Cargo.toml
 echo "== pytest"
 python -m pytest -q python_bindings/tests

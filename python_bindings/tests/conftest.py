@@ -28,3 +28,13 @@ def env_id(request: pytest.FixtureRequest) -> str:
 def worlds_dir() -> Path:
     """The directory of the built-in world files."""
     return WORLDS
+
+
+@pytest.fixture(scope="session")
+def bank(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A model bank of untrained (seeded) decoders for squares and circles
+    with a classifier: the agent's loading path and step plumbing, not its
+    accuracy."""
+    path = tmp_path_factory.mktemp("bank")
+    aifnav._core.write_untrained_bank(path, ["squares", "circles"], classifier=True, seed=1)
+    return path

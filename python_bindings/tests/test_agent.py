@@ -13,13 +13,6 @@ import pytest
 import aifnav
 
 
-@pytest.fixture(scope="module")
-def bank(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("bank")
-    aifnav._core.write_untrained_bank(path, ["squares", "circles"], classifier=True, seed=1)
-    return path
-
-
 def test_agent_runs_on_a_navigation_env(bank: Path) -> None:
     agent = aifnav.Agent.load(bank, action_mode="absolute")
     assert agent.worlds == ["squares", "circles"] and agent.has_classifier

@@ -13,13 +13,6 @@ import pytest
 import aifnav
 
 
-@pytest.fixture(scope="module")
-def bank(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("bank")
-    aifnav._core.write_untrained_bank(path, ["squares", "circles"], classifier=True, seed=1)
-    return path
-
-
 def test_a_localization_rollout_is_the_agent_stepping_on_the_frame(bank: Path) -> None:
     """Without a goal the agent does not act: every step observes the same
     frame, exactly as `Agent.step` on it with the true pose."""

@@ -759,7 +759,7 @@ fn cases() -> Vec<Case> {
         case!(
             "turn_with_pose_actions",
             EnvConfig,
-            "`turn = true` with `action_mode = pose`",
+            "`turn = true` with `action_mode = absolute`",
             "EnvError::Config",
             "turn = true needs action_mode = delta",
             |_| build(squares().turn(true).action_mode(ActionMode::Absolute))

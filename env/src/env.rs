@@ -140,7 +140,7 @@ impl EnvConfig {
         }
         if self.turn && self.action_mode == ActionMode::Absolute {
             return Err(EnvError::Config(
-                "turn = true needs action_mode = delta (pose actions carry no heading)".into(),
+                "turn = true needs action_mode = delta (absolute actions carry no heading)".into(),
             ));
         }
         Ok(())

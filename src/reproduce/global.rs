@@ -2,8 +2,8 @@
 //! frames at lim = 8 (the whole area), next to the thesis mode.
 //!
 //! Three experiments per world:
-//! 1. **Calibration**: the Laplace covariance's inflation of the world's
-//!    decoder is fitted on held-out rendered frames (seeded poses distinct
+//! 1. **Calibration** ([`super::calibration`]): the Laplace covariance's
+//!    inflation of the world's decoder is fitted on held-out rendered frames (seeded poses distinct
 //!    from training and from the test poses;
 //!    [`aifnav_agent::uncertainty::calibrate`]) and saved next to the models
 //!    as `models/calibration-<world>.json`, reused when its decoder and
@@ -24,31 +24,26 @@
 use std::path::Path;
 use std::time::Instant;
 
-use aifnav_agent::uncertainty::{
-    Calibration, CalibrationConfig, Ellipse, Mat2, calibrate, calibration_samples, chi2_2_quantile,
-    coverage, mahalanobis2,
-};
+use aifnav_agent::uncertainty::{Calibration, Ellipse, Mat2, chi2_2_quantile, mahalanobis2};
 use aifnav_agent::{
     Agent, AgentConfig, AgentModels, GenerativeModel, GlobalConfig, ObservedImage, StepRecord,
     fixed_length_env, rollout,
 };
-use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, Task, World};
+use aifnav_env::{Pose, ResetOptions, Task, World};
 use aifnav_nn::jacobian_pass::JacobianPrecision;
 use aifnav_nn::model_bank::ModelBank;
 use aifnav_train::profile::Profile;
 use anyhow::{Context, Result};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use crate::step_cost::{StepCost, step_cost};
 
 use super::ExperimentSizes;
 use super::bias_floor::{FloorRun, floor_runs};
+use super::calibration::{CalibrationResult, calibrate_world, render_poses};
 use super::localization::frames_tensor;
 use super::navigation::{self, NavigationResult, NavigationSpec};
-use super::sampling::free_position;
 use super::stats::{TOL_M, TOL_TIGHT_M, median, share};
 use super::stopwatch::process_cpu_ns;
 
@@ -157,82 +152,6 @@ pub fn inside_ellipse(
         .is_some_and(|d| d <= chi2_2_quantile(confidence))
 }
 
-/// The calibration file of a world's decoder: the calibration and what it
-/// was fitted on, so that a later run reuses it only when that matches.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CalibrationFile {
-    /// The decoder's checkpoint metadata (world fingerprint, training).
-    pub decoder: serde_json::Value,
-    /// Held-out frames.
-    pub frames: usize,
-    /// Seed of their poses.
-    pub seed: u64,
-    /// The fitted noise model.
-    pub calibration: Calibration,
-}
-
-/// Path of a world's calibration in a models directory.
-pub fn calibration_path(models_dir: &Path, world: &str) -> std::path::PathBuf {
-    models_dir.join(format!("calibration-{world}.json"))
-}
-
-/// The calibrations of a model bank directory, one per decoder, when every
-/// decoder has one (`calibration-<world>.json`); `None` otherwise.
-pub fn load_calibrations(models_dir: &Path, bank: &ModelBank) -> Option<Vec<Calibration>> {
-    bank.decoders()
-        .ok()?
-        .iter()
-        .map(|d| {
-            let path = calibration_path(models_dir, &d.meta.worlds[0].name);
-            let text = std::fs::read_to_string(path).ok()?;
-            let f: CalibrationFile = serde_json::from_str(&text).ok()?;
-            f.calibration.validate().ok()?;
-            Some(f.calibration)
-        })
-        .collect()
-}
-
-/// One world's calibration.
-#[derive(Debug, Clone, Serialize)]
-pub struct CalibrationResult {
-    /// World.
-    pub world: String,
-    /// The noise model (inflation, coverage on its frames).
-    pub calibration: Calibration,
-    /// Read from a matching file instead of fitted.
-    pub reused: bool,
-    /// Share of other held-out frames (as many as fitted on, their own
-    /// poses) whose truth lies inside the calibrated 95% ellipse of the
-    /// local optimum next to it: the calibration's out-of-sample check,
-    /// with ten times the runs of the localization experiment.
-    pub validation_coverage: f64,
-    /// Frames of that check.
-    pub validation_frames: usize,
-    /// Wall time, seconds.
-    pub seconds: f64,
-}
-
-/// Renders frames at `n` free poses uniform over the area, seeded: the env's
-/// observation after a reset at each pose.
-fn render_poses(world: &World, n: usize, seed: u64) -> Result<(Vec<Frame>, Vec<[f64; 2]>)> {
-    let mut env = EnvBuilder::new(world.clone()).build()?;
-    let yaw = world.spec().start_yaw;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut frames = Vec::with_capacity(n);
-    let mut truth = Vec::with_capacity(n);
-    for _ in 0..n {
-        let p = free_position(env.scene(), f64::INFINITY, &mut rng)?;
-        let options = ResetOptions {
-            pose: Some(Pose::new(p[0], p[1], yaw)),
-            ..ResetOptions::default()
-        };
-        env.reset_in_place(None, options)?;
-        frames.push(env.frame().clone());
-        truth.push(p);
-    }
-    Ok((frames, truth))
-}
-
 /// One global localization run: the agent of `config` (global mode) from
 /// its seeded cover, `steps` steps in a localization env reset at `truth`.
 fn localize_run(
@@ -255,81 +174,6 @@ fn localize_run(
     rollout(&mut agent, &mut env, steps)?
         .map(|s| Ok(s?.record))
         .collect()
-}
-
-/// Calibrates `decoder` of `world` on `frames` held-out frames (poses from
-/// `seed`), or reuses `models_dir/calibration-<world>.json` when it was
-/// fitted on the same decoder, frames and seed.
-pub fn calibrate_world(
-    models_dir: &Path,
-    world: &World,
-    decoder: &dyn GenerativeModel,
-    decoder_meta: serde_json::Value,
-    frames: usize,
-    seed: u64,
-) -> Result<CalibrationResult> {
-    let t0 = Instant::now();
-    let path = calibration_path(models_dir, world.name());
-    let (calibration, reused) = match std::fs::read_to_string(&path)
-        .ok()
-        .and_then(|text| serde_json::from_str::<CalibrationFile>(&text).ok())
-    {
-        Some(f)
-            if f.decoder == decoder_meta
-                && f.frames == frames
-                && f.seed == seed
-                && f.calibration.validate().is_ok() =>
-        {
-            (f.calibration, true)
-        }
-        _ => (
-            fit_world(&path, world, decoder, decoder_meta, frames, seed)?,
-            false,
-        ),
-    };
-    // The check's poses: another seed than the fit's and the experiments'.
-    let (frames_v, truth) = render_poses(world, frames, seed.wrapping_add(1))?;
-    let obs: Vec<ObservedImage<'_>> = frames_v.iter().map(ObservedImage::from).collect();
-    let config = CalibrationConfig::default();
-    let samples = calibration_samples(decoder, world.area(), &obs, &truth, &config)?;
-    Ok(CalibrationResult {
-        world: world.name().to_string(),
-        validation_coverage: coverage(&samples, calibration.inflation, config.confidence),
-        validation_frames: frames,
-        calibration,
-        reused,
-        seconds: t0.elapsed().as_secs_f64(),
-    })
-}
-
-/// Fits the calibration of `decoder` on `frames` held-out frames (poses
-/// from `seed`) and writes it to `path`.
-fn fit_world(
-    path: &Path,
-    world: &World,
-    decoder: &dyn GenerativeModel,
-    decoder_meta: serde_json::Value,
-    frames: usize,
-    seed: u64,
-) -> Result<Calibration> {
-    let (frames_v, truth) = render_poses(world, frames, seed)?;
-    let obs: Vec<ObservedImage<'_>> = frames_v.iter().map(ObservedImage::from).collect();
-    let calibration = calibrate(
-        decoder,
-        world.area(),
-        &obs,
-        &truth,
-        &CalibrationConfig::default(),
-    )?;
-    let file = CalibrationFile {
-        decoder: decoder_meta,
-        frames,
-        seed,
-        calibration: calibration.clone(),
-    };
-    std::fs::write(path, serde_json::to_string_pretty(&file)?)
-        .with_context(|| path.display().to_string())?;
-    Ok(calibration)
 }
 
 /// What one global localization experiment (one `K`) measured.

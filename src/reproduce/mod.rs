@@ -3,6 +3,7 @@
 //! and a report.
 
 pub mod bias_floor;
+pub mod calibration;
 pub mod context_switch;
 pub mod global;
 pub mod global_only;

@@ -12,6 +12,7 @@
 pub mod checkpoint;
 pub mod classifier;
 pub mod decoder;
+pub mod decoder_training;
 pub mod error;
 pub mod init;
 pub mod jacobian_pass;

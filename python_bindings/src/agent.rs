@@ -10,7 +10,7 @@ use aifnav_env::{Area, Frame};
 use aifnav_nn::checkpoint::{ModelKind, TrainingSummary, WorldInfo, new_meta};
 use aifnav_nn::classifier::Classifier;
 use aifnav_nn::decoder::Decoder;
-use aifnav_nn::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
+use aifnav_nn::model_bank::{ClassifierEntry, DEFAULT_DIR, DecoderEntry, ModelBank};
 use numpy::prelude::*;
 use numpy::{PyArray3, PyUntypedArray};
 use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyTypeError, PyValueError};
@@ -41,10 +41,6 @@ pub fn agent_err(e: AgentError) -> PyErr {
     }
 }
 
-/// The model bank directory `./scripts/reproduce.sh` writes (the one the
-/// docs and error hints name).
-pub const DEFAULT_MODELS: &str = "runs/quick/models";
-
 /// The model bank directory of `path`: the directory itself, or the
 /// directory of a `bank.json` given instead.
 fn model_dir(path: PathBuf) -> PyResult<PathBuf> {
@@ -66,7 +62,7 @@ fn model_dir(path: PathBuf) -> PyResult<PathBuf> {
     }
     if !path.is_dir() {
         return Err(PyFileNotFoundError::new_err(format!(
-            "model directory {} does not exist (`./scripts/reproduce.sh` writes {DEFAULT_MODELS}; \
+            "model directory {} does not exist (`./scripts/reproduce.sh` writes {DEFAULT_DIR}; \
              or train one with `aifnav train --out DIR`)",
             path.display()
         )));

@@ -194,9 +194,8 @@ pub fn with_models_calibration(
     config
 }
 
-/// The model bank directory every command defaults to: the one the main job
-/// (`./scripts/reproduce.sh`, `aifnav reproduce --profile quick`) writes.
-pub const DEFAULT_MODELS: &str = "runs/quick/models";
+/// The model bank directory every command defaults to.
+pub const DEFAULT_MODELS: &str = aifnav::nn::model_bank::DEFAULT_DIR;
 
 /// Loads a model bank directory with a message that says what to do.
 pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_nn::model_bank::ModelBank> {

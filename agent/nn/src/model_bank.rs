@@ -11,6 +11,11 @@ use aifnav_env::Area;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self, CheckpointMeta};
+
+/// The model bank directory the main job (`./scripts/reproduce.sh`,
+/// `aifnav reproduce --profile quick`) writes: the default of every command
+/// and call that reads a bank.
+pub const DEFAULT_DIR: &str = "runs/quick/models";
 use crate::classifier::Classifier;
 use crate::decoder::Decoder;
 use crate::error::{AgentError, Result};

@@ -62,7 +62,8 @@ use crate::frame::Frame;
 use crate::pose::Pose;
 use crate::render::{RenderQuality, Renderer};
 use crate::scene::Scene;
-use crate::world::World;
+use crate::world::{HeadingSampling, World};
+use std::f64::consts::PI;
 
 /// How many rejected samples [`Env::reset`] tolerates before giving up.
 pub const MAX_SAMPLE_TRIES: usize = 10_000;
@@ -403,11 +404,18 @@ impl Env {
 
     fn sample_free_pose(&mut self, avoid: Option<(Pose, f64)>) -> Result<Pose, EnvError> {
         let area = *self.world.area();
-        let yaw = self.world.spec().start_yaw;
+        let heading = self.world.reset_heading();
+        let start_yaw = self.world.spec().start_yaw;
         let rng = self.rng.get_or_insert_with(ChaCha8Rng::from_os_rng);
         for _ in 0..MAX_SAMPLE_TRIES {
             let x = rng.random_range(area.x[0]..=area.x[1]);
             let y = rng.random_range(area.y[0]..=area.y[1]);
+            // Drawn after the position, so fixed-heading worlds keep their
+            // v0 random stream.
+            let yaw = match heading {
+                HeadingSampling::Fixed => start_yaw,
+                HeadingSampling::Uniform => rng.random_range(-PI..PI),
+            };
             let p = Pose::new(x, y, yaw);
             if avoid.is_some_and(|(q, r)| p.distance(&q) <= r) {
                 continue;

@@ -29,4 +29,4 @@ pub use pose::{Area, Pose};
 pub use render::{RenderQuality, Renderer};
 pub use scene::{Move, Scene, SceneObject};
 pub use vector::VectorEnv;
-pub use world::{CameraSpec, ObjectSpec, Shape, World, WorldFormat, WorldSpec};
+pub use world::{CameraSpec, HeadingSampling, ObjectSpec, Shape, World, WorldFormat, WorldSpec};

@@ -10,6 +10,7 @@
 //! ground_rgb = [243, 243, 243]
 //! background_rgb = [178, 178, 178]
 //! start_yaw = 1.5707963      # radians; the heading of every reset
+//! reset_heading = "fixed"    # optional: "fixed" (start_yaw) or "uniform" on [-pi, pi)
 //!
 //! [area]                     # where the robot origin may be
 //! x = [-8.0, 8.0]
@@ -244,8 +245,13 @@ pub struct WorldSpec {
     pub ground_rgb: Rgb,
     /// Colour seen where no object and no ground is hit.
     pub background_rgb: Rgb,
-    /// Heading of the robot at every reset, radians.
+    /// Heading of the robot at every reset, radians (with
+    /// [`HeadingSampling::Uniform`], the heading of the world's start pose
+    /// only, e.g. for `aifnav render` without a pose).
     pub start_yaw: f64,
+    /// How reset chooses the heading; omitted in a file, fixed.
+    #[serde(default, skip_serializing_if = "HeadingSampling::is_fixed")]
+    pub reset_heading: HeadingSampling,
     /// The robot's allowed area.
     pub area: Area,
     /// The robot body.
@@ -256,6 +262,27 @@ pub struct WorldSpec {
     pub camera: CameraSpec,
     /// The objects of the scene.
     pub objects: Vec<ObjectSpec>,
+}
+
+/// How [`crate::Env::reset`] and the training sampler choose the robot's
+/// heading in a world.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeadingSampling {
+    /// Always the world's `start_yaw` (the thesis worlds: the camera faces
+    /// the one painted wall, and a pose is `(x, y)`).
+    #[default]
+    Fixed,
+    /// Uniform on `[-pi, pi)` (worlds walled on every side, where every view
+    /// is informative and a pose is `(x, y, heading)`).
+    Uniform,
+}
+
+impl HeadingSampling {
+    /// `true` for [`HeadingSampling::Fixed`].
+    pub fn is_fixed(&self) -> bool {
+        *self == HeadingSampling::Fixed
+    }
 }
 
 /// A validated world. Construct it with [`World::builtin`], [`World::from_file`]
@@ -387,6 +414,21 @@ impl World {
     /// The camera.
     pub fn camera(&self) -> &CameraSpec {
         &self.spec.camera
+    }
+
+    /// How reset chooses the heading.
+    pub fn reset_heading(&self) -> HeadingSampling {
+        self.spec.reset_heading
+    }
+
+    /// Number of pose coordinates an observer infers in this world: 2
+    /// `(x, y)` when the heading is fixed, 3 `(x, y, heading)` when reset
+    /// samples it.
+    pub fn pose_dim(&self) -> usize {
+        match self.spec.reset_heading {
+            HeadingSampling::Fixed => 2,
+            HeadingSampling::Uniform => 3,
+        }
     }
 
     /// Serialises the spec as TOML (round-trips through [`World::from_str`]).

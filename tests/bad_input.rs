@@ -83,6 +83,7 @@ fn env_kind(e: &EnvError) -> &'static str {
         EnvError::Pose(PoseError::NonFinite(_)) => "PoseError::NonFinite",
         EnvError::Pose(PoseError::OutsideArea { .. }) => "PoseError::OutsideArea",
         EnvError::Pose(PoseError::Collision { .. }) => "PoseError::Collision",
+        EnvError::Pose(PoseError::HeadingOutOfRange(_)) => "PoseError::HeadingOutOfRange",
         EnvError::Action(_) => "EnvError::Action",
         EnvError::Config(_) => "EnvError::Config",
         EnvError::State(_) => "EnvError::State",
@@ -269,7 +270,11 @@ impl Fixture {
                         ..Default::default()
                     };
                     self.env.reset(Some(1), opts)?;
-                    self.env.step(Action::Goto { x: 1.0, y: 1.0 })?;
+                    self.env.step(Action::Goto {
+                        x: 1.0,
+                        y: 1.0,
+                        yaw: None,
+                    })?;
                     Ok(())
                 }
                 Layer::ModelFile => {
@@ -557,7 +562,14 @@ fn cases() -> Vec<Case> {
             "`Action::Goto { x: NaN }`",
             "EnvError::Action",
             "not finite",
-            |fx| step_raw(fx, Action::Goto { x: NAN, y: 0.0 })
+            |fx| step_raw(
+                fx,
+                Action::Goto {
+                    x: NAN,
+                    y: 0.0,
+                    yaw: None
+                }
+            )
         ),
         case!(
             "delta_inf_turn",
@@ -582,7 +594,11 @@ fn cases() -> Vec<Case> {
             "call reset before step",
             |_| {
                 let mut env = squares().build()?;
-                env.step(Action::Goto { x: 0.0, y: 0.0 })?;
+                env.step(Action::Goto {
+                    x: 0.0,
+                    y: 0.0,
+                    yaw: None,
+                })?;
                 Ok(())
             }
         ),
@@ -598,8 +614,16 @@ fn cases() -> Vec<Case> {
                     Some(Pose::new(0.0, 0.0, 1.0)),
                     Some(Pose::new(0.5, 0.0, 1.0)),
                 )?;
-                fx.env.step(Action::Goto { x: 0.5, y: 0.0 })?;
-                fx.env.step(Action::Goto { x: 0.0, y: 0.0 })?;
+                fx.env.step(Action::Goto {
+                    x: 0.5,
+                    y: 0.0,
+                    yaw: None,
+                })?;
+                fx.env.step(Action::Goto {
+                    x: 0.0,
+                    y: 0.0,
+                    yaw: None,
+                })?;
                 Ok(())
             }
         ),
@@ -1510,7 +1534,11 @@ fn cases() -> Vec<Case> {
             |fx| {
                 let mut env = squares().max_episode_steps(1).build()?;
                 env.reset(Some(0), ResetOptions::default())?;
-                env.step(Action::Goto { x: 0.0, y: 0.0 })?;
+                env.step(Action::Goto {
+                    x: 0.0,
+                    y: 0.0,
+                    yaw: None,
+                })?;
                 rollout(&mut fx.agent, &mut env, 1)?;
                 Ok(())
             }
@@ -2082,6 +2110,7 @@ fn huge_valid_actions_are_clamped() {
         .step(Action::Goto {
             x: 1e300,
             y: -1e300,
+            yaw: None,
         })
         .unwrap();
     assert!(s.info.blocked);

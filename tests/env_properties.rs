@@ -39,7 +39,7 @@ fn action() -> impl Strategy<Value = Action> {
             dy,
             dyaw
         }),
-        (-20.0..20.0f64, -20.0..20.0f64).prop_map(|(x, y)| Action::Goto { x, y }),
+        (-20.0..20.0f64, -20.0..20.0f64).prop_map(|(x, y)| Action::Goto { x, y, yaw: None }),
     ]
 }
 

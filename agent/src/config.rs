@@ -9,6 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::driving::DriveParams;
 use crate::error::{AgentError, Result};
 use crate::free_energy::FreeEnergyParams;
 use crate::gauss_newton::LmParams;
@@ -294,6 +295,8 @@ pub struct GlobalConfig {
     /// chasing millimetre jitter of the beliefs, and an unchanged frame costs
     /// no relinearisation). 0 = always move.
     pub arrive_m: f64,
+    /// Navigation by driving (3-DoF poses, `action_mode = drive`).
+    pub drive: DriveParams,
     /// How the decoders compute the Jacobian of the LM steps: `auto` (on
     /// AMX tiles where the CPU has them, else f32) or `f32`. `Agent::new`
     /// sets it on its decoders; the functions taking a model use the model
@@ -315,6 +318,7 @@ impl Default for GlobalConfig {
             max_move_m: 2.0,
             settle_steps: 10,
             arrive_m: 0.01,
+            drive: DriveParams::default(),
             jacobian: JacobianPrecision::Auto,
         }
     }
@@ -341,6 +345,7 @@ impl GlobalConfig {
                 self.arrive_m
             )));
         }
+        self.drive.validate()?;
         Ok(())
     }
 }

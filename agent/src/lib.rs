@@ -16,6 +16,7 @@ pub mod agent;
 pub mod bank_models;
 pub mod config;
 pub mod context;
+pub mod driving;
 pub mod error;
 pub mod free_energy;
 pub mod gauss_newton;

@@ -31,6 +31,13 @@ pub enum AgentAction<const D: usize = 2> {
         #[serde(with = "crate::pose::serde_arrays::vector")]
         offset_m: [f64; D],
     },
+    /// Drive (3-DoF poses): turn in place, then move along the new heading.
+    Drive {
+        /// Metres along the heading after the turn.
+        forward_m: f64,
+        /// Radians, counter-clockwise.
+        turn_rad: f64,
+    },
 }
 
 impl<const D: usize> AgentAction<D> {
@@ -39,6 +46,19 @@ impl<const D: usize> AgentAction<D> {
         match *self {
             AgentAction::Absolute { target_m, .. } => target_m,
             AgentAction::Delta { offset_m, .. } => PoseSpace::<D>::translate(current_m, offset_m),
+            AgentAction::Drive {
+                forward_m,
+                turn_rad,
+            } => {
+                let yaw = if D == 3 {
+                    current_m[crate::pose::HEADING]
+                } else {
+                    0.0
+                };
+                let o = crate::driving::drive_offset(yaw, forward_m, turn_rad);
+                let offset: [f64; D] = std::array::from_fn(|i| o[i]);
+                PoseSpace::<D>::translate(current_m, offset)
+            }
         }
     }
 
@@ -50,6 +70,15 @@ impl<const D: usize> AgentAction<D> {
             AgentAction::Absolute { target_m, .. } => aifnav_env::Action::Goto {
                 x: target_m[0],
                 y: target_m[1],
+                // A 3-DoF target carries its heading.
+                yaw: target_m.get(2).copied(),
+            },
+            AgentAction::Drive {
+                forward_m,
+                turn_rad,
+            } => aifnav_env::Action::Drive {
+                forward: forward_m,
+                turn: turn_rad,
             },
             AgentAction::Delta { offset_m, .. } => aifnav_env::Action::Delta {
                 dx: offset_m[0],

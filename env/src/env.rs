@@ -68,6 +68,9 @@ use std::f64::consts::PI;
 /// How many rejected samples [`Env::reset`] tolerates before giving up.
 pub const MAX_SAMPLE_TRIES: usize = 10_000;
 
+/// Default navigation heading tolerance: 10 degrees, in radians.
+pub const DEFAULT_HEADING_TOLERANCE: f64 = 10.0 * PI / 180.0;
+
 /// What the episode asks of the robot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -95,6 +98,10 @@ pub struct EnvConfig {
     pub turn: bool,
     /// Navigation success radius, metres.
     pub success_radius: f64,
+    /// Navigation: largest heading error of a success, radians (default 10
+    /// degrees). In the fixed-heading thesis worlds the robot keeps the
+    /// goal's heading unless it turns, so only turning actions meet it.
+    pub heading_tolerance: f64,
     /// Navigation: end the episode (terminated) on reaching the goal. `false`
     /// keeps it running until `max_episode_steps`, as the thesis' fixed-length
     /// navigation runs do.
@@ -114,6 +121,7 @@ impl Default for EnvConfig {
             max_turn: std::f64::consts::FRAC_PI_4,
             turn: false,
             success_radius: 0.25,
+            heading_tolerance: DEFAULT_HEADING_TOLERANCE,
             terminate_at_goal: true,
             max_episode_steps: 100,
             quality: RenderQuality::Default,
@@ -136,12 +144,19 @@ impl EnvConfig {
         pos("max_step", self.max_step)?;
         pos("max_turn", self.max_turn)?;
         pos("success_radius", self.success_radius)?;
+        pos("heading_tolerance", self.heading_tolerance)?;
+        if self.heading_tolerance > PI {
+            return Err(EnvError::Config(format!(
+                "heading_tolerance = {} must be <= pi (radians)",
+                self.heading_tolerance
+            )));
+        }
         if self.max_episode_steps == 0 {
             return Err(EnvError::Config("max_episode_steps must be >= 1".into()));
         }
-        if self.turn && self.action_mode == ActionMode::Absolute {
+        if self.turn && self.action_mode == ActionMode::Drive {
             return Err(EnvError::Config(
-                "turn = true needs action_mode = delta (absolute actions carry no heading)".into(),
+                "turn = true is for delta and absolute actions: drive actions always turn".into(),
             ));
         }
         Ok(())
@@ -206,6 +221,12 @@ impl EnvBuilder {
         self
     }
 
+    /// Sets the navigation heading tolerance (radians).
+    pub fn heading_tolerance(mut self, radians: f64) -> Self {
+        self.config.heading_tolerance = radians;
+        self
+    }
+
     /// Sets whether reaching the goal ends the episode (default `true`).
     pub fn terminate_at_goal(mut self, on: bool) -> Self {
         self.config.terminate_at_goal = on;
@@ -261,6 +282,12 @@ pub struct Info {
     pub goal: Option<Pose>,
     /// Distance to the goal in metres (navigation).
     pub distance: Option<f64>,
+    /// Absolute heading error to the goal in radians, wrapped to `[0, pi]`
+    /// (navigation).
+    pub heading_error: Option<f64>,
+    /// Navigation: within `success_radius` and `heading_tolerance` of the
+    /// goal.
+    pub success: Option<bool>,
     /// Context class of the world, if it has one.
     pub world_class: Option<usize>,
     /// World name.
@@ -373,7 +400,14 @@ impl Env {
 
     /// Number of components of a normalised action.
     pub fn action_dim(&self) -> usize {
-        action_dim(self.config.action_mode, self.config.turn)
+        action_dim(self.config.action_mode, self.turns())
+    }
+
+    /// Whether normalised `Delta` / `Absolute` actions carry a heading
+    /// component: when `turn` is set, and always in worlds that sample the
+    /// heading (there a pose is `(x, y, heading)`).
+    pub fn turns(&self) -> bool {
+        self.config.turn || self.world.reset_heading() == HeadingSampling::Uniform
     }
 
     /// `(height, width, 3)` of the observation frames.
@@ -492,8 +526,21 @@ impl Env {
     }
 
     fn goal_reached(&self) -> bool {
+        self.goal.is_some_and(|g| {
+            let pose = self.scene.pose();
+            pose.distance(&g) <= self.config.success_radius
+                && heading_error(&pose, &g) <= self.config.heading_tolerance
+        })
+    }
+
+    /// The navigation reward's distance: metres to the goal plus the heading
+    /// error counted in `success_radius` per `heading_tolerance`, so both
+    /// tolerances weigh the same. In fixed-heading episodes the heading term
+    /// is 0 and this is the metric distance (the v0 reward).
+    fn goal_cost(&self, pose: &Pose) -> Option<f64> {
+        let scale = self.config.success_radius / self.config.heading_tolerance;
         self.goal
-            .is_some_and(|g| self.scene.pose().distance(&g) <= self.config.success_radius)
+            .map(|g| pose.distance(&g) + scale * heading_error(pose, &g))
     }
 
     fn observation(&self) -> Observation {
@@ -510,6 +557,8 @@ impl Env {
             pose,
             goal: self.goal,
             distance: self.goal.map(|g| pose.distance(&g)),
+            heading_error: self.goal.map(|g| heading_error(&pose, &g)),
+            success: self.goal.map(|_| self.goal_reached()),
             world_class: self.world.class_index(),
             world: self.world.name().to_string(),
             step: self.steps,
@@ -522,7 +571,7 @@ impl Env {
         action_from_normalized(
             a,
             self.config.action_mode,
-            self.config.turn,
+            self.turns(),
             self.world.area(),
             self.config.max_step,
             self.config.max_turn,
@@ -560,19 +609,30 @@ impl Env {
     pub fn step_in_place(&mut self, action: Action) -> Result<Transition, EnvError> {
         self.check_can_step()?;
         action.validate()?;
-        let before = self.goal.map(|g| self.scene.pose().distance(&g));
-        let target = action.target(
-            self.scene.pose(),
-            self.config.max_step,
-            self.config.max_turn,
-        );
-        let moved = self.scene.move_towards(target)?;
-        self.blocked = moved.blocked;
+        let before = self.goal_cost(&self.scene.pose());
+        let (max_step, max_turn) = (self.config.max_step, self.config.max_turn);
+        self.blocked = match action {
+            // A base turns in place, then drives: two motions, each stopped
+            // at the first contact.
+            Action::Drive { forward, turn } => {
+                let from = self.scene.pose();
+                let turned = self
+                    .scene
+                    .move_towards(Action::turn_target(from, turn, max_turn))?;
+                let target = Action::forward_target(turned.pose, forward, max_step);
+                let moved = self.scene.move_towards(target)?;
+                turned.blocked || moved.blocked
+            }
+            _ => {
+                let target = action.target(self.scene.pose(), max_step, max_turn);
+                self.scene.move_towards(target)?.blocked
+            }
+        };
         self.steps += 1;
         self.renderer
             .render(&self.scene, &self.scene.pose(), &mut self.frame);
         let info = self.info();
-        let reward = match (before, info.distance) {
+        let reward = match (before, self.goal_cost(&info.pose)) {
             (Some(b), Some(a)) => b - a,
             _ => 0.0,
         };
@@ -588,9 +648,15 @@ impl Env {
     }
 }
 
+/// `|a.yaw - b.yaw|` wrapped to `[0, pi]`.
+pub fn heading_error(a: &Pose, b: &Pose) -> f64 {
+    Pose::new(0.0, 0.0, a.yaw - b.yaw).wrapped().yaw.abs()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::FRAC_PI_4;
 
     fn nav() -> Env {
         EnvBuilder::new(World::builtin("squares").unwrap())
@@ -646,10 +712,16 @@ mod tests {
         let e = env.step(Action::Goto {
             x: f64::NAN,
             y: 0.0,
+            yaw: None,
         });
         assert!(matches!(e, Err(EnvError::Action(_))));
         assert_eq!(env.info(), before);
-        env.step(Action::Goto { x: 1.0, y: 1.0 }).unwrap();
+        env.step(Action::Goto {
+            x: 1.0,
+            y: 1.0,
+            yaw: None,
+        })
+        .unwrap();
     }
 
     #[test]
@@ -707,5 +779,126 @@ mod tests {
         assert_eq!(info.world, "circles");
         assert_eq!(info.world_class, Some(1));
         assert!(info.goal.is_some());
+    }
+
+    fn room_nav() -> Env {
+        EnvBuilder::new(World::builtin("busy_room").unwrap())
+            .task(Task::Navigation)
+            .action_mode(ActionMode::Drive)
+            .build()
+            .unwrap()
+    }
+
+    #[test]
+    fn rooms_sample_headings_and_take_pose_actions_with_one() {
+        let mut env = EnvBuilder::new(World::builtin("sparse_room").unwrap())
+            .action_mode(ActionMode::Absolute)
+            .build()
+            .unwrap();
+        // Absolute actions carry the heading in a room without `turn`.
+        assert_eq!(env.action_dim(), 3);
+        let yaws: Vec<f64> = (0..200)
+            .map(|seed| {
+                env.reset(Some(seed), ResetOptions::default())
+                    .unwrap()
+                    .1
+                    .pose
+                    .yaw
+            })
+            .collect();
+        assert!(yaws.iter().all(|y| (-PI..PI).contains(y)));
+        // Roughly uniform: every quarter of the circle holds 15-35% of them.
+        for q in 0..4 {
+            let lo = -PI + q as f64 * PI / 2.0;
+            let n = yaws
+                .iter()
+                .filter(|&&y| y >= lo && y < lo + PI / 2.0)
+                .count();
+            assert!((30..=70).contains(&n), "quarter {q}: {n} of 200");
+        }
+        let a = env.action_from_normalized(&[0.5, -0.5, -0.5]).unwrap();
+        let s = env.step(a).unwrap();
+        assert_eq!(s.info.pose, Pose::new(2.0, -2.0, -PI / 2.0));
+    }
+
+    #[test]
+    fn driving_turns_then_moves_and_stops_at_a_pillar() {
+        let mut env = room_nav();
+        assert_eq!(env.action_dim(), 2);
+        // Pillar 1 stands at (2.6, 2.2), radius 0.25: start 1 m to its west,
+        // facing south, and ask for a quarter turn left (to face east)
+        // followed by a long drive.
+        let opts = ResetOptions {
+            pose: Some(Pose::new(1.6, 2.2, -PI / 2.0)),
+            goal: Some(Pose::new(-3.0, -3.0, 0.0)),
+            world: None,
+        };
+        env.reset(Some(0), opts).unwrap();
+        let turn = env.action_from_normalized(&[0.0, 1.0]).unwrap();
+        let s = env.step(turn).unwrap();
+        assert!((s.info.pose.yaw - (-PI / 2.0 + FRAC_PI_4)).abs() < 1e-12);
+        assert_eq!((s.info.pose.x, s.info.pose.y), (1.6, 2.2));
+        env.step(turn).unwrap();
+        let forward = env.action_from_normalized(&[1.0, 0.0]).unwrap();
+        let mut blocked = false;
+        for _ in 0..4 {
+            let s = env.step(forward).unwrap();
+            blocked |= s.info.blocked;
+        }
+        let p = env.info().pose;
+        assert!(blocked, "{p:?}");
+        // Stopped by rapier at contact: the footprint's half length (0.1405
+        // m) plus the contact margin short of the pillar's face.
+        assert!(p.yaw.abs() < 1e-12 && (p.y - 2.2).abs() < 1e-9, "{p:?}");
+        assert!(p.x < 2.6 - 0.25 - 0.14 && p.x > 2.6 - 0.25 - 0.2, "{p:?}");
+    }
+
+    #[test]
+    fn navigation_success_needs_the_heading_too() {
+        let mut env = room_nav();
+        let opts = ResetOptions {
+            pose: Some(Pose::new(0.0, 0.0, 0.0)),
+            goal: Some(Pose::new(0.1, 0.0, 0.5)),
+            world: None,
+        };
+        let (_, info) = env.reset(Some(0), opts).unwrap();
+        assert_eq!(info.success, Some(false));
+        assert!((info.heading_error.unwrap() - 0.5).abs() < 1e-12);
+        // Turning the 0.5 rad (max_turn is pi/4) reaches the goal.
+        let s = env
+            .step(Action::Drive {
+                forward: 0.0,
+                turn: 0.5,
+            })
+            .unwrap();
+        assert!(s.terminated && s.info.success == Some(true));
+        // The reward counts the heading in success_radius per heading_tolerance.
+        let scale = 0.25 / DEFAULT_HEADING_TOLERANCE;
+        assert!((s.reward - 0.5 * scale).abs() < 1e-9, "{}", s.reward);
+    }
+
+    #[test]
+    fn headings_out_of_range_and_turning_drive_configs_are_errors() {
+        let mut env = room_nav();
+        for yaw in [4.0, -3.2, f64::NAN] {
+            let opts = ResetOptions {
+                pose: Some(Pose::new(0.0, 0.0, yaw)),
+                ..Default::default()
+            };
+            assert!(
+                matches!(env.reset(Some(0), opts), Err(EnvError::Pose(_))),
+                "{yaw}"
+            );
+        }
+        let b =
+            EnvBuilder::new(World::builtin("busy_room").unwrap()).action_mode(ActionMode::Drive);
+        assert!(matches!(
+            b.clone().turn(true).build(),
+            Err(EnvError::Config(_))
+        ));
+        assert!(matches!(
+            b.heading_tolerance(4.0).build(),
+            Err(EnvError::Config(_))
+        ));
     }
 }

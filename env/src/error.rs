@@ -57,6 +57,10 @@ pub enum PoseError {
     /// A coordinate is NaN or infinite.
     #[error("pose {0:?} has a non-finite coordinate")]
     NonFinite(Pose),
+    /// The heading is outside `[-pi, pi]` (headings are given wrapped, so a
+    /// value beyond is a unit or sign mistake, not a pose).
+    #[error("pose heading {yaw} is outside [-pi, pi] (radians)", yaw = .0.yaw)]
+    HeadingOutOfRange(Pose),
     /// The robot origin would leave the allowed area.
     #[error("pose ({x:.3}, {y:.3}) is outside the robot area x in [{x0}, {x1}], y in [{y0}, {y1}]", x = .pose.x, y = .pose.y, x0 = .area[0], x1 = .area[1], y0 = .area[2], y1 = .area[3])]
     OutsideArea {

@@ -21,7 +21,8 @@ pub mod world;
 pub use action::{Action, ActionMode};
 pub use camera::Camera;
 pub use env::{
-    Env, EnvBuilder, EnvConfig, Info, Observation, ResetOptions, Step, Task, Transition,
+    DEFAULT_HEADING_TOLERANCE, Env, EnvBuilder, EnvConfig, Info, Observation, ResetOptions, Step,
+    Task, Transition, heading_error,
 };
 pub use error::{EnvError, PoseError, WorldError};
 pub use frame::Frame;

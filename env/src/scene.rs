@@ -171,11 +171,14 @@ impl Scene {
         self.pose
     }
 
-    /// Checks that the robot may stand at `pose`: finite, inside the area, not
-    /// overlapping any object.
+    /// Checks that the robot may stand at `pose`: finite, heading within
+    /// `[-pi, pi]`, inside the area, not overlapping any object.
     pub fn check_pose(&self, pose: Pose) -> Result<(), PoseError> {
         if !pose.is_finite() {
             return Err(PoseError::NonFinite(pose));
+        }
+        if pose.yaw.abs() > std::f64::consts::PI {
+            return Err(PoseError::HeadingOutOfRange(pose));
         }
         let area = self.area();
         if !area.contains(pose.x, pose.y) {

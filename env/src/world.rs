@@ -302,21 +302,34 @@ pub enum WorldFormat {
     Json,
 }
 
-/// Names of the built-in worlds, in class order.
-pub const BUILTIN_WORLDS: [&str; 3] = ["squares", "circles", "two_walls"];
+/// Names of the built-in worlds: the thesis' three (fixed heading), then
+/// the rooms walled on every side (heading sampled).
+pub const BUILTIN_WORLDS: [&str; 5] = [
+    "squares",
+    "circles",
+    "two_walls",
+    "busy_room",
+    "sparse_room",
+];
 
 const SQUARES: &str = include_str!("../worlds/squares.toml");
 const CIRCLES: &str = include_str!("../worlds/circles.toml");
 const TWO_WALLS: &str = include_str!("../worlds/two_walls.toml");
+const BUSY_ROOM: &str = include_str!("../worlds/busy_room.toml");
+const SPARSE_ROOM: &str = include_str!("../worlds/sparse_room.toml");
 
 impl World {
-    /// A built-in world: `squares` (class 0), `circles` (class 1) or
-    /// `two_walls` (the context-switch world of thesis fig. 14).
+    /// A built-in world: `squares` (class 0), `circles` (class 1),
+    /// `two_walls` (the context-switch world of thesis fig. 14), or the
+    /// rooms `busy_room` (class 2) and `sparse_room` (class 3), walled on
+    /// every side, where a pose is `(x, y, heading)`.
     pub fn builtin(name: &str) -> Result<World, WorldError> {
         let text = match name {
             "squares" => SQUARES,
             "circles" => CIRCLES,
             "two_walls" => TWO_WALLS,
+            "busy_room" => BUSY_ROOM,
+            "sparse_room" => SPARSE_ROOM,
             other => return Err(WorldError::UnknownBuiltin(other.to_string())),
         };
         World::from_str(text, WorldFormat::Toml, &format!("builtin:{name}"))
@@ -607,6 +620,36 @@ mod tests {
         assert_eq!(tw.spec().objects.len(), 16);
         assert_eq!(*sq.camera(), CameraSpec::default());
         assert_eq!(sq.area().x, [-8.0, 8.0]);
+    }
+
+    #[test]
+    fn rooms_sample_the_heading_and_the_thesis_worlds_do_not() {
+        for name in BUILTIN_WORLDS {
+            let w = World::builtin(name).unwrap();
+            let room = name.ends_with("_room");
+            assert_eq!(
+                w.reset_heading() == HeadingSampling::Uniform,
+                room,
+                "{name}"
+            );
+            assert_eq!(w.pose_dim(), if room { 3 } else { 2 }, "{name}");
+        }
+        assert_eq!(World::builtin("busy_room").unwrap().class_index(), Some(2));
+        assert_eq!(
+            World::builtin("sparse_room").unwrap().class_index(),
+            Some(3)
+        );
+        // The thesis worlds' TOML has no `reset_heading` line (their dataset
+        // cache keys hash it).
+        assert!(
+            !World::builtin("squares")
+                .unwrap()
+                .to_toml()
+                .contains("reset_heading")
+        );
+        let busy = World::builtin("busy_room").unwrap();
+        let again = World::from_str(&busy.to_toml(), WorldFormat::Toml, "rt").unwrap();
+        assert_eq!(busy.spec(), again.spec());
     }
 
     #[test]

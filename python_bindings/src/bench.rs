@@ -41,6 +41,7 @@ pub fn bench_rust_steps(
         max_turn: std::f64::consts::FRAC_PI_4,
         turn: false,
         success_radius: 0.25,
+        heading_tolerance: aifnav_env::DEFAULT_HEADING_TOLERANCE,
         max_episode_steps: Some(max_episode_steps),
         quality,
     };

@@ -27,13 +27,14 @@ pub fn parse_task(s: &str) -> PyResult<Task> {
 }
 
 /// Parses `delta` / `absolute` (the agent's name for the thesis' action;
-/// `pose`, the env's former name, is an alias).
+/// `pose`, the env's former name, is an alias) / `drive`.
 pub fn parse_action_mode(s: &str) -> PyResult<ActionMode> {
     match s {
         "delta" => Ok(ActionMode::Delta),
         "absolute" | "pose" => Ok(ActionMode::Absolute),
+        "drive" => Ok(ActionMode::Drive),
         _ => Err(PyValueError::new_err(format!(
-            "action_mode = {s:?}: expected \"delta\" or \"absolute\" (alias \"pose\")"
+            "action_mode = {s:?}: expected \"delta\", \"absolute\" (alias \"pose\") or \"drive\""
         ))),
     }
 }
@@ -63,16 +64,18 @@ pub struct EnvArgs<'a> {
     pub world: &'a str,
     /// `localization` or `navigation`.
     pub task: &'a str,
-    /// `delta` or `absolute` (alias `pose`).
+    /// `delta`, `absolute` (alias `pose`) or `drive`.
     pub action_mode: &'a str,
     /// Largest move per step in delta mode, metres.
     pub max_step: f64,
     /// Largest turn per step in delta mode, radians.
     pub max_turn: f64,
-    /// Whether delta actions carry a third (turn) component.
+    /// Whether delta and absolute actions carry a heading component.
     pub turn: bool,
     /// Navigation success radius, metres.
     pub success_radius: f64,
+    /// Navigation heading tolerance, radians.
+    pub heading_tolerance: f64,
     /// The env's own truncation length (`None`: never, leave it to
     /// Gymnasium's `TimeLimit`).
     pub max_episode_steps: Option<usize>,
@@ -94,6 +97,7 @@ impl EnvArgs<'_> {
             .max_turn(self.max_turn)
             .turn(self.turn)
             .success_radius(self.success_radius)
+            .heading_tolerance(self.heading_tolerance)
             .max_episode_steps(self.max_episode_steps.unwrap_or(usize::MAX))
             .quality(parse_quality(self.quality)?);
         builder

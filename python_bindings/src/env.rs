@@ -125,11 +125,6 @@ impl CoreEnv {
         self.limit
     }
 
-    /// The success radius (metres) the info dicts report against.
-    pub(crate) fn radius(&self) -> f64 {
-        self.radius
-    }
-
     fn observation<'py>(&self, py: Python<'py>, s: Snapshot) -> PyResult<Bound<'py, PyAny>> {
         let goal = s
             .goal
@@ -150,6 +145,7 @@ impl CoreEnv {
         max_turn = std::f64::consts::FRAC_PI_4,
         turn = false,
         success_radius = 0.25,
+        heading_tolerance = aifnav_env::DEFAULT_HEADING_TOLERANCE,
         max_episode_steps = None,
         quality = "default",
     ))]
@@ -163,6 +159,7 @@ impl CoreEnv {
         max_turn: f64,
         turn: bool,
         success_radius: f64,
+        heading_tolerance: f64,
         max_episode_steps: Option<usize>,
         quality: &str,
     ) -> PyResult<Self> {
@@ -174,6 +171,7 @@ impl CoreEnv {
             max_turn,
             turn,
             success_radius,
+            heading_tolerance,
             max_episode_steps,
             quality,
         };
@@ -286,7 +284,7 @@ impl CoreEnv {
                 Ok::<_, EnvError>(snapshot(env, info))
             })?
             .map_err(env_err)?;
-        let info = info_dict(py, &s.info, self.radius)?;
+        let info = info_dict(py, &s.info)?;
         Ok((self.observation(py, s)?, info))
     }
 
@@ -304,7 +302,7 @@ impl CoreEnv {
                 Ok::<_, EnvError>((snapshot(env, t.info), t.reward, t.terminated, truncated))
             })?
             .map_err(env_err)?;
-        let info = info_dict(py, &s.info, self.radius)?;
+        let info = info_dict(py, &s.info)?;
         Ok((
             self.observation(py, s)?,
             reward,

@@ -53,18 +53,22 @@ fn class(info: &Info) -> i64 {
 
 /// The info dict of one env: `pose` (`[x, y, yaw]` float64 array), `world`,
 /// `world_class` (`-1` for none), `step`, `blocked`, and in navigation
-/// `goal`, `distance`, `is_success`.
-pub fn info_dict<'py>(py: Python<'py>, info: &Info, radius: f64) -> PyResult<Bound<'py, PyDict>> {
+/// `goal`, `distance`, `heading_error` (radians) and `is_success` (within
+/// the success radius and the heading tolerance).
+pub fn info_dict<'py>(py: Python<'py>, info: &Info) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("pose", pose_array(py, &info.pose))?;
     d.set_item("world", &info.world)?;
     d.set_item("world_class", class(info))?;
     d.set_item("step", info.step)?;
     d.set_item("blocked", info.blocked)?;
-    if let (Some(goal), Some(distance)) = (info.goal, info.distance) {
+    if let (Some(goal), Some(distance), Some(heading), Some(success)) =
+        (info.goal, info.distance, info.heading_error, info.success)
+    {
         d.set_item("goal", pose_array(py, &goal))?;
         d.set_item("distance", distance)?;
-        d.set_item("is_success", distance <= radius)?;
+        d.set_item("heading_error", heading)?;
+        d.set_item("is_success", success)?;
     }
     Ok(d)
 }
@@ -85,11 +89,7 @@ fn poses<'py>(py: Python<'py>, poses: impl Iterator<Item = Pose>, n: usize) -> B
 
 /// The batched info dict of a vector env (keys as in [`info_dict`], each
 /// with its `_key` mask; `world` is an object array of names).
-pub fn batch_info_dict<'py>(
-    py: Python<'py>,
-    infos: &[Info],
-    radius: f64,
-) -> PyResult<Bound<'py, PyDict>> {
+pub fn batch_info_dict<'py>(py: Python<'py>, infos: &[Info]) -> PyResult<Bound<'py, PyDict>> {
     let n = infos.len();
     let d = PyDict::new(py);
     set(&d, "pose", poses(py, infos.iter().map(|i| i.pose), n), n)?;
@@ -120,8 +120,18 @@ pub fn batch_info_dict<'py>(
             .iter()
             .map(|i| i.distance.unwrap_or(f64::NAN))
             .collect();
-        let success: Vec<bool> = dist.iter().map(|&x| x <= radius).collect();
+        let heading: Vec<f64> = infos
+            .iter()
+            .map(|i| i.heading_error.unwrap_or(f64::NAN))
+            .collect();
+        let success: Vec<bool> = infos.iter().map(|i| i.success == Some(true)).collect();
         set(&d, "distance", PyArray1::from_vec(py, dist).into_any(), n)?;
+        set(
+            &d,
+            "heading_error",
+            PyArray1::from_vec(py, heading).into_any(),
+            n,
+        )?;
         set(
             &d,
             "is_success",

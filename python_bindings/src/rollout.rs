@@ -73,7 +73,7 @@ pub fn rollout<'py>(
                 d.set_item("reward", reward)?;
                 d.set_item("terminated", terminated)?;
                 d.set_item("truncated", truncated)?;
-                d.set_item("info", info_dict(py, &info, env.radius())?)?;
+                d.set_item("info", info_dict(py, &info)?)?;
             }
             None => {
                 for k in ["reward", "terminated", "truncated", "info"] {

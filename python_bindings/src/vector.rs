@@ -62,7 +62,6 @@ pub struct CoreVectorEnv {
     nav: bool,
     dim: usize,
     shape: [usize; 3],
-    radius: f64,
 }
 
 impl CoreVectorEnv {
@@ -81,7 +80,7 @@ impl CoreVectorEnv {
             Array1::from_vec(b.rewards).into_pyarray(py),
             PyArray1::from_vec(py, b.terminated),
             PyArray1::from_vec(py, b.truncated),
-            batch_info_dict(py, &b.infos, self.radius)?,
+            batch_info_dict(py, &b.infos)?,
         ))
     }
 }
@@ -106,6 +105,7 @@ impl CoreVectorEnv {
         max_turn = std::f64::consts::FRAC_PI_4,
         turn = false,
         success_radius = 0.25,
+        heading_tolerance = aifnav_env::DEFAULT_HEADING_TOLERANCE,
         max_episode_steps = None,
         quality = "default",
     ))]
@@ -120,6 +120,7 @@ impl CoreVectorEnv {
         max_turn: f64,
         turn: bool,
         success_radius: f64,
+        heading_tolerance: f64,
         max_episode_steps: Option<usize>,
         quality: &str,
     ) -> PyResult<Self> {
@@ -136,6 +137,7 @@ impl CoreVectorEnv {
             max_turn,
             turn,
             success_radius,
+            heading_tolerance,
             max_episode_steps,
             quality,
         };
@@ -157,7 +159,6 @@ impl CoreVectorEnv {
             nav: builder.env_config().task == Task::Navigation,
             dim: venv.action_dim(),
             shape: venv.frame_shape(),
-            radius: builder.env_config().success_radius,
             venv: Guarded::new(venv, "vector environment"),
         })
     }

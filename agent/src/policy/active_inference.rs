@@ -75,6 +75,13 @@ impl<const D: usize> Policy<D> for ActiveInference<D> {
             }
             // The env's position integrates relative moves; `a` is unused.
             ActionMode::Delta => self.space.delta(rate.map(|r| dt * r)).1,
+            ActionMode::Drive => {
+                return Err(AgentError::Invalid(
+                    "the thesis' action (eqs. 6-7) is an absolute or a relative move: \
+                     drive actions need the global mode's navigation"
+                        .into(),
+                ));
+            }
         };
         Ok(Decision {
             action: Some(action),

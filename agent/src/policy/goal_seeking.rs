@@ -20,12 +20,17 @@
 //! moves. For the first [`GlobalConfig::settle_steps`] steps `Delta a = 0`
 //! (perception first). Every commanded move is handed to the perception as
 //! its motion prediction.
+//!
+//! Driving (3-DoF poses, drive actions) replaces the straight line by a
+//! turn toward the goal and a move along the heading
+//! ([`crate::driving`]); the motion prediction is that drive's offset.
 
 use super::{ActionSpace, Decision, Policy, PolicyInput};
 use crate::config::{ActionMode, GlobalConfig};
-use crate::error::Result;
+use crate::driving::drive_offset;
+use crate::error::{AgentError, Result};
 use crate::perception::localize;
-use crate::pose::{POSITION, PoseSpace};
+use crate::pose::{HEADING, POSITION, PoseSpace};
 use crate::record::{AgentAction, PolicyRecord};
 
 /// The goal image's own localization, cached per goal image and decoder.
@@ -63,9 +68,37 @@ impl<const D: usize> GoalSeeking<D> {
         goal: [f64; D],
         belief: [f64; D],
         steps: usize,
-    ) -> (AgentAction<D>, [f64; D]) {
+    ) -> Result<(AgentAction<D>, [f64; D])> {
         let g = &self.config;
         let (w, h) = self.space.area.extent();
+        if self.space.mode == ActionMode::Drive {
+            if D != 3 {
+                return Err(AgentError::Invalid(format!(
+                    "drive actions need a pose with a heading (3 coordinates), not {D}"
+                )));
+            }
+            let poses = PoseSpace::<D>::new(self.space.area);
+            let (b, q) = (poses.denormalize(belief), poses.denormalize(goal));
+            let (forward_m, turn_rad) = if steps < g.settle_steps {
+                (0.0, 0.0)
+            } else {
+                g.drive
+                    .step([b[0], b[1], b[2]], [q[0], q[1], q[2]], g.max_move_m)
+            };
+            let o = drive_offset(b[HEADING], forward_m, turn_rad);
+            let motion = std::array::from_fn(|i| match i {
+                0 => o[0] / w,
+                1 => o[1] / h,
+                _ => o[2],
+            });
+            return Ok((
+                AgentAction::Drive {
+                    forward_m,
+                    turn_rad,
+                },
+                motion,
+            ));
+        }
         let mut d = PoseSpace::<D>::difference(goal, belief);
         // Perception first: no move until the belief has settled.
         if steps < g.settle_steps {
@@ -83,18 +116,18 @@ impl<const D: usize> GoalSeeking<D> {
                 *v *= s;
             }
         }
-        match self.space.mode {
+        Ok(match self.space.mode {
             ActionMode::Absolute => {
                 let before = self.action;
                 let (a, action) = self.space.absolute(PoseSpace::<D>::translate(before, d));
                 self.action = a;
                 (action, PoseSpace::<D>::difference(a, before))
             }
-            ActionMode::Delta => {
+            ActionMode::Delta | ActionMode::Drive => {
                 let (d, action) = self.space.delta(d);
                 (action, d)
             }
-        }
+        })
     }
 }
 
@@ -132,7 +165,7 @@ impl<const D: usize> Policy<D> for GoalSeeking<D> {
                 belief
             }
         };
-        let (action, motion) = self.toward(est, input.percept.best_belief(), input.steps);
+        let (action, motion) = self.toward(est, input.percept.best_belief(), input.steps)?;
         Ok(Decision {
             action: Some(action),
             nonfinite: false,

@@ -4,7 +4,8 @@
 //!   energy as perception, `a_dot = -J^T (o - g(mu)) / Sigma_o` (eq. 6),
 //!   integrated by Euler (eq. 7).
 //! - [`GoalSeeking`]: beyond the thesis, localize the goal image with the
-//!   multi-hypothesis search, then move from the belief towards it.
+//!   multi-hypothesis search, then move from the belief towards it; with a
+//!   heading it can drive there ([`crate::driving`]: turn, then forward).
 //!
 //! Both express their action through the agent's [`ActionSpace`]: an
 //! absolute normalised position clipped to the action bounds, or a relative

@@ -655,6 +655,48 @@ fn cases() -> Vec<Case> {
         ),
         // env poses
         case!(
+            "pose_heading_out_of_range",
+            Pose,
+            "reset pose (0, 0, heading 4)",
+            "PoseError::HeadingOutOfRange",
+            "outside [-pi, pi]",
+            |fx| reset_at(fx, Some(Pose::new(0.0, 0.0, 4.0)), None)
+        ),
+        case!(
+            "goal_heading_nan",
+            Pose,
+            "reset goal (1, 1, heading NaN)",
+            "PoseError::NonFinite",
+            "non-finite",
+            |_| {
+                let mut env = EnvBuilder::new(World::builtin("busy_room")?)
+                    .task(Task::Navigation)
+                    .build()?;
+                env.reset(
+                    Some(0),
+                    ResetOptions {
+                        goal: Some(Pose::new(1.0, 1.0, NAN)),
+                        ..Default::default()
+                    },
+                )?;
+                Ok(())
+            }
+        ),
+        case!(
+            "drive_nan_turn",
+            Action,
+            "`Action::Drive { turn: NaN }`",
+            "EnvError::Action",
+            "not finite",
+            |fx| step_raw(
+                fx,
+                Action::Drive {
+                    forward: 0.1,
+                    turn: NAN
+                }
+            )
+        ),
+        case!(
             "pose_outside_area",
             Pose,
             "reset pose (50, 0)",
@@ -781,12 +823,20 @@ fn cases() -> Vec<Case> {
             |_| build(squares().max_episode_steps(0))
         ),
         case!(
-            "turn_with_pose_actions",
+            "turn_with_drive_actions",
             EnvConfig,
-            "`turn = true` with `action_mode = absolute`",
+            "`turn = true` with `action_mode = drive`",
             "EnvError::Config",
-            "turn = true needs action_mode = delta",
-            |_| build(squares().turn(true).action_mode(ActionMode::Absolute))
+            "drive actions always turn",
+            |_| build(squares().turn(true).action_mode(ActionMode::Drive))
+        ),
+        case!(
+            "heading_tolerance_too_wide",
+            EnvConfig,
+            "`heading_tolerance = 4` (> pi)",
+            "EnvError::Config",
+            "heading_tolerance = 4 must be <= pi",
+            |_| build(squares().heading_tolerance(4.0))
         ),
         // world files
         case!(

@@ -17,6 +17,9 @@ Registered ids (all with ``max_episode_steps=100``):
   localization in the thesis worlds, image observation;
 - ``aifnav/SquaresNav-v0``, ``aifnav/CirclesNav-v0``: navigation, dict
   observation ``{"image", "goal"}``;
+- ``aifnav/BusyRoom-v0``, ``aifnav/SparseRoom-v0`` (localization) and
+  ``aifnav/BusyRoomNav-v0``, ``aifnav/SparseRoomNav-v0`` (navigation): rooms
+  walled on every side, pose ``(x, y, heading)``, driving actions;
 - ``aifnav/World-v0``: any world file, ``world="my.toml"`` (and
   ``task=...``).
 
@@ -70,6 +73,10 @@ ENV_IDS: dict[str, dict[str, object]] = {
     "aifnav/TwoWalls-v0": {"world": "two_walls", "task": "localization"},
     "aifnav/SquaresNav-v0": {"world": "squares", "task": "navigation"},
     "aifnav/CirclesNav-v0": {"world": "circles", "task": "navigation"},
+    "aifnav/BusyRoom-v0": {"world": "busy_room", "task": "localization", "action_mode": "drive"},
+    "aifnav/SparseRoom-v0": {"world": "sparse_room", "task": "localization", "action_mode": "drive"},
+    "aifnav/BusyRoomNav-v0": {"world": "busy_room", "task": "navigation", "action_mode": "drive"},
+    "aifnav/SparseRoomNav-v0": {"world": "sparse_room", "task": "navigation", "action_mode": "drive"},
     "aifnav/World-v0": {"world": None, "task": "localization"},
 }
 

@@ -35,7 +35,8 @@ def _debug_panic(message: str = ..., guarded: bool = True) -> None:
     ``guarded=False`` pyo3's ``PanicException`` (a ``BaseException``)."""
 
 def builtin_worlds() -> list[str]:
-    """The names of the built-in worlds (``squares``, ``circles``, ``two_walls``)."""
+    """The names of the built-in worlds (``squares``, ``circles``, ``two_walls``,
+    ``busy_room``, ``sparse_room``)."""
 
 def bench_rust_steps(
     steps: int,
@@ -69,6 +70,7 @@ class CoreEnv:
         max_turn: float = ...,
         turn: bool = False,
         success_radius: float = 0.25,
+        heading_tolerance: float = ...,
         max_episode_steps: int | None = None,
         quality: str = "default",
     ) -> None: ...
@@ -137,6 +139,7 @@ class CoreVectorEnv:
         max_turn: float = ...,
         turn: bool = False,
         success_radius: float = 0.25,
+        heading_tolerance: float = ...,
         max_episode_steps: int | None = None,
         quality: str = "default",
     ) -> None: ...

@@ -29,7 +29,7 @@ __all__ = ["AifnavEnv", "AifnavVectorEnv", "RESET_OPTIONS"]
 RESET_OPTIONS = ("pose", "goal")
 
 _TASKS = ("localization", "navigation")
-_ACTION_MODES = ("delta", "absolute")
+_ACTION_MODES = ("delta", "absolute", "drive")
 #: Former names still accepted: ``action_mode="pose"`` is ``"absolute"``.
 _ACTION_ALIASES = {"pose": "absolute"}
 _QUALITIES = ("fast", "default", "reference")
@@ -46,6 +46,13 @@ def _real(name: str, value: Any, *, positive: bool = True) -> float:
     v = float(value)
     if not math.isfinite(v) or (positive and v <= 0):
         raise ValueError(f"{name} = {v} must be finite and > 0")
+    return v
+
+
+def _heading_tolerance(value: Any) -> float:
+    v = _real("heading_tolerance", value)
+    if v > math.pi:
+        raise ValueError(f"heading_tolerance = {v} must be <= pi (radians)")
     return v
 
 
@@ -75,6 +82,7 @@ def _core_kwargs(
     max_turn: Any,
     turn: Any,
     success_radius: Any,
+    heading_tolerance: Any,
     max_episode_steps: Any,
     quality: Any,
 ) -> dict[str, Any]:
@@ -102,6 +110,7 @@ def _core_kwargs(
         "max_turn": _real("max_turn", max_turn),
         "turn": turn,
         "success_radius": _real("success_radius", success_radius),
+        "heading_tolerance": _heading_tolerance(heading_tolerance),
         "max_episode_steps": _int_or_none("max_episode_steps", max_episode_steps, 1),
         "quality": _choice("quality", quality, _QUALITIES),
     }
@@ -206,28 +215,42 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
     """A camera-only robot in a flat arena (the thesis' active-inference world).
 
     ## Description
-    A TurtleBot3-sized robot stands in a flat arena (16 x 16 m in the thesis
-    worlds) facing a painted wall of coloured squares or circles. Its only
-    sensor is an 80x80 RGB camera. The robot is moved by teleporting it (as
-    in the thesis), stopped at the area boundary and in front of objects.
-    Two tasks: **localization** (no goal: an observer infers the pose from
-    the images; ids ``aifnav/Squares-v0``, ``aifnav/Circles-v0``,
-    ``aifnav/TwoWalls-v0``) and **navigation** (reach the pose whose camera
-    image is given as the goal; ``aifnav/SquaresNav-v0``,
-    ``aifnav/CirclesNav-v0``). ``aifnav/World-v0`` loads any world file.
+    A TurtleBot3-sized robot with an 80x80 RGB camera as its only sensor.
+    In the thesis worlds it stands in a flat arena (16 x 16 m) facing a
+    painted wall of coloured squares or circles, with a fixed heading, and is
+    moved by teleporting it (as in the thesis); in the rooms (``busy_room``,
+    ``sparse_room``: 10 x 10 m, walled on every side, each wall painted
+    differently) its pose is ``(x, y, heading)``, reset samples the heading,
+    and the room ids drive it (turn, then forward). Every motion stops at the
+    area boundary and at the first contact with an object. Two tasks:
+    **localization** (no goal: an observer infers the pose from the images;
+    ids ``aifnav/Squares-v0``, ``aifnav/Circles-v0``, ``aifnav/TwoWalls-v0``,
+    ``aifnav/BusyRoom-v0``, ``aifnav/SparseRoom-v0``) and **navigation**
+    (reach the pose whose camera image is given as the goal;
+    ``aifnav/SquaresNav-v0``, ``aifnav/CirclesNav-v0``,
+    ``aifnav/BusyRoomNav-v0``, ``aifnav/SparseRoomNav-v0``).
+    ``aifnav/World-v0`` loads any world file.
 
     ## Action Space
-    ``Box(-1, 1, (2,), float32)`` (``(3,)`` with ``turn=True``).
+    ``Box(-1, 1, (2,), float32)``, or ``(3,)`` where actions carry a heading
+    (``turn=True``, and always in the rooms for ``delta`` and ``absolute``).
 
-    - ``action_mode="delta"`` (default): ``(dx, dy)`` relative move in world
-      axes, scaled by ``max_step`` metres (``[-1, 1]`` -> ``[-max_step,
-      max_step]``, default 0.5 m); with ``turn=True`` a third component turns
-      by up to ``max_turn`` radians.
+    - ``action_mode="delta"`` (default of the thesis ids): ``(dx, dy)``
+      relative move in world axes, scaled by ``max_step`` metres (``[-1,
+      1]`` -> ``[-max_step, max_step]``, default 0.5 m); with a heading a
+      third component turns by up to ``max_turn`` radians.
     - ``action_mode="absolute"`` (the thesis' action, the agent's
       ``action_mode`` of the same name; ``"pose"``, its former name, is
-      accepted as an alias): an absolute target position, ``[-1, 1]^2`` mapped linearly onto the area (``-1`` = the
-      minimum, ``1`` = the maximum coordinate; ``[-8, 8]^2`` m in the thesis
-      worlds); the robot is teleported there, stopped at the first contact.
+      accepted as an alias): an absolute target position, ``[-1, 1]^2``
+      mapped linearly onto the area (``-1`` = the minimum, ``1`` = the
+      maximum coordinate; ``[-8, 8]^2`` m in the thesis worlds), with a
+      heading a third component ``h`` -> ``pi * h`` radians (``[-pi, pi)``);
+      the robot is teleported there, stopped at the first contact.
+    - ``action_mode="drive"`` (default of the room ids): ``(forward, turn)``,
+      a differential-drive base's command: turn in place by up to
+      ``max_turn`` radians, then move up to ``max_step`` metres along the
+      new heading (negative backs up), each motion stopped by rapier at the
+      first contact.
 
     Values outside ``[-1, 1]`` (beyond float32 rounding), NaN/inf, a wrong
     shape or a non-real dtype raise ``ValueError`` / ``TypeError``.
@@ -244,20 +267,26 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
     only, and CNN policies expect.
 
     ## Rewards
-    Navigation: the decrease of the distance to the goal this step, in metres
-    (``d_{t-1} - d_t``; summed over an episode it is the distance gained).
-    Localization: always 0 (the task is the observer's, not the policy's).
+    Navigation: the decrease of the distance to the goal this step,
+    ``d_{t-1} - d_t`` with ``d`` the metres to the goal plus the heading
+    error counted in ``success_radius`` per ``heading_tolerance`` (so both
+    tolerances weigh the same; in the thesis worlds, without turning, the
+    heading term is 0 and ``d`` is metres). Localization: always 0 (the task
+    is the observer's, not the policy's).
 
     ## Starting State
     Position uniform in the area among poses where the robot overlaps no
-    object, heading = the world's ``start_yaw`` (facing the wall). The
-    navigation goal is drawn the same way, at least ``success_radius`` from
-    the start. ``reset(options={"pose": [x, y(, yaw)], "goal": [x, y(,
-    yaw)]})`` fixes either (metres, radians).
+    object; heading the world's ``start_yaw`` (thesis worlds: facing the
+    wall) or, in the rooms, uniform on ``[-pi, pi)``. The navigation goal is
+    drawn the same way, at least ``success_radius`` from the start.
+    ``reset(options={"pose": [x, y(, yaw)], "goal": [x, y(, yaw)]})`` fixes
+    either (metres, radians; a heading outside ``[-pi, pi]`` raises
+    ``ValueError``).
 
     ## Episode End
     Terminated: navigation only, when the robot is within ``success_radius``
-    (default 0.25 m) of the goal. Truncated: after 100 steps through
+    (default 0.25 m) of the goal and within ``heading_tolerance`` (default
+    10 degrees) of its heading. Truncated: after 100 steps through
     ``gymnasium.make`` (its ``TimeLimit``, the thesis' run length); an env
     built directly with ``max_episode_steps=N`` truncates itself after N
     steps, and otherwise never.
@@ -271,14 +300,18 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
     ```
 
     - ``world``: a built-in world (``"squares"``, ``"circles"``,
-      ``"two_walls"``) or the path of a world file (TOML, or JSON by
+      ``"two_walls"``, ``"busy_room"``, ``"sparse_room"``) or the path of a world file (TOML, or JSON by
       extension); missing files raise ``FileNotFoundError``.
     - ``task``: ``"localization"`` or ``"navigation"``.
-    - ``action_mode``: ``"delta"`` or ``"absolute"`` (alias ``"pose"``; see
-      Action Space).
-    - ``max_step``: metres per unit of a delta action (default 0.5).
-    - ``max_turn``, ``turn``: turn component of delta actions (default off).
+    - ``action_mode``: ``"delta"``, ``"absolute"`` (alias ``"pose"``) or
+      ``"drive"`` (see Action Space).
+    - ``max_step``: metres per unit of a delta or drive action (default 0.5).
+    - ``max_turn``: radians per unit of a turn (default pi/4); ``turn``: a
+      heading component of delta and absolute actions in the thesis worlds
+      (default off; always on in the rooms).
     - ``success_radius``: navigation success radius in metres (default 0.25).
+    - ``heading_tolerance``: navigation heading tolerance in radians (default
+      10 degrees).
     - ``max_episode_steps``: the env's own truncation (default ``None``:
       left to ``gymnasium.make``'s ``TimeLimit``).
     - ``quality``: renderer quality, ``"fast"``, ``"default"`` or
@@ -305,7 +338,8 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
     ``pose`` (``[x, y, yaw]`` float64 array), ``world`` (name),
     ``world_class`` (context class index, ``-1`` for none), ``step``,
     ``blocked`` (the last move was shortened); navigation adds ``goal``,
-    ``distance`` and ``is_success``.
+    ``distance`` (metres), ``heading_error`` (radians, ``[0, pi]``) and
+    ``is_success`` (within both tolerances).
 
     ## Randomness
     ``reset(seed=s)`` seeds Gymnasium's ``np_random`` and the Rust generator
@@ -315,7 +349,11 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
 
     ## Version History
     - v0: initial version (``action_mode="absolute"`` was first called
-      ``"pose"``, still accepted).
+      ``"pose"``, still accepted). Added to v0 without changing its thesis-world
+      episodes: the rooms and their ids, ``action_mode="drive"``, headings in
+      absolute actions, ``heading_tolerance`` (a success now also needs the
+      heading, which only turning actions change in the thesis worlds) and
+      the ``heading_error`` info.
     """
 
     metadata: dict[str, Any] = {"render_modes": list(_RENDER_MODES), "render_fps": 30}
@@ -329,6 +367,7 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
         max_turn: float = math.pi / 4,
         turn: bool = False,
         success_radius: float = 0.25,
+        heading_tolerance: float = math.radians(10.0),
         max_episode_steps: int | None = None,
         quality: str = "default",
         render_mode: str | None = None,
@@ -337,7 +376,8 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
     ) -> None:
         """Builds the Rust env; arguments as in the class docstring."""
         kwargs = _core_kwargs(
-            world, task, action_mode, max_step, max_turn, turn, success_radius, max_episode_steps, quality
+            world, task, action_mode, max_step, max_turn, turn, success_radius, heading_tolerance,
+            max_episode_steps, quality,
         )
         self._side_by_side = _layout(observation_layout, kwargs["task"] == "navigation")
         self.render_mode, self.render_scale = _render_args(render_mode, render_scale)
@@ -489,6 +529,7 @@ class AifnavVectorEnv(VectorEnv[Obs, NDArray[np.float32], NDArray[Any]]):
         max_turn: float = math.pi / 4,
         turn: bool = False,
         success_radius: float = 0.25,
+        heading_tolerance: float = math.radians(10.0),
         max_episode_steps: int | None = None,
         quality: str = "default",
         render_mode: str | None = None,
@@ -500,7 +541,8 @@ class AifnavVectorEnv(VectorEnv[Obs, NDArray[np.float32], NDArray[Any]]):
         if n is None or n > _core.MAX_NUM_ENVS:
             raise ValueError(f"num_envs = {num_envs} must be within 1..={_core.MAX_NUM_ENVS}")
         kwargs = _core_kwargs(
-            world, task, action_mode, max_step, max_turn, turn, success_radius, max_episode_steps, quality
+            world, task, action_mode, max_step, max_turn, turn, success_radius, heading_tolerance,
+            max_episode_steps, quality,
         )
         self._side_by_side = _layout(observation_layout, kwargs["task"] == "navigation")
         self.render_mode, self.render_scale = _render_args(render_mode, render_scale, vector=True)

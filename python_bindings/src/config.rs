@@ -9,7 +9,8 @@ use pyo3::prelude::*;
 
 use crate::errors::world_err;
 
-/// The names of the built-in worlds (`squares`, `circles`, `two_walls`).
+/// The names of the built-in worlds (`squares`, `circles`, `two_walls`,
+/// `busy_room`, `sparse_room`).
 #[pyfunction]
 pub fn builtin_worlds() -> Vec<&'static str> {
     BUILTIN_WORLDS.to_vec()

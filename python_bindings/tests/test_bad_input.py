@@ -149,6 +149,12 @@ def _step_after_end() -> object:
     return env.step(_Z2)
 
 
+def _room_step(action: list[float]) -> object:
+    env = AifnavEnv(world="busy_room", action_mode="absolute")
+    env.reset(seed=0)
+    return env.step(np.array(action, np.float64))
+
+
 def _pillar_env(c: Ctx, task: str = "localization") -> AifnavEnv:
     text = (c.worlds / "squares.toml").read_text() + (
         '\n[[objects]]\nname = "pillar"\nshape = "box"\ncenter = [2.0, 2.0, 0.5]\n'
@@ -229,7 +235,10 @@ CASES: list[Case] = [
     Case("arg_success_radius_zero", "constructor", "`success_radius=0`", ValueError, "success_radius", lambda c: AifnavEnv(success_radius=0)),
     Case("arg_max_turn_bool", "constructor", "`max_turn=True`", TypeError, "max_turn", lambda c: AifnavEnv(max_turn=True)),
     Case("arg_turn_str", "constructor", "`turn='yes'`", TypeError, "turn", lambda c: AifnavEnv(turn="yes")),
-    Case("arg_turn_with_pose", "constructor", "`turn=True, action_mode='pose'`", ValueError, "turn", lambda c: AifnavEnv(turn=True, action_mode="pose")),
+    Case("arg_turn_with_drive", "constructor", "`turn=True, action_mode='drive'`", ValueError, "drive actions always turn", lambda c: AifnavEnv(turn=True, action_mode="drive")),
+    Case("arg_heading_tolerance", "constructor", "`heading_tolerance=4.0`", ValueError, "heading_tolerance", lambda c: AifnavEnv(heading_tolerance=4.0)),
+    Case("reset_heading_out_of_range", "reset", "`options={'pose': [0, 0, 4.0]}` in a room", ValueError, "heading 4 is outside", lambda c: AifnavEnv(world="busy_room").reset(options={"pose": [0.0, 0.0, 4.0]})),
+    Case("action_heading_nan", "action", "absolute action `[0, 0, NaN]` in a room", ValueError, "not finite", lambda c: _room_step([0.0, 0.0, float("nan")])),
     Case("arg_max_episode_steps_zero", "constructor", "`max_episode_steps=0`", ValueError, "max_episode_steps", lambda c: AifnavEnv(max_episode_steps=0)),
     Case("arg_max_episode_steps_float", "constructor", "`max_episode_steps=2.5`", TypeError, "max_episode_steps", lambda c: AifnavEnv(max_episode_steps=2.5)),
     Case("arg_render_human", "constructor", "`render_mode='human'` without a display", RuntimeError, "no display .* use render_mode='rgb_array'", _human_without_display),

@@ -21,6 +21,10 @@ EXPECTED = {
     "aifnav/TwoWalls-v0": ("two_walls", False),
     "aifnav/SquaresNav-v0": ("squares", True),
     "aifnav/CirclesNav-v0": ("circles", True),
+    "aifnav/BusyRoom-v0": ("busy_room", False),
+    "aifnav/SparseRoom-v0": ("sparse_room", False),
+    "aifnav/BusyRoomNav-v0": ("busy_room", True),
+    "aifnav/SparseRoomNav-v0": ("sparse_room", True),
     "aifnav/World-v0": ("circles", False),
 }
 
@@ -59,6 +63,25 @@ def test_turn_adds_an_action_component_and_pose_mode_keeps_two() -> None:
     _, _, _, _, info = env.step(np.array([0.0, 0.0, 1.0], np.float32))
     assert info["pose"][2] == pytest.approx(np.pi / 2 + np.pi / 4)
     assert gym.make("aifnav/Squares-v0", action_mode="pose").action_space.shape == (2,)
+
+
+def test_rooms_drive_and_their_pose_actions_carry_the_heading() -> None:
+    env = gym.make("aifnav/BusyRoomNav-v0")
+    assert env.unwrapped.config["action_mode"] == "drive"
+    obs, info = env.reset(seed=0)
+    yaw = info["pose"][2]
+    assert -np.pi <= yaw < np.pi and 0.0 <= info["heading_error"] <= np.pi
+    # A quarter of max_turn, no forward motion: only the heading changes.
+    _, reward, _, _, info2 = env.step(np.array([0.0, 0.25], np.float32))
+    turned = (info2["pose"][2] - yaw + np.pi) % (2 * np.pi) - np.pi
+    assert turned == pytest.approx(np.pi / 16)
+    assert np.allclose(info2["pose"][:2], info["pose"][:2])
+    assert info2["is_success"] is False
+    pose_env = gym.make("aifnav/SparseRoom-v0", action_mode="absolute")
+    assert pose_env.action_space.shape == (3,)
+    pose_env.reset(seed=0)
+    _, _, _, _, info = pose_env.step(np.array([0.0, 0.0, 0.5], np.float32))
+    assert info["pose"] == pytest.approx([0.0, 0.0, np.pi / 2])
 
 
 def test_make_with_module_prefix_imports_aifnav_itself() -> None:

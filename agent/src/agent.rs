@@ -627,4 +627,42 @@ mod tests {
                 .is_err()
         );
     }
+
+    #[test]
+    fn a_three_dof_agent_drives_to_the_goal_pose() {
+        let m = Arc::new(LinearInputModel::random(SHAPE, 11));
+        let space = PoseSpace::<3>::new(area());
+        let goal_m = [1.0, -1.0, PI / 2.0];
+        let goal = Goal::new(&m.image_tensor(space.normalize(goal_m))).unwrap();
+        let models = AgentModels::single(m.clone(), area());
+        let config = AgentConfig::default()
+            .with_mode(InferenceMode::Global)
+            .with_action_mode(ActionMode::Drive);
+        let mut agent = Agent::<3>::for_poses(models.clone(), config.clone()).unwrap();
+        // Start 4 m away facing away from the goal; drive with the env's
+        // default limits (0.5 m, pi/4 per step), observing every pose.
+        let mut pose = aifnav_env::Pose::new(3.0, 2.0, -2.5);
+        agent.reset([pose.x, pose.y, pose.yaw]).unwrap();
+        let mut turned = false;
+        for _ in 0..60 {
+            let obs = m.image_tensor(space.normalize([pose.x, pose.y, pose.yaw]));
+            let r = agent.step(&obs, Some(&goal)).unwrap();
+            let Some(action) = r.action else { continue };
+            let env_action = action.to_env();
+            assert!(
+                matches!(env_action, aifnav_env::Action::Drive { .. }),
+                "{env_action:?}"
+            );
+            if let aifnav_env::Action::Drive { turn, .. } = env_action {
+                turned |= turn != 0.0;
+            }
+            pose = env_action
+                .target(pose, 0.5, std::f64::consts::FRAC_PI_4)
+                .wrapped();
+        }
+        assert!(turned);
+        let d = (pose.x - goal_m[0]).hypot(pose.y - goal_m[1]);
+        let h = crate::pose::wrap_angle(pose.yaw - goal_m[2]).abs();
+        assert!(d < 0.25 && h < 10f64.to_radians(), "ended at {pose:?}");
+    }
 }

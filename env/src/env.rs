@@ -2,46 +2,63 @@
 //! its camera.
 //!
 //! ## Description
-//! A TurtleBot3-sized robot stands in a flat arena (16 x 16 m in the thesis
-//! worlds) facing a painted wall. Its only sensor is an 80x80 RGB camera.
-//! The robot is moved by teleporting it (as in the thesis), stopped at the
-//! area boundary and in front of objects. Two tasks: **localization** (no
-//! goal: the observer has to infer the pose from the images) and
-//! **navigation** (reach the pose whose camera image is given as the goal).
+//! A TurtleBot3-sized robot whose only sensor is an 80x80 RGB camera. In
+//! the thesis worlds (`squares`, `circles`, `two_walls`) it stands in a
+//! flat 16 x 16 m arena facing a painted wall, with a fixed heading, and is
+//! moved by teleporting it (as in the thesis). In the rooms (`busy_room`,
+//! `sparse_room`: 8 x 8 m of area inside walls at +-5 m, each wall painted
+//! differently) every view is informative, a pose is `(x, y, heading)`,
+//! reset samples the heading, and the robot can drive. Every motion is
+//! stopped at the area boundary and at the first contact with an object.
+//! Two tasks: **localization** (no goal: the observer has to infer the pose
+//! from the images) and **navigation** (reach the pose whose camera image is
+//! given as the goal).
 //!
 //! ## Action Space
 //! [`Action::Delta`] moves by `(dx, dy)` metres (world axes) and turns by
 //! `dyaw`, each clipped to `max_step` / `max_turn`; [`Action::Goto`] moves to
-//! an absolute position. The normalised `[-1, 1]` vectors of the Python
-//! interface are mapped by [`crate::action::action_from_normalized`]:
-//! `delta` mode scales by `max_step` (default 0.5 m), `pose` mode (the
-//! thesis' action) maps `[-1, 1]^2` linearly onto the area.
+//! an absolute position (and heading, when given); [`Action::Drive`] turns
+//! in place by up to `max_turn`, then moves up to `max_step` along the new
+//! heading, each motion stopped at the first contact (a differential-drive
+//! base). The normalised `[-1, 1]` vectors of the Python interface are
+//! mapped by [`crate::action::action_from_normalized`]: `delta` mode scales
+//! by `max_step` (default 0.5 m), `absolute` mode (the thesis' action) maps
+//! `[-1, 1]^2` linearly onto the area, `drive` mode takes `(forward, turn)`.
+//! `delta` and `absolute` vectors carry a third, heading component with
+//! `turn` and always in worlds that sample the heading ([`Env::turns`]).
 //!
 //! ## Observation Space
 //! The camera frame, `(80, 80, 3)` uint8 HWC, plus in navigation the goal
-//! frame rendered at the goal pose (same shape, fixed for the episode).
+//! frame rendered at the goal pose, heading included (same shape, fixed for
+//! the episode).
 //!
 //! ## Rewards
-//! Navigation: the decrease in distance to the goal in metres this step
-//! (`d_{t-1} - d_t`; summed over an episode it is the distance gained).
-//! Localization: always 0 (the task is the observer's, not the policy's).
+//! Navigation: the decrease this step of the distance to the goal, `d_{t-1}
+//! - d_t`, where `d` is the metres to the goal plus the heading error
+//! counted in `success_radius` per `heading_tolerance` (both tolerances
+//! weigh the same; without turning in a thesis world the heading term is 0
+//! and `d` is metres). Localization: always 0 (the task is the observer's,
+//! not the policy's).
 //!
 //! ## Starting State
 //! Position uniform in the area among poses where the robot overlaps no
-//! object, heading = the world's `start_yaw`. The navigation goal is drawn
-//! the same way, at least `success_radius` from the start. Both can be given
-//! explicitly in [`ResetOptions`].
+//! object; heading the world's `start_yaw`, or uniform on `[-pi, pi)` in
+//! worlds with `reset_heading = "uniform"` (the rooms). The navigation goal
+//! is drawn the same way, at least `success_radius` from the start. Both
+//! can be given explicitly in [`ResetOptions`] (a heading outside `[-pi,
+//! pi]` is an error).
 //!
 //! ## Episode End
 //! Terminated: navigation only, when the robot is within `success_radius`
-//! (default 0.25 m) of the goal (unless `terminate_at_goal` is off, as for the
+//! (default 0.25 m) of the goal and within `heading_tolerance` (default 10
+//! degrees) of its heading (unless `terminate_at_goal` is off, as for the
 //! thesis' fixed-length runs). Truncated: after `max_episode_steps`
 //! (default 100, the thesis' run length).
 //!
 //! ## Arguments
 //! See [`EnvBuilder`]: world, task, action mode, `max_step`, `max_turn`,
-//! `turn`, `success_radius`, `terminate_at_goal`, `max_episode_steps`,
-//! render quality.
+//! `turn`, `success_radius`, `heading_tolerance`, `terminate_at_goal`,
+//! `max_episode_steps`, render quality.
 //!
 //! ## Randomness
 //! `reset(Some(seed))` reseeds a ChaCha8 generator (`rand_chacha`) with
@@ -50,7 +67,11 @@
 //!
 //! ## Version History
 //! - v0: initial version (`terminate_at_goal` added later, default on: v0
-//!   episodes are unchanged).
+//!   episodes are unchanged). Added to v0 without changing the thesis
+//!   worlds' episodes: the rooms, drive actions, headings in absolute
+//!   actions, `heading_tolerance` (a success also needs the heading, which
+//!   only turning actions change in the thesis worlds) and
+//!   [`Info::heading_error`].
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -321,8 +321,9 @@ const SPARSE_ROOM: &str = include_str!("../worlds/sparse_room.toml");
 impl World {
     /// A built-in world: `squares` (class 0), `circles` (class 1),
     /// `two_walls` (the context-switch world of thesis fig. 14), or the
-    /// rooms `busy_room` (class 2) and `sparse_room` (class 3), walled on
-    /// every side, where a pose is `(x, y, heading)`.
+    /// rooms `busy_room` and `sparse_room`, walled on every side, where a
+    /// pose is `(x, y, heading)`: classes 0 and 1 of a bank of their own
+    /// (a bank's decoders share one pose dimension).
     pub fn builtin(name: &str) -> Result<World, WorldError> {
         let text = match name {
             "squares" => SQUARES,
@@ -634,10 +635,11 @@ mod tests {
             );
             assert_eq!(w.pose_dim(), if room { 3 } else { 2 }, "{name}");
         }
-        assert_eq!(World::builtin("busy_room").unwrap().class_index(), Some(2));
+        // The rooms form their own bank (their decoders take a heading).
+        assert_eq!(World::builtin("busy_room").unwrap().class_index(), Some(0));
         assert_eq!(
             World::builtin("sparse_room").unwrap().class_index(),
-            Some(3)
+            Some(1)
         );
         // The thesis worlds' TOML has no `reset_heading` line (their dataset
         // cache keys hash it).

@@ -42,7 +42,7 @@ fn table(name: &str, model: &dyn GenerativeModel, steps: usize) -> aifnav::agent
     );
     print(
         &format!("{name}: one steady-state step"),
-        &step_cost(model, &obs, &cfg, &ks, steps)?,
+        &step_cost::<2>(model, &obs, &cfg, &ks, steps)?,
     );
     Ok(())
 }

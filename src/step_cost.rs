@@ -50,7 +50,7 @@ fn thread_cpu_ns() -> Option<u64> {
 
 /// Times `steps` steps (median) of [`MultiHypothesis`] for every `K` in
 /// `ks` on `obs` (`(1, C, H, W)`), with `config` otherwise.
-pub fn step_cost(
+pub fn step_cost<const D: usize>(
     model: &dyn GenerativeModel,
     obs: &Tensor,
     config: &GlobalConfig,
@@ -66,7 +66,7 @@ pub fn step_cost(
                 hypotheses: k,
                 ..*config
             };
-            let mut mh = MultiHypothesis::new(model, obs, &cfg, None)?;
+            let mut mh = MultiHypothesis::<D>::start(model, obs, &cfg, None)?;
             mh.step(model, obs)?;
             let mut t = Vec::with_capacity(steps);
             let rows0 = mh.state().decoder_rows();

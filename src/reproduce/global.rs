@@ -293,7 +293,7 @@ pub fn localization(
             let obs = ObservedImage::from(f).to_tensor()?;
             let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
             let c = pool.install(|| {
-                step_cost(
+                step_cost::<2>(
                     models.decoders[0].as_ref(),
                     &obs,
                     &config.global,
@@ -607,7 +607,7 @@ pub fn run(
             let config = global_config(1, spec.jacobian, vec![cal.calibration.clone()]);
             let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
             let costs = pool.install(|| {
-                step_cost(
+                step_cost::<2>(
                     decoder.as_ref(),
                     &obs,
                     &config.global,

@@ -12,6 +12,7 @@ pub mod navigation;
 pub mod output;
 pub mod pipeline;
 pub mod report;
+pub mod rooms;
 pub mod sampling;
 pub mod stats;
 pub mod stopwatch;

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use aifnav::reproduce::ExperimentSizes;
 use aifnav::reproduce::global_only::{self, GlobalOnlyConfig};
 use aifnav::reproduce::pipeline::{self, ReproduceConfig};
+use aifnav::reproduce::rooms::{self, RoomsConfig};
 use aifnav_nn::jacobian_pass::JacobianPrecision;
 use aifnav_train::profile::Profile;
 use anyhow::Context;
@@ -45,11 +46,12 @@ pub struct ReproduceArgs {
     /// Hide the progress bars.
     #[arg(long)]
     quiet: bool,
-    /// Run only one section, on the models of `--models` (no training):
-    /// `global` (the global-mode section and the thesis mode's lim-8
-    /// comparison) or `global-localization` (only its calibration and
-    /// localization experiments).
-    #[arg(long, value_parser = ["global", "global-localization"])]
+    /// Run only one section: `global` (the global-mode section and the
+    /// thesis mode's lim-8 comparison, on the models of `--models`, no
+    /// training), `global-localization` (only its calibration and
+    /// localization experiments), or `rooms` (poses with a heading in the
+    /// rooms: trains or reuses their own bank in `<out>/models`).
+    #[arg(long, value_parser = ["global", "global-localization", "rooms"])]
     only: Option<String>,
     /// With `--only global`: the model bank directory (default
     /// `<out>/models`). Any subset of the built-in worlds' decoders, with or
@@ -95,6 +97,21 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         pool = pool.num_threads(t.max(1));
     }
     let pool = pool.build().context("building the thread pool")?;
+    if a.only.as_deref() == Some("rooms") {
+        let cfg = RoomsConfig {
+            profile: a.profile,
+            sizes,
+            out: a.out.clone(),
+            seed: a.seed,
+            cache: (!a.no_cache).then(|| a.cache.clone()),
+            progress: !a.quiet,
+            decoder_epochs: a.epochs,
+            jacobian: a.jacobian,
+        };
+        pool.install(|| rooms::run(&cfg))?;
+        println!("report: {}", a.out.join("report.md").display());
+        return Ok(());
+    }
     if a.only.is_some() {
         let cfg = GlobalOnlyConfig {
             profile: a.profile,

@@ -18,27 +18,32 @@
 //!    rapier at contact); success: the env terminated within 0.25 m and 10
 //!    degrees of the goal.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use aifnav_agent::uncertainty::{
-    CalibrationConfig, Mat, calibrate, calibration_samples, chi2_quantile, coverage,
-    mahalanobis2,
+    CalibrationConfig, Mat, calibrate, calibration_samples, chi2_quantile, coverage, mahalanobis2,
 };
 use aifnav_agent::{
     ActionMode, Agent, AgentConfig, AgentModels, GlobalConfig, ObservedImage, StepRecord,
     fixed_length_env, rollout,
 };
-use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, Task, World, heading_error};
+use aifnav_env::{
+    EnvBuilder, Frame, Pose, RenderQuality, ResetOptions, Task, World, heading_error,
+};
 use aifnav_nn::jacobian_pass::JacobianPrecision;
-use aifnav_train::profile::Profile;
-use anyhow::{Result, bail};
+use aifnav_nn::model_bank::ModelBank;
+use aifnav_train::profile::{Profile, ProfileSpecs};
+use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::bank_training::{TrainRequest, TrainedModel, bank_matches, train_bank};
 use crate::step_cost::{StepCost, step_cost};
 
 use super::ExperimentSizes;
+use super::report::{Timing, render_rooms};
 use super::stats::{TOL_TIGHT_M, median, share};
+use super::stopwatch::Stopwatch;
 
 /// The rooms' heading tolerance of a localization success: 2 degrees.
 pub const HEADING_TOL_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
@@ -205,7 +210,13 @@ impl RoomResult {
             median_steps: (!steps.is_empty()).then(|| median(&steps)),
             coverage_95: self.coverage_95,
             navigation_runs: self.navigation.len(),
-            navigation_success: share(&self.navigation.iter().map(|r| r.success).collect::<Vec<_>>()),
+            navigation_success: share(
+                &self
+                    .navigation
+                    .iter()
+                    .map(|r| r.success)
+                    .collect::<Vec<_>>(),
+            ),
         }
     }
 }
@@ -233,7 +244,11 @@ fn sampled_frames(world: &World, n: usize, seed: u64) -> Result<(Vec<Frame>, Vec
 }
 
 /// The global agent config of the rooms: `K` hypotheses, the calibration.
-fn room_config(spec: &RoomSpec, action_mode: ActionMode, calibration: aifnav_agent::uncertainty::Calibration) -> AgentConfig {
+fn room_config(
+    spec: &RoomSpec,
+    action_mode: ActionMode,
+    calibration: aifnav_agent::uncertainty::Calibration,
+) -> AgentConfig {
     AgentConfig::global()
         .with_global(GlobalConfig {
             hypotheses: spec.hypotheses,
@@ -281,7 +296,12 @@ fn localize_run(
 
 /// Whether `truth` lies in the `confidence` region of `N(estimate, cov)`
 /// (the heading difference wrapped).
-fn inside_region(estimate: [f64; 3], truth: [f64; 3], cov: Option<Mat<3>>, confidence: f64) -> bool {
+fn inside_region(
+    estimate: [f64; 3],
+    truth: [f64; 3],
+    cov: Option<Mat<3>>,
+    confidence: f64,
+) -> bool {
     let e = aifnav_agent::pose::PoseSpace::<3>::difference(estimate, truth);
     cov.and_then(|c| mahalanobis2(e, c))
         .is_some_and(|d| d <= chi2_quantile(confidence, 3))
@@ -449,7 +469,12 @@ pub fn write_csv(dir: &Path, r: &RoomResult) -> Result<()> {
             y: l.truth[1],
             heading: l.truth[2],
             position_error_m: l.position_error_m.last().copied().unwrap_or(f64::NAN),
-            heading_error_deg: l.heading_error_rad.last().copied().unwrap_or(f64::NAN).to_degrees(),
+            heading_error_deg: l
+                .heading_error_rad
+                .last()
+                .copied()
+                .unwrap_or(f64::NAN)
+                .to_degrees(),
             inside_95: l.inside_95,
         })?;
     }
@@ -467,4 +492,112 @@ pub fn write_csv(dir: &Path, r: &RoomResult) -> Result<()> {
     }
     w.flush()?;
     Ok(())
+}
+
+/// What `aifnav reproduce --only rooms` needs.
+#[derive(Debug, Clone)]
+pub struct RoomsConfig {
+    /// Training profile of the rooms' bank and the experiment sizes.
+    pub profile: Profile,
+    /// Experiment sizes.
+    pub sizes: ExperimentSizes,
+    /// Output directory (`models/`, CSVs, `report.md`).
+    pub out: PathBuf,
+    /// Seed of training and of every experiment.
+    pub seed: u64,
+    /// Dataset cache directory.
+    pub cache: Option<PathBuf>,
+    /// Show progress bars.
+    pub progress: bool,
+    /// Decoder epochs override (e.g. for tests).
+    pub decoder_epochs: Option<usize>,
+    /// The Jacobian setting.
+    pub jacobian: JacobianPrecision,
+}
+
+/// Everything the rooms' experiments measured.
+#[derive(Debug, Clone)]
+pub struct RoomsReport {
+    /// Profile.
+    pub profile: Profile,
+    /// Seed.
+    pub seed: u64,
+    /// The rooms' bank directory.
+    pub models_dir: String,
+    /// Its training summaries (empty when reused).
+    pub trained: Vec<TrainedModel>,
+    /// The settings.
+    pub spec: RoomSpec,
+    /// One per room.
+    pub rooms: Vec<RoomResult>,
+    /// Wall time per part.
+    pub timings: Vec<Timing>,
+}
+
+/// Trains (or reuses) the rooms' bank in `<out>/models`, runs every room's
+/// experiments and writes their CSVs and `<out>/report.md`.
+pub fn run(cfg: &RoomsConfig) -> Result<RoomsReport> {
+    std::fs::create_dir_all(&cfg.out).with_context(|| cfg.out.display().to_string())?;
+    let worlds = vec![World::builtin("busy_room")?, World::builtin("sparse_room")?];
+    let mut timings = Vec::new();
+    let t = Stopwatch::start();
+    let mut train = cfg.profile.spec();
+    if let Some(e) = cfg.decoder_epochs {
+        train = train.with_decoder_epochs(e);
+    }
+    let models_dir = cfg.out.join("models");
+    let req = TrainRequest {
+        worlds: worlds.clone(),
+        profile: cfg.profile,
+        spec: train,
+        seed: cfg.seed,
+        out: models_dir.clone(),
+        cache: cfg.cache.clone(),
+        quality: RenderQuality::Default,
+        decoders: true,
+        classifier: true,
+        progress: cfg.progress,
+        resume: false,
+        init_from: None,
+    };
+    let (bank, trained) = if bank_matches(&models_dir, &req) {
+        eprintln!(
+            "reusing the models in {} (metadata match)",
+            models_dir.display()
+        );
+        (ModelBank::load(&models_dir)?, Vec::new())
+    } else {
+        train_bank(&req)?
+    };
+    timings.push(Timing::new(
+        if trained.is_empty() {
+            "models (reused)"
+        } else {
+            "training"
+        },
+        &t,
+    ));
+    let models = AgentModels::from_bank(&bank)?;
+    let mut spec = RoomSpec::new(cfg.profile, &cfg.sizes);
+    spec.jacobian = cfg.jacobian;
+    let mut rooms = Vec::new();
+    for (class, world) in worlds.iter().enumerate() {
+        let t = Stopwatch::start();
+        let r = room(world, &models, class, &spec, cfg.seed)?;
+        write_csv(&cfg.out, &r)?;
+        timings.push(Timing::new(&format!("{} experiments", world.name()), &t));
+        rooms.push(r);
+    }
+    let report = RoomsReport {
+        profile: cfg.profile,
+        seed: cfg.seed,
+        models_dir: models_dir.display().to_string(),
+        trained,
+        spec,
+        rooms,
+        timings,
+    };
+    let path = cfg.out.join("report.md");
+    std::fs::write(&path, render_rooms(&report)?).with_context(|| path.display().to_string())?;
+    Ok(report)
 }

@@ -6,6 +6,7 @@
 
 mod formatting;
 mod global_section;
+mod rooms_section;
 mod template;
 
 use aifnav_train::profile::Profile;
@@ -21,6 +22,7 @@ use super::stopwatch::Stopwatch;
 use crate::bank_training::TrainedModel;
 use formatting::{cell, opt, pct};
 use global_section::GlobalSection;
+pub use rooms_section::render_rooms;
 
 /// Wall and CPU time of one part of the reproduction.
 #[derive(Debug, Clone)]

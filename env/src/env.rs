@@ -33,8 +33,8 @@
 //! the episode).
 //!
 //! ## Rewards
-//! Navigation: the decrease this step of the distance to the goal, `d_{t-1}
-//! - d_t`, where `d` is the metres to the goal plus the heading error
+//! Navigation: the decrease this step of the distance to the goal,
+//! `d_{t-1} - d_t`, where `d` is the metres to the goal plus the heading error
 //! counted in `success_radius` per `heading_tolerance` (both tolerances
 //! weigh the same; without turning in a thesis world the heading term is 0
 //! and `d` is metres). Localization: always 0 (the task is the observer's,

@@ -126,6 +126,24 @@ fn check_plan(req: &TrainRequest, srcs: &[EnvSource], existing: &ModelBank) -> R
         }
     }
     if req.decoders {
+        // One pose dimension per bank: the inference runs on one D.
+        let held = (0..existing.decoders_len()).filter_map(|c| existing.decoder_slot(c));
+        let dims = srcs
+            .iter()
+            .map(|s| (s.name().to_string(), s.pose_dim()))
+            .chain(held.map(|d| (d.meta.worlds[0].name.clone(), d.meta.pose_dim)));
+        let mut first: Option<(String, usize)> = None;
+        for (name, d) in dims {
+            match &first {
+                Some((f, fd)) if *fd != d => anyhow::bail!(
+                    "pose dimension mismatch: `{f}` has {fd}-coordinate poses, `{name}` {d}; \
+                     a model bank holds worlds of one pose dimension (train them into \
+                     separate --out directories)"
+                ),
+                Some(_) => {}
+                None => first = Some((name, d)),
+            }
+        }
         let top = srcs.iter().map(EnvSource::class).max().unwrap_or(0);
         for class in 0..=top {
             let trained = srcs.iter().any(|s| s.class() == class);
@@ -253,9 +271,11 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
                 name: format!("decoder {}", src.name()),
                 summary: summary.clone(),
             });
+            let pose_dim = decoder.pose_dim();
             bank.insert_decoder(DecoderEntry {
                 model: Arc::new(decoder),
-                meta: new_meta(ModelKind::Decoder, vec![world_info(src)], params, summary),
+                meta: new_meta(ModelKind::Decoder, vec![world_info(src)], params, summary)
+                    .with_pose_dim(pose_dim),
             });
             if bank.decoders().is_ok() {
                 bank.save(&req.out)?;

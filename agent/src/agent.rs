@@ -136,9 +136,10 @@ impl<const D: usize> Agent<D> {
     /// belief and action at the centre of the area until [`Agent::reset`].
     ///
     /// Errors ([`AgentError::Invalid`]) on an invalid config, no decoders,
-    /// decoders of different image shapes, an `initial_context` without a
-    /// decoder, a classifier with more classes than decoders, or a
-    /// degenerate area.
+    /// decoders of different image shapes or of poses of other than `D`
+    /// coordinates ([`GenerativeModel::pose_dim`]), an `initial_context`
+    /// without a decoder, a classifier with more classes than decoders, or
+    /// a degenerate area.
     pub fn for_poses(mut models: AgentModels, config: AgentConfig) -> Result<Self> {
         config.validate()?;
         // The global mode's Jacobian setting, on every model that has one.
@@ -152,6 +153,13 @@ impl<const D: usize> Agent<D> {
             .first()
             .ok_or_else(|| AgentError::Invalid("at least one decoder is needed".into()))?;
         let shape = first.image_shape();
+        if let Some(i) = models.decoders.iter().position(|d| d.pose_dim() != D) {
+            return Err(AgentError::Invalid(format!(
+                "pose dimension mismatch: decoder {i} takes {}-coordinate poses, \
+                 the agent infers {D}",
+                models.decoders[i].pose_dim()
+            )));
+        }
         if let Some(i) = models
             .decoders
             .iter()

@@ -34,10 +34,11 @@
 //!
 //! # Pose dimension
 //! Every function is generic over the pose dimension `D` (2: `(x, y)`, 3:
-//! with the heading; [`crate::pose`]). The decoder takes the encoded pose
-//! `u = encode(mu)` and its products `(dg/du)^T e` are pulled back to the
-//! pose by the chain rule, `J = dg/dmu = (dg/du) (du/dmu)`; for `D = 2` the
-//! encoding is the identity and the numbers are the decoder's own.
+//! with the heading; [`crate::pose`]). The model takes the encoded pose
+//! `u = encode(mu)` and gives its derivatives with respect to the pose,
+//! `J = dg/dmu = (dg/du) (du/dmu)` ([`GenerativeModel`]: the decoder pushes
+//! the encoding's tangents through itself); for `D = 2` the encoding is the
+//! identity.
 
 use aifnav_nn::models::GenerativeModel;
 use candle_core::{DType, Device, Tensor};
@@ -178,42 +179,20 @@ pub fn belief_tensor<const D: usize>(mu: &[[f64; D]]) -> Result<Tensor> {
     )?)
 }
 
-/// The rows of a `(R, input_width)` product `(dg/du)^T e` as pose
-/// gradients `J^T e` (the chain rule at `mu[r % K]`).
-fn pose_rows<const D: usize>(t: &Tensor, mu: &[[f64; D]]) -> Result<Vec<[f64; D]>> {
-    let w = PoseSpace::<D>::input_width();
-    if t.dims().len() != 2 || t.dim(1)? != w {
+/// The rows of a `(R, D)` product `J^T e` (the model's derivatives are
+/// with respect to the pose, [`GenerativeModel`]) as pose gradients.
+fn pose_rows<const D: usize>(t: &Tensor) -> Result<Vec<[f64; D]>> {
+    if t.dims().len() != 2 || t.dim(1)? != D {
         return Err(AgentError::Invalid(format!(
-            "model vjp returned {:?}, expected (rows, {w})",
+            "model vjp returned {:?}, expected (rows, {D}) for {D}-coordinate poses",
             t.dims()
         )));
     }
     let rows = t.to_dtype(DType::F64)?.to_vec2::<f64>()?;
     Ok(rows
         .iter()
-        .enumerate()
-        .map(|(r, row)| PoseSpace::<D>::encode_jacobian(&mu[r % mu.len()]).pull_back(row))
+        .map(|row| std::array::from_fn(|d| row[d]))
         .collect())
-}
-
-/// The pose Jacobian `J = (dg/du) E` as a `(K, N, D)` f64 tensor from the
-/// decoder's `(K, N, input_width)` input Jacobian; for `D = 2` the input
-/// Jacobian itself (in f64).
-fn pose_jacobian<const D: usize>(jac: &Tensor, mu: &[[f64; D]]) -> Result<Tensor> {
-    let jac = jac.to_dtype(DType::F64)?;
-    if D == 2 {
-        return Ok(jac);
-    }
-    let (k, n, w) = jac.dims3()?;
-    let data = jac.flatten_all()?.to_vec1::<f64>()?;
-    let mut out = Vec::with_capacity(k * n * D);
-    for (h, m) in mu.iter().enumerate().take(k) {
-        let e = PoseSpace::<D>::encode_jacobian(m);
-        for row in data[h * n * w..(h + 1) * n * w].chunks_exact(w) {
-            out.extend(e.pull_back(row));
-        }
-    }
-    Ok(Tensor::from_vec(out, (k, n, D), &Device::Cpu)?)
 }
 
 /// Row-wise `|e|^2` in f64 of a `(K, ...)` tensor.
@@ -275,7 +254,7 @@ pub fn evaluate<const D: usize>(
     let e_o = obs.to_dtype(DType::F32)?.broadcast_sub(&prediction_f32)?;
     let sq_o = squared_norms(&e_o)?;
     let (jt_sensory, jt_goal, sq_g) = match goal {
-        None => (pose_rows(&model.vjp(&mu_t, &e_o)?, mu)?, None, None),
+        None => (pose_rows(&model.vjp(&mu_t, &e_o)?)?, None, None),
         Some(g) => {
             let e_g = g.to_dtype(DType::F32)?.broadcast_sub(&prediction_f32)?;
             let sq_g = squared_norms(&e_g)?;
@@ -284,7 +263,7 @@ pub fn evaluate<const D: usize>(
                 &Tensor::cat(&[&mu_t, &mu_t], 0)?,
                 &Tensor::cat(&[&e_o, &e_g], 0)?,
             )?;
-            let rows = pose_rows(&both, mu)?;
+            let rows = pose_rows(&both)?;
             (rows[..k].to_vec(), Some(rows[k..].to_vec()), Some(sq_g))
         }
     };
@@ -363,7 +342,7 @@ pub fn perceptual_step<const D: usize>(
 /// approximation without second derivatives of `g`) at every belief:
 /// `H = J^T J (1 / Sigma_o + [with a goal] beta / Sigma_mu)`, a symmetric
 /// `D x D` matrix per hypothesis from the full pose Jacobian `J = dg/dmu`
-/// (the decoder's input Jacobian through the encoding's). For a `g` linear
+/// (the model's own, through the encoding for the heading). For a `g` linear
 /// in the pose this is the exact Hessian; its inverse is the Laplace
 /// posterior covariance under this noise model.
 pub fn gauss_newton_curvature<const D: usize>(
@@ -374,16 +353,15 @@ pub fn gauss_newton_curvature<const D: usize>(
 ) -> Result<Vec<Mat<D>>> {
     let k = mu.len();
     let n: usize = model.image_shape().iter().product();
-    let width = PoseSpace::<D>::input_width();
     let (_, jac) = model.jacobian(&belief_tensor(mu)?)?;
-    if jac.dims() != [k, n, width] {
+    if jac.dims() != [k, n, D] {
         return Err(AgentError::Invalid(format!(
-            "model Jacobian is {:?}, expected ({k}, {n}, {width})",
+            "model Jacobian is {:?}, expected ({k}, {n}, {D})",
             jac.dims()
         )));
     }
     // J^T J per hypothesis in f64: (K, D, N) x (K, N, D).
-    let jac = pose_jacobian(&jac, mu)?;
+    let jac = jac.to_dtype(DType::F64)?;
     let jtj = jac.transpose(1, 2)?.contiguous()?.matmul(&jac)?;
     let w = 1.0 / params.sigma_o
         + if with_goal {
@@ -718,15 +696,15 @@ mod tests {
                 "{rate:?} vs -{grad:?}"
             );
         }
-        // The curvature is J^T J / Sigma_o with J = W E(h), by hand in f64.
+        // The curvature is J^T J / Sigma_o with the model's pose Jacobian
+        // J = W E(h), by hand in f64.
         let curv = gauss_newton_curvature(&m, &[mu0], false, &p).unwrap()[0];
-        let e = PoseSpace::<3>::encode_jacobian(&mu0);
         let mut want = [[0.0; 3]; 3];
         let jac = m.jacobian(&belief_tensor(&[mu0]).unwrap()).unwrap().1;
+        assert_eq!(jac.dims(), [1, SHAPE.iter().product::<usize>(), 3]);
         let rows = jac.squeeze(0).unwrap().to_vec2::<f32>().unwrap();
         for r in &rows {
-            let r64: Vec<f64> = r.iter().map(|&v| v as f64).collect();
-            let j = e.pull_back(&r64);
+            let j: Vec<f64> = r.iter().map(|&v| v as f64).collect();
             for a in 0..3 {
                 for b in 0..3 {
                     want[a][b] += j[a] * j[b];

@@ -34,8 +34,8 @@
 //!
 //! # Pose dimension
 //! Everything is generic over the pose dimension `D` ([`crate::pose`]):
-//! `J = dg/dmu` is the decoder's input Jacobian through the encoding's
-//! (for `D = 2` the decoder's own numbers), the position is projected into
+//! `J = dg/dmu` is the model's pose Jacobian (the decoder takes its
+//! tangents through the encoding, [`GenerativeModel`]), the position is projected into
 //! [`LmParams::bounds`] and a heading is wrapped into `[-pi, pi)` instead.
 //! Step lengths (the trust cap, [`LmParams::min_step`]) are Euclidean in the
 //! normalised pose, a heading counting in radians. For `D = 2` the
@@ -49,7 +49,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{AgentError, Result};
 use crate::free_energy::{belief_tensor, check_images};
 use crate::pose::linalg::{self, Mat};
-use crate::pose::{MAX_INPUT_WIDTH, PoseSpace, serde_arrays};
+use crate::pose::{PoseSpace, serde_arrays};
 
 /// The Levenberg-Marquardt parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -158,8 +158,8 @@ fn obs_rows(obs: &Tensor) -> Result<Vec<f32>> {
 
 /// Linearises `g` at every belief against `obs` (`(1 or K, C, H, W)`): one
 /// [`GenerativeModel::jacobian`] call on the `(K, input_width)` batch of
-/// encoded beliefs, whose `(K, N, input_width)` Jacobian the encoding's maps
-/// to the `(K, N, D)` pose Jacobian. Also returns the `(1, C, H, W)`
+/// encoded beliefs, which gives the `(K, N, D)` pose Jacobian (through the
+/// encoding for the heading). Also returns the `(1, C, H, W)`
 /// prediction of each hypothesis.
 pub fn linearise<const D: usize>(
     model: &dyn GenerativeModel,
@@ -184,9 +184,8 @@ fn linearise_rows<const D: usize>(
 ) -> Result<(Vec<Linearisation<D>>, Vec<Tensor>)> {
     let k = mu.len();
     let n: usize = model.image_shape().iter().product();
-    let width = PoseSpace::<D>::input_width();
     let (pred, jac) = model.jacobian(&belief_tensor(mu)?)?;
-    if pred.elem_count() != k * n || pred.dim(0)? != k || jac.dims() != [k, n, width] {
+    if pred.elem_count() != k * n || pred.dim(0)? != k || jac.dims() != [k, n, D] {
         return Err(AgentError::Invalid(format!(
             "model jacobian returned {:?} and {:?} for {k} beliefs of {n} pixels",
             pred.dims(),
@@ -203,23 +202,13 @@ fn linearise_rows<const D: usize>(
             &o[h * n..(h + 1) * n]
         };
         let grow = &g[h * n..(h + 1) * n];
-        let jrow = &j[width * h * n..width * (h + 1) * n];
-        let encoding = PoseSpace::<D>::encode_jacobian(&mu[h]);
+        let jrow = &j[D * h * n..D * (h + 1) * n];
         // One sum per coordinate (and pair), each in pixel order.
         let (mut sq, mut jt_e, mut jtj) = (0.0f64, [0.0f64; D], [[0.0f64; D]; D]);
-        for ((&ov, &gv), jp) in orow.iter().zip(grow).zip(jrow.chunks_exact(width)) {
+        for ((&ov, &gv), jp) in orow.iter().zip(grow).zip(jrow.chunks_exact(D)) {
             let e = ov as f64 - gv as f64;
-            // The pixel's row of the pose Jacobian (the chain rule; the
-            // decoder's own row for the identity encoding of D = 2).
-            let jd: [f64; D] = if encoding.is_identity() {
-                std::array::from_fn(|c| jp[c] as f64)
-            } else {
-                let mut r = [0.0f64; MAX_INPUT_WIDTH];
-                for (ri, &v) in r.iter_mut().zip(jp) {
-                    *ri = v as f64;
-                }
-                encoding.pull_back(&r[..width])
-            };
+            // The pixel's row of the pose Jacobian.
+            let jd: [f64; D] = std::array::from_fn(|c| jp[c] as f64);
             sq += e * e;
             for a in 0..D {
                 jt_e[a] += jd[a] * e;
@@ -589,7 +578,7 @@ mod tests {
     const SHAPE: [usize; 3] = [3, 8, 8];
 
     #[test]
-    fn a_three_dof_linearisation_is_the_chain_rule_of_the_input_jacobian() {
+    fn a_three_dof_linearisation_sums_the_pose_jacobian() {
         let m = LinearInputModel::random(SHAPE, 4);
         let mu = [[0.3, 0.6, 2.5], [0.7, 0.2, -1.0]];
         let obs = m.image_tensor([0.5, 0.5, 0.3]);
@@ -609,11 +598,9 @@ mod tests {
             jac.1.to_vec3::<f32>().unwrap(),
         );
         for h in 0..2 {
-            let e = PoseSpace::<3>::encode_jacobian(&mu[h]);
             let (mut sq, mut jt_e, mut jtj) = (0.0, [0.0; 3], [[0.0; 3]; 3]);
             for (i, row) in j[h].iter().enumerate() {
-                let r: Vec<f64> = row.iter().map(|&v| v as f64).collect();
-                let jd = e.pull_back(&r);
+                let jd: Vec<f64> = row.iter().map(|&v| v as f64).collect();
                 let err = o[i] - g[h][i] as f64;
                 sq += err * err;
                 for a in 0..3 {

@@ -14,9 +14,10 @@
 //! - the decoder's input `u = encode(mu)`: `(x, y)` as it is for `D = 2`,
 //!   `(x, y, cos h, sin h)` for `D = 3` (continuous across `+-pi`), and its
 //!   Jacobian `E = du / dmu` ([`EncodingJacobian`]): the chain rule
-//!   `dg/dmu = dg/du E` turns the decoder's input Jacobian into the pose
-//!   Jacobian of the free-energy gradient (thesis eq. 3) and of the
-//!   Gauss-Newton curvature.
+//!   `dg/dmu = dg/du E` that a model applies to give the pose Jacobian of
+//!   the free-energy gradient (thesis eq. 3) and of the Gauss-Newton
+//!   curvature (the decoder pushes the columns of `E` through itself,
+//!   `aifnav_nn::pose_input`).
 //!
 //! [`linalg`] holds the small fixed-size linear algebra on poses,
 //! [`serde_arrays`] the JSON form of `[f64; D]` and `D x D` values.

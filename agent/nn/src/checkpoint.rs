@@ -1,7 +1,7 @@
 //! Checkpoints: weights as safetensors (`<stem>.safetensors`) plus a JSON
-//! metadata file (`<stem>.json`) describing the architecture, the world(s),
-//! the pose normalisation, the training profile and seed, and the final
-//! losses. Loading validates all of it; every problem is an
+//! metadata file (`<stem>.json`) describing the architecture (with a
+//! decoder's pose dimension), the world(s), the pose normalisation, the
+//! training profile and seed, and the final losses. Loading validates all of it; every problem is an
 //! [`AgentError::File`] naming the file.
 
 use std::collections::HashMap;
@@ -14,9 +14,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::classifier::{CLASSIFIER_ARCH, Classifier};
-use crate::decoder::{DECODER_ARCH, Decoder};
+use crate::decoder::{Decoder, decoder_arch};
 use crate::error::{AgentError, Result};
 use crate::init::ParamSet;
+use crate::pose_input::{self, POSITION_ONLY};
 use crate::profile::Profile;
 use crate::safetensors_io::{Entry, read_file, read_json_text, write_file};
 
@@ -80,6 +81,14 @@ fn is_zero(n: &usize) -> bool {
     *n == 0
 }
 
+fn position_only() -> usize {
+    POSITION_ONLY
+}
+
+fn is_position_only(d: &usize) -> bool {
+    *d == POSITION_ONLY
+}
+
 impl TrainingSummary {
     /// The summary of freshly initialised, untrained weights (tests,
     /// benchmarks and bindings that build a bank without training).
@@ -108,8 +117,14 @@ pub struct CheckpointMeta {
     pub format: String,
     /// Decoder or classifier.
     pub kind: ModelKind,
-    /// Architecture tag ([`DECODER_ARCH`] or [`CLASSIFIER_ARCH`]).
+    /// Architecture tag ([`decoder_arch`] of [`Self::pose_dim`] or
+    /// [`CLASSIFIER_ARCH`]).
     pub architecture: String,
+    /// The number of pose coordinates a decoder takes: 2 `(x, y)` (the
+    /// default: absent from the JSON, as in every file written before the
+    /// heading) or 3 `(x, y, heading)`; 2 for a classifier.
+    #[serde(default = "position_only", skip_serializing_if = "is_position_only")]
+    pub pose_dim: usize,
     /// Version of `aifnav-nn` (the workspace's version) that wrote it.
     pub crate_version: String,
     /// The world of a decoder, or the classes of a classifier in order.
@@ -148,12 +163,17 @@ fn save(stem: &Path, params: &ParamSet, meta: &CheckpointMeta) -> Result<()> {
 
 fn identity(meta: &CheckpointMeta) -> HashMap<String, String> {
     let worlds: Vec<&str> = meta.worlds.iter().map(|w| w.name.as_str()).collect();
-    HashMap::from([
+    let mut id = HashMap::from([
         ("format".to_string(), meta.format.clone()),
         ("architecture".to_string(), meta.architecture.clone()),
         ("worlds".to_string(), worlds.join(",")),
         ("seed".to_string(), meta.training.seed.to_string()),
-    ])
+    ]);
+    // Only beyond the default, so 2-DoF files stay what they were.
+    if !is_position_only(&meta.pose_dim) {
+        id.insert("pose_dim".to_string(), meta.pose_dim.to_string());
+    }
+    id
 }
 
 /// Reads and checks the JSON metadata of a checkpoint.
@@ -174,9 +194,19 @@ pub fn read_meta(stem: &Path, kind: ModelKind) -> Result<CheckpointMeta> {
             format!("holds a {:?}, expected a {kind:?}", meta.kind),
         ));
     }
+    let pose_dim = match (kind, pose_input::check(meta.pose_dim)) {
+        (ModelKind::Decoder, Ok(d)) | (ModelKind::Classifier, Ok(d @ POSITION_ONLY)) => d,
+        (_, Ok(d)) => {
+            return Err(AgentError::file(
+                &json,
+                format!("a classifier takes images, not poses (pose_dim {d})"),
+            ));
+        }
+        (_, Err(e)) => return Err(AgentError::file(&json, e)),
+    };
     let arch = match kind {
-        ModelKind::Decoder => DECODER_ARCH,
-        ModelKind::Classifier => CLASSIFIER_ARCH,
+        ModelKind::Decoder => decoder_arch(pose_dim),
+        ModelKind::Classifier => CLASSIFIER_ARCH.to_string(),
     };
     if meta.architecture != arch {
         return Err(AgentError::file(
@@ -236,17 +266,32 @@ pub fn save_decoder(stem: &Path, decoder: &Decoder, meta: &CheckpointMeta) -> Re
     save(stem, decoder.params(), meta)
 }
 
-/// Loads and validates a decoder checkpoint.
+/// Loads and validates a decoder checkpoint (of the pose dimension its
+/// metadata gives).
 pub fn load_decoder(stem: &Path) -> Result<(Decoder, CheckpointMeta)> {
-    let decoder = Decoder::new(&mut ChaCha8Rng::seed_from_u64(0))?;
-    let meta = load_decoder_weights(stem, &decoder)?;
+    let meta = read_meta(stem, ModelKind::Decoder)?;
+    let decoder = Decoder::with_pose_dim(meta.pose_dim, &mut ChaCha8Rng::seed_from_u64(0))?;
+    load_weights(stem, decoder.params(), &meta)?;
     Ok((decoder, meta))
 }
 
 /// Loads and validates a decoder checkpoint's weights into `decoder` (its
-/// variables keep their identity, e.g. for an optimizer holding them).
+/// variables keep their identity, e.g. for an optimizer holding them); a
+/// checkpoint of another pose dimension is an [`AgentError::File`] naming
+/// both.
 pub fn load_decoder_weights(stem: &Path, decoder: &Decoder) -> Result<CheckpointMeta> {
     let meta = read_meta(stem, ModelKind::Decoder)?;
+    if meta.pose_dim != decoder.pose_dim() {
+        return Err(AgentError::file(
+            &paths(stem).1,
+            format!(
+                "pose dimension mismatch: the checkpoint's decoder takes {}-coordinate poses, \
+                 this decoder {}",
+                meta.pose_dim,
+                decoder.pose_dim()
+            ),
+        ));
+    }
     load_weights(stem, decoder.params(), &meta)?;
     Ok(meta)
 }
@@ -264,7 +309,20 @@ pub fn load_classifier(stem: &Path) -> Result<(Classifier, CheckpointMeta)> {
     Ok((classifier, meta))
 }
 
-/// Metadata for a freshly trained model.
+impl CheckpointMeta {
+    /// This decoder metadata for `pose_dim`-coordinate poses: the pose
+    /// dimension and the architecture tag that goes with it.
+    pub fn with_pose_dim(mut self, pose_dim: usize) -> Self {
+        self.pose_dim = pose_dim;
+        if self.kind == ModelKind::Decoder {
+            self.architecture = decoder_arch(pose_dim);
+        }
+        self
+    }
+}
+
+/// Metadata for a freshly trained model (a decoder of 2-coordinate poses;
+/// [`CheckpointMeta::with_pose_dim`] for others).
 pub fn new_meta(
     kind: ModelKind,
     worlds: Vec<WorldInfo>,
@@ -275,10 +333,10 @@ pub fn new_meta(
         format: FORMAT.to_string(),
         kind,
         architecture: match kind {
-            ModelKind::Decoder => DECODER_ARCH,
-            ModelKind::Classifier => CLASSIFIER_ARCH,
-        }
-        .to_string(),
+            ModelKind::Decoder => decoder_arch(POSITION_ONLY),
+            ModelKind::Classifier => CLASSIFIER_ARCH.to_string(),
+        },
+        pose_dim: POSITION_ONLY,
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
         worlds,
         parameters,
@@ -438,6 +496,75 @@ mod tests {
         save(&stem_c, c.params(), &m).unwrap();
         std::fs::copy(paths(&stem_c).0, &weights).unwrap();
         expect_file_err(load_decoder(&stem), &weights, "wrong tensors");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_three_dof_decoder_round_trips_and_dimensions_are_checked() {
+        let dir = tmp("dec3");
+        let stem = dir.join("decoder-w0");
+        let d = Decoder::with_pose_dim(3, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+        let m = meta(ModelKind::Decoder, 1, d.params().num_elements()).with_pose_dim(3);
+        assert_eq!(m.architecture, decoder_arch(3));
+        assert_ne!(m.architecture, decoder_arch(2));
+        save_decoder(&stem, &d, &m).unwrap();
+        let text = std::fs::read_to_string(paths(&stem).1).unwrap();
+        assert!(text.contains("\"pose_dim\": 3"), "{text}");
+        let (d2, m2) = load_decoder(&stem).unwrap();
+        assert_eq!((m2.pose_dim, d2.pose_dim(), d2.input_width()), (3, 3, 4));
+        assert_eq!(m, m2);
+        let mu = Tensor::new(&[[0.25f32, 0.75, 0.6, 0.8]], &Device::Cpu).unwrap();
+        assert_close(
+            &d2.predict(&mu).unwrap(),
+            &d.predict(&mu).unwrap(),
+            0.0,
+            "predict",
+        );
+        // Into a 2-DoF decoder (fine-tuning across dimensions): refused,
+        // naming both dimensions.
+        let two = Decoder::new(&mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        match load_decoder_weights(&stem, &two) {
+            Err(AgentError::File { path, message }) => {
+                assert!(path.ends_with(".json"), "{path}");
+                assert!(
+                    message.contains("pose dimension") && message.contains('3'),
+                    "{message}"
+                );
+                assert!(message.contains("this decoder 2"), "{message}");
+            }
+            other => panic!("expected a file error, got {other:?}"),
+        }
+        // A 2-DoF JSON has no pose_dim key (files from before the heading).
+        let stem2 = dir.join("decoder-w1");
+        let m2d = meta(ModelKind::Decoder, 1, two.params().num_elements());
+        save_decoder(&stem2, &two, &m2d).unwrap();
+        let text = std::fs::read_to_string(paths(&stem2).1).unwrap();
+        assert!(!text.contains("pose_dim"), "{text}");
+        assert_eq!(load_decoder(&stem2).unwrap().1.pose_dim, 2);
+        // A pose dimension the architecture tag does not match, one that
+        // does not exist, and a classifier claiming one.
+        let (_, json) = paths(&stem);
+        for (pose_dim, arch) in [
+            (2, decoder_arch(3)),
+            (3, decoder_arch(2)),
+            (5, decoder_arch(3)),
+        ] {
+            let mut bad = m.clone();
+            bad.pose_dim = pose_dim;
+            bad.architecture = arch;
+            std::fs::write(&json, serde_json::to_string(&bad).unwrap()).unwrap();
+            expect_file_err(load_decoder(&stem), &json, "pose_dim vs architecture");
+        }
+        let c = Classifier::new(2, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let stem_c = dir.join("classifier");
+        let mut mc = meta(ModelKind::Classifier, 2, c.params().num_elements());
+        mc.pose_dim = 3;
+        save_classifier(&stem_c, &c, &mc).unwrap();
+        expect_file_err(
+            load_classifier(&stem_c),
+            &paths(&stem_c).1,
+            "classifier pose_dim",
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -1,7 +1,8 @@
 //! The thesis' convolutional decoder g(mu): normalised pose `(K, 2)` ->
-//! image `(K, 3, 80, 80)`.
+//! image `(K, 3, 80, 80)`; with the heading (`pose_dim = 3`), the pose
+//! encoded as `(K, 4)` inputs `(u, v, cos h, sin h)` ([`crate::pose_input`]).
 //!
-//! Linear(2,1024)-ReLU-Linear(1024,3200)-ReLU-reshape(128,5,5), three
+//! Linear(2 or 4,1024)-ReLU-Linear(1024,3200)-ReLU-reshape(128,5,5), three
 //! [ConvTranspose(k4,s2,p1)-ReLU-Conv(k3,s1,p1)-ReLU] blocks 128->64->32->16,
 //! Dropout(0.1) (training only), ConvTranspose(16->3,k4,s2,p1), ReLU.
 //!
@@ -27,11 +28,26 @@ use crate::ops::dropout::{MaskMul, mask_mul};
 use crate::ops::linear::{self, LinearSpec};
 use crate::ops::{gemv, storage_slice};
 use crate::param_epoch;
+use crate::pose_input::{self, POSITION_ONLY};
 
-/// Architecture tag stored in checkpoints.
+/// Architecture tag stored in checkpoints of 2-DoF decoders
+/// ([`decoder_arch`] gives that of any pose dimension).
 pub const DECODER_ARCH: &str = "aifnav-decoder-v1: Linear(2,1024)-ReLU-Linear(1024,3200)-ReLU-\
 reshape(128,5,5)-3x[ConvT(k4,s2,p1)-ReLU-Conv(k3,p1)-ReLU](128-64-32-16)-Dropout(0.1)-\
 ConvT(16,3,k4,s2,p1)-ReLU";
+
+/// The architecture tag of a decoder of `pose_dim`-coordinate poses:
+/// [`DECODER_ARCH`] for 2, its 4-input form naming the encoding for 3.
+pub fn decoder_arch(pose_dim: usize) -> String {
+    if pose_dim == POSITION_ONLY {
+        DECODER_ARCH.to_string()
+    } else {
+        format!(
+            "{} with input (u, v, cos h, sin h)",
+            DECODER_ARCH.replacen("Linear(2,", "Linear(4,", 1)
+        )
+    }
+}
 
 /// Dropout probability before the last layer (thesis: 0.1).
 pub const DROPOUT: f32 = 0.1;
@@ -39,7 +55,7 @@ pub const DROPOUT: f32 = 0.1;
 /// Output image shape `[C, H, W]`.
 pub const IMAGE_SHAPE: [usize; 3] = [3, 80, 80];
 
-fn decoder_layers() -> Vec<Layer> {
+fn decoder_layers(input_width: usize) -> Vec<Layer> {
     let lin = |name, inp, out| Layer {
         name,
         kind: LayerKind::Linear(LinearSpec { batch: 1, inp, out }),
@@ -74,7 +90,7 @@ fn decoder_layers() -> Vec<Layer> {
         relu: true,
     };
     vec![
-        lin("fc1", 2, 1024),
+        lin("fc1", input_width, 1024),
         lin("fc2", 1024, 3200),
         up("up1", 128, 5, 64),
         conv("conv1", 64, 10),
@@ -89,6 +105,8 @@ fn decoder_layers() -> Vec<Layer> {
 /// The decoder: layers plus their parameters.
 #[derive(Debug, Clone)]
 pub struct Decoder {
+    /// Coordinates of the pose (2 or 3, [`crate::pose_input`]).
+    pose_dim: usize,
     layers: Vec<Layer>,
     params: ParamSet,
     /// Transposed fully connected weights for the small-batch kernels (one
@@ -149,18 +167,37 @@ impl<T> std::fmt::Debug for Derived<T> {
 }
 
 impl Decoder {
-    /// A freshly initialised decoder (PyTorch-default init from `rng`).
+    /// A freshly initialised 2-DoF decoder (PyTorch-default init from
+    /// `rng`): [`Decoder::with_pose_dim`] with 2.
     pub fn new(rng: &mut ChaCha8Rng) -> Result<Self> {
-        let layers = decoder_layers();
+        Self::with_pose_dim(POSITION_ONLY, rng)
+    }
+
+    /// A freshly initialised decoder of `pose_dim`-coordinate poses (2 or 3,
+    /// else [`AgentError::Invalid`]), PyTorch-default init from `rng`.
+    pub fn with_pose_dim(pose_dim: usize, rng: &mut ChaCha8Rng) -> Result<Self> {
+        let pose_dim = pose_input::check(pose_dim)?;
+        let layers = decoder_layers(pose_input::input_width(pose_dim));
         let specs: Vec<_> = layers.iter().flat_map(Layer::param_specs).collect();
         let params = ParamSet::pytorch_default(&specs, rng)?;
         Ok(Self {
+            pose_dim,
             layers,
             params,
             transposed: Arc::default(),
             amx: Arc::default(),
             precision: JacobianPrecision::default(),
         })
+    }
+
+    /// The number of pose coordinates (2, or 3 with the heading).
+    pub fn pose_dim(&self) -> usize {
+        self.pose_dim
+    }
+
+    /// The width of one input row: 2, or 4 with the heading.
+    pub fn input_width(&self) -> usize {
+        pose_input::input_width(self.pose_dim)
     }
 
     /// The trainable parameters.
@@ -174,7 +211,7 @@ impl Decoder {
     }
 
     /// Differentiable forward through the autograd graph (for training):
-    /// `mu (n, 2)` -> `(n, 3, 80, 80)`. With `dropout`, a fresh Dropout(0.1)
+    /// `mu (n, input_width)` -> `(n, 3, 80, 80)`. With `dropout`, a fresh Dropout(0.1)
     /// mask is drawn from that RNG before the last layer.
     pub fn forward_t(&self, mu: &Tensor, dropout: Option<&mut ChaCha8Rng>) -> Result<Tensor> {
         self.forward_with(mu, &self.params.tensors(), dropout)
@@ -186,7 +223,7 @@ impl Decoder {
         p: &[Tensor],
         mut dropout: Option<&mut ChaCha8Rng>,
     ) -> Result<Tensor> {
-        check_mu(mu)?;
+        check_mu(mu, self.input_width())?;
         let last = self.layers.len() - 1;
         let mut x = mu.clone();
         for (i, layer) in self.layers.iter().enumerate() {
@@ -279,11 +316,12 @@ impl Decoder {
             let wt = wt.as_deref().map(Vec::as_slice);
             let acts = self.raw_activations((ws, wt), k, mu.to_vec(), pass.first_conv());
             let n = IMAGE_SHAPE.iter().product::<usize>();
-            let (mut img, mut j) = (vec![0.0f32; k * n], vec![0.0f32; k * n * 2]);
-            pass.jacobian_into(&acts[1..], k, &mut img, &mut j);
+            let d = self.pose_dim;
+            let (mut img, mut j) = (vec![0.0f32; k * n], vec![0.0f32; k * n * d]);
+            pass.jacobian_into(&acts, k, &mut img, &mut j);
             Ok(Some((
                 Tensor::from_vec(img, Self::image_dims(k), &Device::Cpu)?,
-                Tensor::from_vec(j, (k, n, 2), &Device::Cpu)?,
+                Tensor::from_vec(j, (k, n, d), &Device::Cpu)?,
             )))
         })?
     }
@@ -311,12 +349,12 @@ impl Decoder {
     }
 }
 
-/// `K` of a `(K, 2)` f32 decoder input, else [`AgentError::Invalid`].
-pub(crate) fn check_mu(mu: &Tensor) -> Result<usize> {
-    match mu.dims() {
-        &[k, 2] if mu.dtype() == candle_core::DType::F32 => Ok(k),
-        d => Err(AgentError::Invalid(format!(
-            "decoder input must be (K, 2) f32, got {d:?} {:?}",
+/// `K` of a `(K, width)` f32 decoder input, else [`AgentError::Invalid`].
+pub(crate) fn check_mu(mu: &Tensor, width: usize) -> Result<usize> {
+    match *mu.dims() {
+        [k, w] if w == width && mu.dtype() == candle_core::DType::F32 => Ok(k),
+        ref d => Err(AgentError::Invalid(format!(
+            "decoder input must be (K, {width}) f32, got {d:?} {:?}",
             mu.dtype()
         ))),
     }
@@ -331,8 +369,12 @@ impl GenerativeModel for Decoder {
         IMAGE_SHAPE
     }
 
+    fn pose_dim(&self) -> usize {
+        self.pose_dim
+    }
+
     fn predict(&self, mu: &Tensor) -> Result<Tensor> {
-        let k = check_mu(mu)?;
+        let k = check_mu(mu, self.input_width())?;
         let mu = flat(mu)?;
         let out = self.with_weights(|ws| {
             let wt = self.transposed_for(k, ws);
@@ -347,7 +389,7 @@ impl GenerativeModel for Decoder {
     }
 
     fn vjp(&self, mu: &Tensor, e: &Tensor) -> Result<Tensor> {
-        let k = check_mu(mu)?;
+        let k = check_mu(mu, self.input_width())?;
         let dims = Self::image_dims(k);
         if e.dims() != [dims.0, dims.1, dims.2, dims.3] {
             return Err(AgentError::Invalid(format!(
@@ -359,7 +401,7 @@ impl GenerativeModel for Decoder {
         let g = self.with_weights(|ws| {
             let wt = self.transposed_for(k, ws);
             let wt = wt.as_deref().map(Vec::as_slice);
-            let acts = self.raw_activations((ws, wt), k, mu, self.layers.len());
+            let acts = self.raw_activations((ws, wt), k, mu.clone(), self.layers.len());
             let mut g = e;
             for (i, layer) in self.layers.iter().enumerate().rev() {
                 g = match (layer.kind, wt) {
@@ -380,7 +422,9 @@ impl GenerativeModel for Decoder {
             }
             g
         })?;
-        Ok(Tensor::from_vec(g, (k, 2), &Device::Cpu)?)
+        // (dg/du)^T e -> (dg/dmu)^T e through the encoding.
+        let g = pose_input::pull_back_rows(self.pose_dim, k, &mu, g);
+        Ok(Tensor::from_vec(g, (k, self.pose_dim), &Device::Cpu)?)
     }
 
     fn with_jacobian_precision(
@@ -393,25 +437,28 @@ impl GenerativeModel for Decoder {
     }
 
     fn jacobian(&self, mu: &Tensor) -> Result<(Tensor, Tensor)> {
-        let k = check_mu(mu)?;
+        let k = check_mu(mu, self.input_width())?;
         let mu = flat(mu)?;
         if self.precision.uses_amx()
             && let Some(out) = self.jacobian_amx(k, &mu)?
         {
             return Ok(out);
         }
-        // Forward mode: push the primal and the two input tangents (1,0),
-        // (0,1) through the network as one batch of 3K; biases act on the
-        // primal only, and each ReLU masks the tangents by the primal's sign.
-        let mut x = mu;
-        x.extend((0..k).flat_map(|_| [1.0f32, 0.0]));
-        x.extend((0..k).flat_map(|_| [0.0f32, 1.0]));
+        // Forward mode: push the primal and the input tangents of the D pose
+        // coordinates ((1,0), (0,1); with the heading (1,0,0,0), (0,1,0,0),
+        // (0,0,-sin h,cos h)) through the network as one batch of (1 + D)K;
+        // biases act on the primal only, and each ReLU masks the tangents by
+        // the primal's sign.
+        let d = self.pose_dim;
+        let rows = (1 + d) * k;
+        let mut x = pose_input::tangents(d, k, &mu);
+        x.splice(0..0, mu);
         let x = self.with_weights(|ws| {
-            let wt = self.transposed_for(3 * k, ws);
+            let wt = self.transposed_for(rows, ws);
             let wt = wt.as_deref().map(Vec::as_slice);
             let mut x = x;
             for (i, layer) in self.layers.iter().enumerate() {
-                let mut y = self.layer_forward(i, 3 * k, &x, (ws, wt), false);
+                let mut y = self.layer_forward(i, rows, &x, (ws, wt), false);
                 let ol = layer.out_len();
                 let plane = ol / layer.channels();
                 let (primal, tangents) = y.split_at_mut(k * ol);
@@ -427,13 +474,14 @@ impl GenerativeModel for Decoder {
         })?;
         let n = IMAGE_SHAPE.iter().product::<usize>();
         let (primal, tangents) = x.split_at(k * n);
-        let mut j = vec![0.0f32; k * n * 2];
-        for (idx, pair) in j.chunks_exact_mut(2).enumerate() {
-            pair[0] = tangents[idx];
-            pair[1] = tangents[k * n + idx];
+        let mut j = vec![0.0f32; k * n * d];
+        for (idx, row) in j.chunks_exact_mut(d).enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = tangents[c * k * n + idx];
+            }
         }
         let img = Tensor::from_vec(primal.to_vec(), Self::image_dims(k), &Device::Cpu)?;
-        Ok((img, Tensor::from_vec(j, (k, n, 2), &Device::Cpu)?))
+        Ok((img, Tensor::from_vec(j, (k, n, d), &Device::Cpu)?))
     }
 }
 
@@ -506,8 +554,9 @@ mod tests {
             .iter()
             .map(|t| t.to_dtype(candle_core::DType::F64).unwrap())
             .collect();
-        let k = mu.len() / 2;
-        let mut x = Tensor::from_vec(mu.to_vec(), (k, 2), &Device::Cpu).unwrap();
+        let w = d.input_width();
+        let k = mu.len() / w;
+        let mut x = Tensor::from_vec(mu.to_vec(), (k, w), &Device::Cpu).unwrap();
         for (i, layer) in d.layers().iter().enumerate() {
             let (w, b) = (&p[2 * i], &p[2 * i + 1]);
             x = match layer.kind {
@@ -582,5 +631,122 @@ mod tests {
         assert!(matches!(d.predict(&bad), Err(AgentError::Invalid(_))));
         let e = Tensor::zeros((3, 3, 8, 8), candle_core::DType::F32, &Device::Cpu).unwrap();
         assert!(matches!(d.vjp(&mus(), &e), Err(AgentError::Invalid(_))));
+        // A 3-DoF decoder takes (K, 4) only; pose dimensions are 2 or 3.
+        let d3 = decoder3();
+        for m in [d3.predict(&mus()), d3.jacobian(&mus()).map(|(i, _)| i)] {
+            let msg = format!("{:?}", m.unwrap_err());
+            assert!(msg.contains("(K, 4)"), "{msg}");
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        assert!(matches!(
+            Decoder::with_pose_dim(4, &mut rng),
+            Err(AgentError::Invalid(_))
+        ));
+    }
+
+    /// The 3-DoF poses `(u, v, h)` of [`mus3`].
+    const POSES3: [[f64; 3]; 3] = [[0.3, 0.7, 0.4], [0.55, 0.2, -2.9], [0.9, 0.45, 3.1]];
+
+    /// A 3-DoF decoder (input `(u, v, cos h, sin h)`) on the f32 kernels.
+    fn decoder3() -> Decoder {
+        let mut d = Decoder::with_pose_dim(3, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+        d.set_jacobian_precision(JacobianPrecision::F32);
+        d
+    }
+
+    /// The encoded inputs of [`POSES3`], `(3, 4)`.
+    fn mus3() -> Tensor {
+        let v: Vec<f32> = POSES3.iter().flat_map(|p| pose_input::encode(p)).collect();
+        Tensor::from_vec(v, (3, 4), &Device::Cpu).unwrap()
+    }
+
+    #[test]
+    fn a_three_dof_decoder_takes_four_inputs_and_matches_autograd() {
+        let d = decoder3();
+        assert_eq!((d.pose_dim(), d.input_width()), (3, 4));
+        assert_eq!(GenerativeModel::pose_dim(&d), 3);
+        assert_eq!(d.layers()[0].weight_dims(), vec![1024, 4]);
+        let mu = mus3();
+        let raw = d.predict(&mu).unwrap();
+        assert_close(&raw, &d.forward_t(&mu, None).unwrap(), 1e-5, "predict");
+        // The VJP is the pose gradient: autograd's input gradient pulled
+        // back through (cos h, sin h) by hand.
+        let e = crate::ops::tests_util::rand_tensor(&[3, 3, 80, 80], 8);
+        let ours = d.vjp(&mu, &e).unwrap();
+        assert_eq!(ours.dims(), &[3, 3]);
+        let mv = Var::from_tensor(&mu).unwrap();
+        let g = (d.forward_t(&mv, None).unwrap() * &e)
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .backward()
+            .unwrap();
+        let gu = g.get(&mv).unwrap().to_vec2::<f32>().unwrap();
+        let want: Vec<f32> = POSES3
+            .iter()
+            .zip(&gu)
+            .flat_map(|(p, r)| {
+                [
+                    r[0],
+                    r[1],
+                    -(p[2].sin() as f32) * r[2] + (p[2].cos() as f32) * r[3],
+                ]
+            })
+            .collect();
+        let want = Tensor::from_vec(want, (3, 3), &Device::Cpu).unwrap();
+        assert_close(&ours, &want, 1e-5, "vjp vs autograd");
+        // ... and J^T e of the full pose Jacobian.
+        let (img, j) = d.jacobian(&mu).unwrap();
+        assert_eq!(j.dims(), &[3, 19200, 3]);
+        assert_close(&img, &raw, 1e-6, "jacobian primal");
+        let jte = j
+            .transpose(1, 2)
+            .unwrap()
+            .matmul(&e.reshape((3, 19200, 1)).unwrap())
+            .unwrap()
+            .reshape((3, 3))
+            .unwrap();
+        assert_close(&jte, &ours, 1e-5, "J^T e vs vjp");
+    }
+
+    #[test]
+    fn a_three_dof_jacobian_matches_finite_differences_in_x_y_and_heading() {
+        // Central differences in the pose (x, y, h) of the f64 stock copy on
+        // the encoded pose (cos and sin in f64): truncation ~eps^2 ~ 1e-12,
+        // rounding ~1e-16 / eps ~ 1e-10, so what remains is the f32
+        // precision of our kernels (~1e-6 relative through eight layers of
+        // sums up to 3200 long) and the f32 rounding of cos h and sin h in
+        // the input (~6e-8): the same 1e-4 bound as the 2-DoF test.
+        let d = decoder3();
+        let (_, j) = d.jacobian(&mus3()).unwrap();
+        let jv = j.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let n = 19200;
+        let eps = 1e-6f64;
+        for col in 0..3 {
+            let shift = |s: f64| {
+                let v: Vec<f64> = POSES3
+                    .iter()
+                    .flat_map(|p| {
+                        let mut p = *p;
+                        p[col] += s;
+                        [p[0], p[1], p[2].cos(), p[2].sin()]
+                    })
+                    .collect();
+                stock_f64(&d, &v)
+            };
+            let (p, m) = (shift(eps), shift(-eps));
+            let (mut num, mut den) = (0.0f64, 0.0f64);
+            for idx in 0..3 * n {
+                let fd = (p[idx] - m[idx]) / (2.0 * eps);
+                let an = jv[idx * 3 + col] as f64;
+                num += (fd - an).powi(2);
+                den += fd.powi(2);
+            }
+            let rel = (num / den).sqrt();
+            assert!(
+                den > 0.0 && rel < 1e-4,
+                "column {col}: relative error {rel}"
+            );
+        }
     }
 }

@@ -48,7 +48,7 @@ impl candle_core::CustomOp1 for DecoderTrainOp {
         l: &candle_core::Layout,
     ) -> candle_core::Result<(candle_core::CpuStorage, candle_core::Shape)> {
         let mu = crate::ops::cpu_slice(s, l)?;
-        let k = mu.len() / 2;
+        let k = mu.len() / self.decoder.input_width();
         let last = self.decoder.layers().len() - 1;
         let (inputs, outputs) = self
             .decoder
@@ -184,7 +184,7 @@ impl Decoder {
         mu: &Tensor,
         dropout: Option<&mut ChaCha8Rng>,
     ) -> Result<(Tensor, FusedPass)> {
-        let k = check_mu(mu)?;
+        let k = check_mu(mu, self.input_width())?;
         let last = &self.layers()[self.layers().len() - 1];
         let mask = dropout.map(|rng| MaskMul::dropout(rng, k * last.in_len(), DROPOUT));
         let state = Arc::new(Mutex::new(FusedState::default()));

@@ -1,12 +1,13 @@
 //! The decoder's Jacobian on AMX tiles.
 //!
 //! The Gauss-Newton steps need the image `g(mu)` and `J = dg/dmu`: the
-//! image and its two tangents pushed through the network (forward mode;
+//! image and its tangents, one per pose coordinate (two, or three with the
+//! heading: [`crate::pose_input`]), pushed through the network (forward mode;
 //! each tangent is linear in the weights, masked by the primal's ReLU
 //! pattern, without biases). On AMX ([`crate::ops::amx`],
 //! [`crate::ops::amx_conv`]) the fully connected tangents run as one bf16
-//! product for all beliefs, then each belief runs its primal and both
-//! tangents through the convolutions on channel-pair planes, without
+//! product for all beliefs, then each belief runs its primal and
+//! the tangents through the convolutions on channel-pair planes, without
 //! im2col and with every activation of that belief in cache. The precision
 //! differs by part:
 //!
@@ -29,6 +30,7 @@ use crate::ops::amx_conv::{PairPlanes, RowSource, TapConv, TapOutput};
 use crate::ops::bias_relu::mask_by_primal;
 use crate::ops::gemm::MatRef;
 use crate::ops::linear;
+use crate::pose_input;
 
 /// How the decoder computes [`crate::GenerativeModel::jacobian`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -80,8 +82,10 @@ pub fn relative_distance(a: &Tensor, b: &Tensor) -> Result<f64> {
 
 /// One layer of the pass.
 enum Stage {
-    /// The first fully connected layer: its tangent along input `c` is
-    /// column `c` of the weight (kept as `(out, inp)` row-major).
+    /// The first fully connected layer: its tangent along position
+    /// coordinate `c` is column `c` of the weight (kept as `(out, inp)`
+    /// row-major); with the heading (`inp = 4`), that of the heading is
+    /// `-sin h` column 2 `+ cos h` column 3.
     Input { w: Vec<f32>, inp: usize, out: usize },
     /// A later fully connected layer: `W^T` packed as the right operand.
     Linear { wt: PackedB, inp: usize, out: usize },
@@ -122,7 +126,7 @@ pub(crate) struct JacobianPass {
 impl JacobianPass {
     /// Prepares `layers` with parameters `ws` (weight, bias, ... in layer
     /// order), or `None` if AMX is absent or the network is not fully
-    /// connected layers (the first of input 2) followed by at least one of
+    /// connected layers (the first of input 2 or 4) followed by at least one of
     /// 3x3 convolutions and 4x4 stride-2 conv-transposes (the only shapes the
     /// tile convolutions implement), each reading what the one before wrote.
     pub(crate) fn new(layers: &[Layer], ws: &[&[f32]]) -> Option<Self> {
@@ -143,7 +147,7 @@ impl JacobianPass {
                 })
             };
             stages.push(match layer.kind {
-                LayerKind::Linear(s) if i == 0 && s.inp == 2 => Stage::Input {
+                LayerKind::Linear(s) if i == 0 && (s.inp == 2 || s.inp == 4) => Stage::Input {
                     w: w.to_vec(),
                     inp: s.inp,
                     out: s.out,
@@ -205,34 +209,52 @@ impl JacobianPass {
         self.first_conv
     }
 
-    /// The image `(k, n)` into `img` and the Jacobian `(k, n, 2)`
-    /// (pixel-major, the two input directions innermost) into `jac`, given
-    /// the primal outputs of the fully connected layers: `fc[i]` is layer
-    /// `i`'s output for all `k` beliefs, `i < first_conv`.
+    /// The pose dimension: 2, or 3 for a 4-wide input.
+    fn pose_dim(&self) -> usize {
+        match self.stages[0] {
+            Stage::Input { inp: 4, .. } => pose_input::WITH_HEADING,
+            _ => pose_input::POSITION_ONLY,
+        }
+    }
+
+    /// The image `(k, n)` into `img` and the Jacobian `(k, n, d)` (`d` the
+    /// pose dimension; pixel-major, the pose directions innermost) into
+    /// `jac`, given the input `acts[0]` (`k` rows) and the primal outputs of
+    /// the fully connected layers: `acts[i + 1]` is layer `i`'s output for
+    /// all `k` beliefs, `i < first_conv`.
     pub(crate) fn jacobian_into(
         &self,
-        fc: &[Vec<f32>],
+        acts: &[Vec<f32>],
         k: usize,
         img: &mut [f32],
         jac: &mut [f32],
     ) {
+        let (u, fc) = (&acts[0], &acts[1..]);
+        let d = self.pose_dim();
         let n = img.len() / k.max(1);
-        assert!(fc.len() == self.first_conv && img.len() == k * n && jac.len() == 2 * k * n);
-        // The fully connected tangents: all 2k (direction-major, as rows
+        assert!(fc.len() == self.first_conv && img.len() == k * n && jac.len() == d * k * n);
+        // The fully connected tangents: all d k (direction-major, as rows
         // c * k + s) at once.
         let mut t: Vec<f32> = Vec::new();
         for (i, st) in self.stages[..self.first_conv].iter().enumerate() {
             match st {
                 Stage::Input { w, inp, out } => {
-                    t = (0..*inp)
+                    // x and y: weight columns, the same for every belief.
+                    t = (0..2)
                         .flat_map(|c| {
                             (0..k).flat_map(move |_| (0..*out).map(move |o| w[o * inp + c]))
                         })
                         .collect();
+                    if d == pose_input::WITH_HEADING {
+                        for s in 0..k {
+                            let [a, b] = pose_input::heading_tangent(&u[s * inp..][..*inp]);
+                            t.extend((0..*out).map(|o| a * w[o * inp + 2] + b * w[o * inp + 3]));
+                        }
+                    }
                 }
                 Stage::Linear { wt, inp, out } => {
-                    let a = PackedA::pack(MatRef::rows(&t, *inp), 2 * k, *inp);
-                    let mut y = vec![0.0f32; 2 * k * out];
+                    let a = PackedA::pack(MatRef::rows(&t, *inp), d * k, *inp);
+                    let mut y = vec![0.0f32; d * k * out];
                     amx::matmul(&mut y, *out, &a, wt);
                     t = y;
                 }
@@ -242,28 +264,28 @@ impl JacobianPass {
                 mask_by_primal(&mut t, &fc[i]);
             }
         }
-        // The convolutions: one task per belief, its primal and both
+        // The convolutions: one task per belief, its primal and its d
         // tangents, straight into its rows of the image and the Jacobian.
         #[cfg(target_arch = "x86_64")]
         let wide = std::is_x86_feature_detected!("avx512bw");
         let fc_last = &fc[self.first_conv - 1];
         img.par_chunks_mut(n)
-            .zip(jac.par_chunks_mut(2 * n))
+            .zip(jac.par_chunks_mut(d * n))
             .enumerate()
             .for_each_init(
                 || self.scratch(),
                 |scratch, (s, (img_s, jac_s))| {
                     let tl = fc_last.len() / k;
                     let x = &fc_last[s * tl..][..tl];
-                    let ts = [&t[s * tl..][..tl], &t[(k + s) * tl..][..tl]];
+                    let ts: Vec<&[f32]> = (0..d).map(|c| &t[(c * k + s) * tl..][..tl]).collect();
                     #[cfg(target_arch = "x86_64")]
                     if wide {
                         // SAFETY: the CPU has the features `belief_avx512`
                         // is compiled for (checked above).
-                        unsafe { self.belief_avx512(scratch, x, ts, img_s, jac_s) };
+                        unsafe { self.belief_avx512(scratch, x, &ts, img_s, jac_s) };
                         return;
                     }
-                    self.belief(scratch, x, ts, img_s, jac_s);
+                    self.belief(scratch, x, &ts, img_s, jac_s);
                 },
             );
     }
@@ -275,7 +297,7 @@ impl JacobianPass {
         &self,
         scratch: &mut Scratch,
         x: &[f32],
-        ts: [&[f32]; 2],
+        ts: &[&[f32]],
         img: &mut [f32],
         jac: &mut [f32],
     ) {
@@ -290,7 +312,7 @@ impl JacobianPass {
         &self,
         scratch: &mut Scratch,
         x: &[f32],
-        ts: [&[f32]; 2],
+        ts: &[&[f32]],
         img: &mut [f32],
         jac: &mut [f32],
     ) {
@@ -335,7 +357,8 @@ impl JacobianPass {
             }
         }
         img.copy_from_slice(&acts[last - f]);
-        for (c, t) in ts.into_iter().enumerate() {
+        let d = ts.len();
+        for (c, t) in ts.iter().enumerate() {
             tangent_in[0].fill(&RowSource::Chw { x: t, h: h0, w: w0 });
             for i in f..=last {
                 let tangent = &self.conv(i).tangent;
@@ -353,8 +376,8 @@ impl JacobianPass {
                         for y in 0..oh {
                             src.row(ch, y, &mut r);
                             let at = (ch * oh + y) * ow;
-                            for (d, &v) in jac[2 * at..][..2 * ow].chunks_exact_mut(2).zip(&r) {
-                                d[c] = v;
+                            for (px, &v) in jac[d * at..][..d * ow].chunks_exact_mut(d).zip(&r) {
+                                px[c] = v;
                             }
                         }
                     }

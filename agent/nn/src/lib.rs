@@ -21,6 +21,7 @@ pub mod model_bank;
 pub mod models;
 pub mod ops;
 pub mod param_epoch;
+pub mod pose_input;
 pub mod profile;
 pub mod safetensors_io;
 

@@ -1,5 +1,6 @@
 //! A directory of trained models: one decoder per world (indexed by class)
 //! and optionally the context classifier, with an index file `bank.json`.
+//! The decoders of a bank share one pose dimension ([`ModelBank::pose_dim`]).
 //!
 //! Layout: `bank.json`, `decoder-<world>.{safetensors,json}`,
 //! `classifier.{safetensors,json}`.
@@ -59,6 +60,26 @@ pub struct ModelBank {
     classifier: Option<ClassifierEntry>,
 }
 
+/// The decoders' shared pose dimension, else the first decoder that
+/// differs from the first.
+fn same_pose_dim<'a>(
+    decoders: &[&'a DecoderEntry],
+) -> std::result::Result<usize, &'a DecoderEntry> {
+    let d = decoders.first().map_or(0, |d| d.meta.pose_dim);
+    match decoders.iter().find(|e| e.meta.pose_dim != d) {
+        Some(e) => Err(e),
+        None => Ok(d),
+    }
+}
+
+/// What differs between two decoders of a bank: both worlds, both dimensions.
+fn mismatch(a: &DecoderEntry, b: &DecoderEntry) -> String {
+    format!(
+        "the decoder of `{}` takes {}-coordinate poses, that of `{}` {}",
+        a.meta.worlds[0].name, a.meta.pose_dim, b.meta.worlds[0].name, b.meta.pose_dim
+    )
+}
+
 fn stem_name(world: &str) -> String {
     let safe: String = world
         .chars()
@@ -104,6 +125,12 @@ impl ModelBank {
         self.classifier.as_ref()
     }
 
+    /// The number of decoder slots (the highest class held + 1; some may be
+    /// empty).
+    pub fn decoders_len(&self) -> usize {
+        self.decoders.len()
+    }
+
     /// The decoder of class `class`, if the bank holds one.
     pub fn decoder_slot(&self, class: usize) -> Option<&DecoderEntry> {
         self.decoders.get(class).and_then(Option::as_ref)
@@ -138,6 +165,21 @@ impl ModelBank {
             )));
         }
         Ok(first)
+    }
+
+    /// The number of pose coordinates the decoders take (2, or 3 with the
+    /// heading); an error if there are none or they differ.
+    pub fn pose_dim(&self) -> Result<usize> {
+        let decoders = self.decoders()?;
+        let first = decoders
+            .first()
+            .ok_or_else(|| AgentError::Invalid("model bank has no decoders".into()))?;
+        same_pose_dim(&decoders).map_err(|d| {
+            AgentError::Invalid(format!(
+                "pose dimension mismatch in the model bank: {}",
+                mismatch(first, d)
+            ))
+        })
     }
 
     /// The decoders as trait objects, index = class.
@@ -211,6 +253,13 @@ impl ModelBank {
                 model: Arc::new(model),
                 meta,
             }));
+        }
+        let loaded: Vec<&DecoderEntry> = bank.decoders.iter().flatten().collect();
+        if let Err(d) = same_pose_dim(&loaded) {
+            return Err(AgentError::file(
+                &path,
+                format!("pose dimension mismatch: {}", mismatch(loaded[0], d)),
+            ));
         }
         if let Some(stem) = &index.classifier {
             let stem_path = dir.join(stem);

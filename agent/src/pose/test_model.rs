@@ -1,6 +1,8 @@
 //! A generative model of a 3-DoF pose for the tests: linear in the encoded
 //! input, `g(u) = b + W u` with `u = (x, y, cos h, sin h)`, so non-linear
-//! (periodic) in the heading, with an exact Jacobian `dg/du = W`.
+//! (periodic) in the heading, with an exact pose Jacobian `dg/dmu = W E`
+//! (`E` the encoding's Jacobian, read off the input as the decoder does:
+//! the heading's column is `(0, 0, -u_3, u_2)`).
 
 use aifnav_nn::models::GenerativeModel;
 use candle_core::{DType, Device, Tensor};
@@ -57,11 +59,20 @@ impl LinearInputModel {
         assert_eq!(mu.dim(1)?, 4, "the test model takes (K, 4) inputs");
         Ok(mu.to_dtype(DType::F64)?.to_vec2::<f64>()?)
     }
+
+    /// `r E`: a row over the 4 inputs as one over the 3 pose coordinates.
+    fn pose_row(r: &[f64; 4], u: &[f64]) -> [f64; 3] {
+        [r[0], r[1], -u[3] * r[2] + u[2] * r[3]]
+    }
 }
 
 impl GenerativeModel for LinearInputModel {
     fn image_shape(&self) -> [usize; 3] {
         self.shape
+    }
+
+    fn pose_dim(&self) -> usize {
+        3
     }
 
     fn predict(&self, mu: &Tensor) -> Result<Tensor> {
@@ -80,28 +91,34 @@ impl GenerativeModel for LinearInputModel {
         let e = e.to_dtype(DType::F64)?.flatten_from(1)?.to_vec2::<f64>()?;
         let data: Vec<f32> = e
             .iter()
-            .flat_map(|er| {
+            .zip(&rows)
+            .flat_map(|(er, u)| {
                 let mut g = [0.0f64; 4];
                 for (w, ev) in self.weights.iter().zip(er) {
                     for i in 0..4 {
                         g[i] += w[i] * ev;
                     }
                 }
-                g.map(|v| v as f32)
+                Self::pose_row(&g, u).map(|v| v as f32)
             })
             .collect();
-        Ok(Tensor::from_vec(data, (rows.len(), 4), &Device::Cpu)?)
+        Ok(Tensor::from_vec(data, (rows.len(), 3), &Device::Cpu)?)
     }
 
     fn jacobian(&self, mu: &Tensor) -> Result<(Tensor, Tensor)> {
-        let k = Self::inputs(mu)?.len();
-        let n = self.weights.len();
-        let data: Vec<f32> = (0..k)
-            .flat_map(|_| self.weights.iter().flat_map(|w| w.map(|v| v as f32)))
+        let rows = Self::inputs(mu)?;
+        let (k, n) = (rows.len(), self.weights.len());
+        let data: Vec<f32> = rows
+            .iter()
+            .flat_map(|u| {
+                self.weights
+                    .iter()
+                    .flat_map(|w| Self::pose_row(w, u).map(|v| v as f32))
+            })
             .collect();
         Ok((
             self.predict(mu)?,
-            Tensor::from_vec(data, (k, n, 4), &Device::Cpu)?,
+            Tensor::from_vec(data, (k, n, 3), &Device::Cpu)?,
         ))
     }
 }

@@ -1,6 +1,10 @@
 //! Datasets of (normalised pose, image) pairs sampled from a world: uniform
 //! random poses in the world's area (rejecting poses where the robot would
-//! collide), rendered there. Seeded and reproducible; rendering is parallel
+//! collide), rendered there. In a world whose resets sample the heading
+//! (`reset_heading = "uniform"`, [`World::pose_dim`] 3) every sample draws
+//! its heading uniformly on `[-pi, pi)` too, after its position (so
+//! fixed-heading worlds keep their random stream), and its decoder input is
+//! the encoding `(u, v, cos h, sin h)` ([`aifnav_nn::pose_input`]). Seeded and reproducible; rendering is parallel
 //! (each worker owns an [`Env`] and renders through [`Env::render_at`]); an
 //! optional safetensors cache skips re-rendering.
 //!
@@ -8,9 +12,11 @@
 //! `[0, 1]` floats per batch: a thesis-size dataset is 192 MB instead of 768.
 
 use std::collections::HashMap;
+use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
-use aifnav_env::{Area, Env, EnvBuilder, Frame, Pose, RenderQuality, World};
+use aifnav_env::{Area, Env, EnvBuilder, Frame, HeadingSampling, Pose, RenderQuality, World};
+use aifnav_nn::pose_input::{self, POSITION_ONLY, WITH_HEADING};
 use aifnav_nn::safetensors_io::{Entry, read_file, write_file};
 use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
@@ -33,9 +39,16 @@ pub struct Dataset {
     pub world: String,
     /// Class index of the world (for the classifier).
     pub class: usize,
-    /// Metric poses `(x, y)` of the samples.
+    /// Coordinates of a pose: 2 `(x, y)`, or 3 with the heading.
+    pub pose_dim: usize,
+    /// Metric positions `(x, y)` of the samples.
     pub poses_m: Vec<[f64; 2]>,
-    /// Normalised poses `(n * 2)`, `[0, 1]^2` over the area.
+    /// The headings of the samples in radians on `[-pi, pi)` (pose_dim 3;
+    /// empty for 2, where every sample has the world's `start_yaw`).
+    pub headings: Vec<f64>,
+    /// The decoder inputs of the samples (`n * input_width`): the
+    /// normalised position, `[0, 1]^2` over the area, then with the heading
+    /// `cos h, sin h`.
     pub poses: Vec<f32>,
     /// Images, CHW u8, `(n * 3 * 80 * 80)`.
     pub images: Vec<u8>,
@@ -44,7 +57,12 @@ pub struct Dataset {
 impl Dataset {
     /// Number of samples.
     pub fn len(&self) -> usize {
-        self.poses.len() / 2
+        self.poses.len() / self.input_width()
+    }
+
+    /// The width of one decoder input: 2, or 4 with the heading.
+    pub fn input_width(&self) -> usize {
+        pose_input::input_width(self.pose_dim)
     }
 
     /// `true` when there are no samples.
@@ -54,22 +72,30 @@ impl Dataset {
 
     /// Samples `[start, end)` as a new dataset (e.g. the train/val split).
     pub fn slice(&self, start: usize, end: usize) -> Dataset {
+        let w = self.input_width();
         Dataset {
             world: self.world.clone(),
             class: self.class,
+            pose_dim: self.pose_dim,
             poses_m: self.poses_m[start..end].to_vec(),
-            poses: self.poses[2 * start..2 * end].to_vec(),
+            headings: if self.headings.is_empty() {
+                Vec::new()
+            } else {
+                self.headings[start..end].to_vec()
+            },
+            poses: self.poses[w * start..w * end].to_vec(),
             images: self.images[IMAGE_LEN * start..IMAGE_LEN * end].to_vec(),
         }
     }
 
-    /// Normalised poses of the samples `idx` as a `(n, 2)` tensor.
+    /// The decoder inputs of the samples `idx` as a `(n, input_width)` tensor.
     pub fn pose_batch(&self, idx: &[usize]) -> Result<Tensor> {
+        let w = self.input_width();
         let v: Vec<f32> = idx
             .iter()
-            .flat_map(|&i| [self.poses[2 * i], self.poses[2 * i + 1]])
+            .flat_map(|&i| self.poses[w * i..w * (i + 1)].iter().copied())
             .collect();
-        Ok(Tensor::from_vec(v, (idx.len(), 2), &Device::Cpu)?)
+        Ok(Tensor::from_vec(v, (idx.len(), w), &Device::Cpu)?)
     }
 
     /// Images of the samples `idx` as a `(n, 3, 80, 80)` tensor in `[0, 1]`.
@@ -96,6 +122,11 @@ pub trait FrameSource: Sync {
     fn area(&self) -> Area;
     /// A fingerprint of everything that determines the images (cache key).
     fn fingerprint(&self) -> String;
+    /// Coordinates of a sample's pose: 2 `(x, y)` (the default), or 3 when
+    /// [`Self::sample_poses`] draws the heading too.
+    fn pose_dim(&self) -> usize {
+        POSITION_ONLY
+    }
     /// `n` collision-free metric poses drawn from `rng`.
     fn sample_poses(&self, n: usize, rng: &mut ChaCha8Rng) -> Result<Vec<Pose>>;
     /// Renders `poses` into CHW u8 images, `out.len() == poses.len() * 19200`.
@@ -175,11 +206,15 @@ impl FrameSource for EnvSource {
         format!("{:016x}-{:?}", fnv1a(&self.world.to_toml()), self.quality)
     }
 
+    fn pose_dim(&self) -> usize {
+        self.world.pose_dim()
+    }
+
     fn sample_poses(&self, n: usize, rng: &mut ChaCha8Rng) -> Result<Vec<Pose>> {
         let env = self.env()?;
         let scene = env.scene();
         let area = self.area();
-        let yaw = self.world.spec().start_yaw;
+        let (sampling, start_yaw) = (self.world.reset_heading(), self.world.spec().start_yaw);
         let mut poses = Vec::with_capacity(n);
         let mut tries = 0usize;
         while poses.len() < n {
@@ -192,6 +227,12 @@ impl FrameSource for EnvSource {
             }
             let x = rng.random_range(area.x[0]..=area.x[1]);
             let y = rng.random_range(area.y[0]..=area.y[1]);
+            // After the position, as in `Env::reset`: fixed-heading worlds
+            // keep their random stream.
+            let yaw = match sampling {
+                HeadingSampling::Fixed => start_yaw,
+                HeadingSampling::Uniform => rng.random_range(-PI..PI),
+            };
             let pose = Pose::new(x, y, yaw);
             if scene.check_pose(pose).is_ok() {
                 poses.push(pose);
@@ -323,15 +364,26 @@ pub fn sample(
     let mut images = vec![0u8; n * IMAGE_LEN];
     source.render(&poses, &mut images)?;
     let area = source.area();
-    let mut norm = Vec::with_capacity(2 * n);
+    let pose_dim = pose_input::check(source.pose_dim())?;
+    let mut norm = Vec::with_capacity(pose_input::input_width(pose_dim) * n);
     for p in &poses {
         let [u, v] = area.normalize(p.x, p.y);
-        norm.extend([u as f32, v as f32]);
+        if pose_dim == WITH_HEADING {
+            norm.extend(pose_input::encode(&[u, v, p.yaw]));
+        } else {
+            norm.extend([u as f32, v as f32]);
+        }
     }
     let ds = Dataset {
         world: source.name().to_string(),
         class: source.class(),
+        pose_dim,
         poses_m: poses.iter().map(|p| [p.x, p.y]).collect(),
+        headings: if pose_dim == WITH_HEADING {
+            poses.iter().map(|p| p.yaw).collect()
+        } else {
+            Vec::new()
+        },
         poses: norm,
         images,
     };
@@ -350,7 +402,7 @@ fn cache_path(dir: &Path, source: &dyn FrameSource, n: usize, seed: u64) -> Path
 }
 
 fn expected_meta(source: &dyn FrameSource, n: usize, seed: u64) -> HashMap<String, String> {
-    HashMap::from([
+    let mut meta = HashMap::from([
         (
             "format".to_string(),
             format!("aifnav-dataset-{CACHE_VERSION}"),
@@ -360,7 +412,12 @@ fn expected_meta(source: &dyn FrameSource, n: usize, seed: u64) -> HashMap<Strin
         ("fingerprint".to_string(), source.fingerprint()),
         ("n".to_string(), n.to_string()),
         ("seed".to_string(), seed.to_string()),
-    ])
+    ]);
+    // Only with the heading, so 2-DoF caches stay byte for byte what they were.
+    if source.pose_dim() != POSITION_ONLY {
+        meta.insert("pose_dim".to_string(), source.pose_dim().to_string());
+    }
+    meta
 }
 
 fn save_cache(path: &Path, source: &dyn FrameSource, ds: &Dataset, seed: u64) -> Result<()> {
@@ -372,11 +429,14 @@ fn save_cache(path: &Path, source: &dyn FrameSource, ds: &Dataset, seed: u64) ->
     }
     let n = ds.len();
     let metric: Vec<f64> = ds.poses_m.iter().flatten().copied().collect();
-    let entries = [
-        Entry::f32("poses", vec![n, 2], &ds.poses),
+    let mut entries = vec![
+        Entry::f32("poses", vec![n, ds.input_width()], &ds.poses),
         Entry::f64("poses_m", vec![n, 2], &metric),
         Entry::u8("images", vec![n, 3, 80, 80], &ds.images),
     ];
+    if ds.pose_dim == WITH_HEADING {
+        entries.push(Entry::f64("headings", vec![n], &ds.headings));
+    }
     write_file(path, &entries, expected_meta(source, n, seed))
 }
 
@@ -404,13 +464,22 @@ fn load_cache(path: &Path, source: &dyn FrameSource, n: usize, seed: u64) -> Res
                 ))
             })
     };
-    let poses = take("poses", &[n, 2])?.to_f32().map_err(&err)?;
+    let pose_dim = pose_input::check(source.pose_dim())?;
+    let width = pose_input::input_width(pose_dim);
+    let poses = take("poses", &[n, width])?.to_f32().map_err(&err)?;
     let metric = take("poses_m", &[n, 2])?.to_f64().map_err(&err)?;
     let images = take("images", &[n, 3, 80, 80])?.into_u8().map_err(&err)?;
+    let headings = if pose_dim == WITH_HEADING {
+        take("headings", &[n])?.to_f64().map_err(&err)?
+    } else {
+        Vec::new()
+    };
     Ok(Dataset {
         world: source.name().to_string(),
         class: source.class(),
+        pose_dim,
         poses_m: metric.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
+        headings,
         poses,
         images,
     })
@@ -460,5 +529,52 @@ mod tests {
             assert!((0.0..=1.0).contains(&n[0]) && (0.0..=1.0).contains(&n[1]));
         }
         assert_eq!(ds, sample(&src, 8, 1, None).unwrap());
+        assert_eq!((ds.pose_dim, ds.input_width()), (2, 2));
+        assert!(ds.headings.is_empty());
+    }
+
+    #[test]
+    fn uniform_heading_worlds_sample_and_encode_the_heading() {
+        // Squares with the heading sampled at reset (pose_dim 3).
+        let mut spec = World::builtin("squares").unwrap().spec().clone();
+        spec.name = "squares_heading".into();
+        spec.reset_heading = HeadingSampling::Uniform;
+        let world = World::from_spec(spec, "test").unwrap();
+        assert_eq!(world.pose_dim(), 3);
+        let src = EnvSource::new(world.clone(), None, RenderQuality::Fast).unwrap();
+        let dir = std::env::temp_dir().join(format!("aifnav-ds3-test-{}", std::process::id()));
+        let ds = sample(&src, 8, 1, Some(&dir)).unwrap();
+        assert_eq!((ds.pose_dim, ds.input_width(), ds.len()), (3, 4, 8));
+        assert_eq!((ds.poses.len(), ds.headings.len()), (32, 8));
+        let scene = aifnav_env::Scene::new(&world);
+        let area = world.area();
+        for ((p, &h), u) in ds
+            .poses_m
+            .iter()
+            .zip(&ds.headings)
+            .zip(ds.poses.chunks_exact(4))
+        {
+            assert!((-PI..PI).contains(&h), "{h}");
+            assert!(scene.check_pose(Pose::new(p[0], p[1], h)).is_ok());
+            let [nu, nv] = area.normalize(p[0], p[1]);
+            let want = [nu as f32, nv as f32, h.cos() as f32, h.sin() as f32];
+            assert_eq!(u, want);
+        }
+        // Headings are drawn, not the world's start_yaw; they spread.
+        let spread = ds.headings.iter().fold(0.0f64, |m, h| m.max(h.abs()));
+        assert!(spread > 1.0, "{:?}", ds.headings);
+        assert_eq!(ds.pose_batch(&[0, 3]).unwrap().dims(), &[2, 4]);
+        let half = ds.slice(2, 5);
+        assert_eq!((half.len(), half.headings[0]), (3, ds.headings[2]));
+        // The cache round-trips the heading and is keyed apart from the
+        // fixed-heading world's (the world file differs).
+        assert_eq!(sample(&src, 8, 1, Some(&dir)).unwrap(), ds);
+        let fixed = EnvSource::new(
+            World::builtin("squares").unwrap(),
+            None,
+            RenderQuality::Fast,
+        );
+        assert_ne!(fixed.unwrap().fingerprint(), src.fingerprint());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

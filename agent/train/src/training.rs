@@ -162,7 +162,8 @@ pub fn train_decoder(
         )));
     }
     let start = Instant::now();
-    let decoder = Decoder::new(&mut rng(cfg.seed, 1))?;
+    // The same init stream for every pose dimension (2-DoF runs as before).
+    let decoder = Decoder::with_pose_dim(train.pose_dim, &mut rng(cfg.seed, 1))?;
     let (init_from, init_hash) = match &cfg.init {
         None => (None, None),
         Some(stem) => {

@@ -123,6 +123,38 @@ fn amx_jacobian_agrees_with_the_f32_kernels_to_its_precision() {
 }
 
 #[test]
+fn amx_jacobian_of_a_three_dof_decoder_agrees_with_the_f32_kernels() {
+    if !aifnav_nn::ops::amx::available() {
+        eprintln!("no AMX on this machine: the 3-DoF AMX Jacobian is not exercised");
+        return;
+    }
+    let mut f32_path = Decoder::with_pose_dim(3, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+    f32_path.set_jacobian_precision(JacobianPrecision::F32);
+    let mut amx = f32_path.clone();
+    amx.set_jacobian_precision(JacobianPrecision::Auto);
+    let poses = [[0.3, 0.7, 0.4], [0.55, 0.2, -2.9], [0.9, 0.45, 3.1]];
+    let v: Vec<f32> = poses
+        .iter()
+        .flat_map(|p| aifnav_nn::pose_input::encode(p))
+        .collect();
+    let mu = Tensor::from_vec(v, (3, 4), &Device::Cpu).unwrap();
+    let (img_f, j_f) = f32_path.jacobian(&mu).unwrap();
+    let (img_a, j_a) = amx.jacobian(&mu).unwrap();
+    assert_eq!(j_a.dims(), &[3, 19200, 3]);
+    assert_eq!(j_a.dims(), j_f.dims());
+    // The bounds of the 2-DoF test above, for the same reasons.
+    assert!(
+        rel_dist(&img_a, &img_f) < 1e-4,
+        "AMX image relative distance"
+    );
+    let rel = rel_dist(&j_a, &j_f);
+    assert!(
+        rel > 0.0 && rel < 0.02,
+        "AMX Jacobian relative distance {rel}"
+    );
+}
+
+#[test]
 fn single_hypothesis_paths_match_autograd_and_follow_weight_updates() {
     // Batch 1 runs the fully connected layers on the cached transposed
     // weights (jacobian: 3 columns); after an optimizer step the cache

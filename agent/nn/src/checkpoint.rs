@@ -503,7 +503,8 @@ mod tests {
     fn a_three_dof_decoder_round_trips_and_dimensions_are_checked() {
         let dir = tmp("dec3");
         let stem = dir.join("decoder-w0");
-        let d = Decoder::with_pose_dim(3, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+        // Seed 10: a decoder whose image is not all zero (a live comparison).
+        let d = Decoder::with_pose_dim(3, &mut ChaCha8Rng::seed_from_u64(10)).unwrap();
         let m = meta(ModelKind::Decoder, 1, d.params().num_elements()).with_pose_dim(3);
         assert_eq!(m.architecture, decoder_arch(3));
         assert_ne!(m.architecture, decoder_arch(2));
@@ -514,6 +515,14 @@ mod tests {
         assert_eq!((m2.pose_dim, d2.pose_dim(), d2.input_width()), (3, 3, 4));
         assert_eq!(m, m2);
         let mu = Tensor::new(&[[0.25f32, 0.75, 0.6, 0.8]], &Device::Cpu).unwrap();
+        let img = d
+            .predict(&mu)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
+        assert!(img.iter().any(|v| *v > 0.0));
         assert_close(
             &d2.predict(&mu).unwrap(),
             &d.predict(&mu).unwrap(),

@@ -648,8 +648,11 @@ mod tests {
     const POSES3: [[f64; 3]; 3] = [[0.3, 0.7, 0.4], [0.55, 0.2, -2.9], [0.9, 0.45, 3.1]];
 
     /// A 3-DoF decoder (input `(u, v, cos h, sin h)`) on the f32 kernels.
+    /// Seed 10: its image at [`POSES3`] is 93% non-zero (an untrained
+    /// decoder can be dead through a ReLU: seed 7's is all zero, which would
+    /// make every comparison below vacuous).
     fn decoder3() -> Decoder {
-        let mut d = Decoder::with_pose_dim(3, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+        let mut d = Decoder::with_pose_dim(3, &mut ChaCha8Rng::seed_from_u64(10)).unwrap();
         d.set_jacobian_precision(JacobianPrecision::F32);
         d
     }
@@ -668,6 +671,8 @@ mod tests {
         assert_eq!(d.layers()[0].weight_dims(), vec![1024, 4]);
         let mu = mus3();
         let raw = d.predict(&mu).unwrap();
+        let live = raw.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert!(live.iter().filter(|v| **v > 0.0).count() > live.len() / 2);
         assert_close(&raw, &d.forward_t(&mu, None).unwrap(), 1e-5, "predict");
         // The VJP is the pose gradient: autograd's input gradient pulled
         // back through (cos h, sin h) by hand.

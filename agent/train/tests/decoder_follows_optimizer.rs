@@ -128,7 +128,8 @@ fn amx_jacobian_of_a_three_dof_decoder_agrees_with_the_f32_kernels() {
         eprintln!("no AMX on this machine: the 3-DoF AMX Jacobian is not exercised");
         return;
     }
-    let mut f32_path = Decoder::with_pose_dim(3, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+    // Seed 10: a live (not all-zero) image, as in `decoder.rs`'s 3-DoF tests.
+    let mut f32_path = Decoder::with_pose_dim(3, &mut ChaCha8Rng::seed_from_u64(10)).unwrap();
     f32_path.set_jacobian_precision(JacobianPrecision::F32);
     let mut amx = f32_path.clone();
     amx.set_jacobian_precision(JacobianPrecision::Auto);

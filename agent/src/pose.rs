@@ -310,6 +310,42 @@ mod tests {
     }
 
     #[test]
+    fn the_encoding_is_the_decoders_own_in_f32() {
+        // The agent encodes in f64 and casts; the decoder side
+        // (`aifnav_nn::pose_input`, used by the datasets) gives the same f32
+        // inputs, bit for bit, and the same widths.
+        for mu in [
+            [0.3, 0.7, 0.0],
+            [0.1, 0.9, 1.2],
+            [0.5, 0.5, -PI],
+            [0.2, 0.4, 3.0],
+        ] {
+            let ours: Vec<f32> = PoseSpace::<3>::encode(&mu)
+                .iter()
+                .map(|&v| v as f32)
+                .collect();
+            assert_eq!(ours, aifnav_nn::pose_input::encode(&mu));
+            let pos = [mu[0], mu[1]];
+            let ours: Vec<f32> = PoseSpace::<2>::encode(&pos)
+                .iter()
+                .map(|&v| v as f32)
+                .collect();
+            assert_eq!(ours, aifnav_nn::pose_input::encode(&pos));
+        }
+        for d in [2, 3] {
+            let w = aifnav_nn::pose_input::input_width(d);
+            assert_eq!(
+                w,
+                if d == 2 {
+                    PoseSpace::<2>::input_width()
+                } else {
+                    PoseSpace::<3>::input_width()
+                }
+            );
+        }
+    }
+
+    #[test]
     fn encode_jacobian_matches_finite_differences() {
         type S3 = PoseSpace<3>;
         let h = 1e-6;

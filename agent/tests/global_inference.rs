@@ -39,6 +39,10 @@ impl<M: GenerativeModel> GenerativeModel for Counting<M> {
     fn image_shape(&self) -> [usize; 3] {
         self.inner.image_shape()
     }
+    // A wrapper passes the pose dimension on (the default is 2).
+    fn pose_dim(&self) -> usize {
+        self.inner.pose_dim()
+    }
     fn predict(&self, mu: &Tensor) -> Result<Tensor> {
         self.calls.fetch_add(1, Ordering::Relaxed);
         self.rows.fetch_add(mu.dim(0)?, Ordering::Relaxed);

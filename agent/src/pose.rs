@@ -14,9 +14,10 @@
 //! - the decoder's input `u = encode(mu)`: `(x, y)` as it is for `D = 2`,
 //!   `(x, y, cos h, sin h)` for `D = 3` (continuous across `+-pi`), and its
 //!   Jacobian `E = du / dmu` ([`EncodingJacobian`]): the chain rule
-//!   `dg/dmu = dg/du E` turns the decoder's input Jacobian into the pose
-//!   Jacobian of the free-energy gradient (thesis eq. 3) and of the
-//!   Gauss-Newton curvature.
+//!   `dg/dmu = dg/du E` that a model applies to give the pose Jacobian of
+//!   the free-energy gradient (thesis eq. 3) and of the Gauss-Newton
+//!   curvature (the decoder pushes the columns of `E` through itself,
+//!   `aifnav_nn::pose_input`).
 //!
 //! [`linalg`] holds the small fixed-size linear algebra on poses,
 //! [`serde_arrays`] the JSON form of `[f64; D]` and `D x D` values.
@@ -306,6 +307,42 @@ mod tests {
         assert_eq!(e.rows(), &[[1.0, 0.0], [0.0, 1.0]]);
         let r = [0.1 + 0.2, -3.7e-9];
         assert_eq!(e.pull_back(&r), r);
+    }
+
+    #[test]
+    fn the_encoding_is_the_decoders_own_in_f32() {
+        // The agent encodes in f64 and casts; the decoder side
+        // (`aifnav_nn::pose_input`, used by the datasets) gives the same f32
+        // inputs, bit for bit, and the same widths.
+        for mu in [
+            [0.3, 0.7, 0.0],
+            [0.1, 0.9, 1.2],
+            [0.5, 0.5, -PI],
+            [0.2, 0.4, 3.0],
+        ] {
+            let ours: Vec<f32> = PoseSpace::<3>::encode(&mu)
+                .iter()
+                .map(|&v| v as f32)
+                .collect();
+            assert_eq!(ours, aifnav_nn::pose_input::encode(&mu));
+            let pos = [mu[0], mu[1]];
+            let ours: Vec<f32> = PoseSpace::<2>::encode(&pos)
+                .iter()
+                .map(|&v| v as f32)
+                .collect();
+            assert_eq!(ours, aifnav_nn::pose_input::encode(&pos));
+        }
+        for d in [2, 3] {
+            let w = aifnav_nn::pose_input::input_width(d);
+            assert_eq!(
+                w,
+                if d == 2 {
+                    PoseSpace::<2>::input_width()
+                } else {
+                    PoseSpace::<3>::input_width()
+                }
+            );
+        }
     }
 
     #[test]

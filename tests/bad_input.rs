@@ -1576,6 +1576,19 @@ fn cases() -> Vec<Case> {
             }
         ),
         case!(
+            "rollout_in_a_heading_world",
+            AgentInput,
+            "`rollout` of a 2-DoF agent in a room (heading sampled)",
+            "AgentError::Invalid",
+            "pose dimension mismatch",
+            |fx| {
+                let mut env = EnvBuilder::new(World::builtin("busy_room")?).build()?;
+                env.reset(Some(0), ResetOptions::default())?;
+                rollout(&mut fx.agent, &mut env, 1)?;
+                Ok(())
+            }
+        ),
+        case!(
             "rollout_after_episode_end",
             AgentInput,
             "`rollout` on an episode that ended",

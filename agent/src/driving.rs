@@ -25,6 +25,10 @@ use crate::pose::wrap_angle;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DriveParams {
+    /// Largest forward motion per step, metres (the env's `max_step` by
+    /// default: a longer command would be clipped by the env, and the
+    /// motion the perception predicts would not be the one made).
+    pub max_forward_m: f64,
     /// Largest turn per step, radians (the env's `max_turn` by default).
     pub max_turn: f64,
     /// Within this distance of the goal's position the robot only turns to
@@ -39,11 +43,13 @@ pub struct DriveParams {
 }
 
 impl Default for DriveParams {
-    /// Turns of at most pi/4 (the env's default), the position reached
+    /// Moves of at most 0.5 m and turns of at most pi/4 (the env's
+    /// defaults), the position reached
     /// within 5 cm, the heading within 0.01 rad (0.57 degrees), forward
     /// motion within pi/8 of the bearing.
     fn default() -> Self {
         Self {
+            max_forward_m: 0.5,
             max_turn: FRAC_PI_4,
             reached_m: 0.05,
             arrive_rad: 0.01,
@@ -54,9 +60,15 @@ impl Default for DriveParams {
 
 impl DriveParams {
     /// Checks every value is finite, `max_turn` and `cone` within `(0, pi]`,
-    /// the others `>= 0`.
+    /// `max_forward_m > 0`, the others `>= 0`.
     pub fn validate(&self) -> Result<()> {
         let pi = std::f64::consts::PI;
+        if !(self.max_forward_m.is_finite() && self.max_forward_m > 0.0) {
+            return Err(AgentError::Invalid(format!(
+                "global.drive.max_forward_m must be finite and > 0, got {}",
+                self.max_forward_m
+            )));
+        }
         for (name, v, lo_open) in [
             ("max_turn", self.max_turn, true),
             ("cone", self.cone, true),
@@ -80,8 +92,8 @@ impl DriveParams {
     }
 
     /// The `(forward metres, turn radians)` of one step from `belief` to
-    /// `goal` (metric `(x, y, heading)`), moving at most `max_move_m`.
-    pub fn step(&self, belief: [f64; 3], goal: [f64; 3], max_move_m: f64) -> (f64, f64) {
+    /// `goal` (metric `(x, y, heading)`).
+    pub fn step(&self, belief: [f64; 3], goal: [f64; 3]) -> (f64, f64) {
         let (dx, dy) = (goal[0] - belief[0], goal[1] - belief[1]);
         let len = dx.hypot(dy);
         if len <= self.reached_m {
@@ -95,7 +107,7 @@ impl DriveParams {
         let turn = wrap_angle(bearing - belief[2]).clamp(-self.max_turn, self.max_turn);
         let off = wrap_angle(bearing - (belief[2] + turn));
         let forward = if off.abs() <= self.cone {
-            (len * off.cos()).min(max_move_m)
+            (len * off.cos()).min(self.max_forward_m)
         } else {
             0.0
         };
@@ -118,20 +130,20 @@ mod tests {
     #[test]
     fn turns_toward_the_goal_then_drives_then_aligns() {
         let p = DriveParams::default();
-        // Facing +x, the goal straight ahead 3 m: drive 2 m (the move limit).
-        assert_eq!(p.step([0.0, 0.0, 0.0], [3.0, 0.0, 0.0], 2.0), (2.0, 0.0));
+        // Facing +x, the goal straight ahead 3 m: drive 0.5 m (the limit).
+        assert_eq!(p.step([0.0, 0.0, 0.0], [3.0, 0.0, 0.0]), (0.5, 0.0));
         // The goal to the left (+y): turn pi/4 first, no forward motion
         // (the bearing is still pi/4 off, outside the cone).
-        let (f, t) = p.step([0.0, 0.0, 0.0], [0.0, 3.0, 0.0], 2.0);
+        let (f, t) = p.step([0.0, 0.0, 0.0], [0.0, 3.0, 0.0]);
         assert_eq!((f, t), (0.0, FRAC_PI_4));
         // Facing it after the second turn: forward.
-        let (f, t) = p.step([0.0, 0.0, FRAC_PI_4], [0.0, 3.0, 0.0], 2.0);
-        assert!((t - FRAC_PI_4).abs() < 1e-12 && f == 2.0, "{f} {t}");
+        let (f, t) = p.step([0.0, 0.0, FRAC_PI_4], [0.0, 3.0, 0.0]);
+        assert!((t - FRAC_PI_4).abs() < 1e-12 && f == 0.5, "{f} {t}");
         // At the position: turn to the goal's heading, across the seam.
-        let (f, t) = p.step([0.0, 0.0, PI - 0.1], [0.01, 0.0, -PI + 0.1], 2.0);
+        let (f, t) = p.step([0.0, 0.0, PI - 0.1], [0.01, 0.0, -PI + 0.1]);
         assert!(f == 0.0 && (t - 0.2).abs() < 1e-9, "{f} {t}");
         // Arrived.
-        assert_eq!(p.step([0.0, 0.0, 0.5], [0.01, 0.0, 0.505], 2.0), (0.0, 0.0));
+        assert_eq!(p.step([0.0, 0.0, 0.5], [0.01, 0.0, 0.505]), (0.0, 0.0));
     }
 
     #[test]

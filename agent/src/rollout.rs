@@ -11,7 +11,7 @@
 use aifnav_env::{Action, Env, EnvBuilder, Frame, Pose, Task, Transition, World};
 
 use crate::agent::Agent;
-use crate::error::Result;
+use crate::error::{AgentError, Result};
 use crate::observation::Goal;
 use crate::pose::PoseSpace;
 use crate::record::StepRecord;
@@ -63,6 +63,17 @@ pub fn rollout<'a, const D: usize>(
     steps: usize,
 ) -> Result<Rollout<'a, D>> {
     env.check_can_step()?;
+    // A heading agent needs a world whose views tell headings apart, and
+    // a planar one a world whose heading is fixed.
+    let world_dim = env.world().pose_dim();
+    if world_dim != D {
+        return Err(AgentError::Invalid(format!(
+            "pose dimension mismatch: the world {} has {world_dim}-coordinate poses \
+             (reset_heading = {:?}), the agent infers {D}",
+            env.world().name(),
+            env.world().reset_heading()
+        )));
+    }
     let goal = env.goal_frame().map(Goal::new).transpose()?;
     Ok(Rollout {
         agent,

@@ -204,11 +204,17 @@ class Agent:
     def area(self) -> tuple[float, float, float, float]:
         """The area beliefs are normalised over, ``(x_min, x_max, y_min, y_max)``."""
     @property
-    def belief(self) -> tuple[float, float]:
-        """The reported belief ``(x, y)`` in metres."""
+    def pose_dim(self) -> int:
+        """2 (``x, y``) or, on a bank of a world that samples the heading (the
+        rooms), 3 (``x, y, heading``): the length of every pose the agent
+        takes and gives."""
+    @property
+    def belief(self) -> tuple[float, ...]:
+        """The reported belief ``(x, y)`` in metres, or ``(x, y, heading)``."""
     def reset(self, belief: _PoseLike | Sequence[_PoseLike], action: _PoseLike | None = None) -> None:
-        """Starts a run with the belief (and action) at ``[x, y]`` metres, or
-        with several hypotheses ``[[x, y], ...]``; empties the context memory.
+        """Starts a run with the belief (and action) at ``[x, y]`` metres
+        (``[x, y, heading]`` for a heading agent), or with several hypotheses
+        ``[[x, y], ...]``; empties the context memory.
         In the global mode a single ``[x, y]`` without ``action`` starts the K
         hypotheses from the seeded cover of the area (the action at ``[x, y]``)."""
     def step(
@@ -221,7 +227,8 @@ class Agent:
         ``"goal"`` is used when ``goal`` is not given): a dict with ``step``,
         ``belief``, ``belief_m``, ``free_energy``, ``mse``, ``goal_mse``,
         ``pose_error_m``, ``action``, ``env_action`` (absolute actions as an
-        env's ``[-1, 1]^2`` action in ``action_mode="absolute"``, else ``None``), ``context``,
+        env's ``[-1, 1]`` action in ``action_mode="absolute"``, the heading as
+        ``h / pi``; else ``None``), ``context``,
         ``hypotheses``, ``health``."""
 
 def rollout(agent: Agent, env: CoreEnv, steps: int) -> list[dict[str, Any]]:

@@ -5,7 +5,7 @@ use std::convert::Infallible;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use aifnav_agent::{Agent, AgentAction, AgentConfig, AgentError, AgentModels, Goal, StepRecord};
+use aifnav_agent::{AgentConfig, AgentError};
 use aifnav_env::{Area, Frame};
 use aifnav_nn::checkpoint::{ModelKind, TrainingSummary, WorldInfo, new_meta};
 use aifnav_nn::classifier::Classifier;
@@ -22,6 +22,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::action::extract_numbers;
 use crate::config::load_world;
 use crate::errors::Guarded;
+use crate::pose_agent::{PoseAgent, PoseRecord};
 
 /// Largest context-memory window `Agent.load` accepts (the thesis uses a
 /// few dozen steps).
@@ -271,13 +272,16 @@ fn frame_from_py(obj: &Bound<'_, PyAny>, what: &str, shape: [usize; 3]) -> PyRes
         .ok_or_else(|| PyValueError::new_err(format!("{what}: bad frame size")))
 }
 
-fn point(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<[f64; 2]> {
-    match extract_numbers(obj, what)?[..] {
-        [x, y] => Ok([x, y]),
-        ref v => Err(PyValueError::new_err(format!(
-            "{what} must be [x, y] in metres, got {} numbers",
+/// A pose `[x, y]` or `[x, y, heading]` (the agent checks which it takes).
+fn point(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
+    let v = extract_numbers(obj, what)?;
+    if (2..=3).contains(&v.len()) {
+        Ok(v)
+    } else {
+        Err(PyValueError::new_err(format!(
+            "{what} must be [x, y] or [x, y, heading] (metres, radians), got {} numbers",
             v.len()
-        ))),
+        )))
     }
 }
 
@@ -295,7 +299,7 @@ fn point(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<[f64; 2]> {
 /// ```
 #[pyclass(name = "Agent", module = "aifnav._core", frozen)]
 pub struct PyAgent {
-    agent: Guarded<Agent>,
+    agent: Guarded<PoseAgent>,
     shape: [usize; 3],
     area: Area,
     worlds: Vec<String>,
@@ -347,7 +351,7 @@ impl PyAgent {
                     .collect::<Vec<_>>();
                 let classifier = bank.classifier().is_some();
                 let area = bank.area()?;
-                let agent = Agent::new(AgentModels::from_bank(&bank)?, config)?;
+                let agent = PoseAgent::from_bank(&bank, config)?;
                 Ok((agent, worlds, classifier, area))
             })
             .map_err(agent_err)?;
@@ -386,11 +390,19 @@ impl PyAgent {
         (a[0], a[1], a[2], a[3])
     }
 
-    /// The reported belief `[x, y]` in metres.
+    /// The number of pose coordinates: 2 (`x, y`) or, on a bank of a world
+    /// that samples the heading, 3 (`x, y, heading`).
     #[getter]
-    fn belief(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
+    fn pose_dim(&self, py: Python<'_>) -> PyResult<usize> {
+        let Ok(d) = self.agent.run(py, |a| Ok::<_, Infallible>(a.pose_dim()))?;
+        Ok(d)
+    }
+
+    /// The reported belief `(x, y)` in metres, or `(x, y, heading)`.
+    #[getter]
+    fn belief<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
         let Ok(b) = self.agent.run(py, |a| Ok::<_, Infallible>(a.belief_m()))?;
-        Ok((b[0], b[1]))
+        pyo3::types::PyTuple::new(py, b)
     }
 
     /// Starts a run with the belief (and the action) at `belief` = `[x, y]`
@@ -408,13 +420,15 @@ impl PyAgent {
     ) -> PyResult<()> {
         let flat = extract_numbers(belief, "belief");
         let one_point = matches!(&flat, Ok(v) if !v.is_empty());
-        let beliefs: Vec<[f64; 2]> = match flat {
+        let beliefs: Vec<Vec<f64>> = match flat {
             Ok(v) if !v.is_empty() => vec![point(belief, "belief")?],
             _ => {
                 let rows = belief
                     .try_iter()
                     .map_err(|_| {
-                        PyTypeError::new_err("belief must be [x, y] or a sequence of [x, y]")
+                        PyTypeError::new_err(
+                            "belief must be a pose ([x, y] or [x, y, heading]) or a sequence of poses",
+                        )
                     })?
                     .map(|r| point(&r?, "each belief hypothesis"))
                     .collect::<PyResult<Vec<_>>>()?;
@@ -431,15 +445,8 @@ impl PyAgent {
         // point without an action is `Agent::reset` (global mode: the beliefs
         // start from the seeded cover, the action at the point).
         let single = one_point && action.is_none();
-        let action = action.unwrap_or(beliefs[0]);
         self.agent
-            .recover(py, |agent| {
-                if single {
-                    agent.reset(beliefs[0])
-                } else {
-                    agent.reset_hypotheses(&beliefs, action)
-                }
-            })?
+            .recover(py, |agent| agent.reset(&beliefs, action.as_deref(), single))?
             .map_err(agent_err)
     }
 
@@ -478,14 +485,10 @@ impl PyAgent {
             .map(|g| frame_from_py(&g, "goal", self.shape))
             .transpose()?;
         let truth = truth.map(|t| point(t, "truth")).transpose()?;
-        let record: StepRecord = self
+        let record = self
             .agent
             .run(py, |agent| {
-                let goal = goal.as_ref().map(Goal::new).transpose()?;
-                match truth {
-                    Some(t) => agent.step_with_truth(&frame, goal.as_ref(), t),
-                    None => agent.step(&frame, goal.as_ref()),
-                }
+                agent.step(&frame, goal.as_ref(), truth.as_deref())
             })?
             .map_err(agent_err)?;
         record_dict(py, &record)
@@ -501,29 +504,24 @@ impl PyAgent {
 
 impl PyAgent {
     /// The guarded Rust agent.
-    pub(crate) fn guarded(&self) -> &Guarded<Agent> {
+    pub(crate) fn guarded(&self) -> &Guarded<PoseAgent> {
         &self.agent
     }
 }
 
 /// The Python dict of a step record (see `Agent.step`): the record's fields
-/// plus `env_action`, the absolute action as the `[-1, 1]^2` action of an
-/// env in `action_mode="absolute"` (else `None`).
+/// plus `env_action`, the absolute action as the `[-1, 1]` action of an
+/// env in `action_mode="absolute"` (`[x, y]`, or `[x, y, heading / pi]`;
+/// else `None`).
 pub(crate) fn record_dict<'py>(
     py: Python<'py>,
-    record: &StepRecord,
+    record: &PoseRecord,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let value = serde_json::to_value(record)
+    let value = record
+        .to_json()
         .map_err(|e| PyRuntimeError::new_err(format!("step record: {e}")))?;
     let d = to_py(py, &value)?.cast_into::<PyDict>()?;
-    let env_action = match record.action {
-        Some(AgentAction::Absolute { normalised, .. }) => Some(vec![
-            (2.0 * normalised[0] - 1.0).clamp(-1.0, 1.0),
-            (2.0 * normalised[1] - 1.0).clamp(-1.0, 1.0),
-        ]),
-        _ => None,
-    };
-    match env_action {
+    match record.env_action() {
         Some(a) => d.set_item(
             "env_action",
             numpy::PyArray1::from_vec(py, a.into_iter().map(|x| x as f32).collect()),
@@ -567,8 +565,9 @@ pub fn write_untrained_bank(
             .collect();
         let summary = TrainingSummary::untrained(seed);
         let mut bank = ModelBank::new();
-        for info in &infos {
-            let decoder = Decoder::new(&mut rng)?;
+        for (info, world) in infos.iter().zip(&loaded) {
+            let pose_dim = world.pose_dim();
+            let decoder = Decoder::with_pose_dim(pose_dim, &mut rng)?;
             let params = decoder.params().num_elements();
             bank.insert_decoder(DecoderEntry {
                 model: Arc::new(decoder),
@@ -577,7 +576,8 @@ pub fn write_untrained_bank(
                     vec![info.clone()],
                     params,
                     summary.clone(),
-                ),
+                )
+                .with_pose_dim(pose_dim),
             });
         }
         if classifier {

@@ -28,6 +28,7 @@ pub mod config;
 pub mod env;
 pub mod errors;
 pub mod info;
+pub mod pose_agent;
 pub mod rollout;
 pub mod vector;
 

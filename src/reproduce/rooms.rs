@@ -577,7 +577,7 @@ pub fn run(cfg: &RoomsConfig) -> Result<RoomsReport> {
         },
         &t,
     ));
-    let models = AgentModels::from_bank(&bank)?;
+    let models = AgentModels::from_bank_for_poses::<3>(&bank)?;
     let mut spec = RoomSpec::new(cfg.profile, &cfg.sizes);
     spec.jacobian = cfg.jacobian;
     let mut rooms = Vec::new();

@@ -82,8 +82,7 @@ impl<const D: usize> GoalSeeking<D> {
             let (forward_m, turn_rad) = if steps < g.settle_steps {
                 (0.0, 0.0)
             } else {
-                g.drive
-                    .step([b[0], b[1], b[2]], [q[0], q[1], q[2]], g.max_move_m)
+                g.drive.step([b[0], b[1], b[2]], [q[0], q[1], q[2]])
             };
             let o = drive_offset(b[HEADING], forward_m, turn_rad);
             let motion = std::array::from_fn(|i| match i {

@@ -34,10 +34,11 @@
 //!
 //! ## Rewards
 //! Navigation: the decrease this step of the distance to the goal,
-//! `d_{t-1} - d_t`, where `d` is the metres to the goal plus the heading error
-//! counted in `success_radius` per `heading_tolerance` (both tolerances
-//! weigh the same; without turning in a thesis world the heading term is 0
-//! and `d` is metres). Localization: always 0 (the task is the observer's,
+//! `d_{t-1} - d_t`, where `d` is the metres to the goal plus, when the
+//! actions can turn ([`Env::heading_counts`]: a heading component, or
+//! driving), the heading error counted in `success_radius` per
+//! `heading_tolerance` (both tolerances weigh the same; without turning
+//! actions `d` is metres, the v0 reward). Localization: always 0 (the task is the observer's,
 //! not the policy's).
 //!
 //! ## Starting State
@@ -50,8 +51,8 @@
 //!
 //! ## Episode End
 //! Terminated: navigation only, when the robot is within `success_radius`
-//! (default 0.25 m) of the goal and within `heading_tolerance` (default 10
-//! degrees) of its heading (unless `terminate_at_goal` is off, as for the
+//! (default 0.25 m) of the goal and, when the actions can turn, within
+//! `heading_tolerance` (default 10 degrees) of its heading (unless `terminate_at_goal` is off, as for the
 //! thesis' fixed-length runs). Truncated: after `max_episode_steps`
 //! (default 100, the thesis' run length).
 //!
@@ -69,9 +70,8 @@
 //! - v0: initial version (`terminate_at_goal` added later, default on: v0
 //!   episodes are unchanged). Added to v0 without changing the thesis
 //!   worlds' episodes: the rooms, drive actions, headings in absolute
-//!   actions, `heading_tolerance` (a success also needs the heading, which
-//!   only turning actions change in the thesis worlds) and
-//!   [`Info::heading_error`].
+//!   actions, `heading_tolerance` (with turning actions a success also
+//!   needs the heading) and [`Info::heading_error`].
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -120,8 +120,8 @@ pub struct EnvConfig {
     /// Navigation success radius, metres.
     pub success_radius: f64,
     /// Navigation: largest heading error of a success, radians (default 10
-    /// degrees). In the fixed-heading thesis worlds the robot keeps the
-    /// goal's heading unless it turns, so only turning actions meet it.
+    /// degrees); it applies when the actions can turn
+    /// ([`Env::heading_counts`]).
     pub heading_tolerance: f64,
     /// Navigation: end the episode (terminated) on reaching the goal. `false`
     /// keeps it running until `max_episode_steps`, as the thesis' fixed-length
@@ -306,8 +306,8 @@ pub struct Info {
     /// Absolute heading error to the goal in radians, wrapped to `[0, pi]`
     /// (navigation).
     pub heading_error: Option<f64>,
-    /// Navigation: within `success_radius` and `heading_tolerance` of the
-    /// goal.
+    /// Navigation: within `success_radius` of the goal and, when the
+    /// heading counts, within `heading_tolerance` of its heading.
     pub success: Option<bool>,
     /// Context class of the world, if it has one.
     pub world_class: Option<usize>,
@@ -546,22 +546,38 @@ impl Env {
         Ok(())
     }
 
+    /// Whether the heading is part of the task: when the actions can turn
+    /// (a heading component, or driving). A robot that cannot turn keeps
+    /// its reset heading, so a goal's other heading could never be met.
+    pub fn heading_counts(&self) -> bool {
+        self.turns() || self.config.action_mode == ActionMode::Drive
+    }
+
     fn goal_reached(&self) -> bool {
         self.goal.is_some_and(|g| {
             let pose = self.scene.pose();
             pose.distance(&g) <= self.config.success_radius
-                && heading_error(&pose, &g) <= self.config.heading_tolerance
+                && (!self.heading_counts()
+                    || heading_error(&pose, &g) <= self.config.heading_tolerance)
         })
     }
 
-    /// The navigation reward's distance: metres to the goal plus the heading
-    /// error counted in `success_radius` per `heading_tolerance`, so both
-    /// tolerances weigh the same. In fixed-heading episodes the heading term
-    /// is 0 and this is the metric distance (the v0 reward).
+    /// The navigation reward's distance: metres to the goal plus, when the
+    /// heading counts ([`Env::heading_counts`]), the heading error counted
+    /// in `success_radius` per `heading_tolerance`, so both tolerances weigh
+    /// the same. Without turning actions this is the metric distance (the
+    /// v0 reward).
     fn goal_cost(&self, pose: &Pose) -> Option<f64> {
         let scale = self.config.success_radius / self.config.heading_tolerance;
-        self.goal
-            .map(|g| pose.distance(&g) + scale * heading_error(pose, &g))
+        let turns = self.heading_counts();
+        self.goal.map(|g| {
+            let d = pose.distance(&g);
+            if turns {
+                d + scale * heading_error(pose, &g)
+            } else {
+                d
+            }
+        })
     }
 
     fn observation(&self) -> Observation {

@@ -268,10 +268,10 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
 
     ## Rewards
     Navigation: the decrease of the distance to the goal this step,
-    ``d_{t-1} - d_t`` with ``d`` the metres to the goal plus the heading
-    error counted in ``success_radius`` per ``heading_tolerance`` (so both
-    tolerances weigh the same; in the thesis worlds, without turning, the
-    heading term is 0 and ``d`` is metres). Localization: always 0 (the task
+    ``d_{t-1} - d_t`` with ``d`` the metres to the goal plus, when the
+    actions can turn (a heading component, or ``drive``), the heading error
+    counted in ``success_radius`` per ``heading_tolerance`` (so both
+    tolerances weigh the same; without turning actions ``d`` is metres). Localization: always 0 (the task
     is the observer's, not the policy's).
 
     ## Starting State
@@ -285,8 +285,8 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
 
     ## Episode End
     Terminated: navigation only, when the robot is within ``success_radius``
-    (default 0.25 m) of the goal and within ``heading_tolerance`` (default
-    10 degrees) of its heading. Truncated: after 100 steps through
+    (default 0.25 m) of the goal and, when the actions can turn, within
+    ``heading_tolerance`` (default 10 degrees) of its heading. Truncated: after 100 steps through
     ``gymnasium.make`` (its ``TimeLimit``, the thesis' run length); an env
     built directly with ``max_episode_steps=N`` truncates itself after N
     steps, and otherwise never.
@@ -339,7 +339,7 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
     ``world_class`` (context class index, ``-1`` for none), ``step``,
     ``blocked`` (the last move was shortened); navigation adds ``goal``,
     ``distance`` (metres), ``heading_error`` (radians, ``[0, pi]``) and
-    ``is_success`` (within both tolerances).
+    ``is_success`` (the env's success: within the radius and, when the actions can turn, the heading tolerance).
 
     ## Randomness
     ``reset(seed=s)`` seeds Gymnasium's ``np_random`` and the Rust generator
@@ -351,9 +351,8 @@ class AifnavEnv(gym.Env[Obs, NDArray[np.float32]]):
     - v0: initial version (``action_mode="absolute"`` was first called
       ``"pose"``, still accepted). Added to v0 without changing its thesis-world
       episodes: the rooms and their ids, ``action_mode="drive"``, headings in
-      absolute actions, ``heading_tolerance`` (a success now also needs the
-      heading, which only turning actions change in the thesis worlds) and
-      the ``heading_error`` info.
+      absolute actions, ``heading_tolerance`` (with turning actions a
+      success also needs the heading) and the ``heading_error`` info.
     """
 
     metadata: dict[str, Any] = {"render_modes": list(_RENDER_MODES), "render_fps": 30}

@@ -60,7 +60,8 @@ pub struct ReproduceArgs {
     models: Option<PathBuf>,
     /// With `--only global`: the K's of the global localization experiment
     /// (comma separated) instead of the profile's (quick: 32; thesis:
-    /// 16,32,64).
+    /// 16,32,64); with `--only rooms`: the K of its experiments (the first
+    /// given; default 64).
     #[arg(long, value_delimiter = ',')]
     hypotheses: Option<Vec<usize>>,
     /// With `--only global*`: the K's of the one-core cost table (comma
@@ -73,7 +74,8 @@ pub struct ReproduceArgs {
     jacobian: JacobianPrecision,
     /// With `--only global*`: global localization runs per K instead of 100
     /// (a tighter estimate of success and ellipse coverage; the thesis-mode
-    /// comparison keeps 100).
+    /// comparison keeps 100); with `--only rooms`: the localization and the
+    /// navigation runs per room (default 100 and 50).
     #[arg(long)]
     global_runs: Option<usize>,
 }
@@ -107,6 +109,8 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
             progress: !a.quiet,
             decoder_epochs: a.epochs,
             jacobian: a.jacobian,
+            hypotheses: a.hypotheses.as_ref().and_then(|k| k.first().copied()),
+            runs: a.global_runs,
         };
         pool.install(|| rooms::run(&cfg))?;
         println!("report: {}", a.out.join("report.md").display());

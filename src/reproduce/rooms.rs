@@ -513,6 +513,10 @@ pub struct RoomsConfig {
     pub decoder_epochs: Option<usize>,
     /// The Jacobian setting.
     pub jacobian: JacobianPrecision,
+    /// Hypotheses `K` instead of the profile's.
+    pub hypotheses: Option<usize>,
+    /// Localization and navigation runs per room instead of the profile's.
+    pub runs: Option<usize>,
 }
 
 /// Everything the rooms' experiments measured.
@@ -580,6 +584,13 @@ pub fn run(cfg: &RoomsConfig) -> Result<RoomsReport> {
     let models = AgentModels::from_bank_for_poses::<3>(&bank)?;
     let mut spec = RoomSpec::new(cfg.profile, &cfg.sizes);
     spec.jacobian = cfg.jacobian;
+    if let Some(k) = cfg.hypotheses {
+        spec.hypotheses = k;
+    }
+    if let Some(n) = cfg.runs {
+        spec.localization_runs = n;
+        spec.navigation_runs = n;
+    }
     let mut rooms = Vec::new();
     for (class, world) in worlds.iter().enumerate() {
         let t = Stopwatch::start();

@@ -1,0 +1,78 @@
+//! `aifnav reproduce --only rooms` at the tiny profile: the rooms' own
+//! 3-DoF bank is trained (then reused), every room's experiments run with
+//! poses and headings, and the CSVs and the report hold them. Numbers are
+//! meaningless at this size.
+
+use aifnav::reproduce::ExperimentSizes;
+use aifnav::reproduce::rooms::{RoomsConfig, run};
+use aifnav::train::profile::Profile;
+
+#[test]
+fn the_rooms_section_trains_its_bank_and_runs_every_room() {
+    let root = std::env::temp_dir().join(format!("aifnav-rooms-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let cfg = RoomsConfig {
+        profile: Profile::Tiny,
+        sizes: ExperimentSizes::TINY,
+        out: root.clone(),
+        seed: 2,
+        cache: None,
+        progress: false,
+        decoder_epochs: Some(2),
+        jacobian: aifnav_nn::jacobian_pass::JacobianPrecision::Auto,
+        hypotheses: None,
+        runs: None,
+    };
+    let r = run(&cfg).unwrap();
+    assert_eq!(r.trained.len(), 3, "two 3-DoF decoders and the classifier");
+    let names: Vec<&str> = r.rooms.iter().map(|x| x.world.as_str()).collect();
+    assert_eq!(names, ["busy_room", "sparse_room"]);
+    let pi = std::f64::consts::PI;
+    for room in &r.rooms {
+        assert_eq!(
+            room.localization.len(),
+            ExperimentSizes::TINY.localization_runs
+        );
+        assert_eq!(room.navigation.len(), ExperimentSizes::TINY.navigation_runs);
+        for run in &room.localization {
+            assert_eq!(run.position_error_m.len(), r.spec.localization_steps);
+            assert_eq!(run.heading_error_rad.len(), r.spec.localization_steps);
+            assert!((-pi..pi).contains(&run.truth[2]) && (-pi..pi).contains(&run.belief[2]));
+            assert!(run.heading_error_rad.iter().all(|h| (0.0..=pi).contains(h)));
+        }
+        for nav in &room.navigation {
+            assert!(nav.steps >= 1 && nav.steps <= r.spec.navigation_steps);
+            assert!(nav.distance_m.is_finite() && (0.0..=pi).contains(&nav.heading_error_rad));
+        }
+        assert!((0.0..=1.0).contains(&room.coverage_95) && room.inflation > 0.0);
+        assert!(room.one_core.is_some());
+        for f in [
+            format!("rooms_localization_{}.csv", room.world),
+            format!("rooms_navigation_{}.csv", room.world),
+        ] {
+            assert!(root.join(&f).exists(), "missing {f}");
+        }
+    }
+    let md = std::fs::read_to_string(root.join("report.md")).unwrap();
+    for s in [
+        "## Targets",
+        "busy_room",
+        "sparse_room",
+        "navigation by driving",
+    ] {
+        assert!(md.contains(s), "report lacks {s}");
+    }
+    // A second run reuses the bank (its metadata matches) and measures the
+    // same numbers (seeded).
+    let again = run(&cfg).unwrap();
+    assert!(again.trained.is_empty());
+    for (a, b) in r.rooms.iter().zip(&again.rooms) {
+        let (sa, sb) = (a.summary(), b.summary());
+        assert_eq!(
+            sa.median_position_m.to_bits(),
+            sb.median_position_m.to_bits()
+        );
+        assert_eq!(a.coverage_95.to_bits(), b.coverage_95.to_bits());
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -313,3 +313,18 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
     bank.save(&req.out)?;
     Ok((bank, trained))
 }
+
+/// The bank `req` asks for: the one in `req.out` when its metadata matches
+/// ([`bank_matches`]; the summaries are then empty), else a newly trained
+/// one with one summary per trained model.
+pub fn train_or_reuse(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> {
+    if bank_matches(&req.out, req) {
+        eprintln!(
+            "reusing the models in {} (metadata match)",
+            req.out.display()
+        );
+        Ok((ModelBank::load(&req.out)?, Vec::new()))
+    } else {
+        train_bank(req)
+    }
+}

@@ -39,7 +39,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["RecordRerun", "log_rollout", "open_recording"]
+__all__ = ["SUPPORTED", "RecordRerun", "check_version", "log_rollout", "open_recording"]
 
 #: Length of the heading arrow on the map, metres.
 ARROW_M = 0.4
@@ -53,7 +53,28 @@ def _rerun() -> Any:
             "Rerun recordings need the rerun-sdk package: pip install 'aifnav[rerun]' "
             "(or pip install 'rerun-sdk>=0.47,<0.48')"
         ) from e
+    check_version(rr.__version__)
     return rr
+
+
+#: The rerun-sdk series the recording code is written for.
+SUPPORTED = (0, 47)
+
+
+def check_version(version: str) -> None:
+    """Refuses a rerun-sdk outside :data:`SUPPORTED` (its logging API changes
+    between minor versions, so another one would fail mid-run or write what
+    the pinned viewer cannot read)."""
+    try:
+        major, minor = (int(p) for p in version.split(".")[:2])
+    except ValueError as e:
+        raise gym.error.DependencyNotInstalled(f"cannot read the rerun-sdk version {version!r}") from e
+    if (major, minor) != SUPPORTED:
+        raise gym.error.DependencyNotInstalled(
+            f"rerun-sdk {version} is installed; aifnav.recording supports the "
+            f"{SUPPORTED[0]}.{SUPPORTED[1]} series: pip install 'rerun-sdk>={SUPPORTED[0]}.{SUPPORTED[1]},"
+            f"<{SUPPORTED[0]}.{SUPPORTED[1] + 1}'"
+        )
 
 
 def open_recording(

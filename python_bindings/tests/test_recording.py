@@ -15,7 +15,7 @@ import aifnav
 rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
 
-from aifnav.recording import RecordRerun, log_rollout, open_recording  # noqa: E402
+from aifnav.recording import RecordRerun, check_version, log_rollout, open_recording  # noqa: E402
 
 
 def _rows(path: Path) -> dict[str, int]:
@@ -109,3 +109,10 @@ def test_recordings_of_the_same_run_hold_the_same_frames(tmp_path: Path) -> None
 
     a = frames("a.rrd")
     assert len(a) == 4 and a == frames("b.rrd")
+
+
+def test_an_unsupported_rerun_version_is_a_clear_error() -> None:
+    check_version(rr.__version__)
+    for bad in ("0.46.1", "1.0.0", "dev"):
+        with pytest.raises(gym.error.DependencyNotInstalled, match="rerun-sdk"):
+            check_version(bad)

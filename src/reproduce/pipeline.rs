@@ -21,7 +21,7 @@ use super::report::{self, ClassificationResult, PredictionResult, Report, Timing
 use super::sampling::free_position;
 use super::stopwatch::Stopwatch;
 use super::{ExperimentSizes, output};
-use crate::bank_training::{TrainRequest, TrainedModel, bank_matches, train_bank};
+use crate::bank_training::{TrainRequest, TrainedModel, train_or_reuse};
 use crate::report::plots;
 
 /// Everything `aifnav reproduce` needs to know.
@@ -78,16 +78,8 @@ pub fn run(cfg: &ReproduceConfig) -> Result<Report> {
         resume: false,
         init_from: None,
     };
-    let (bank, trained, reused) = if bank_matches(&models_dir, &req) {
-        eprintln!(
-            "reusing the models in {} (metadata match)",
-            models_dir.display()
-        );
-        (ModelBank::load(&models_dir)?, Vec::new(), true)
-    } else {
-        let (bank, trained) = train_bank(&req)?;
-        (bank, trained, false)
-    };
+    let (bank, trained) = train_or_reuse(&req)?;
+    let reused = trained.is_empty();
     timings.push(Timing::new(
         if reused {
             "models (reused)"

@@ -31,13 +31,12 @@ use aifnav_env::{
     EnvBuilder, Frame, Pose, RenderQuality, ResetOptions, Task, World, heading_error,
 };
 use aifnav_nn::jacobian_pass::JacobianPrecision;
-use aifnav_nn::model_bank::ModelBank;
 use aifnav_train::profile::{Profile, ProfileSpecs};
 use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::bank_training::{TrainRequest, TrainedModel, bank_matches, train_bank};
+use crate::bank_training::{TrainRequest, TrainedModel, train_or_reuse};
 use crate::step_cost::{StepCost, step_cost};
 
 use super::ExperimentSizes;
@@ -564,15 +563,7 @@ pub fn run(cfg: &RoomsConfig) -> Result<RoomsReport> {
         resume: false,
         init_from: None,
     };
-    let (bank, trained) = if bank_matches(&models_dir, &req) {
-        eprintln!(
-            "reusing the models in {} (metadata match)",
-            models_dir.display()
-        );
-        (ModelBank::load(&models_dir)?, Vec::new())
-    } else {
-        train_bank(&req)?
-    };
+    let (bank, trained) = train_or_reuse(&req)?;
     timings.push(Timing::new(
         if trained.is_empty() {
             "models (reused)"

@@ -1,7 +1,8 @@
 //! ms per hypothesis-step of the global mode on one core, for K = 1, 16,
-//! 32, 64: on an analytic model of the thesis image size (3x80x80) and on
-//! the thesis decoder with random weights (the timing does not depend on the
-//! weights' values).
+//! 32, 64: on an analytic model of the thesis image size (3x80x80), on the
+//! thesis decoder with random weights (the timing does not depend on the
+//! weights' values), and on the 3-DoF decoder of the rooms (input `(x, y,
+//! cos h, sin h)`, three Jacobian columns), side by side in one run.
 //!
 //! `CANDLE_NUM_THREADS=1 cargo run --release --example global_step_cost`
 
@@ -65,6 +66,20 @@ fn main() -> aifnav::agent::Result<()> {
             20,
         )?;
         let decoder = Decoder::new(&mut ChaCha8Rng::seed_from_u64(1))?;
-        table("Thesis decoder, random weights (1 thread)", &decoder, 20)
+        table("Thesis decoder, random weights (1 thread)", &decoder, 20)?;
+        let heading = Decoder::with_pose_dim(3, &mut ChaCha8Rng::seed_from_u64(10))?;
+        let input = [0.3f32, 0.7, 0.5f32.cos(), 0.5f32.sin()];
+        let obs = heading.predict(&Tensor::from_vec(input.to_vec(), (1, 4), &Device::Cpu)?)?;
+        print(
+            "3-DoF room decoder, random weights (1 thread): one steady-state step",
+            &step_cost::<3>(
+                &heading,
+                &obs,
+                &GlobalConfig::default(),
+                &[1, 16, 32, 64],
+                20,
+            )?,
+        );
+        Ok(())
     })
 }

@@ -9,6 +9,7 @@
 
 pub mod action;
 pub mod camera;
+pub mod config;
 pub mod env;
 pub mod error;
 pub mod frame;

@@ -23,7 +23,7 @@ pub enum Task {
     Navigation,
 }
 
-/// Every tunable of an [`Env`], with the thesis' values as defaults.
+/// Every tunable of an [`crate::Env`], with the thesis' values as defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {

@@ -41,7 +41,7 @@ pub struct EnvConfig {
     pub success_radius: f64,
     /// Navigation: largest heading error of a success, radians (default 10
     /// degrees); it applies when the actions can turn
-    /// ([`Env::heading_counts`]).
+    /// ([`crate::Env::heading_counts`]).
     pub heading_tolerance: f64,
     /// Navigation: end the episode (terminated) on reaching the goal. `false`
     /// keeps it running until `max_episode_steps`, as the thesis' fixed-length

@@ -44,16 +44,21 @@ use std::sync::Arc;
 use aifnav_env::Area;
 use candle_core::Tensor;
 
-use crate::config::{AgentConfig, InferenceMode, MAX_BELIEF_EXCURSION, within_excursion};
-use crate::context::{ClassifierVote, ContextInference, ContextMemory, FixedContext};
+use crate::config::{
+    AgentConfig, ContextRule, InferenceMode, MAX_BELIEF_EXCURSION, within_excursion,
+};
+use crate::context::{
+    ClassifierVote, ContextInference, ContextMemory, ContextNoise, ContextStep, EvidenceConfig,
+    EvidenceFilter, EvidenceStep, FixedContext, argmax, class_probabilities,
+};
 use crate::error::{AgentError, Result};
-use crate::free_energy::is_finite;
+use crate::free_energy::{image_mse, is_finite};
 use crate::gauss_newton::Linearisation;
 use crate::observation::{Goal, ObservedImage};
 use crate::perception::{
     BeliefStart, GradientDescent, MultiHypothesisSearch, Perception, PerceptionInput,
 };
-use crate::policy::{ActionSpace, ActiveInference, GoalSeeking, Policy, PolicyInput};
+use crate::policy::{ActionSpace, ActiveInference, Decision, GoalSeeking, Policy, PolicyInput};
 use crate::pose::PoseSpace;
 use crate::pose::linalg::Mat;
 use crate::record::{ContextRecord, Health, HypothesisRecord, StepRecord};
@@ -104,10 +109,42 @@ pub struct Agent<const D: usize = 2> {
     area: Area,
     space: PoseSpace<D>,
     context: Box<dyn ContextInference>,
+    /// The evidence filter, under [`ContextRule::Evidence`] (then `context`
+    /// is unused).
+    evidence: Option<EvidenceFilter>,
+    /// Under the evidence filter: each inactive context's own perception
+    /// state, kept from when it was last active (`None`: never active since
+    /// the reset, or the active one).
+    parked: Vec<Option<Box<dyn Perception<D>>>>,
     perception: Box<dyn Perception<D>>,
     policy: Box<dyn Policy<D>>,
     steps: usize,
     prediction: Option<Tensor>,
+}
+
+/// The evidence filter the rule asks for, or `None` for the vote: `Auto`
+/// is the filter in the global mode when every decoder's calibration has
+/// its fit statistics.
+fn evidence_filter(
+    config: &AgentConfig,
+    decoders: usize,
+    pixels: usize,
+) -> Result<Option<EvidenceFilter>> {
+    let has_fits = (0..decoders).all(|c| config.calibration_for(c).fit_mse.is_some());
+    let settings = match config.context {
+        ContextRule::Vote => return Ok(None),
+        ContextRule::Auto if config.mode == InferenceMode::Global && has_fits => {
+            EvidenceConfig::default()
+        }
+        ContextRule::Auto => return Ok(None),
+        ContextRule::Evidence(e) => e,
+    };
+    let noise = (0..decoders)
+        .map(|c| {
+            ContextNoise::from_calibration(&config.calibration_for(c), pixels, settings.unknown_z, c)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    EvidenceFilter::new(settings, noise, config.initial_context).map(Some)
 }
 
 impl<const D: usize> std::fmt::Debug for Agent<D> {
@@ -203,6 +240,7 @@ impl<const D: usize> Agent<D> {
         if !(a.iter().all(|v| v.is_finite()) && a[0] < a[1] && a[2] < a[3]) {
             return Err(AgentError::Invalid(format!("degenerate area {a:?}")));
         }
+        let evidence = evidence_filter(&config, models.decoders.len(), shape.iter().product())?;
         // The one place the mode is read: it picks the parts.
         let params = config.params();
         let space = ActionSpace::new(&config, models.area);
@@ -217,12 +255,14 @@ impl<const D: usize> Agent<D> {
             ),
         };
         Ok(Self {
+            parked: (0..models.decoders.len()).map(|_| None).collect(),
             area: models.area,
             space: PoseSpace::new(models.area),
             models,
             config,
             shape,
             context,
+            evidence,
             perception,
             policy,
             steps: 0,
@@ -291,6 +331,10 @@ impl<const D: usize> Agent<D> {
         self.policy
             .reset(space.clip(self.space.normalize(action_m)));
         self.context.reset();
+        if let Some(f) = &mut self.evidence {
+            f.reset();
+        }
+        self.parked.iter_mut().for_each(|p| *p = None);
         self.steps = 0;
         self.prediction = None;
     }
@@ -350,11 +394,22 @@ impl<const D: usize> Agent<D> {
         }
         // Each part steps a copy; the copies are kept at the end, so an `Err`
         // leaves the agent as it was.
-        let previous = self.context.active();
+        let previous = self.context();
         let mut context = self.context.clone_box();
-        let c = context.infer(&o)?;
+        let mut parked: Vec<Option<Box<dyn Perception<D>>>> = self
+            .parked
+            .iter()
+            .map(|p| p.as_ref().map(|p| p.clone_box()))
+            .collect();
+        let (c, mut perception, evidence) = match &self.evidence {
+            None => (context.infer(&o)?, self.perception.clone_box(), None),
+            Some(filter) => {
+                let (c, perception, filter) = self.infer_by_evidence(filter, &o, &mut parked)?;
+                (c, perception, Some(filter))
+            }
+        };
+        let unknown = evidence.as_ref().is_some_and(EvidenceFilter::is_unknown);
         let model = Arc::clone(&self.models.decoders[c.active]);
-        let mut perception = self.perception.clone_box();
         let percept = perception.perceive(PerceptionInput {
             model: model.as_ref(),
             context: c.active,
@@ -363,14 +418,23 @@ impl<const D: usize> Agent<D> {
             steps: self.steps,
         })?;
         let mut policy = self.policy.clone_box();
-        let decision = policy.act(PolicyInput {
-            model: model.as_ref(),
-            context: c.active,
-            goal,
-            percept: &percept,
-            steps: self.steps,
-        })?;
+        // A frame no known context explains moves nothing: no action, and
+        // the beliefs wait for a frame that a context explains.
+        let decision = if unknown {
+            Decision::default()
+        } else {
+            policy.act(PolicyInput {
+                model: model.as_ref(),
+                context: c.active,
+                goal,
+                percept: &percept,
+                steps: self.steps,
+            })?
+        };
         perception.predict_motion(decision.motion);
+        for p in parked.iter_mut().flatten() {
+            p.predict_motion(decision.motion);
+        }
         let covariance_m = percept
             .linearisation
             .as_ref()
@@ -401,8 +465,14 @@ impl<const D: usize> Agent<D> {
 
         // Commit.
         self.context = context;
-        self.perception = perception;
-        self.policy = policy;
+        if let Some(f) = evidence {
+            self.evidence = Some(f);
+        }
+        if !unknown {
+            self.parked = parked;
+            self.perception = perception;
+            self.policy = policy;
+        }
         self.prediction = Some(percept.prediction);
         self.steps += 1;
         let best = percept.best;
@@ -423,6 +493,7 @@ impl<const D: usize> Agent<D> {
                 label: c.label,
                 probabilities: c.probabilities,
                 ratios: c.ratios,
+                evidence: c.evidence,
             },
             health,
             ellipse_95: covariance_m.and_then(|cov| uncertainty::ellipse(h.belief_m, cov, 0.95)),
@@ -430,6 +501,73 @@ impl<const D: usize> Agent<D> {
             policy: decision.record,
             hypotheses,
         })
+    }
+
+    /// The evidence filter's step on `o`: each context's fit at its own
+    /// belief and at the running perception's (one decoder call per
+    /// context), the classifier's probabilities, the filter's update, and
+    /// the perception of the context it chose: the running one, or, on a
+    /// switch, the new context's own parked state when its own belief fits
+    /// better (else the running state hands over its beliefs). `parked` is
+    /// updated for a switch.
+    fn infer_by_evidence(
+        &self,
+        filter: &EvidenceFilter,
+        o: &Tensor,
+        parked: &mut [Option<Box<dyn Perception<D>>>],
+    ) -> Result<(ContextStep, Box<dyn Perception<D>>, EvidenceFilter)> {
+        let mut filter = filter.clone();
+        let probabilities = match &self.models.classifier {
+            Some(cl) if filter.config().classifier => {
+                class_probabilities(cl.as_ref(), o, self.config.classifier_temperature)?
+            }
+            _ => None,
+        };
+        let running = self.perception.beliefs()[self.perception.best()];
+        let mut mse = Vec::with_capacity(self.models.decoders.len());
+        let mut own_fits_better = Vec::with_capacity(self.models.decoders.len());
+        for (c, model) in self.models.decoders.iter().enumerate() {
+            let mut mu = vec![running];
+            if let Some(p) = &parked[c] {
+                mu.push(p.beliefs()[p.best()]);
+            }
+            let m = image_mse(model.as_ref(), &mu, o)?;
+            let (i, best) = m
+                .iter()
+                .copied()
+                .enumerate()
+                .filter(|(_, v)| v.is_finite())
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap_or((0, f64::NAN));
+            own_fits_better.push(i == 1);
+            mse.push(best);
+        }
+        let step: EvidenceStep = filter.update(&mse, probabilities.as_deref())?;
+        let previous = self.context();
+        let active = step.best_known;
+        let mut perception = self.perception.clone_box();
+        if active != previous {
+            let own = if own_fits_better[active] {
+                parked[active].take()
+            } else {
+                None
+            };
+            parked[active] = None;
+            if let Some(own) = own {
+                parked[previous] = Some(std::mem::replace(&mut perception, own));
+            } else {
+                parked[previous] = Some(perception.clone_box());
+            }
+        }
+        let decision = ContextStep {
+            active,
+            label: probabilities.as_deref().map(argmax),
+            probabilities,
+            ratios: Vec::new(),
+            nonfinite: false,
+            evidence: Some(step),
+        };
+        Ok((decision, perception, filter))
     }
 
     /// The calibrated Laplace covariance (metres^2) of a fit by decoder
@@ -467,9 +605,25 @@ impl<const D: usize> Agent<D> {
         self.policy.action_state()
     }
 
-    /// The active context (decoder index).
+    /// The active context (decoder index); under the evidence filter the
+    /// most probable known context.
     pub fn context(&self) -> usize {
-        self.context.active()
+        match &self.evidence {
+            Some(f) => f.best_known(),
+            None => self.context.active(),
+        }
+    }
+
+    /// The evidence filter called the last frame unexplained by every
+    /// known context (always `false` under the vote).
+    pub fn context_unknown(&self) -> bool {
+        self.evidence.as_ref().is_some_and(EvidenceFilter::is_unknown)
+    }
+
+    /// The evidence filter, under [`ContextRule::Evidence`] (or `Auto` in
+    /// the global mode with calibrated fits).
+    pub fn evidence_filter(&self) -> Option<&EvidenceFilter> {
+        self.evidence.as_ref()
     }
 
     /// The context memory, with a classifier.

@@ -9,6 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::context::EvidenceConfig;
 use crate::driving::DriveParams;
 use crate::error::{AgentError, Result};
 use crate::free_energy::FreeEnergyParams;
@@ -77,6 +78,29 @@ pub struct AgentConfig {
     /// Thesis mode: also report the Laplace covariance (one more Jacobian
     /// call per step). The global mode always reports it.
     pub uncertainty: bool,
+    /// How the active context is chosen ([`ContextRule`]).
+    pub context: ContextRule,
+    /// The temperature `T` of the classifier's probabilities in the
+    /// evidence filter (`softmax(logits / T)`, fitted on held-out frames so
+    /// that they are calibrated; 1 = as trained). The vote uses labels only.
+    pub classifier_temperature: f64,
+}
+
+/// How the agent chooses its context among the bank's decoders.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "rule", deny_unknown_fields)]
+pub enum ContextRule {
+    /// The thesis mode's rule is the vote; the global mode's the evidence
+    /// filter (default settings) when every decoder's calibration has its
+    /// fit statistics, else the vote.
+    #[default]
+    Auto,
+    /// The thesis (eqs. 8-9): the mode of the classifier's last `memory`
+    /// labels ([`crate::context::ClassifierVote`]).
+    Vote,
+    /// The posterior of the evidence filter ([`crate::context::EvidenceFilter`]):
+    /// needs every decoder's calibration with its fit statistics.
+    Evidence(EvidenceConfig),
 }
 
 impl Default for AgentConfig {
@@ -96,6 +120,8 @@ impl Default for AgentConfig {
             global: GlobalConfig::default(),
             calibration: Vec::new(),
             uncertainty: false,
+            context: ContextRule::Auto,
+            classifier_temperature: 1.0,
         }
     }
 }
@@ -256,7 +282,23 @@ impl AgentConfig {
         for c in &self.calibration {
             c.validate()?;
         }
+        if let ContextRule::Evidence(e) = &self.context {
+            e.validate()?;
+        }
+        if !(self.classifier_temperature.is_finite() && self.classifier_temperature > 0.0) {
+            return Err(AgentError::Invalid(format!(
+                "classifier_temperature must be finite and > 0, got {}",
+                self.classifier_temperature
+            )));
+        }
         Ok(())
+    }
+
+    /// Sets the context rule.
+    #[must_use]
+    pub fn with_context(mut self, rule: ContextRule) -> Self {
+        self.context = rule;
+        self
     }
 }
 

@@ -285,6 +285,35 @@ pub fn evaluate<const D: usize>(
     })
 }
 
+/// The image MSE `|o - g(mu)|^2 / N` of every belief of `mu` against the
+/// one observation `obs` (`(1, C, H, W)` f32): one forward call of `model`
+/// on the batch, no derivatives.
+pub fn image_mse<const D: usize>(
+    model: &dyn GenerativeModel,
+    mu: &[[f64; D]],
+    obs: &Tensor,
+) -> Result<Vec<f64>> {
+    let k = mu.len();
+    if k == 0 {
+        return Err(AgentError::Invalid("no belief hypotheses".into()));
+    }
+    let shape = model.image_shape();
+    check_images("observation", obs, 1, shape)?;
+    let prediction = model.predict(&belief_tensor(mu)?)?;
+    let pd = prediction.dims();
+    if pd.len() != 4 || pd[0] != k || pd[1..] != shape {
+        return Err(AgentError::Invalid(format!(
+            "model predicted {pd:?} for {k} beliefs, expected ({k}, {}, {}, {})",
+            shape[0], shape[1], shape[2]
+        )));
+    }
+    let e = obs
+        .to_dtype(DType::F32)?
+        .broadcast_sub(&prediction.to_dtype(DType::F32)?)?;
+    let n: usize = shape.iter().product();
+    Ok(squared_norms(&e)?.iter().map(|s| s / n as f64).collect())
+}
+
 /// The belief rate `mu_dot = J^T e_o / Sigma_o + beta J^T e_g / Sigma_mu`
 /// (eq. 5; eq. 3 when the evaluation had no goal): `-dF/dmu`.
 pub fn belief_rate<const D: usize>(eval: &Evaluation<D>, p: &FreeEnergyParams) -> Vec<[f64; D]> {

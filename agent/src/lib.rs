@@ -33,7 +33,7 @@ pub use agent::{Agent, AgentModels, global_localize};
 pub use aifnav_nn::jacobian_pass::JacobianPrecision;
 pub use aifnav_nn::model_bank::ModelBank;
 pub use aifnav_nn::models::{ContextModel, GenerativeModel};
-pub use config::{ActionMode, AgentConfig, GlobalConfig, InferenceMode};
+pub use config::{ActionMode, AgentConfig, ContextRule, GlobalConfig, InferenceMode};
 pub use context::{ContextInference, ContextMemory};
 pub use error::{AgentError, Result};
 pub use free_energy::{FreeEnergy, FreeEnergyParams};

@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::context::EvidenceStep;
 use crate::free_energy::FreeEnergy;
 use crate::pose::PoseSpace;
 use crate::pose::linalg::Mat;
@@ -135,6 +136,18 @@ pub struct ContextRecord {
     /// Share of each class in the memory window (fig. 14); empty without a
     /// classifier.
     pub ratios: Vec<f64>,
+    /// The evidence filter's step (posterior, evidence per context, the
+    /// `unknown` flag), under [`crate::ContextRule::Evidence`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub evidence: Option<EvidenceStep>,
+}
+
+impl ContextRecord {
+    /// The evidence filter called the frame unexplained by every known
+    /// context.
+    pub fn unknown(&self) -> bool {
+        self.evidence.as_ref().is_some_and(|e| e.unknown)
+    }
 }
 
 /// Which parts of a step were non-finite (or diverged) and discarded: the

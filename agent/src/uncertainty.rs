@@ -83,6 +83,76 @@ pub struct Calibration {
     pub naive_coverage: Option<f64>,
     /// Coverage of the calibrated ellipse on the calibration poses.
     pub coverage: Option<f64>,
+    /// How well the decoder fits its own world's frames (the image MSE at
+    /// the calibration fits): the noise model of the context evidence (the
+    /// evidence filter of the agent's context inference); absent in
+    /// calibrations written before it existed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fit_mse: Option<FitMse>,
+}
+
+/// The image MSE `|o - g(mu*)|^2 / N` of a decoder's fits `mu*` to held-out
+/// frames of its own world: its mean is the pixel variance `s^2` of the
+/// context evidence, its log-normal spread (mean and standard deviation of
+/// `ln MSE`) where a fit stops being an explanation of the frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitMse {
+    /// Mean MSE.
+    pub mean: f64,
+    /// Mean of `ln MSE`.
+    pub log_mean: f64,
+    /// Standard deviation of `ln MSE`.
+    pub log_sd: f64,
+    /// Largest MSE of the samples.
+    pub max: f64,
+    /// Number of fits.
+    pub samples: usize,
+}
+
+impl FitMse {
+    /// The statistics of `mse` (finite, > 0 values; others are skipped);
+    /// `None` without at least two of them.
+    pub fn from_samples(mse: impl IntoIterator<Item = f64>) -> Option<Self> {
+        let v: Vec<f64> = mse
+            .into_iter()
+            .filter(|m| m.is_finite() && *m > 0.0)
+            .collect();
+        if v.len() < 2 {
+            return None;
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let log_mean = v.iter().map(|m| m.ln()).sum::<f64>() / n;
+        let var = v.iter().map(|m| (m.ln() - log_mean).powi(2)).sum::<f64>() / (n - 1.0);
+        Some(Self {
+            mean,
+            log_mean,
+            log_sd: var.sqrt(),
+            max: v.iter().copied().fold(0.0, f64::max),
+            samples: v.len(),
+        })
+    }
+
+    /// Checks every field finite, `mean`, `max` > 0, `log_sd` >= 0 and
+    /// `samples` >= 2.
+    pub fn validate(&self) -> Result<()> {
+        let ok = [self.mean, self.log_mean, self.log_sd, self.max]
+            .iter()
+            .all(|v| v.is_finite())
+            && self.mean > 0.0
+            && self.max > 0.0
+            && self.log_sd >= 0.0
+            && self.samples >= 2;
+        if ok {
+            Ok(())
+        } else {
+            Err(AgentError::Invalid(format!(
+                "calibration.fit_mse needs finite values, mean and max > 0, log_sd >= 0 and \
+                 >= 2 samples, got {self:?}"
+            )))
+        }
+    }
 }
 
 impl Default for Calibration {
@@ -95,6 +165,7 @@ impl Default for Calibration {
             confidence: 0.95,
             naive_coverage: None,
             coverage: None,
+            fit_mse: None,
         }
     }
 }
@@ -121,6 +192,9 @@ impl Calibration {
                 "calibration.confidence must be in (0, 1), got {}",
                 self.confidence
             )));
+        }
+        if let Some(f) = &self.fit_mse {
+            f.validate()?;
         }
         Ok(())
     }
@@ -279,6 +353,9 @@ pub struct CalibrationSample<const D: usize = 2> {
     /// The naive (`c = 1`) covariance of the estimate, metres^2.
     #[serde(with = "serde_arrays::matrix")]
     pub naive_covariance_m: Mat<D>,
+    /// The image MSE of the fit, `|o - g(estimate)|^2 / N`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fit_mse: Option<f64>,
 }
 
 impl<const D: usize> CalibrationSample<D> {
@@ -417,6 +494,7 @@ pub fn calibration_samples<const D: usize>(
             out.push(CalibrationSample {
                 error_m: PoseSpace::<D>::difference(estimate, *t),
                 naive_covariance_m: cov,
+                fit_mse: Some(lm.linearisations()[h].sq_error / n as f64),
             });
         }
     }
@@ -442,6 +520,7 @@ pub fn calibrate<const D: usize>(
         confidence: config.confidence,
         naive_coverage: Some(coverage(&samples, 1.0, config.confidence)),
         coverage: Some(coverage(&samples, inflation, config.confidence)),
+        fit_mse: FitMse::from_samples(samples.iter().filter_map(|s| s.fit_mse)),
     })
 }
 
@@ -527,6 +606,7 @@ mod tests {
                         c.sqrt() * (0..3).map(|k| chol[i][k] * z[k]).sum::<f64>()
                     }),
                     naive_covariance_m: COV3,
+                    fit_mse: None,
                 }
             })
             .collect();
@@ -565,6 +645,7 @@ mod tests {
         let s = CalibrationSample {
             error_m: [0.5, -0.25],
             naive_covariance_m: [[1.0, 0.125], [0.125, 2.0]],
+            fit_mse: None,
         };
         let json = serde_json::to_string(&s).unwrap();
         assert_eq!(

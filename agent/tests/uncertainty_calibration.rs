@@ -182,6 +182,7 @@ fn linear_gaussian_samples(
             out.push(CalibrationSample {
                 error_m: [(b[0] - t[0]) * 16.0, (b[1] - t[1]) * 16.0],
                 naive_covariance_m: to_metres(cov, &AREA),
+                fit_mse: None,
             });
         }
     }

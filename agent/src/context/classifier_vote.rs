@@ -10,7 +10,7 @@ use crate::error::{AgentError, Result};
 use aifnav_nn::models::ContextModel;
 
 /// Softmax of finite logits.
-fn softmax(logits: &[f64]) -> Vec<f64> {
+pub fn softmax(logits: &[f64]) -> Vec<f64> {
     let max = logits.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let exp: Vec<f64> = logits.iter().map(|l| (l - max).exp()).collect();
     let sum: f64 = exp.iter().sum();
@@ -18,7 +18,7 @@ fn softmax(logits: &[f64]) -> Vec<f64> {
 }
 
 /// Index of the first maximum.
-fn argmax(v: &[f64]) -> usize {
+pub fn argmax(v: &[f64]) -> usize {
     let mut best = 0;
     for (i, &x) in v.iter().enumerate() {
         if x > v[best] {
@@ -51,24 +51,40 @@ impl ClassifierVote {
     }
 }
 
+/// The classifier's softmax probabilities of `obs` at `temperature` (the
+/// logits divided by it; 1 is the classifier as trained), `None` when its
+/// logits are not finite.
+pub fn class_probabilities(
+    classifier: &dyn ContextModel,
+    obs: &Tensor,
+    temperature: f64,
+) -> Result<Option<Vec<f64>>> {
+    let logits = classifier
+        .logits(obs)?
+        .to_dtype(DType::F64)?
+        .flatten_all()?
+        .to_vec1::<f64>()?;
+    if logits.len() != classifier.num_classes() {
+        return Err(AgentError::Invalid(format!(
+            "classifier returned {} logits for {} classes",
+            logits.len(),
+            classifier.num_classes()
+        )));
+    }
+    if !logits.iter().all(|l| l.is_finite()) {
+        return Ok(None);
+    }
+    if temperature == 1.0 {
+        return Ok(Some(softmax(&logits)));
+    }
+    let scaled: Vec<f64> = logits.iter().map(|l| l / temperature).collect();
+    Ok(Some(softmax(&scaled)))
+}
+
 impl ContextInference for ClassifierVote {
     fn infer(&mut self, obs: &Tensor) -> Result<ContextStep> {
-        let c = &self.classifier;
-        let logits = c
-            .logits(obs)?
-            .to_dtype(DType::F64)?
-            .flatten_all()?
-            .to_vec1::<f64>()?;
-        if logits.len() != c.num_classes() {
-            return Err(AgentError::Invalid(format!(
-                "classifier returned {} logits for {} classes",
-                logits.len(),
-                c.num_classes()
-            )));
-        }
         let (mut label, mut probabilities, mut nonfinite) = (None, None, false);
-        if logits.iter().all(|l| l.is_finite()) {
-            let p = softmax(&logits);
+        if let Some(p) = class_probabilities(self.classifier.as_ref(), obs, 1.0)? {
             let l = argmax(&p);
             self.active = self.memory.push(l)?;
             label = Some(l);
@@ -82,6 +98,7 @@ impl ContextInference for ClassifierVote {
             probabilities,
             ratios: self.memory.ratios(),
             nonfinite,
+            evidence: None,
         })
     }
 
@@ -115,6 +132,7 @@ impl ContextInference for FixedContext {
             probabilities: None,
             ratios: Vec::new(),
             nonfinite: false,
+            evidence: None,
         })
     }
 

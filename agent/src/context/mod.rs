@@ -5,11 +5,17 @@
 //! - [`ClassifierVote`]: the thesis' rule, the mode of the classifier's last
 //!   `n` labels ([`ContextMemory`]).
 //! - [`FixedContext`]: one context throughout (a bank without a classifier).
+//! - [`EvidenceFilter`]: beyond the thesis, a hidden-Markov filter over the
+//!   contexts and `unknown`, its likelihood each context's free energy at
+//!   its own belief (and the classifier's probabilities); the agent runs it
+//!   with the decoders' fits, since it needs every context's belief.
 
 mod classifier_vote;
+mod evidence;
 mod memory;
 
-pub use classifier_vote::{ClassifierVote, FixedContext};
+pub use classifier_vote::{ClassifierVote, FixedContext, argmax, class_probabilities, softmax};
+pub use evidence::{ContextNoise, EvidenceConfig, EvidenceFilter, EvidenceStep};
 pub use memory::{ContextMemory, windowed_mode};
 
 use candle_core::Tensor;
@@ -29,6 +35,8 @@ pub struct ContextStep {
     pub ratios: Vec<f64>,
     /// The classifier's logits were non-finite: the state was not updated.
     pub nonfinite: bool,
+    /// The evidence filter's step, under that rule.
+    pub evidence: Option<EvidenceStep>,
 }
 
 /// Chooses the active context from the observations, one step at a time.

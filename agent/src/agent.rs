@@ -418,8 +418,8 @@ impl<const D: usize> Agent<D> {
             steps: self.steps,
         })?;
         let mut policy = self.policy.clone_box();
-        // A frame no known context explains moves nothing: no action, and
-        // the beliefs wait for a frame that a context explains.
+        // A frame no known context explains moves nothing: no action (the
+        // perception searches on; the last explaining state is parked).
         let decision = if unknown {
             Decision::default()
         } else {
@@ -468,9 +468,9 @@ impl<const D: usize> Agent<D> {
         if let Some(f) = evidence {
             self.evidence = Some(f);
         }
+        self.parked = parked;
+        self.perception = perception;
         if !unknown {
-            self.parked = parked;
-            self.perception = perception;
             self.policy = policy;
         }
         self.prediction = Some(percept.prediction);
@@ -504,12 +504,12 @@ impl<const D: usize> Agent<D> {
     }
 
     /// The evidence filter's step on `o`: each context's fit at its own
-    /// belief and at the running perception's (one decoder call per
+    /// parked belief and at the running perception's (one decoder call per
     /// context), the classifier's probabilities, the filter's update, and
-    /// the perception of the context it chose: the running one, or, on a
-    /// switch, the new context's own parked state when its own belief fits
-    /// better (else the running state hands over its beliefs). `parked` is
-    /// updated for a switch.
+    /// the perception of the context it chose: its own parked state when
+    /// that fits better, else the running one (on a switch, the running
+    /// state hands over its beliefs and is parked with the old context; on
+    /// entering `unknown` a copy is parked with the context it explained).
     fn infer_by_evidence(
         &self,
         filter: &EvidenceFilter,
@@ -542,22 +542,28 @@ impl<const D: usize> Agent<D> {
             own_fits_better.push(i == 1);
             mse.push(best);
         }
+        let was_unknown = filter.is_unknown();
         let step: EvidenceStep = filter.update(&mse, probabilities.as_deref())?;
         let previous = self.context();
         let active = step.best_known;
         let mut perception = self.perception.clone_box();
-        if active != previous {
-            let own = if own_fits_better[active] {
-                parked[active].take()
-            } else {
-                None
-            };
-            parked[active] = None;
-            if let Some(own) = own {
-                parked[previous] = Some(std::mem::replace(&mut perception, own));
-            } else {
-                parked[previous] = Some(perception.clone_box());
+        if step.unknown && !was_unknown {
+            // The last state that explained a frame waits, parked, for the
+            // known world's return; the running one goes on searching.
+            parked[previous] = Some(perception.clone_box());
+        }
+        if active != previous && !step.unknown {
+            // The running state leaves with the old context (and hands its
+            // beliefs to the new one unless the new one's own fit better).
+            parked[previous] = Some(perception.clone_box());
+        }
+        if !step.unknown {
+            if own_fits_better[active]
+                && let Some(own) = parked[active].take()
+            {
+                perception = own;
             }
+            parked[active] = None;
         }
         let decision = ContextStep {
             active,

@@ -10,18 +10,21 @@
 //! free energy of the thesis (eq. 2 with the sensory term only) under the
 //! calibrated pixel noise `s_c^2` of `c`'s decoder (the mean image MSE of
 //! its fits to held-out frames of its own world) over the effective pixel
-//! count `N / inflation_c` (the calibration's inflation: the pixels are
-//! correlated, `N` of them are worth `N / c` independent ones):
+//! count `N / c_max` (the calibrations' inflation `c`: the pixels are
+//! correlated, `N` of them are worth `N / c` independent ones; the largest
+//! of the bank's, so that every context's likelihood is tempered alike and
+//! they compare, and none is more confident than its calibration):
 //!
-//! `ln p(o_t | c) ~ -F_c = -(N / 2 c_c) (MSE_c(o_t) / s_c^2 + ln(2 pi s_c^2))`
+//! `ln p(o_t | c) ~ -F_c = -(N / 2 c_max) (MSE_c(o_t) / s_c^2 + ln(2 pi s_c^2))`
 //!
 //! The `unknown` state explains a frame as well as a known context would
 //! at the largest MSE its fits to its own world reach (the log-normal bound
 //! `exp(mean ln MSE + z sd ln MSE)` of its calibration, [`EvidenceConfig::unknown_z`]):
 //! a frame every known context fits worse than that is better called
-//! unknown. It can only win once some context has explained a frame since
-//! the reset (a belief still converging from the cover fits badly in every
-//! world, and that is not evidence of a new one).
+//! unknown. Until some context has explained a frame since the reset, the
+//! fits are not used at all and `unknown` cannot win (a belief still
+//! converging from the cover fits badly in every world, and that is
+//! evidence neither of one world nor of a new one).
 //!
 //! With a classifier the term `ln p_classifier(c | o_t)` is added for known
 //! contexts and `ln (1 / N)` (no information) for `unknown`.
@@ -172,14 +175,36 @@ fn log_sum_exp(v: &[f64]) -> f64 {
 
 impl EvidenceFilter {
     /// A filter over `noise.len()` known contexts, starting (and
-    /// restarting) in context `initial`.
-    pub fn new(config: EvidenceConfig, noise: Vec<ContextNoise>, initial: usize) -> Result<Self> {
+    /// restarting) in context `initial`. Every context's likelihood is
+    /// tempered by the smallest of their effective pixel counts (see the
+    /// module docs).
+    pub fn new(
+        config: EvidenceConfig,
+        mut noise: Vec<ContextNoise>,
+        initial: usize,
+    ) -> Result<Self> {
         config.validate()?;
         if noise.is_empty() || initial >= noise.len() {
             return Err(AgentError::Invalid(format!(
                 "the evidence filter needs >= 1 context and initial < {}, got initial {initial}",
                 noise.len()
             )));
+        }
+        let pixels = noise
+            .iter()
+            .map(|n| n.effective_pixels)
+            .fold(f64::INFINITY, f64::min);
+        if !(pixels.is_finite() && pixels > 0.0)
+            || noise
+                .iter()
+                .any(|n| !(n.pixel_variance.is_finite() && n.pixel_variance > 0.0))
+        {
+            return Err(AgentError::Invalid(format!(
+                "context noise models need finite, positive variances and pixel counts: {noise:?}"
+            )));
+        }
+        for n in &mut noise {
+            n.effective_pixels = pixels;
         }
         let mut f = Self {
             config,
@@ -283,7 +308,9 @@ impl EvidenceFilter {
             self.explained = true;
         }
         let mut log_lik = vec![0.0; s];
-        if self.config.evidence {
+        // Before any frame is explained (a belief converging from the cover)
+        // the fits compare nothing: every world fits badly.
+        if self.config.evidence && self.explained {
             log_lik[..n].copy_from_slice(&log_evidence);
         }
         if let Some(p) = probabilities {
@@ -380,9 +407,10 @@ mod tests {
     #[test]
     fn unknown_needs_an_explained_frame_and_recovers() {
         let mut f = filter(true);
-        // Converging from the cover: nothing fits yet, but it is not unknown.
-        let s = f.update(&[2e-2, 2e-2, 2e-2], None).unwrap();
-        assert!(!s.unknown);
+        // Converging from the cover: nothing fits yet, but it is not unknown,
+        // and the least bad fit is no reason to switch.
+        let s = f.update(&[2e-2, 1e-2, 2e-2], None).unwrap();
+        assert_eq!((s.best_known, s.unknown), (0, false));
         f.update(&[1e-3, 9e-3, 9e-3], None).unwrap();
         let s = f.update(&[2e-2, 2e-2, 2e-2], None).unwrap();
         assert!(s.unknown, "{:?}", s.posterior);

@@ -14,6 +14,7 @@
 
 pub mod agent;
 pub mod bank_models;
+pub mod calibration_file;
 pub mod config;
 pub mod context;
 pub mod driving;

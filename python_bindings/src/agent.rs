@@ -5,6 +5,7 @@ use std::convert::Infallible;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use aifnav_agent::calibration_file::load_calibrations;
 use aifnav_agent::{AgentConfig, AgentError};
 use aifnav_env::{Area, Frame};
 use aifnav_nn::checkpoint::{ModelKind, TrainingSummary, WorldInfo, new_meta};
@@ -129,6 +130,9 @@ fn agent_config(py: Python<'_>, config: Option<&Bound<'_, PyDict>>) -> PyResult<
                     )));
                 }
             }
+        } else if k == "context" && v.is_string() {
+            // `context="evidence"`: the rule with its default settings.
+            out.insert(k, serde_json::json!({ "rule": v }));
         } else if top.contains(&k) {
             // `action_mode="pose"` is read by serde's alias of the mode.
             out.insert(k, v);
@@ -319,6 +323,13 @@ impl PyAgent {
     /// `goal_steps`, `max_move_m`, `settle_steps`, `arrive_m`, `jacobian` =
     /// `"auto"` (AMX tiles where the CPU has them) | `"f32"`, `lm` and
     /// `resample` (dicts); `global={...}` (a dict of the same) also works.
+    /// `context` = `"auto"` (the vote in the thesis mode, the evidence
+    /// filter in the global mode when the bank's calibrations have their fit
+    /// statistics) | `"vote"` | `"evidence"`, or a dict `{"rule":
+    /// "evidence", "hazard": 0.01, "unknown": True, ...}`;
+    /// `classifier_temperature`. The calibrations
+    /// (`calibration-<world>.json`, written by the reproduction beside the
+    /// bank) are loaded when every decoder has one fitted on it.
     ///
     /// ```python
     /// agent = aifnav.Agent.load("runs/quick/models", mode="global", hypotheses=16)
@@ -351,6 +362,13 @@ impl PyAgent {
                     .collect::<Vec<_>>();
                 let classifier = bank.classifier().is_some();
                 let area = bank.area()?;
+                let mut config = config;
+                // The noise models the reproduction fitted beside the bank.
+                if config.calibration.is_empty()
+                    && let Some(c) = load_calibrations(&path, &bank)
+                {
+                    config.calibration = c;
+                }
                 let agent = PoseAgent::from_bank(&bank, config)?;
                 Ok((agent, worlds, classifier, area))
             })
@@ -461,8 +479,10 @@ impl PyAgent {
     /// `{"absolute": {"normalised", "target_m"}}` / `{"delta":
     /// {"normalised", "offset_m"}}`), `env_action` (absolute actions as the
     /// `[-1, 1]^2` action of an env in `action_mode="absolute"`, else `None`),
-    /// `context` (`active`, `switched`, `label`, `probabilities`, `ratios`),
-    /// `hypotheses` and `health`.
+    /// `context` (`active`, `switched`, `label`, `probabilities`, `ratios`,
+    /// and under the evidence filter `evidence`: `posterior` over the
+    /// contexts and last `unknown`, `log_evidence` and `mse` per context,
+    /// `unknown`, `best_known`), `hypotheses` and `health`.
     #[pyo3(signature = (obs, goal = None, truth = None))]
     fn step<'py>(
         &self,

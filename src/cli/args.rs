@@ -187,7 +187,7 @@ pub fn with_models_calibration(
     bank: &aifnav_nn::model_bank::ModelBank,
 ) -> aifnav_agent::AgentConfig {
     if config.calibration.is_empty()
-        && let Some(c) = aifnav::reproduce::calibration::load_calibrations(dir, bank)
+        && let Some(c) = aifnav_agent::calibration_file::load_calibrations(dir, bank)
     {
         config.calibration = c;
     }

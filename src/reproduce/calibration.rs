@@ -12,48 +12,14 @@ use aifnav_agent::uncertainty::{
 };
 use aifnav_agent::{GenerativeModel, ObservedImage};
 use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, World};
-use aifnav_nn::model_bank::ModelBank;
 use anyhow::{Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use super::sampling::free_position;
 
-/// The calibration file of a world's decoder: the calibration and what it
-/// was fitted on, so that a later run reuses it only when that matches.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CalibrationFile {
-    /// The decoder's checkpoint metadata (world fingerprint, training).
-    pub decoder: serde_json::Value,
-    /// Held-out frames.
-    pub frames: usize,
-    /// Seed of their poses.
-    pub seed: u64,
-    /// The fitted noise model.
-    pub calibration: Calibration,
-}
-
-/// Path of a world's calibration in a models directory.
-pub fn calibration_path(models_dir: &Path, world: &str) -> std::path::PathBuf {
-    models_dir.join(format!("calibration-{world}.json"))
-}
-
-/// The calibrations of a model bank directory, one per decoder, when every
-/// decoder has one (`calibration-<world>.json`); `None` otherwise.
-pub fn load_calibrations(models_dir: &Path, bank: &ModelBank) -> Option<Vec<Calibration>> {
-    bank.decoders()
-        .ok()?
-        .iter()
-        .map(|d| {
-            let path = calibration_path(models_dir, &d.meta.worlds[0].name);
-            let text = std::fs::read_to_string(path).ok()?;
-            let f: CalibrationFile = serde_json::from_str(&text).ok()?;
-            f.calibration.validate().ok()?;
-            Some(f.calibration)
-        })
-        .collect()
-}
+pub use aifnav_agent::calibration_file::{CalibrationFile, calibration_path, load_calibrations};
 
 /// One world's calibration.
 #[derive(Debug, Clone, Serialize)]
@@ -102,7 +68,9 @@ pub(super) fn render_poses(
 
 /// Calibrates `decoder` of `world` on `frames` held-out frames (poses from
 /// `seed`), or reuses `models_dir/calibration-<world>.json` when it was
-/// fitted on the same decoder, frames and seed.
+/// fitted on the same decoder, frames and seed and has the fit statistics
+/// the context evidence needs (a file from before them is refitted, so a
+/// reused run and a fresh one choose the same context rule).
 pub fn calibrate_world(
     models_dir: &Path,
     world: &World,
@@ -121,6 +89,7 @@ pub fn calibrate_world(
             if f.decoder == decoder_meta
                 && f.frames == frames
                 && f.seed == seed
+                && f.calibration.fit_mse.is_some()
                 && f.calibration.validate().is_ok() =>
         {
             (f.calibration, true)

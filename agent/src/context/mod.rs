@@ -9,12 +9,20 @@
 //!   contexts and `unknown`, its likelihood each context's free energy at
 //!   its own belief (and the classifier's probabilities); the agent runs it
 //!   with the decoders' fits, since it needs every context's belief.
+//! - [`fit_temperature`]: the classifier's probabilities calibrated by one
+//!   temperature on held-out frames ([`ClassifierCalibration`]: the
+//!   expected calibration error and reliability before and after).
 
+mod classifier_calibration;
 mod classifier_vote;
 mod evidence;
 mod memory;
 
 pub use classifier_vote::{ClassifierVote, FixedContext, argmax, class_probabilities, softmax};
+pub use classifier_calibration::{
+    ClassifierCalibration, RELIABILITY_BINS, ReliabilityBin, expected_calibration_error,
+    fit_temperature, mean_nll, reliability,
+};
 pub use evidence::{ContextNoise, EvidenceConfig, EvidenceFilter, EvidenceStep};
 pub use memory::{ContextMemory, windowed_mode};
 

@@ -12,8 +12,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
 
+use aifnav::agent::context::EvidenceConfig;
 use aifnav::agent::{
-    Agent, AgentConfig, AgentError, AgentModels, GenerativeModel, Goal, InferenceMode, rollout,
+    Agent, AgentConfig, AgentError, AgentModels, ContextRule, GenerativeModel, Goal,
+    InferenceMode, rollout,
 };
 use aifnav::env::{
     Action, ActionMode, Area, Env, EnvBuilder, EnvError, Pose, PoseError, ResetOptions, Task,
@@ -157,6 +159,19 @@ fn world_info(name: &str, class: usize) -> WorldInfo {
         area: AREA,
         fingerprint: "bad-input".into(),
     }
+}
+
+/// A bank of one untrained decoder, of the world `name` at class 0.
+fn write_one_decoder_bank(dir: &Path, name: &str) {
+    let mut bank = ModelBank::new();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let d = Decoder::new(&mut rng).unwrap();
+    let n = d.params().num_elements();
+    bank.insert_decoder(DecoderEntry {
+        model: Arc::new(d),
+        meta: new_meta(ModelKind::Decoder, vec![world_info(name, 0)], n, summary()),
+    });
+    bank.save(dir).unwrap();
 }
 
 /// A bank of untrained decoders for squares and circles plus the classifier.
@@ -1686,6 +1701,47 @@ fn cases() -> Vec<Case> {
             "exit 2",
             "-0.5 must be finite and >= 0",
             |fx| localize(fx, &["--beta", "-0.5"])
+        ),
+        case!(
+            "cli_bank_of_another_world",
+            Cli,
+            "`localize --world squares` on a bank whose only decoder (class 0) is of `circles`",
+            "exit 1",
+            "was not trained on it",
+            |fx| {
+                let dir = fx.dir.join("circles-only");
+                write_one_decoder_bank(&dir, "circles");
+                let models = dir.display().to_string();
+                cli(&[
+                    "localize", "--models", &models, "--world", "squares", "--truth", "0,0",
+                    "--steps", "1",
+                ])
+            }
+        ),
+        case!(
+            "agent_evidence_without_fit_statistics",
+            AgentConfig,
+            "`context = evidence` with decoders whose calibration lacks the fit statistics",
+            "AgentError::Invalid",
+            "context 0 has none",
+            |_| agent_with(AgentConfig {
+                context: ContextRule::Evidence(EvidenceConfig::default()),
+                ..AgentConfig::global()
+            })
+        ),
+        case!(
+            "agent_evidence_hazard_out_of_range",
+            AgentConfig,
+            "`context = evidence` with `hazard = 1`",
+            "AgentError::Invalid",
+            "context.hazard must be in (0, 1)",
+            |_| agent_with(AgentConfig {
+                context: ContextRule::Evidence(EvidenceConfig {
+                    hazard: 1.0,
+                    ..EvidenceConfig::default()
+                }),
+                ..AgentConfig::global()
+            })
         ),
         case!(
             "cli_memory_zero",

@@ -302,14 +302,16 @@ pub enum WorldFormat {
     Json,
 }
 
-/// Names of the built-in worlds: the thesis' three (fixed heading), then
-/// the rooms walled on every side (heading sampled).
-pub const BUILTIN_WORLDS: [&str; 5] = [
+/// Names of the built-in worlds: the thesis' three (fixed heading), the
+/// rooms walled on every side (heading sampled), and `stripes`, a third wall
+/// world of the thesis' kind (class 2) for banks of three contexts.
+pub const BUILTIN_WORLDS: [&str; 6] = [
     "squares",
     "circles",
     "two_walls",
     "busy_room",
     "sparse_room",
+    "stripes",
 ];
 
 const SQUARES: &str = include_str!("../worlds/squares.toml");
@@ -317,13 +319,15 @@ const CIRCLES: &str = include_str!("../worlds/circles.toml");
 const TWO_WALLS: &str = include_str!("../worlds/two_walls.toml");
 const BUSY_ROOM: &str = include_str!("../worlds/busy_room.toml");
 const SPARSE_ROOM: &str = include_str!("../worlds/sparse_room.toml");
+const STRIPES: &str = include_str!("../worlds/stripes.toml");
 
 impl World {
     /// A built-in world: `squares` (class 0), `circles` (class 1),
     /// `two_walls` (the context-switch world of thesis fig. 14), or the
     /// rooms `busy_room` and `sparse_room`, walled on every side, where a
     /// pose is `(x, y, heading)`: classes 0 and 1 of a bank of their own
-    /// (a bank's decoders share one pose dimension).
+    /// (a bank's decoders share one pose dimension), or `stripes` (class 2,
+    /// a wall of vertical bars: the third context of a thesis-world bank).
     pub fn builtin(name: &str) -> Result<World, WorldError> {
         let text = match name {
             "squares" => SQUARES,
@@ -331,6 +335,7 @@ impl World {
             "two_walls" => TWO_WALLS,
             "busy_room" => BUSY_ROOM,
             "sparse_room" => SPARSE_ROOM,
+            "stripes" => STRIPES,
             other => return Err(WorldError::UnknownBuiltin(other.to_string())),
         };
         World::from_str(text, WorldFormat::Toml, &format!("builtin:{name}"))

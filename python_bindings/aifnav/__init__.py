@@ -20,6 +20,8 @@ Registered ids (all with ``max_episode_steps=100``):
 - ``aifnav/BusyRoom-v0``, ``aifnav/SparseRoom-v0`` (localization) and
   ``aifnav/BusyRoomNav-v0``, ``aifnav/SparseRoomNav-v0`` (navigation): rooms
   walled on every side, pose ``(x, y, heading)``, driving actions;
+- ``aifnav/Stripes-v0``, ``aifnav/StripesNav-v0``: a third wall world of
+  the thesis' kind (vertical bars), the third context of a bank of three;
 - ``aifnav/World-v0``: any world file, ``world="my.toml"`` (and
   ``task=...``).
 
@@ -77,6 +79,8 @@ ENV_IDS: dict[str, dict[str, object]] = {
     "aifnav/SparseRoom-v0": {"world": "sparse_room", "task": "localization", "action_mode": "drive"},
     "aifnav/BusyRoomNav-v0": {"world": "busy_room", "task": "navigation", "action_mode": "drive"},
     "aifnav/SparseRoomNav-v0": {"world": "sparse_room", "task": "navigation", "action_mode": "drive"},
+    "aifnav/Stripes-v0": {"world": "stripes", "task": "localization"},
+    "aifnav/StripesNav-v0": {"world": "stripes", "task": "navigation"},
     "aifnav/World-v0": {"world": None, "task": "localization"},
 }
 

@@ -5,7 +5,7 @@ use std::convert::Infallible;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use aifnav_agent::calibration_file::load_calibrations;
+use aifnav_agent::calibration_file::with_bank_calibrations;
 use aifnav_agent::{AgentConfig, AgentError};
 use aifnav_env::{Area, Frame};
 use aifnav_nn::checkpoint::{ModelKind, TrainingSummary, WorldInfo, new_meta};
@@ -327,9 +327,10 @@ impl PyAgent {
     /// filter in the global mode when the bank's calibrations have their fit
     /// statistics) | `"vote"` | `"evidence"`, or a dict `{"rule":
     /// "evidence", "hazard": 0.01, "unknown": True, ...}`;
-    /// `classifier_temperature`. The calibrations
-    /// (`calibration-<world>.json`, written by the reproduction beside the
-    /// bank) are loaded when every decoder has one fitted on it.
+    /// `classifier_temperature`. The calibrations the reproduction writes
+    /// beside the bank (`calibration-<world>.json` of every decoder,
+    /// `calibration-classifier.json`) are used when fitted on these models
+    /// and not given.
     ///
     /// ```python
     /// agent = aifnav.Agent.load("runs/quick/models", mode="global", hypotheses=16)
@@ -362,13 +363,8 @@ impl PyAgent {
                     .collect::<Vec<_>>();
                 let classifier = bank.classifier().is_some();
                 let area = bank.area()?;
-                let mut config = config;
                 // The noise models the reproduction fitted beside the bank.
-                if config.calibration.is_empty()
-                    && let Some(c) = load_calibrations(&path, &bank)
-                {
-                    config.calibration = c;
-                }
+                let config = with_bank_calibrations(config, &path, &bank);
                 let agent = PoseAgent::from_bank(&bank, config)?;
                 Ok((agent, worlds, classifier, area))
             })

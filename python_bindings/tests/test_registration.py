@@ -25,6 +25,8 @@ EXPECTED = {
     "aifnav/SparseRoom-v0": ("sparse_room", False),
     "aifnav/BusyRoomNav-v0": ("busy_room", True),
     "aifnav/SparseRoomNav-v0": ("sparse_room", True),
+    "aifnav/Stripes-v0": ("stripes", False),
+    "aifnav/StripesNav-v0": ("stripes", True),
     "aifnav/World-v0": ("circles", False),
 }
 

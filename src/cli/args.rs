@@ -178,20 +178,15 @@ impl AgentArgs {
     }
 }
 
-/// The global mode's noise models: `calibration-<world>.json` of every
-/// decoder in the models directory (written by `aifnav reproduce`), when
-/// `config` has none of its own and all are present.
+/// The models directory's calibrations (`calibration-<world>.json` of every
+/// decoder, `calibration-classifier.json`; written by `aifnav reproduce`),
+/// where `config` has none of its own.
 pub fn with_models_calibration(
-    mut config: aifnav_agent::AgentConfig,
+    config: aifnav_agent::AgentConfig,
     dir: &std::path::Path,
     bank: &aifnav_nn::model_bank::ModelBank,
 ) -> aifnav_agent::AgentConfig {
-    if config.calibration.is_empty()
-        && let Some(c) = aifnav_agent::calibration_file::load_calibrations(dir, bank)
-    {
-        config.calibration = c;
-    }
-    config
+    aifnav_agent::calibration_file::with_bank_calibrations(config, dir, bank)
 }
 
 /// The model bank directory every command defaults to.
@@ -208,35 +203,65 @@ pub fn load_models(dir: &std::path::Path) -> anyhow::Result<aifnav_nn::model_ban
     })
 }
 
-/// Starts the agent in the context of `world` (its class index), as the
-/// thesis does; refuses a world the bank in `dir` has no decoder for, naming
-/// what the bank has and how to train the missing one.
+/// Starts the agent in the context of `world`, as the thesis does: its
+/// class, whose decoder must have been trained on that world (by name).
+/// Refuses a world whose class the bank in `dir` holds another world's
+/// decoder for, or none, naming what the bank has and how to train the
+/// missing one; a world of no class uses the decoder trained on it, or
+/// (`two_walls`, which shows the bank's own walls) the configured context.
 pub fn set_world_context(
     config: &mut aifnav_agent::AgentConfig,
     world: &World,
     bank: &aifnav_nn::model_bank::ModelBank,
     dir: &std::path::Path,
 ) -> anyhow::Result<()> {
-    let Some(class) = world.class_index() else {
-        return Ok(());
-    };
     let decoders = bank.decoders()?;
-    if class >= decoders.len() {
-        let have: Vec<String> = decoders
+    let have = || {
+        decoders
             .iter()
             .enumerate()
             .map(|(i, d)| format!("`{}` (class {i})", d.meta.worlds[0].name))
-            .collect();
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let trained_on = |i: usize| {
+        decoders[i]
+            .meta
+            .worlds
+            .iter()
+            .any(|w| w.name == world.name())
+    };
+    let Some(class) = world.class_index() else {
+        // A world of no class: the decoder trained on it if the bank has
+        // one, else (the context-switch world, shown the bank's own walls)
+        // the configured context.
+        if let Some(i) = (0..decoders.len()).find(|&i| trained_on(i)) {
+            config.initial_context = i;
+        }
+        return Ok(());
+    };
+    if class < decoders.len() && trained_on(class) {
+        config.initial_context = class;
+        return Ok(());
+    }
+    if class < decoders.len() {
         anyhow::bail!(
-            "world `{}` is context class {class}, but the model bank in {} has decoders only for {}; train one with `aifnav train --world {} --out DIR`",
+            "world `{}` is context class {class}, but the model bank in {} was not trained on it \
+             (its decoders: {}): another world's decoder would localize it wrongly; train one \
+             with `aifnav train --world {} --out DIR`",
             world.name(),
             dir.display(),
-            have.join(", "),
+            have(),
             world.name()
         );
     }
-    config.initial_context = class;
-    Ok(())
+    anyhow::bail!(
+        "world `{}` is context class {class}, but the model bank in {} has decoders only for {}; train one with `aifnav train --world {} --out DIR`",
+        world.name(),
+        dir.display(),
+        have(),
+        world.name()
+    );
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use aifnav::reproduce::ExperimentSizes;
+use aifnav::reproduce::context_evidence::{self, ContextEvidenceConfig};
 use aifnav::reproduce::global_only::{self, GlobalOnlyConfig};
 use aifnav::reproduce::pipeline::{self, ReproduceConfig};
 use aifnav::reproduce::rooms::{self, RoomsConfig};
@@ -49,10 +50,25 @@ pub struct ReproduceArgs {
     /// Run only one section: `global` (the global-mode section and the
     /// thesis mode's lim-8 comparison, on the models of `--models`, no
     /// training), `global-localization` (only its calibration and
-    /// localization experiments), or `rooms` (poses with a heading in the
-    /// rooms: trains or reuses their own bank in `<out>/models`).
-    #[arg(long, value_parser = ["global", "global-localization", "rooms"])]
+    /// localization experiments), `rooms` (poses with a heading in the
+    /// rooms: trains or reuses their own bank in `<out>/models`), or
+    /// `context` (context by model evidence on the bank of `--models`, of
+    /// two or more built-in worlds with a classifier: the switching
+    /// benchmark, unknown worlds, the fig. 14 replica under both rules).
+    #[arg(long, value_parser = ["global", "global-localization", "rooms", "context"])]
     only: Option<String>,
+    /// With `--only context`: sequences of the switching benchmark (default
+    /// 200; tiny profile 4) and visits per unknown world (default 30; tiny 2).
+    #[arg(long, value_parser = super::args::parse_count)]
+    sequences: Option<usize>,
+    /// With `--only context`: worlds no decoder of the bank was trained on
+    /// (built-in names or world files, comma separated).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "busy_room,sparse_room,examples/worlds/pastel.toml"
+    )]
+    unknown_worlds: Vec<String>,
     /// With `--only global`: the model bank directory (default
     /// `<out>/models`). Any subset of the built-in worlds' decoders, with or
     /// without a classifier.
@@ -113,6 +129,24 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
             runs: a.global_runs,
         };
         pool.install(|| rooms::run(&cfg))?;
+        println!("report: {}", a.out.join("report.md").display());
+        return Ok(());
+    }
+    if a.only.as_deref() == Some("context") {
+        let tiny = a.profile == Profile::Tiny;
+        let cfg = ContextEvidenceConfig {
+            models: a.models.clone().unwrap_or_else(|| a.out.join("models")),
+            seed: a.seed,
+            calibration_frames: if tiny { 10 } else { 100 },
+            sequences: a.sequences.unwrap_or(if tiny { 4 } else { 200 }),
+            steps: if tiny { 8 } else { 24 },
+            unknown_worlds: a.unknown_worlds.clone(),
+            unknown_visits: a.sequences.map_or(if tiny { 2 } else { 30 }, |s| s.min(30)),
+            lim: 8.0,
+            fig14_steps: sizes.switch_steps,
+        };
+        let report = pool.install(|| context_evidence::run(&cfg))?;
+        context_evidence::write(&a.out, &report)?;
         println!("report: {}", a.out.join("report.md").display());
         return Ok(());
     }

@@ -269,10 +269,31 @@ pub fn coordinate_start_end(
 }
 
 /// Fig. 14: the share of each class in the context memory per step, with
-/// the step where the active decoder switched.
+/// the step where the active decoder switched ([`class_shares`] with the
+/// memory's axis label).
 pub fn memory_ratio(
     path: &Path,
     title: &str,
+    class_names: &[&str],
+    ratios: &[Vec<f64>],
+    switch_step: Option<usize>,
+) -> Result<()> {
+    class_shares(
+        path,
+        title,
+        "share of the memory",
+        class_names,
+        ratios,
+        switch_step,
+    )
+}
+
+/// A share per class and step (the memory's, or a posterior's), with the
+/// step where the active decoder switched.
+pub fn class_shares(
+    path: &Path,
+    title: &str,
+    y_desc: &str,
     class_names: &[&str],
     ratios: &[Vec<f64>],
     switch_step: Option<usize>,
@@ -291,7 +312,7 @@ pub fn memory_ratio(
     chart
         .configure_mesh()
         .x_desc("step")
-        .y_desc("share of the memory")
+        .y_desc(y_desc)
         .label_style((FONT, 14))
         .draw()
         .map_err(plot_err)?;

@@ -5,7 +5,9 @@
 //! (one [`rollout()`], the turn a scripted [`aifnav_agent::Rollout::drive`]). The
 //! agent labels every frame with the classifier (eq. 9) and uses the mode
 //! of its last n labels (eq. 8); we record the memory's class shares per
-//! step and the step at which the active decoder changed.
+//! step and the step at which the active decoder changed. Under the
+//! evidence rule (the config's `context`), the filter's posterior per step
+//! instead.
 
 use std::time::Instant;
 
@@ -38,6 +40,11 @@ pub struct ContextSwitchResult {
     pub ratios: Vec<Vec<f64>>,
     /// Active decoder per step.
     pub active: Vec<usize>,
+    /// The evidence filter's posterior per step (the contexts, then
+    /// `unknown` when allowed), under that rule; empty under the vote.
+    pub posterior: Vec<Vec<f64>>,
+    /// Steps the evidence filter called unknown.
+    pub unknown_steps: Vec<usize>,
     /// First step (1-based) whose active decoder differs from the first one.
     pub switch_step: Option<usize>,
     /// Wall time, seconds.
@@ -70,6 +77,8 @@ pub fn run(
         labels: Vec::new(),
         ratios: Vec::new(),
         active: Vec::new(),
+        posterior: Vec::new(),
+        unknown_steps: Vec::new(),
         switch_step: None,
         seconds: 0.0,
     };
@@ -90,6 +99,12 @@ pub fn run(
         };
         out.labels.push(label);
         out.ratios.push(rec.context.ratios.clone());
+        if let Some(e) = &rec.context.evidence {
+            out.posterior.push(e.posterior.clone());
+            if e.unknown {
+                out.unknown_steps.push(step);
+            }
+        }
         out.active.push(rec.context.active);
         if out.switch_step.is_none() && rec.context.active != out.active[0] {
             out.switch_step = Some(step);

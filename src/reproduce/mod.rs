@@ -4,6 +4,7 @@
 
 pub mod bias_floor;
 pub mod calibration;
+pub mod context_evidence;
 pub mod context_switch;
 pub mod global;
 pub mod global_only;

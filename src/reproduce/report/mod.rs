@@ -4,6 +4,7 @@
 //! binary); this module turns the results into the numbers and table rows
 //! they show, formatted in Rust so that every figure keeps its exact digits.
 
+mod context_section;
 mod formatting;
 mod global_section;
 mod rooms_section;
@@ -22,6 +23,7 @@ use super::stopwatch::Stopwatch;
 use crate::bank_training::TrainedModel;
 use formatting::{cell, opt, pct};
 use global_section::GlobalSection;
+pub use context_section::render_context;
 pub use rooms_section::render_rooms;
 
 /// Wall and CPU time of one part of the reproduction.

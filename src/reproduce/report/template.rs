@@ -14,7 +14,7 @@ use minijinja::{AutoEscape, Environment, UndefinedBehavior};
 use serde::Serialize;
 
 /// Every template by name: the two reports and the sections they share.
-const TEMPLATES: [(&str, &str); 6] = [
+const TEMPLATES: [(&str, &str); 7] = [
     ("report.md", include_str!("templates/report.md")),
     (
         "global_report.md",
@@ -27,6 +27,10 @@ const TEMPLATES: [(&str, &str); 6] = [
     ),
     ("timings.md", include_str!("templates/timings.md")),
     ("rooms_report.md", include_str!("templates/rooms_report.md")),
+    (
+        "context_report.md",
+        include_str!("templates/context_report.md"),
+    ),
 ];
 
 /// The `paragraph` filter: the lines of a wrapped paragraph as one line

@@ -187,7 +187,17 @@ class Agent:
         ``goal_steps``, ``max_move_m``, ``settle_steps``, ``arrive_m``,
         ``jacobian`` = ``"auto"`` | ``"f32"``, ``lm``, ``resample``) or as a
         ``global`` dict: ``Agent.load("runs/quick/models", mode="global",
-        hypotheses=16)``. Raises ``FileNotFoundError`` (no directory, no
+        hypotheses=16)``; ``context`` = ``"auto"`` (the vote in the thesis
+        mode, the evidence filter in the global mode when the bank's
+        calibrations have their fit statistics) | ``"vote"`` |
+        ``"evidence"`` or a dict (``{"rule": "evidence", "hazard": 0.01,
+        "unknown": True, "evidence": True, "classifier": True,
+        "unknown_z": 6.0}``), ``classifier_temperature``. The calibrations
+        the reproduction writes beside the bank (``calibration-<world>.json``,
+        ``calibration-classifier.json``) are used when fitted on these
+        models. Under the evidence filter the step dict's ``context`` has
+        ``evidence``: ``posterior`` (contexts, then ``unknown``),
+        ``log_evidence``, ``mse``, ``unknown``, ``best_known``. Raises ``FileNotFoundError`` (no directory, no
         ``bank.json``, a missing model file), ``ValueError`` (corrupt files, a
         file other than ``bank.json``, unknown or out-of-range parameters) or
         ``TypeError`` (a parameter of the wrong type)."""

@@ -14,8 +14,8 @@ use std::sync::Arc;
 
 use aifnav::agent::context::EvidenceConfig;
 use aifnav::agent::{
-    Agent, AgentConfig, AgentError, AgentModels, ContextRule, GenerativeModel, Goal,
-    InferenceMode, rollout,
+    Agent, AgentConfig, AgentError, AgentModels, ContextRule, GenerativeModel, Goal, InferenceMode,
+    rollout,
 };
 use aifnav::env::{
     Action, ActionMode, Area, Env, EnvBuilder, EnvError, Pose, PoseError, ResetOptions, Task,

@@ -68,7 +68,11 @@ fn the_context_section_runs_every_rule_on_the_same_sequences() {
     assert_eq!(r.reliability[0].iter().map(|b| b.count).sum::<usize>(), 12);
     let [vote, filter] = &r.fig14;
     assert!(vote.posterior.is_empty() && filter.posterior.len() == 6);
-    assert!(r.calibrations.iter().all(|c| c.calibration.fit_mse.is_some()));
+    assert!(
+        r.calibrations
+            .iter()
+            .all(|c| c.calibration.fit_mse.is_some())
+    );
     write(&root, &r).unwrap();
     for f in [
         "report.md",
@@ -82,7 +86,12 @@ fn the_context_section_runs_every_rule_on_the_same_sequences() {
         assert!(root.join(f).exists(), "missing {f}");
     }
     let md = std::fs::read_to_string(root.join("report.md")).unwrap();
-    for s in ["## Switching benchmark", "## Unknown worlds", "`sparse_room`", "## Fig. 14 replica"] {
+    for s in [
+        "## Switching benchmark",
+        "## Unknown worlds",
+        "`sparse_room`",
+        "## Fig. 14 replica",
+    ] {
         assert!(md.contains(s), "report lacks {s}");
     }
     // Reused calibrations, the same numbers.
@@ -90,7 +99,10 @@ fn the_context_section_runs_every_rule_on_the_same_sequences() {
     assert!(again.calibrations.iter().all(|c| c.reused));
     assert_eq!(again.classifier, r.classifier);
     for (a, b) in r.switching.iter().zip(&again.switching) {
-        assert_eq!((&a.lags, a.spurious, a.correct_steps), (&b.lags, b.spurious, b.correct_steps));
+        assert_eq!(
+            (&a.lags, a.spurious, a.correct_steps),
+            (&b.lags, b.spurious, b.correct_steps)
+        );
     }
     // A bank world given as unknown is refused.
     let bad = ContextEvidenceConfig {

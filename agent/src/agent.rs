@@ -141,7 +141,12 @@ fn evidence_filter(
     };
     let noise = (0..decoders)
         .map(|c| {
-            ContextNoise::from_calibration(&config.calibration_for(c), pixels, settings.unknown_z, c)
+            ContextNoise::from_calibration(
+                &config.calibration_for(c),
+                pixels,
+                settings.unknown_z,
+                c,
+            )
         })
         .collect::<Result<Vec<_>>>()?;
     EvidenceFilter::new(settings, noise, config.initial_context).map(Some)
@@ -623,7 +628,9 @@ impl<const D: usize> Agent<D> {
     /// The evidence filter called the last frame unexplained by every
     /// known context (always `false` under the vote).
     pub fn context_unknown(&self) -> bool {
-        self.evidence.as_ref().is_some_and(EvidenceFilter::is_unknown)
+        self.evidence
+            .as_ref()
+            .is_some_and(EvidenceFilter::is_unknown)
     }
 
     /// The evidence filter, under [`ContextRule::Evidence`] (or `Auto` in

@@ -7,12 +7,12 @@
 
 use std::sync::Arc;
 
+use aifnav_agent::context::EvidenceConfig;
 use aifnav_agent::uncertainty::{CalibrationConfig, calibrate};
 use aifnav_agent::{
     Agent, AgentConfig, AgentModels, Calibration, ContextRule, GenerativeModel, GlobalConfig,
     ObservedImage, StepRecord,
 };
-use aifnav_agent::context::EvidenceConfig;
 use aifnav_env::Area;
 use aifnav_testkit::analytic::{ChannelClassifier, GaussianBlobModel};
 use candle_core::{Device, Tensor};
@@ -54,18 +54,27 @@ fn calibrations() -> Vec<Calibration> {
                 .collect();
             let frames: Vec<Tensor> = truth.iter().map(|t| frame(c, *t, &mut rng)).collect();
             let obs: Vec<ObservedImage<'_>> = frames.iter().map(ObservedImage::from).collect();
-            calibrate(&world(c), &AREA, &obs, &truth, &CalibrationConfig::default()).unwrap()
+            calibrate(
+                &world(c),
+                &AREA,
+                &obs,
+                &truth,
+                &CalibrationConfig::default(),
+            )
+            .unwrap()
         })
         .collect()
 }
 
 fn models(classifier: bool) -> AgentModels {
-    let decoders: Vec<Arc<dyn GenerativeModel>> =
-        (0..3).map(|c| Arc::new(world(c)) as Arc<dyn GenerativeModel>).collect();
+    let decoders: Vec<Arc<dyn GenerativeModel>> = (0..3)
+        .map(|c| Arc::new(world(c)) as Arc<dyn GenerativeModel>)
+        .collect();
     AgentModels {
         decoders,
         classifier: classifier.then(|| {
-            Arc::new(ChannelClassifier::new(3, 20.0).unwrap()) as Arc<dyn aifnav_agent::ContextModel>
+            Arc::new(ChannelClassifier::new(3, 20.0).unwrap())
+                as Arc<dyn aifnav_agent::ContextModel>
         }),
         area: AREA,
     }
@@ -87,7 +96,11 @@ fn run(agent: &mut Agent, worlds: &[usize], p: [f64; 2], seed: u64) -> Vec<StepR
     agent.reset([0.0, 0.0]).unwrap();
     worlds
         .iter()
-        .map(|&w| agent.step_with_truth(&frame(w, p, &mut rng), None, p).unwrap())
+        .map(|&w| {
+            agent
+                .step_with_truth(&frame(w, p, &mut rng), None, p)
+                .unwrap()
+        })
         .collect()
 }
 
@@ -105,7 +118,10 @@ fn a_change_of_world_switches_the_context_within_the_step() {
             let e = r.context.evidence.as_ref().expect("the filter's step");
             assert_eq!(e.posterior.len(), 4, "three contexts and unknown");
             assert!(!e.unknown, "step {t}: {e:?}");
-            assert_eq!(r.context.active, w, "step {t}, classifier {classifier}: {e:?}");
+            assert_eq!(
+                r.context.active, w,
+                "step {t}, classifier {classifier}: {e:?}"
+            );
             if t >= 8 {
                 assert!(e.posterior[w] > 0.99, "step {t}: {:?}", e.posterior);
             }
@@ -130,7 +146,12 @@ fn an_unknown_world_is_named_moves_nothing_and_the_known_one_comes_back() {
     let recs = run(&mut agent, &worlds, p, 2);
     let localized = recs[7].belief_m;
     for (t, (r, &w)) in recs.iter().zip(&worlds).enumerate().skip(8) {
-        assert_eq!(r.context.unknown(), w == 3, "step {t}: {:?}", r.context.evidence);
+        assert_eq!(
+            r.context.unknown(),
+            w == 3,
+            "step {t}: {:?}",
+            r.context.evidence
+        );
         if w == 3 {
             assert!(r.action.is_none());
         } else {
@@ -150,7 +171,10 @@ fn an_unknown_world_is_named_moves_nothing_and_the_known_one_comes_back() {
     let mut agent = Agent::new(models(true), config(rule)).unwrap();
     let recs = run(&mut agent, &worlds, p, 2);
     assert!(recs.iter().all(|r| !r.context.unknown()));
-    assert_eq!(recs[9].context.evidence.as_ref().unwrap().posterior.len(), 3);
+    assert_eq!(
+        recs[9].context.evidence.as_ref().unwrap().posterior.len(),
+        3
+    );
 }
 
 #[test]
@@ -161,14 +185,22 @@ fn the_vote_and_bad_settings() {
     assert!(agent.evidence_filter().is_none());
     // So does the global mode without fit statistics.
     let plain = AgentConfig::global().with_calibration(vec![Calibration::default(); 3]);
-    assert!(Agent::new(models(true), plain.clone()).unwrap().evidence_filter().is_none());
+    assert!(
+        Agent::new(models(true), plain.clone())
+            .unwrap()
+            .evidence_filter()
+            .is_none()
+    );
     // Asked for, the filter needs them, by context.
     let e = Agent::new(
         models(true),
         plain.with_context(ContextRule::Evidence(EvidenceConfig::default())),
     )
     .unwrap_err();
-    assert!(e.to_string().contains("context 0") && e.to_string().contains("fit_mse"), "{e}");
+    assert!(
+        e.to_string().contains("context 0") && e.to_string().contains("fit_mse"),
+        "{e}"
+    );
     for hazard in [0.0, 1.0, 1.5] {
         let rule = ContextRule::Evidence(EvidenceConfig {
             hazard,
@@ -181,8 +213,8 @@ fn the_vote_and_bad_settings() {
     bad.classifier_temperature = 0.0;
     assert!(Agent::new(models(true), bad).is_err());
     // The config's JSON names the rule.
-    let json = serde_json::to_value(config(ContextRule::Evidence(EvidenceConfig::default())))
-        .unwrap();
+    let json =
+        serde_json::to_value(config(ContextRule::Evidence(EvidenceConfig::default()))).unwrap();
     assert_eq!(json["context"]["rule"], "evidence");
     assert_eq!(json["context"]["hazard"], 0.01);
 }

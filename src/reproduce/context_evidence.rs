@@ -25,7 +25,7 @@ use aifnav_agent::calibration_file::{
 use aifnav_agent::context::{
     ClassifierCalibration, EvidenceConfig, ReliabilityBin, fit_temperature, reliability,
 };
-use aifnav_agent::{Agent, AgentConfig, AgentModels, ContextRule, ContextModel, ObservedImage};
+use aifnav_agent::{Agent, AgentConfig, AgentModels, ContextModel, ContextRule, ObservedImage};
 use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, Scene, World};
 use aifnav_nn::model_bank::ModelBank;
 use anyhow::{Context, Result, bail};
@@ -422,8 +422,9 @@ fn unknown_detection(
         let visits: Vec<([f64; 2], usize, Vec<Tensor>)> = (0..cfg.unknown_visits)
             .into_par_iter()
             .map(|v| {
-                let mut rng =
-                    ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x0bad_c0de ^ ((ui as u64) << 32) ^ v as u64);
+                let mut rng = ChaCha8Rng::seed_from_u64(
+                    cfg.seed ^ 0x0bad_c0de ^ ((ui as u64) << 32) ^ v as u64,
+                );
                 let p = free_in_all(&all, lim, &mut rng)?;
                 let known = rng.random_range(0..worlds.len());
                 let frames = [&worlds[known], &unknown]
@@ -571,13 +572,22 @@ pub fn write(out: &Path, r: &ContextEvidenceReport) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let path = |name: &str| out.join(name);
     let write_text = |name: &str, text: String| {
-        std::fs::write(path(name), text).with_context(|| format!("writing {}", path(name).display()))
+        std::fs::write(path(name), text)
+            .with_context(|| format!("writing {}", path(name).display()))
     };
     write_text("context.json", serde_json::to_string_pretty(r)?)?;
     let mut w = csv::Writer::from_path(path("context_switching.csv"))?;
     w.write_record([
-        "rule", "steps", "switches", "missed", "spurious", "correct_steps", "unknown_steps",
-        "lag_median", "lag_p95", "seconds",
+        "rule",
+        "steps",
+        "switches",
+        "missed",
+        "spurious",
+        "correct_steps",
+        "unknown_steps",
+        "lag_median",
+        "lag_p95",
+        "seconds",
     ])?;
     for s in &r.switching {
         let q = |q| s.lag_quantile(q).map_or(String::new(), |l| l.to_string());
@@ -605,8 +615,14 @@ pub fn write(out: &Path, r: &ContextEvidenceReport) -> Result<()> {
     w.flush()?;
     let mut w = csv::Writer::from_path(path("context_unknown.csv"))?;
     w.write_record([
-        "world", "rule", "visits", "detected_within_3", "late_frames", "late_flagged",
-        "known_steps", "known_flagged",
+        "world",
+        "rule",
+        "visits",
+        "detected_within_3",
+        "late_frames",
+        "late_flagged",
+        "known_steps",
+        "known_flagged",
     ])?;
     for u in &r.unknown {
         w.write_record([

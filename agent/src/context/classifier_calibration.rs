@@ -110,11 +110,14 @@ pub fn reliability(logits: &[Vec<f64>], labels: &[usize], t: f64) -> Vec<Reliabi
     let mut sums = vec![(0usize, 0.0f64, 0usize); b];
     for (row, &l) in logits.iter().zip(labels) {
         let p = scaled(row, t);
-        let (top, conf) = p
-            .iter()
-            .copied()
-            .enumerate()
-            .fold((0, f64::NEG_INFINITY), |a, (i, v)| if v > a.1 { (i, v) } else { a });
+        let (top, conf) =
+            p.iter()
+                .copied()
+                .enumerate()
+                .fold(
+                    (0, f64::NEG_INFINITY),
+                    |a, (i, v)| if v > a.1 { (i, v) } else { a },
+                );
         let i = ((conf * b as f64) as usize).min(b - 1);
         sums[i].0 += 1;
         sums[i].1 += conf;

@@ -244,7 +244,11 @@ impl EvidenceFilter {
     pub fn best_known(&self) -> usize {
         let n = self.noise.len();
         (0..n)
-            .max_by(|&a, &b| self.log_posterior[a].total_cmp(&self.log_posterior[b]).then(b.cmp(&a)))
+            .max_by(|&a, &b| {
+                self.log_posterior[a]
+                    .total_cmp(&self.log_posterior[b])
+                    .then(b.cmp(&a))
+            })
             .unwrap_or(self.initial)
     }
 

@@ -18,11 +18,11 @@ mod classifier_vote;
 mod evidence;
 mod memory;
 
-pub use classifier_vote::{ClassifierVote, FixedContext, argmax, class_probabilities, softmax};
 pub use classifier_calibration::{
     ClassifierCalibration, RELIABILITY_BINS, ReliabilityBin, expected_calibration_error,
     fit_temperature, mean_nll, reliability,
 };
+pub use classifier_vote::{ClassifierVote, FixedContext, argmax, class_probabilities, softmax};
 pub use evidence::{ContextNoise, EvidenceConfig, EvidenceFilter, EvidenceStep};
 pub use memory::{ContextMemory, windowed_mode};
 

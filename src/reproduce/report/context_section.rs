@@ -123,9 +123,24 @@ fn unknown_row(u: &UnknownResult) -> UnknownRow {
     UnknownRow {
         world: u.world.clone(),
         rule: u.rule.name().into(),
-        detected: format!("{} ({} / {})", fine(ratio(u.detected_within_3, u.visits)), u.detected_within_3, u.visits),
-        late: format!("{} ({} / {})", fine(ratio(u.late_flagged, u.late_frames)), u.late_flagged, u.late_frames),
-        false_alarms: format!("{} ({} / {})", fine(ratio(u.known_flagged, u.known_steps)), u.known_flagged, u.known_steps),
+        detected: format!(
+            "{} ({} / {})",
+            fine(ratio(u.detected_within_3, u.visits)),
+            u.detected_within_3,
+            u.visits
+        ),
+        late: format!(
+            "{} ({} / {})",
+            fine(ratio(u.late_flagged, u.late_frames)),
+            u.late_flagged,
+            u.late_frames
+        ),
+        false_alarms: format!(
+            "{} ({} / {})",
+            fine(ratio(u.known_flagged, u.known_steps)),
+            u.known_flagged,
+            u.known_steps
+        ),
         recovery: match (rec.get(rec.len() / 2), rec.last()) {
             (Some(m), Some(x)) => format!("{m} / {x}"),
             _ => "-".into(),
@@ -165,7 +180,10 @@ pub fn render_context(r: &ContextEvidenceReport, models_dir: &str) -> Result<Str
                 world: c.world.clone(),
                 variance: f.map_or("-".into(), |f| format!("{:.3e}", f.mean)),
                 unknown_mse: f.map_or("-".into(), |f| {
-                    format!("{:.3e}", (f.log_mean + e.unknown_z * f.log_sd).exp().max(f.max))
+                    format!(
+                        "{:.3e}",
+                        (f.log_mean + e.unknown_z * f.log_sd).exp().max(f.max)
+                    )
                 }),
                 inflation: format!("{:.1}", c.calibration.inflation),
                 samples: f.map_or(0, |f| f.samples),
@@ -209,7 +227,10 @@ pub fn render_context(r: &ContextEvidenceReport, models_dir: &str) -> Result<Str
                 sum(|u| u.visits)
             ),
             unknown_late: fine(ratio(sum(|u| u.late_flagged), sum(|u| u.late_frames))),
-            false_unknown: format!("{} ({false_unknown_n} of {known_n} steps)", fine(ratio(false_unknown_n, known_n))),
+            false_unknown: format!(
+                "{} ({false_unknown_n} of {known_n} steps)",
+                fine(ratio(false_unknown_n, known_n))
+            ),
             calibrations: cals,
             classifier: ClassifierRow {
                 temperature: format!("{:.4}", c.temperature),

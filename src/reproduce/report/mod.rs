@@ -21,9 +21,9 @@ use super::navigation::NavigationResult;
 use super::stats::Summary;
 use super::stopwatch::Stopwatch;
 use crate::bank_training::TrainedModel;
+pub use context_section::render_context;
 use formatting::{cell, opt, pct};
 use global_section::GlobalSection;
-pub use context_section::render_context;
 pub use rooms_section::render_rooms;
 
 /// Wall and CPU time of one part of the reproduction.

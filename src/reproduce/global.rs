@@ -26,8 +26,8 @@ use std::time::Instant;
 
 use aifnav_agent::uncertainty::{Calibration, Ellipse, Mat2, chi2_2_quantile, mahalanobis2};
 use aifnav_agent::{
-    Agent, AgentConfig, AgentModels, GenerativeModel, GlobalConfig, ObservedImage, StepRecord,
-    fixed_length_env, rollout,
+    Agent, AgentConfig, AgentModels, ContextRule, GenerativeModel, GlobalConfig, ObservedImage,
+    StepRecord, fixed_length_env, rollout,
 };
 use aifnav_env::{Pose, ResetOptions, Task, World};
 use aifnav_nn::jacobian_pass::JacobianPrecision;
@@ -110,7 +110,10 @@ impl GlobalSpec {
 }
 
 /// The global agent config with `K` hypotheses, the Jacobian setting and
-/// the calibrations.
+/// the calibrations. The context stays the vote: this section measures
+/// localization and navigation in one known world, as it always has; the
+/// evidence filter (the global mode's default with calibrated fits) is
+/// measured in its own section (`--only context`).
 pub fn global_config(
     k: usize,
     jacobian: JacobianPrecision,
@@ -123,6 +126,7 @@ pub fn global_config(
             ..GlobalConfig::default()
         })
         .with_calibration(calibration)
+        .with_context(ContextRule::Vote)
 }
 
 /// The first step (1-based) after which every error stays `<= tol`:

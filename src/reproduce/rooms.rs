@@ -242,7 +242,9 @@ fn sampled_frames(world: &World, n: usize, seed: u64) -> Result<(Vec<Frame>, Vec
     Ok((frames, poses))
 }
 
-/// The global agent config of the rooms: `K` hypotheses, the calibration.
+/// The global agent config of the rooms: `K` hypotheses, the calibration;
+/// the context by the vote, as measured so far (the evidence filter is
+/// measured in `--only context`).
 fn room_config(
     spec: &RoomSpec,
     action_mode: ActionMode,
@@ -256,6 +258,7 @@ fn room_config(
         })
         .with_action_mode(action_mode)
         .with_calibration(vec![calibration])
+        .with_context(aifnav_agent::ContextRule::Vote)
 }
 
 fn localize_run(

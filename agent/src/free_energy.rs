@@ -216,6 +216,21 @@ pub(crate) fn check_images(what: &str, t: &Tensor, k: usize, shape: [usize; 3]) 
     Ok(())
 }
 
+/// `g(mu_t)` for `k` encoded beliefs, checked to be `(k, C, H, W)` of the
+/// model's image shape.
+fn checked_prediction(model: &dyn GenerativeModel, mu_t: &Tensor, k: usize) -> Result<Tensor> {
+    let shape = model.image_shape();
+    let prediction = model.predict(mu_t)?;
+    let pd = prediction.dims();
+    if pd.len() != 4 || pd[0] != k || pd[1..] != shape {
+        return Err(AgentError::Invalid(format!(
+            "model predicted {pd:?} for {k} beliefs, expected ({k}, {}, {}, {})",
+            shape[0], shape[1], shape[2]
+        )));
+    }
+    Ok(prediction)
+}
+
 /// Evaluates `g` at the beliefs `mu` (normalised, one row per hypothesis)
 /// against the observation `obs` and optional goal image: the prediction,
 /// errors, `J^T e` products (with respect to the pose) and free energies.
@@ -242,14 +257,7 @@ pub fn evaluate<const D: usize>(
         check_images("goal", g, k, shape)?;
     }
     let mu_t = belief_tensor(mu)?;
-    let prediction = model.predict(&mu_t)?;
-    let pd = prediction.dims();
-    if pd.len() != 4 || pd[0] != k || pd[1..] != shape {
-        return Err(AgentError::Invalid(format!(
-            "model predicted {pd:?} for {k} beliefs, expected ({k}, {}, {}, {})",
-            shape[0], shape[1], shape[2]
-        )));
-    }
+    let prediction = checked_prediction(model, &mu_t, k)?;
     let prediction_f32 = prediction.to_dtype(DType::F32)?;
     let e_o = obs.to_dtype(DType::F32)?.broadcast_sub(&prediction_f32)?;
     let sq_o = squared_norms(&e_o)?;
@@ -299,14 +307,7 @@ pub fn image_mse<const D: usize>(
     }
     let shape = model.image_shape();
     check_images("observation", obs, 1, shape)?;
-    let prediction = model.predict(&belief_tensor(mu)?)?;
-    let pd = prediction.dims();
-    if pd.len() != 4 || pd[0] != k || pd[1..] != shape {
-        return Err(AgentError::Invalid(format!(
-            "model predicted {pd:?} for {k} beliefs, expected ({k}, {}, {}, {})",
-            shape[0], shape[1], shape[2]
-        )));
-    }
+    let prediction = checked_prediction(model, &belief_tensor(mu)?, k)?;
     let e = obs
         .to_dtype(DType::F32)?
         .broadcast_sub(&prediction.to_dtype(DType::F32)?)?;

@@ -1,0 +1,204 @@
+"""Ray: the envs registered with Ray's registry and built inside a worker,
+and sweeps on a local instance of 2 CPUs (equal to the sequential run, a
+killed worker's run retried and recorded once, resumed from the folder)."""
+
+from __future__ import annotations
+
+import functools
+import os
+import signal
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import ray
+from gymnasium.utils.env_checker import data_equivalence
+
+import aifnav
+from aifnav import ray_envs, sweep
+
+from conftest import MAKE_KWARGS
+
+# The experiment wrappers below are defined here, so Ray must ship them by value.
+ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+
+@pytest.fixture(scope="module")
+def ray_instance() -> Iterator[None]:
+    """A local Ray instance of 2 CPUs for this module's tests."""
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def seeded_episode(env: gym.Env[Any, Any], seed: int, steps: int) -> list[Any]:
+    """reset(seed) then ``steps`` seeded random actions (no reset on episode end)."""
+    env.action_space.seed(seed)
+    out: list[Any] = [env.reset(seed=seed)]
+    for _ in range(steps):
+        t = env.step(env.action_space.sample())
+        out.append(t)
+        if t[2] or t[3]:
+            break
+    return out
+
+
+@ray.remote(num_cpus=1)
+def episode_in_worker(env_id: str, config: dict[str, Any], seed: int, steps: int) -> tuple[int, list[Any]]:
+    """Looks ``env_id`` up in Ray's registry (as an RLlib env runner does),
+    builds it from ``config`` and runs a seeded episode: (worker pid, episode)."""
+    creator = ray_envs.registered_env_creator(env_id)
+    env = creator(config)
+    try:
+        return os.getpid(), seeded_episode(env, seed, steps)
+    finally:
+        env.close()
+
+
+def test_every_env_id_is_registered_and_runs_in_a_worker_as_in_the_driver(ray_instance: None) -> None:
+    ids = ray_envs.register_ray_envs()
+    assert ids == sorted(aifnav.ENV_IDS)
+    configs = {i: dict(MAKE_KWARGS[i]) for i in ids}
+    configs["aifnav/SquaresNav-v0"]["action_mode"] = "absolute"
+    refs = {i: episode_in_worker.remote(i, configs[i], 3, 4) for i in ids}
+    for env_id, ref in refs.items():
+        pid, got = ray.get(ref)
+        assert pid != os.getpid()
+        want = seeded_episode(gym.make(env_id, **configs[env_id]), 3, 4)
+        assert len(got) == len(want) >= 2
+        assert data_equivalence(got, want, exact=True), env_id
+
+
+def test_bad_env_ids_and_configs_are_refused_in_the_driver_and_in_the_worker(ray_instance: None) -> None:
+    with pytest.raises(ValueError, match="unknown aifnav env id 'aifnav/Nowhere-v0'.*aifnav/Squares-v0"):
+        ray_envs.register_ray_envs(["aifnav/Nowhere-v0"])
+    with pytest.raises(TypeError, match="env id must be a str"):
+        ray_envs.register_ray_envs([3])  # type: ignore[list-item]
+    with pytest.raises(FileNotFoundError, match="nowhere"):
+        ray_envs.register_ray_envs(configs={"aifnav/World-v0": {"world": "nowhere"}})
+    with pytest.raises(ValueError, match="unknown key.*'colour'.*expected some of world"):
+        ray_envs.register_ray_envs(configs={"aifnav/Squares-v0": {"colour": "red"}})
+    with pytest.raises(ValueError, match="max_step = -1.0 must be finite and > 0"):
+        ray_envs.check_env_config("aifnav/Squares-v0", {"max_step": -1})
+    with pytest.raises(ValueError, match="config given for aifnav/Circles-v0, which is not among"):
+        ray_envs.register_ray_envs(["aifnav/Squares-v0"], configs={"aifnav/Circles-v0": {}})
+    with pytest.raises(TypeError, match="must be a mapping"):
+        ray_envs.check_env_config("aifnav/Squares-v0", ["world"])  # type: ignore[arg-type]
+    # A worker given a bad config raises the env's own error, through Ray.
+    ray_envs.register_ray_envs(["aifnav/World-v0"])
+    with pytest.raises(FileNotFoundError, match="nowhere"):
+        ray.get(episode_in_worker.remote("aifnav/World-v0", {"world": "nowhere"}, 0, 1))
+
+
+# --- sweeps -----------------------------------------------------------------
+
+
+def tiny_grid(bank: Path, seeds: int = 3) -> dict[str, Any]:
+    """2 worlds x (global K = 4, thesis) x ``seeds`` seeds, 3 steps each."""
+    return {
+        "bank": str(bank),
+        "worlds": ["squares", "circles"],
+        "seeds": seeds,
+        "modes": ["global", "thesis"],
+        "hypotheses": [4],
+        "steps": 3,
+    }
+
+
+@pytest.fixture(scope="module")
+def sequential(bank: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny grid run in this process, without Ray (the reference)."""
+    out = tmp_path_factory.mktemp("sequential")
+    result = sweep.run_sweep(tiny_grid(bank), out, backend="local")
+    assert (result.runs, result.ran, result.skipped) == (12, 12, 0)
+    return out
+
+
+def record_files(out: Path) -> list[str]:
+    return sorted(p.name for p in (out / "records").iterdir())
+
+
+def kill_worker_once(marker_dir: str, victims: frozenset[str], spec: sweep.RunSpec) -> dict[str, Any]:
+    """Runs the experiment, then, on the first attempt of a victim run, kills
+    this worker with SIGKILL before the result is returned: the run's work
+    is done but lost, and Ray must run it again."""
+    record = sweep.run_experiment(spec)
+    marker = Path(marker_dir) / spec.run_id
+    if spec.run_id in victims and not marker.exists():
+        marker.touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return record
+
+
+def fail_on(victim: str, spec: sweep.RunSpec) -> dict[str, Any]:
+    """Raises (an application error, which is not retried) on one run."""
+    if spec.run_id == victim:
+        raise RuntimeError(f"injected failure in {spec.run_id}")
+    return sweep.run_experiment(spec)
+
+
+def test_the_sweep_on_two_workers_equals_the_sequential_run(
+    ray_instance: None, bank: Path, sequential: Path, tmp_path: Path
+) -> None:
+    result = sweep.run_sweep(tiny_grid(bank), tmp_path / "ray", backend="ray")
+    assert (result.runs, result.ran, result.skipped, result.backend) == (12, 12, 0, "ray")
+    want = (sequential / "results.csv").read_bytes()
+    assert (tmp_path / "ray" / "results.csv").read_bytes() == want
+    assert record_files(tmp_path / "ray") == record_files(sequential)
+    lines = want.decode().splitlines()
+    assert len(lines) == 13 and lines[0].startswith("world,mode,hypotheses,params,seed,")
+    # Different seeds are different runs (the equality above is not vacuous).
+    rows = [line.split(",") for line in lines[1:]]
+    digest = lines[0].split(",").index("digest")
+    assert len({r[digest] for r in rows}) == 12
+    import pyarrow.parquet as pq
+
+    assert pq.read_table(tmp_path / "ray" / "results.parquet").equals(pq.read_table(sequential / "results.parquet"))
+    report = (tmp_path / "ray" / "report.md").read_text()
+    assert "| squares | global | 4 | `{}` | 3 |" in report and "| circles | thesis | - | `{}` | 3 |" in report
+
+
+def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_run(
+    ray_instance: None, bank: Path, sequential: Path, tmp_path: Path
+) -> None:
+    specs = sweep.Grid.from_dict(tiny_grid(bank)).runs()
+    victims = frozenset({specs[1].run_id, specs[7].run_id})
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    out = tmp_path / "ray"
+    experiment = functools.partial(kill_worker_once, str(markers), victims)
+    result = sweep.run_sweep(tiny_grid(bank), out, backend="ray", retries=2, experiment=experiment)
+    # Both victims' workers died once (their markers), and every run is recorded once.
+    assert sorted(p.name for p in markers.iterdir()) == sorted(victims)
+    assert result.ran == 12
+    assert record_files(out) == record_files(sequential) and len(record_files(out)) == 12
+    assert (out / "results.csv").read_bytes() == (sequential / "results.csv").read_bytes()
+    # Without retries the killed worker's run fails the sweep, which keeps what it recorded.
+    for m in markers.iterdir():
+        m.unlink()
+    with pytest.raises(sweep.SweepError, match=r"failed: .*Error.*run the sweep again on"):
+        sweep.run_sweep(tiny_grid(bank), tmp_path / "no-retry", backend="ray", retries=0, experiment=experiment)
+
+
+def test_a_failed_sweep_resumes_from_its_folder(
+    ray_instance: None, bank: Path, sequential: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "sweep"
+    specs = sweep.Grid.from_dict(tiny_grid(bank)).runs()
+    victim = specs[-1].run_id
+    with pytest.raises(sweep.SweepError, match=f"run {victim} failed: RuntimeError: injected failure in {victim}; the runs recorded"):
+        sweep.run_sweep(tiny_grid(bank), out, backend="ray", experiment=functools.partial(fail_on, victim))
+    recorded = record_files(out)
+    assert f"{victim}.json" not in recorded
+    mtimes = {name: (out / "records" / name).stat().st_mtime_ns for name in recorded}
+    result = sweep.run_sweep(tiny_grid(bank), out, backend="ray")
+    assert (result.ran, result.skipped) == (12 - len(recorded), len(recorded))
+    # The runs recorded before were not run again.
+    assert {name: (out / "records" / name).stat().st_mtime_ns for name in recorded} == mtimes
+    assert (out / "results.csv").read_bytes() == (sequential / "results.csv").read_bytes()
+    # A third call finds everything recorded and runs nothing.
+    assert sweep.run_sweep(tiny_grid(bank), out, backend="ray").ran == 0

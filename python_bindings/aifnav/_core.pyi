@@ -240,3 +240,30 @@ def write_untrained_bank(
 ) -> None:
     """Writes a model bank of untrained (random, seeded) models for ``worlds``
     into ``path``; for tests and demos of the loading path only."""
+
+def train_decoder(
+    world: str,
+    out: str | os.PathLike[str],
+    profile: str = "quick",
+    seed: int = 0,
+    class_index: int | None = None,
+    epochs: int | None = None,
+    quality: str = "default",
+) -> dict[str, Any]:
+    """Trains one world's decoder with a training profile (``"thesis"``,
+    ``"quick"``, ``"tiny"``; ``epochs`` overrides its decoder epochs), the
+    loop of ``aifnav train``, GIL released, and writes its checkpoint
+    (``decoder-<world>.safetensors``/``.json``) and per-epoch log into the
+    directory ``out``. Its class (bank slot) is ``class_index``, else the
+    world file's, else 0. Returns the summary: ``world``, ``class``,
+    ``stem``, ``epochs``, ``train_samples``, ``val_samples``,
+    ``final_train_loss``, ``final_val_loss``, ``seconds``. Raises
+    ``ValueError`` (unknown profile, ``epochs`` 0, bad quality) or
+    ``FileNotFoundError`` (no such world file)."""
+
+def assemble_bank(out: str | os.PathLike[str], decoders: Sequence[str | os.PathLike[str]]) -> None:
+    """Writes the model bank ``out`` (``bank.json`` and the decoders) from
+    decoder checkpoints trained apart (their stems), each in its world's
+    class slot, without a classifier. Raises ``FileNotFoundError`` (missing
+    checkpoint) or ``ValueError`` (corrupt checkpoint, two decoders of one
+    class, an empty slot below the highest, mixed pose dimensions)."""

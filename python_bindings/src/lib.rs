@@ -2,8 +2,8 @@
 //!
 //! The compiled half (`aifnav._core`) of the `aifnav` Python package: thin
 //! pyo3 classes over the Rust env ([`CoreEnv`]), the rayon vector env
-//! ([`CoreVectorEnv`]), the free-energy agent ([`PyAgent`], `aifnav.Agent`)
-//! and a benchmark helper. The Gymnasium classes
+//! ([`CoreVectorEnv`]), the free-energy agent ([`PyAgent`], `aifnav.Agent`),
+//! decoder training one world at a time ([`training`]) and a benchmark helper. The Gymnasium classes
 //! (`aifnav.AifnavEnv`, `aifnav.AifnavVectorEnv`) are pure Python on top of
 //! these (`python_bindings/aifnav/`).
 //!
@@ -30,6 +30,7 @@ pub mod errors;
 pub mod info;
 pub mod pose_agent;
 pub mod rollout;
+pub mod training;
 pub mod vector;
 
 pub use agent::PyAgent;
@@ -43,6 +44,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyAgent>()?;
     m.add_function(wrap_pyfunction!(agent::write_untrained_bank, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::rollout, m)?)?;
+    m.add_function(wrap_pyfunction!(training::train_decoder, m)?)?;
+    m.add_function(wrap_pyfunction!(training::assemble_bank, m)?)?;
     m.add_class::<CoreVectorEnv>()?;
     m.add_function(wrap_pyfunction!(bench::bench_rust_steps, m)?)?;
     m.add_function(wrap_pyfunction!(config::builtin_worlds, m)?)?;

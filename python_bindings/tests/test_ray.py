@@ -1,12 +1,15 @@
-"""Ray: the envs registered with Ray's registry and built inside a worker,
-and sweeps on a local instance of 2 CPUs (equal to the sequential run, a
-killed worker's run retried and recorded once, resumed from the folder)."""
+"""Ray, on a local instance of 2 CPUs: the envs registered with Ray's
+registry and built inside a worker; sweeps (equal to the sequential run, a
+killed worker's run retried and recorded once, resumed from the folder); a
+bank trained one world per task."""
 
 from __future__ import annotations
 
 import functools
+import json
 import os
 import signal
+import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -19,7 +22,7 @@ import ray
 from gymnasium.utils.env_checker import data_equivalence
 
 import aifnav
-from aifnav import ray_envs, sweep
+from aifnav import bank_training, ray_envs, sweep
 
 from conftest import MAKE_KWARGS
 
@@ -202,3 +205,44 @@ def test_a_failed_sweep_resumes_from_its_folder(
     assert (out / "results.csv").read_bytes() == (sequential / "results.csv").read_bytes()
     # A third call finds everything recorded and runs nothing.
     assert sweep.run_sweep(tiny_grid(bank), out, backend="ray").ran == 0
+
+
+# --- a bank trained one world per task -----------------------------------------
+
+TRAIN_LOCAL_CODE = """
+import sys
+from aifnav.bank_training import train_bank
+train_bank(["squares", "circles"], sys.argv[1], profile="tiny", seed=3, epochs=2, backend="local")
+"""
+
+
+def test_a_bank_trained_one_world_per_task_equals_the_single_thread_local_training(
+    ray_instance: None, tmp_path: Path
+) -> None:
+    out = tmp_path / "ray-bank"
+    summaries = bank_training.train_bank(["squares", "circles"], out, profile="tiny", seed=3, epochs=2)
+    assert [(s["world"], s["class"], s["epochs"]) for s in summaries] == [("squares", 0, 2), ("circles", 1, 2)]
+    assert all(np.isfinite(s["final_val_loss"]) and s["train_samples"] == 40 for s in summaries)
+    agent = aifnav.Agent.load(out, mode="global", hypotheses=2)
+    assert agent.worlds == ["squares", "circles"] and not agent.has_classifier
+    env = aifnav.AifnavEnv(world="circles")
+    env.reset(seed=0)
+    agent.reset([0.0, 0.0])
+    assert len(aifnav.rollout(agent, env, 1)) == 1
+    # The same training in another process on one rayon thread (as each Ray task runs) gives the same weights.
+    local = tmp_path / "local-bank"
+    env_vars = {**os.environ, "RAYON_NUM_THREADS": "1"}
+    subprocess.run([sys.executable, "-c", TRAIN_LOCAL_CODE, str(local)], check=True, env=env_vars)
+    for name in ("decoder-squares.safetensors", "decoder-circles.safetensors"):
+        assert tensors(out / name) == tensors(local / name), name
+    assert (out / "bank.json").read_bytes() == (local / "bank.json").read_bytes()
+
+
+def tensors(path: Path) -> tuple[Any, bytes]:
+    """A safetensors file's tensor table and data, without its metadata (which
+    holds the training's wall time)."""
+    raw = path.read_bytes()
+    n = int.from_bytes(raw[:8], "little")
+    header = json.loads(raw[8 : 8 + n])
+    header.pop("__metadata__", None)
+    return header, raw[8 + n :]

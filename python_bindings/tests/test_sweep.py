@@ -46,35 +46,37 @@ def test_a_grid_expands_into_its_sorted_product(bank: Path) -> None:
     assert sweep.Grid.from_dict(grid(bank, seeds=3)).seeds == (0, 1, 2)
 
 
-@pytest.mark.parametrize(
-    ("changes", "error", "match"),
-    [
-        ({"worlds": ["atlantis"]}, FileNotFoundError, "atlantis"),
-        ({"worlds": ["two_walls"]}, ValueError, r"world 'two_walls' \(two_walls\) is not a world of the bank"),
-        ({"worlds": []}, ValueError, "worlds is empty"),
-        ({"worlds": ["squares", "squares"]}, ValueError, "worlds lists \"squares\" more than once"),
-        ({"worlds": "squares"}, TypeError, "worlds must be a list"),
-        ({"hypotheses": [0]}, ValueError, r"hypotheses\[\] = 0 must be within 1"),
-        ({"hypotheses": [-3]}, ValueError, r"hypotheses\[\] = -3 must be within 1"),
-        ({"hypotheses": [2.5]}, TypeError, r"hypotheses\[\] must be an int, got float"),
-        ({"hypotheses": [True]}, TypeError, r"hypotheses\[\] must be an int, got bool"),
-        ({"modes": ["greedy"]}, ValueError, "unknown mode 'greedy'"),
-        ({"task": "racing"}, ValueError, "unknown task 'racing'"),
-        ({"seeds": [-1]}, ValueError, r"seeds\[\] = -1 must be within 0"),
-        ({"seeds": [1, 1]}, ValueError, "seeds lists 1 more than once"),
-        ({"seeds": 0}, ValueError, "seeds = 0 must be within 1"),
-        ({"steps": 0}, ValueError, "steps = 0 must be within 1"),
-        ({"params": {"sigma_o": [-5]}}, ValueError, "sigma_o"),
-        ({"params": {"sigmaa_o": [1.0]}}, ValueError, "sigmaa_o"),
-        ({"params": {"hypotheses": [8]}}, ValueError, "params may not set 'hypotheses'"),
-        ({"params": {"sigma_o": [float("nan")]}}, TypeError, "not a plain JSON value"),
-        ({"params": {"sigma_o": 5000}}, TypeError, "params.sigma_o must be a list"),
-        ({"colour": "red"}, ValueError, "unknown field"),
-        ({"bank": "/nowhere/bank"}, FileNotFoundError, "no model bank at /nowhere/bank"),
-    ],
-)
+#: Invalid grids: (case, change to a valid grid, exception, message regex).
+#: ``docs/bad-input.md`` lists every case (``test_docs_list_every_grid_case``).
+GRID_CASES: list[tuple[str, dict[str, Any], type[Exception], str]] = [
+    ("grid_world_unknown", {"worlds": ["atlantis"]}, FileNotFoundError, "atlantis"),
+    ("grid_world_not_in_bank", {"worlds": ["two_walls"]}, ValueError, r"world 'two_walls' \(two_walls\) is not a world of the bank"),
+    ("grid_worlds_empty", {"worlds": []}, ValueError, "worlds is empty"),
+    ("grid_world_repeated", {"worlds": ["squares", "squares"]}, ValueError, 'worlds lists "squares" more than once'),
+    ("grid_worlds_not_list", {"worlds": "squares"}, TypeError, "worlds must be a list"),
+    ("grid_k_zero", {"hypotheses": [0]}, ValueError, r"hypotheses\[\] = 0 must be within 1"),
+    ("grid_k_negative", {"hypotheses": [-3]}, ValueError, r"hypotheses\[\] = -3 must be within 1"),
+    ("grid_k_float", {"hypotheses": [2.5]}, TypeError, r"hypotheses\[\] must be an int, got float"),
+    ("grid_k_bool", {"hypotheses": [True]}, TypeError, r"hypotheses\[\] must be an int, got bool"),
+    ("grid_mode_unknown", {"modes": ["greedy"]}, ValueError, "unknown mode 'greedy'"),
+    ("grid_task_unknown", {"task": "racing"}, ValueError, "unknown task 'racing'"),
+    ("grid_seed_negative", {"seeds": [-1]}, ValueError, r"seeds\[\] = -1 must be within 0"),
+    ("grid_seed_repeated", {"seeds": [1, 1]}, ValueError, "seeds lists 1 more than once"),
+    ("grid_seed_count_zero", {"seeds": 0}, ValueError, "seeds = 0 must be within 1"),
+    ("grid_steps_zero", {"steps": 0}, ValueError, "steps = 0 must be within 1"),
+    ("grid_param_out_of_range", {"params": {"sigma_o": [-5]}}, ValueError, "sigma_o"),
+    ("grid_param_unknown", {"params": {"sigmaa_o": [1.0]}}, ValueError, "sigmaa_o"),
+    ("grid_param_is_an_axis", {"params": {"hypotheses": [8]}}, ValueError, "params may not set 'hypotheses'"),
+    ("grid_param_nan", {"params": {"sigma_o": [float("nan")]}}, TypeError, "not a plain JSON value"),
+    ("grid_param_not_list", {"params": {"sigma_o": 5000}}, TypeError, "params.sigma_o must be a list"),
+    ("grid_field_unknown", {"colour": "red"}, ValueError, "unknown field"),
+    ("grid_bank_missing", {"bank": "/nowhere/bank"}, FileNotFoundError, "no model bank at /nowhere/bank"),
+]
+
+
+@pytest.mark.parametrize(("case", "changes", "error", "match"), GRID_CASES, ids=[c[0] for c in GRID_CASES])
 def test_an_invalid_grid_is_refused_before_any_run(
-    bank: Path, tmp_path: Path, changes: dict[str, Any], error: type[Exception], match: str
+    bank: Path, tmp_path: Path, case: str, changes: dict[str, Any], error: type[Exception], match: str
 ) -> None:
     calls: list[sweep.RunSpec] = []
 
@@ -165,3 +167,9 @@ def test_the_command_line_runs_a_grid_and_reports_bad_input(bank: Path, tmp_path
     toml_file.write_text(f'bank = "{bank}"\nworlds = ["squares"]\nseeds = 1\nhypotheses = [0]\n')
     bad = subprocess.run(cmd[:3] + [str(toml_file)] + cmd[4:], capture_output=True, text=True)
     assert bad.returncode == 2 and "error: grid: hypotheses[] = 0 must be within 1" in bad.stderr
+
+
+def test_docs_list_every_grid_case() -> None:
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "bad-input.md").read_text()
+    missing = [c[0] for c in GRID_CASES if f"| `{c[0]}` | sweep grid |" not in doc]
+    assert not missing, f"docs/bad-input.md lacks rows for {missing}"

@@ -1,0 +1,151 @@
+"""A model bank trained one world per Ray task: each task trains one world's
+decoder (:func:`aifnav._core.train_decoder`, the loop of ``aifnav train``,
+the GIL released) into its own folder, and the driver assembles the
+decoders into one bank (:func:`aifnav._core.assemble_bank`)::
+
+    from aifnav.bank_training import train_bank
+    train_bank(["squares", "circles"], "models/", profile="quick")            # a local Ray instance
+    train_bank(["squares", "circles"], "models/", address="auto")             # the running cluster
+    train_bank(["squares", "circles"], "models/", backend="local")            # this process, one after another
+
+The bank has no context classifier (it trains on every world's frames at
+once: ``aifnav train --world ... --classifier yes`` trains one); the agent
+then keeps the context it is given (``initial_context``). Each task uses one
+CPU and one rayon thread; training is bit-identical at a fixed thread
+count, and differs within float rounding between thread counts
+(docs/determinism.md), so a Ray-trained bank equals one trained with
+``RAYON_NUM_THREADS=1``, bit for bit.
+
+Every world is checked (it loads, classes are distinct and fill
+``0..N-1``, one pose dimension) before any task starts. On a cluster,
+``out`` must be on a filesystem every node shares (the tasks write there).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Union
+
+from aifnav import _core
+from aifnav.envs import AifnavEnv
+
+__all__ = ["PROFILES", "train_bank"]
+
+#: The training profiles (``aifnav train --profile``).
+PROFILES = ("thesis", "quick", "tiny")
+PathArg = Union[str, "os.PathLike[str]"]
+
+
+def _train_one(world: str, part: str, profile: str, seed: int, class_index: int, epochs: int | None) -> dict[str, Any]:
+    """One world's decoder into ``part`` (what a task runs)."""
+    return _core.train_decoder(world, part, profile=profile, seed=seed, class_index=class_index, epochs=epochs)
+
+
+def _plan(worlds: Sequence[str]) -> list[int]:
+    """The class of each world (its file's ``class_index`` when every world
+    declares a distinct one, else the order given, as ``aifnav train``), after
+    checking that each loads and all share one pose dimension."""
+    if isinstance(worlds, (str, bytes)) or not isinstance(worlds, Sequence) or not worlds:
+        raise ValueError(f"worlds must be a non-empty list of world names or files, got {worlds!r}")
+    declared, dims, names = [], set(), []
+    for w in worlds:
+        if not isinstance(w, (str, os.PathLike)):
+            raise TypeError(f"worlds must be names or paths, got {type(w).__name__} {w!r}")
+        env = AifnavEnv(world=os.fspath(w))
+        declared.append(env._core.world_class)
+        names.append(env._core.world_name)
+        # A delta action (the default here) has a heading component exactly
+        # where poses have one (the rooms): its length is the pose dimension.
+        dims.add(env._core.action_dim)
+        env.close()
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"worlds lists {', '.join(dup)} more than once")
+    if len(dims) > 1:
+        raise ValueError("the worlds have poses of different dimensions; a bank holds one (train them into two banks)")
+    if all(c is not None for c in declared) and len(set(declared)) == len(declared):
+        classes = [int(c) for c in declared]
+        if sorted(classes) != list(range(len(classes))):
+            raise ValueError(
+                f"the worlds declare classes {dict(zip(names, classes))}; a bank needs every class from 0 to "
+                f"{len(classes) - 1}: add the missing worlds, or use worlds without class_index (the order counts)"
+            )
+        return classes
+    return list(range(len(worlds)))
+
+
+def train_bank(
+    worlds: Sequence[PathArg],
+    out: PathArg,
+    *,
+    profile: str = "quick",
+    seed: int = 0,
+    epochs: int | None = None,
+    backend: str = "ray",
+    address: str | None = None,
+    workers: int | None = None,
+    retries: int = 3,
+) -> list[dict[str, Any]]:
+    """Trains one decoder per world (``profile``, ``seed``; ``epochs``
+    overrides the profile's decoder epochs), one Ray task each
+    (``backend="ray"``: the Ray instance already initialised here, else the
+    cluster at ``address``, else a new local one of ``workers`` CPUs) or one
+    after another in this process (``backend="local"``), and writes the bank
+    into ``out`` (the decoders' training logs stay in ``out/parts/<world>/``).
+    A task whose worker dies is retried (``retries``). Returns the training
+    summaries in class order.
+
+    Raises ``ValueError`` / ``TypeError`` / ``FileNotFoundError`` before any
+    task for an unknown profile or world, repeated worlds, classes that do
+    not fill ``0..N-1`` or mixed pose dimensions, and ``ValueError`` when
+    ``out`` already holds a bank.
+    """
+    if profile not in PROFILES:
+        raise ValueError(f"profile = {profile!r}: expected one of {', '.join(PROFILES)}")
+    if backend not in ("ray", "local"):
+        raise ValueError(f"backend = {backend!r}: expected 'ray' or 'local'")
+    if epochs is not None and (isinstance(epochs, bool) or not isinstance(epochs, int) or epochs < 1):
+        raise ValueError(f"epochs = {epochs!r} must be an int >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 1 << 64:
+        raise ValueError(f"seed = {seed!r} must be an int within 0..2^64")
+    classes = _plan(worlds)
+    out = Path(out)
+    if (out / "bank.json").exists():
+        raise ValueError(f"{out} already holds a model bank; use another folder")
+    parts = out / "parts"
+    jobs = [(os.fspath(w), str(parts / f"{c}"), profile, seed, c, epochs) for w, c in zip(worlds, classes)]
+    if backend == "local":
+        summaries = [_train_one(*job) for job in jobs]
+    else:
+        summaries = _train_on_ray(jobs, address, workers, retries)
+    summaries.sort(key=lambda s: s["class"])
+    _core.assemble_bank(str(out), [str(parts / str(s["class"]) / s["stem"]) for s in summaries])
+    return summaries
+
+
+def _train_on_ray(
+    jobs: list[tuple[Any, ...]], address: str | None, workers: int | None, retries: int
+) -> list[dict[str, Any]]:
+    import ray
+
+    started = False
+    if not ray.is_initialized():
+        if address is None:
+            ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False)
+        else:
+            ray.init(address=address)
+        started = True
+    try:
+        task = ray.remote(
+            num_cpus=1,
+            max_retries=retries,
+            retry_exceptions=False,
+            runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}},
+        )(_train_one)
+        return list(ray.get([task.remote(*job) for job in jobs]))
+    finally:
+        if started:
+            ray.shutdown()
+

@@ -1,0 +1,61 @@
+"""Bad input of decoder training from Python (`aifnav._core.train_decoder`,
+`aifnav._core.assemble_bank`, `aifnav.bank_training.train_bank`): refused
+before any training; the Ray-trained bank itself is tested in test_ray.py."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import aifnav
+from aifnav import bank_training
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"profile": "huge"}, ValueError, "profile = 'huge'"),
+        ({"backend": "dask"}, ValueError, "backend = 'dask'"),
+        ({"epochs": 0}, ValueError, "epochs = 0 must be an int >= 1"),
+        ({"seed": -1}, ValueError, "seed = -1"),
+        ({"worlds": ["atlantis"]}, FileNotFoundError, "atlantis"),
+        ({"worlds": []}, ValueError, "non-empty list"),
+        ({"worlds": "squares"}, ValueError, "non-empty list"),
+        ({"worlds": ["squares", "squares"]}, ValueError, "worlds lists squares more than once"),
+        ({"worlds": ["circles"]}, ValueError, r"declare classes \{'circles': 1\}; a bank needs every class from 0"),
+        ({"worlds": ["squares", "busy_room"]}, ValueError, "poses of different dimensions"),
+    ],
+)
+def test_train_bank_refuses_bad_input_before_training(
+    tmp_path: Path, kwargs: dict[str, object], error: type[Exception], match: str
+) -> None:
+    args: dict[str, object] = {"worlds": ["squares", "circles"], "profile": "tiny", "backend": "local", **kwargs}
+    worlds = args.pop("worlds")
+    with pytest.raises(error, match=match):
+        bank_training.train_bank(worlds, tmp_path / "out", **args)  # type: ignore[arg-type]
+    assert not (tmp_path / "out").exists()
+
+
+def test_train_bank_refuses_a_folder_that_holds_a_bank(bank: Path) -> None:
+    with pytest.raises(ValueError, match="already holds a model bank"):
+        bank_training.train_bank(["squares", "circles"], bank, profile="tiny", backend="local")
+
+
+def test_the_core_training_functions_refuse_bad_input(bank: Path, tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="huge"):
+        aifnav._core.train_decoder("squares", tmp_path / "a", profile="huge")
+    with pytest.raises(ValueError, match="epochs = 0 must be >= 1"):
+        aifnav._core.train_decoder("squares", tmp_path / "a", profile="tiny", epochs=0)
+    with pytest.raises(FileNotFoundError):
+        aifnav._core.train_decoder("atlantis.toml", tmp_path / "a", profile="tiny")
+    with pytest.raises(ValueError, match="at least one decoder"):
+        aifnav._core.assemble_bank(tmp_path / "b", [])
+    with pytest.raises(FileNotFoundError):
+        aifnav._core.assemble_bank(tmp_path / "b", [tmp_path / "nowhere" / "decoder-squares"])
+    stem = bank / "decoder-squares"
+    with pytest.raises(ValueError, match="both of class 0"):
+        aifnav._core.assemble_bank(tmp_path / "b", [stem, stem])
+    with pytest.raises(ValueError, match="no decoder for class 0"):
+        aifnav._core.assemble_bank(tmp_path / "b", [bank / "decoder-circles"])
+    assert not (tmp_path / "b").exists()

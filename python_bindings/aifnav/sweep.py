@@ -318,7 +318,8 @@ class RunSpec:
         """A file-safe name unique within the grid (its record's file name)."""
         k = "" if self.hypotheses is None else f"_K{self.hypotheses}"
         params = "".join(f"_{n}={json.dumps(v, sort_keys=True)}" for n, v in self.params)
-        raw = f"{Path(self.world).stem}_{self.mode}{k}{params}_seed{self.seed}"
+        # A world file's path is not file-safe: its id gets a digest of the key (unique).
+        raw = f"{self.world}_{self.mode}{k}{params}_seed{self.seed}"
         safe = "".join(c if c.isalnum() or c in "_-=.," else "-" for c in raw)
         if len(safe) > 120 or safe != raw:
             digest = hashlib.sha256(json.dumps(self.key_fields(), sort_keys=True).encode()).hexdigest()[:12]
@@ -530,6 +531,8 @@ def _prepare_out(out: Path, grid: Grid, bank_sha: str, specs: list[RunSpec]) -> 
                 f"{out} holds another sweep (grid hash {theirs[:12]}, this grid's {grid_hash[:12]}: a different "
                 f"grid or bank); use another --out, or delete that folder to start over"
             )
+    elif out.exists() and not out.is_dir():
+        raise SweepError(f"{out} is a file, not a folder; use another --out")
     elif out.exists() and any(out.iterdir()):
         raise SweepError(f"{out} is not empty and is not a sweep folder (no {MANIFEST}); use another --out")
     else:

@@ -44,6 +44,10 @@ def test_a_grid_expands_into_its_sorted_product(bank: Path) -> None:
     assert runs[0].agent_kwargs() == {"sigma_o": 5000, "mode": "global", "hypotheses": 2, "seed": 0}
     assert sweep.Grid.from_dict(g.to_dict()) == g
     assert sweep.Grid.from_dict(grid(bank, seeds=3)).seeds == (0, 1, 2)
+    # World files of one file name in two folders still get distinct run ids.
+    by_path = sweep.Grid.from_dict(grid(bank, worlds=["a/squares.toml", "b/squares.toml"], hypotheses=[2], params={}))
+    ids = [r.run_id for r in by_path.runs()]
+    assert len(set(ids)) == len(ids) == 4 and all("/" not in i for i in ids)
 
 
 #: Invalid grids: (case, change to a valid grid, exception, message regex).
@@ -127,6 +131,9 @@ def test_a_folder_of_another_sweep_is_refused_before_any_run(bank: Path, tmp_pat
     with pytest.raises(sweep.SweepError, match="is not a sweep manifest"):
         sweep.run_sweep(grid(bank, hypotheses=[2], params={}), moved, backend="local", experiment=experiment)
     assert calls == []
+    (tmp_path / "a-file").write_text("x")
+    with pytest.raises(sweep.SweepError, match="is a file, not a folder"):
+        sweep.run_sweep(grid(bank), tmp_path / "a-file", backend="local", experiment=experiment)
     with pytest.raises(ValueError, match="backend = 'dask'"):
         sweep.run_sweep(grid(bank), tmp_path / "b", backend="dask")
     with pytest.raises(ValueError, match="retries = -1"):

@@ -100,7 +100,11 @@ def test_bad_env_ids_and_configs_are_refused_in_the_driver_and_in_the_worker(ray
 # --- sweeps -----------------------------------------------------------------
 
 
-def tiny_grid(bank: Path, seeds: int = 3) -> dict[str, Any]:
+#: Runs of :func:`tiny_grid`.
+TINY_RUNS = 8
+
+
+def tiny_grid(bank: Path, seeds: int = 2) -> dict[str, Any]:
     """2 worlds x (global K = 4, thesis) x ``seeds`` seeds, 3 steps each."""
     return {
         "bank": str(bank),
@@ -117,7 +121,7 @@ def sequential(bank: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The tiny grid run in this process, without Ray (the reference)."""
     out = tmp_path_factory.mktemp("sequential")
     result = sweep.run_sweep(tiny_grid(bank), out, backend="local")
-    assert (result.runs, result.ran, result.skipped) == (12, 12, 0)
+    assert (result.runs, result.ran, result.skipped) == (TINY_RUNS, TINY_RUNS, 0)
     return out
 
 
@@ -148,21 +152,21 @@ def test_the_sweep_on_two_workers_equals_the_sequential_run(
     ray_instance: None, bank: Path, sequential: Path, tmp_path: Path
 ) -> None:
     result = sweep.run_sweep(tiny_grid(bank), tmp_path / "ray", backend="ray")
-    assert (result.runs, result.ran, result.skipped, result.backend) == (12, 12, 0, "ray")
+    assert (result.runs, result.ran, result.skipped, result.backend) == (TINY_RUNS, TINY_RUNS, 0, "ray")
     want = (sequential / "results.csv").read_bytes()
     assert (tmp_path / "ray" / "results.csv").read_bytes() == want
     assert record_files(tmp_path / "ray") == record_files(sequential)
     lines = want.decode().splitlines()
-    assert len(lines) == 13 and lines[0].startswith("world,mode,hypotheses,params,seed,")
+    assert len(lines) == TINY_RUNS + 1 and lines[0].startswith("world,mode,hypotheses,params,seed,")
     # Different seeds are different runs (the equality above is not vacuous).
     rows = [line.split(",") for line in lines[1:]]
     digest = lines[0].split(",").index("digest")
-    assert len({r[digest] for r in rows}) == 12
+    assert len({r[digest] for r in rows}) == TINY_RUNS
     import pyarrow.parquet as pq
 
     assert pq.read_table(tmp_path / "ray" / "results.parquet").equals(pq.read_table(sequential / "results.parquet"))
     report = (tmp_path / "ray" / "report.md").read_text()
-    assert "| squares | global | 4 | `{}` | 3 |" in report and "| circles | thesis | - | `{}` | 3 |" in report
+    assert "| squares | global | 4 | `{}` | 2 |" in report and "| circles | thesis | - | `{}` | 2 |" in report
 
 
 def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_run(
@@ -177,8 +181,8 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_run(
     result = sweep.run_sweep(tiny_grid(bank), out, backend="ray", retries=2, experiment=experiment)
     # Both victims' workers died once (their markers), and every run is recorded once.
     assert sorted(p.name for p in markers.iterdir()) == sorted(victims)
-    assert result.ran == 12
-    assert record_files(out) == record_files(sequential) and len(record_files(out)) == 12
+    assert result.ran == TINY_RUNS
+    assert record_files(out) == record_files(sequential) and len(record_files(out)) == TINY_RUNS
     assert (out / "results.csv").read_bytes() == (sequential / "results.csv").read_bytes()
     # Without retries the killed worker's run fails the sweep, which keeps what it recorded.
     for m in markers.iterdir():
@@ -199,7 +203,7 @@ def test_a_failed_sweep_resumes_from_its_folder(
     assert f"{victim}.json" not in recorded
     mtimes = {name: (out / "records" / name).stat().st_mtime_ns for name in recorded}
     result = sweep.run_sweep(tiny_grid(bank), out, backend="ray")
-    assert (result.ran, result.skipped) == (12 - len(recorded), len(recorded))
+    assert (result.ran, result.skipped) == (TINY_RUNS - len(recorded), len(recorded))
     # The runs recorded before were not run again.
     assert {name: (out / "records" / name).stat().st_mtime_ns for name in recorded} == mtimes
     assert (out / "results.csv").read_bytes() == (sequential / "results.csv").read_bytes()

@@ -19,6 +19,7 @@ use pyo3::types::PyDict;
 
 use crate::agent::agent_err;
 use crate::config::{load_world, parse_quality};
+use crate::errors::catch_panic;
 
 /// Trains the decoder of one world with a training profile (`thesis`,
 /// `quick`, `tiny`; `epochs` overrides its decoder epochs) and writes its
@@ -36,6 +37,22 @@ use crate::config::{load_world, parse_quality};
 #[pyo3(signature = (world, out, profile = "quick", seed = 0, class_index = None, epochs = None, quality = "default"))]
 #[allow(clippy::too_many_arguments)]
 pub fn train_decoder<'py>(
+    py: Python<'py>,
+    world: &str,
+    out: PathBuf,
+    profile: &str,
+    seed: u64,
+    class_index: Option<usize>,
+    epochs: Option<usize>,
+    quality: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    catch_panic("train_decoder", || {
+        train_decoder_inner(py, world, out, profile, seed, class_index, epochs, quality)
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train_decoder_inner<'py>(
     py: Python<'py>,
     world: &str,
     out: PathBuf,
@@ -125,6 +142,10 @@ pub fn assemble_bank(py: Python<'_>, out: PathBuf, decoders: Vec<PathBuf>) -> Py
     if decoders.is_empty() {
         return Err(PyValueError::new_err("at least one decoder is needed"));
     }
+    catch_panic("assemble_bank", || assemble(py, out, decoders))
+}
+
+fn assemble(py: Python<'_>, out: PathBuf, decoders: Vec<PathBuf>) -> PyResult<()> {
     py.detach(|| -> Result<(), AgentError> {
         let mut bank = ModelBank::new();
         let mut held: Vec<(usize, String)> = Vec::new();

@@ -13,8 +13,10 @@
 //!    on, between stays in a known one;
 //! 4. the fig. 14 replica under both rules (in [`super::context_switch`]).
 //!
-//! The perception is the thesis' gradient step started at the true pose
-//! for every rule, so that the rules are compared on the same beliefs.
+//! The benchmarks' perception is the global mode's Levenberg-Marquardt
+//! step on one belief started at the true pose, for every rule, so that the
+//! rules are compared on the same beliefs; the fig. 14 replica runs the
+//! thesis' agent.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -25,7 +27,10 @@ use aifnav_agent::calibration_file::{
 use aifnav_agent::context::{
     ClassifierCalibration, EvidenceConfig, ReliabilityBin, fit_temperature, reliability,
 };
-use aifnav_agent::{Agent, AgentConfig, AgentModels, ContextModel, ContextRule, ObservedImage};
+use aifnav_agent::{
+    Agent, AgentConfig, AgentModels, ContextModel, ContextRule, GlobalConfig, InferenceMode,
+    ObservedImage,
+};
 use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, Scene, World};
 use aifnav_nn::model_bank::ModelBank;
 use anyhow::{Context, Result, bail};
@@ -314,7 +319,7 @@ fn run_sequence(
     p: [f64; 2],
 ) -> Result<Vec<(usize, bool, bool)>> {
     let mut agent = Agent::new(models.clone(), config.clone())?;
-    agent.reset(p)?;
+    agent.reset_hypotheses(&[p], p)?;
     worlds
         .iter()
         .map(|&w| {
@@ -324,10 +329,10 @@ fn run_sequence(
         .collect()
 }
 
-/// The agent config of a rule: the thesis' perception (localization
-/// `Sigma_o = 1000`) with the bank's calibrations.
+/// The agent config of a rule: `base` (the global mode's Levenberg-Marquardt
+/// step on one hypothesis, the bank's calibrations) with the rule.
 fn rule_config(base: &AgentConfig, rule: RuleVariant) -> AgentConfig {
-    base.clone().with_sigma_o(1000.0).with_context(rule.rule())
+    base.clone().with_context(rule.rule())
 }
 
 fn switching(
@@ -528,12 +533,24 @@ pub fn run(cfg: &ContextEvidenceConfig) -> Result<ContextEvidenceReport> {
         cfg.seed ^ 0xc1a5,
         cfg.lim,
     )?;
-    let base = AgentConfig::thesis()
+    // The thesis' agent for the fig. 14 replica; for the benchmarks one
+    // belief refined by Levenberg-Marquardt steps from the true pose (the
+    // thesis' gradient step drifts metres away over a sequence, and a
+    // drifted belief fits no world: that would measure the perception, not
+    // the context rule).
+    let thesis = AgentConfig::thesis()
         .with_calibration(calibrations.iter().map(|c| c.calibration.clone()).collect());
-    let base = AgentConfig {
+    let thesis = AgentConfig {
         classifier_temperature: classifier_cal.temperature,
-        ..base
+        ..thesis
     };
+    let base = thesis
+        .clone()
+        .with_mode(InferenceMode::Global)
+        .with_global(GlobalConfig {
+            hypotheses: 1,
+            ..GlobalConfig::default()
+        });
     let switching = switching(&models, &base, &worlds, cfg)?;
     let unknown = unknown_detection(&models, &base, &worlds, cfg)?;
     let two_walls = World::builtin("two_walls")?;
@@ -545,7 +562,7 @@ pub fn run(cfg: &ContextEvidenceConfig) -> Result<ContextEvidenceReport> {
                 steps: cfg.fig14_steps.0,
                 turn_step: cfg.fig14_steps.1,
                 position: [0.0, 0.0],
-                config: base.clone().with_context(rule.rule()),
+                config: thesis.clone().with_context(rule.rule()),
             },
         )
     });

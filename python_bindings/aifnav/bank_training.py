@@ -130,22 +130,9 @@ def _train_on_ray(
 ) -> list[dict[str, Any]]:
     import ray
 
-    started = False
-    if not ray.is_initialized():
-        if address is None:
-            ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False)
-        else:
-            ray.init(address=address)
-        started = True
-    try:
-        task = ray.remote(
-            num_cpus=1,
-            max_retries=retries,
-            retry_exceptions=False,
-            runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}},
-        )(_train_one)
+    from aifnav.ray_session import one_cpu_task, ray_session
+
+    with ray_session(address, workers):
+        task = one_cpu_task(_train_one, retries)
         return list(ray.get([task.remote(*job) for job in jobs]))
-    finally:
-        if started:
-            ray.shutdown()
 

@@ -580,23 +580,12 @@ def _run_ray(
 ) -> None:
     import ray
 
-    started = False
-    if not ray.is_initialized():
-        if address is None:
-            ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False)
-        else:
-            ray.init(address=address)
-        started = True
-    try:
+    from aifnav.ray_session import one_cpu_task, ray_session
+
+    with ray_session(address, workers):
         # One CPU per run and one rayon thread inside it: Ray schedules as many
-        # runs as there are CPUs and each uses one (the results do not depend
-        # on the thread count: docs/determinism.md).
-        task = ray.remote(
-            num_cpus=1,
-            max_retries=retries,
-            retry_exceptions=False,
-            runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}},
-        )(_execute)
+        # runs as there are CPUs and each uses one.
+        task = one_cpu_task(_execute, retries)
         pending = {task.remote(experiment, spec): spec for spec in specs}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
@@ -614,9 +603,6 @@ def _run_ray(
                         f"are kept, run the sweep again on {out} to resume"
                     ) from e
                 _record_file(out, spec, record, wall_s, cpu_s)
-    finally:
-        if started:
-            ray.shutdown()
 
 
 def _csv_value(v: Any) -> str:

@@ -47,85 +47,71 @@ pub fn train_decoder<'py>(
     quality: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     catch_panic("train_decoder", || {
-        train_decoder_inner(py, world, out, profile, seed, class_index, epochs, quality)
+        let world = load_world(world)?;
+        let profile = Profile::parse(profile).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let mut spec = profile.spec();
+        match epochs {
+            Some(0) => return Err(PyValueError::new_err("epochs = 0 must be >= 1")),
+            Some(n) => spec = spec.with_decoder_epochs(n),
+            None => {}
+        }
+        let quality = parse_quality(quality)?;
+        let class = class_index.or(world.class_index()).unwrap_or(0);
+        let (summary, info, stem) = py
+            .detach(|| -> Result<_, AgentError> {
+                aifnav_nn::ops::heap_retention::retain_freed_memory();
+                let src = EnvSource::new(world, Some(class), quality)?;
+                std::fs::create_dir_all(&out)
+                    .map_err(|e| AgentError::file(&out, format!("cannot create: {e}")))?;
+                let ds = sample(&src, spec.samples_per_world, seed, None)?;
+                let (train, val) = (
+                    ds.slice(0, spec.train_per_world),
+                    ds.slice(spec.train_per_world, ds.len()),
+                );
+                let stem_name = ModelBank::decoder_stem(src.name());
+                let stem = out.join(&stem_name);
+                let cfg = TrainConfig {
+                    profile,
+                    spec,
+                    seed,
+                    progress: false,
+                    csv: Some(out.join(format!("{stem_name}.csv"))),
+                    label: format!("decoder {}", src.name()),
+                    resume_stem: None,
+                    resume: false,
+                    init: None,
+                };
+                let (decoder, summary) = train_decoder_loop(&train, &val, &cfg)?;
+                let info = WorldInfo {
+                    name: src.name().to_string(),
+                    class: src.class(),
+                    area: src.area(),
+                    fingerprint: src.fingerprint(),
+                };
+                let params = decoder.params().num_elements();
+                let meta = new_meta(
+                    ModelKind::Decoder,
+                    vec![info.clone()],
+                    params,
+                    summary.clone(),
+                )
+                .with_pose_dim(decoder.pose_dim());
+                checkpoint::save_decoder(&stem, &decoder, &meta)?;
+                Ok((summary, info, stem_name))
+            })
+            .map_err(agent_err)?;
+        let d = PyDict::new(py);
+        d.set_item("world", info.name)?;
+        d.set_item("class", info.class)?;
+        d.set_item("stem", stem)?;
+        d.set_item("epochs", summary.epochs)?;
+        d.set_item("train_samples", summary.train_samples)?;
+        d.set_item("val_samples", summary.val_samples)?;
+        d.set_item("final_train_loss", summary.final_train_loss)?;
+        d.set_item("final_val_loss", summary.final_val_loss)?;
+        d.set_item("seconds", summary.seconds)?;
+        Ok(d)
     })
-}
-
-#[allow(clippy::too_many_arguments)]
-fn train_decoder_inner<'py>(
-    py: Python<'py>,
-    world: &str,
-    out: PathBuf,
-    profile: &str,
-    seed: u64,
-    class_index: Option<usize>,
-    epochs: Option<usize>,
-    quality: &str,
-) -> PyResult<Bound<'py, PyDict>> {
-    let world = load_world(world)?;
-    let profile = Profile::parse(profile).map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let mut spec = profile.spec();
-    match epochs {
-        Some(0) => return Err(PyValueError::new_err("epochs = 0 must be >= 1")),
-        Some(n) => spec = spec.with_decoder_epochs(n),
-        None => {}
-    }
-    let quality = parse_quality(quality)?;
-    let class = class_index.or(world.class_index()).unwrap_or(0);
-    let (summary, info, stem) = py
-        .detach(|| -> Result<_, AgentError> {
-            aifnav_nn::ops::heap_retention::retain_freed_memory();
-            let src = EnvSource::new(world, Some(class), quality)?;
-            std::fs::create_dir_all(&out)
-                .map_err(|e| AgentError::file(&out, format!("cannot create: {e}")))?;
-            let ds = sample(&src, spec.samples_per_world, seed, None)?;
-            let (train, val) = (
-                ds.slice(0, spec.train_per_world),
-                ds.slice(spec.train_per_world, ds.len()),
-            );
-            let stem_name = ModelBank::decoder_stem(src.name());
-            let stem = out.join(&stem_name);
-            let cfg = TrainConfig {
-                profile,
-                spec,
-                seed,
-                progress: false,
-                csv: Some(out.join(format!("{stem_name}.csv"))),
-                label: format!("decoder {}", src.name()),
-                resume_stem: None,
-                resume: false,
-                init: None,
-            };
-            let (decoder, summary) = train_decoder_loop(&train, &val, &cfg)?;
-            let info = WorldInfo {
-                name: src.name().to_string(),
-                class: src.class(),
-                area: src.area(),
-                fingerprint: src.fingerprint(),
-            };
-            let params = decoder.params().num_elements();
-            let meta = new_meta(
-                ModelKind::Decoder,
-                vec![info.clone()],
-                params,
-                summary.clone(),
-            )
-            .with_pose_dim(decoder.pose_dim());
-            checkpoint::save_decoder(&stem, &decoder, &meta)?;
-            Ok((summary, info, stem_name))
-        })
-        .map_err(agent_err)?;
-    let d = PyDict::new(py);
-    d.set_item("world", info.name)?;
-    d.set_item("class", info.class)?;
-    d.set_item("stem", stem)?;
-    d.set_item("epochs", summary.epochs)?;
-    d.set_item("train_samples", summary.train_samples)?;
-    d.set_item("val_samples", summary.val_samples)?;
-    d.set_item("final_train_loss", summary.final_train_loss)?;
-    d.set_item("final_val_loss", summary.final_val_loss)?;
-    d.set_item("seconds", summary.seconds)?;
-    Ok(d)
 }
 
 /// Writes the model bank `out` (`bank.json` and a copy of every decoder)
@@ -142,31 +128,29 @@ pub fn assemble_bank(py: Python<'_>, out: PathBuf, decoders: Vec<PathBuf>) -> Py
     if decoders.is_empty() {
         return Err(PyValueError::new_err("at least one decoder is needed"));
     }
-    catch_panic("assemble_bank", || assemble(py, out, decoders))
-}
-
-fn assemble(py: Python<'_>, out: PathBuf, decoders: Vec<PathBuf>) -> PyResult<()> {
-    py.detach(|| -> Result<(), AgentError> {
-        let mut bank = ModelBank::new();
-        let mut held: Vec<(usize, String)> = Vec::new();
-        for stem in &decoders {
-            let (decoder, meta) = checkpoint::load_decoder(stem)?;
-            let (class, name) = (meta.worlds[0].class, meta.worlds[0].name.clone());
-            if let Some((_, other)) = held.iter().find(|(c, _)| *c == class) {
-                return Err(AgentError::Invalid(format!(
-                    "the decoders of `{other}` and `{name}` are both of class {class}; \
+    catch_panic("assemble_bank", || {
+        py.detach(|| -> Result<(), AgentError> {
+            let mut bank = ModelBank::new();
+            let mut held: Vec<(usize, String)> = Vec::new();
+            for stem in &decoders {
+                let (decoder, meta) = checkpoint::load_decoder(stem)?;
+                let (class, name) = (meta.worlds[0].class, meta.worlds[0].name.clone());
+                if let Some((_, other)) = held.iter().find(|(c, _)| *c == class) {
+                    return Err(AgentError::Invalid(format!(
+                        "the decoders of `{other}` and `{name}` are both of class {class}; \
                      a bank holds one decoder per class"
-                )));
+                    )));
+                }
+                held.push((class, name));
+                bank.insert_decoder(DecoderEntry {
+                    model: Arc::new(decoder),
+                    meta,
+                });
             }
-            held.push((class, name));
-            bank.insert_decoder(DecoderEntry {
-                model: Arc::new(decoder),
-                meta,
-            });
-        }
-        bank.decoders()?;
-        bank.pose_dim()?;
-        bank.save(&out)
+            bank.decoders()?;
+            bank.pose_dim()?;
+            bank.save(&out)
+        })
+        .map_err(agent_err)
     })
-    .map_err(agent_err)
 }

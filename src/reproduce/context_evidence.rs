@@ -21,9 +21,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use aifnav_agent::calibration_file::{
-    ClassifierCalibrationFile, classifier_calibration_path, load_classifier_calibration,
-};
+use aifnav_agent::calibration_file::{ClassifierCalibrationFile, classifier_calibration_path};
 use aifnav_agent::context::{
     ClassifierCalibration, EvidenceConfig, ReliabilityBin, fit_temperature, reliability,
 };
@@ -264,12 +262,17 @@ fn calibrate_classifier(
         }
     }
     let path = classifier_calibration_path(models_dir);
-    let reused = load_classifier_calibration(models_dir, bank).filter(|_| {
-        std::fs::read_to_string(&path)
-            .ok()
-            .and_then(|t| serde_json::from_str::<ClassifierCalibrationFile>(&t).ok())
-            .is_some_and(|f| f.frames == frames && f.seed == seed)
-    });
+    // Reused only when fitted on this classifier, frames and seed.
+    let reused = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<ClassifierCalibrationFile>(&t).ok())
+        .filter(|f| {
+            f.classifier == meta
+                && f.frames == frames
+                && f.seed == seed
+                && f.calibration.validate().is_ok()
+        })
+        .map(|f| f.calibration);
     let cal = match reused {
         Some(c) => c,
         None => {

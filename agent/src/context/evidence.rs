@@ -325,31 +325,30 @@ impl EvidenceFilter {
             }
         }
         if self.config.unknown {
-            let mut lu = 0.0;
-            if self.config.evidence {
-                lu += self
+            // Without the fits nothing can be called unexplained.
+            log_lik[n] = if self.explained && self.config.evidence {
+                let fit = self
                     .noise
                     .iter()
                     .map(|nz| nz.log_likelihood(nz.unknown_mse))
                     .fold(f64::NEG_INFINITY, f64::max);
-            }
-            if probabilities.is_some() {
-                lu += (1.0 / n as f64).ln();
-            }
-            log_lik[n] = if self.explained && self.config.evidence {
-                lu
+                let classifier = if probabilities.is_some() {
+                    (1.0 / n as f64).ln()
+                } else {
+                    0.0
+                };
+                fit + classifier
             } else {
                 f64::NEG_INFINITY
             };
         }
         let joint: Vec<f64> = predicted.iter().zip(&log_lik).map(|(a, b)| a + b).collect();
         let z = log_sum_exp(&joint);
-        if !z.is_finite() {
-            // Nothing explains the frame at all (non-finite fits and no
-            // unknown state): keep the previous posterior.
-            return Ok(self.step_record(log_evidence, mse.to_vec()));
+        // A frame nothing explains at all (non-finite fits and no unknown
+        // state) keeps the previous posterior.
+        if z.is_finite() {
+            self.log_posterior = joint.iter().map(|j| j - z).collect();
         }
-        self.log_posterior = joint.iter().map(|j| j - z).collect();
         Ok(self.step_record(log_evidence, mse.to_vec()))
     }
 

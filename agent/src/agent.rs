@@ -41,7 +41,7 @@
 
 use std::sync::Arc;
 
-use aifnav_env::Area;
+use aifnav_env::{Area, Frame};
 use candle_core::Tensor;
 
 use crate::config::{AgentConfig, InferenceMode, MAX_BELIEF_EXCURSION, within_excursion};
@@ -51,9 +51,9 @@ use crate::context::{
     ClassifierVote, ContextInference, ContextMemory, EvidenceFilter, FixedContext,
 };
 use crate::error::{AgentError, Result};
-use crate::free_energy::is_finite;
+use crate::free_energy::{belief_tensor, is_finite};
 use crate::gauss_newton::Linearisation;
-use crate::observation::{Goal, ObservedImage};
+use crate::observation::{Goal, ObservedImage, prediction_frame};
 use crate::perception::{
     BeliefStart, GradientDescent, MultiHypothesisSearch, Perception, PerceptionInput,
 };
@@ -421,6 +421,7 @@ impl<const D: usize> Agent<D> {
                 let belief_m = self.space.denormalize(h.belief);
                 HypothesisRecord {
                     prior: h.prior,
+                    prior_m: self.space.denormalize(h.prior),
                     belief: h.belief,
                     belief_m,
                     free_energy: h.free_energy,
@@ -545,6 +546,28 @@ impl<const D: usize> Agent<D> {
     /// `(1, C, H, W)`.
     pub fn last_prediction(&self) -> Option<&Tensor> {
         self.prediction.as_ref()
+    }
+
+    /// What context `context`'s decoder expects to see at `pose_m` (metres,
+    /// and radians for a heading), as a camera frame: `g(mu)` of eq. 1 at
+    /// `mu = normalize(pose_m)`.
+    ///
+    /// Errors on a context the bank lacks or a non-finite pose.
+    pub fn predict_at(&self, context: usize, pose_m: [f64; D]) -> Result<Frame> {
+        let decoder = self.models.decoders.get(context).ok_or_else(|| {
+            let n = self.models.decoders.len();
+            AgentError::Invalid(format!(
+                "context {context} is not in the bank: its contexts are 0 to {}",
+                n.saturating_sub(1)
+            ))
+        })?;
+        if pose_m.iter().any(|v| !v.is_finite()) {
+            return Err(AgentError::Invalid(format!(
+                "a pose to predict at must be finite, got {pose_m:?}"
+            )));
+        }
+        let mu = self.space.normalize(pose_m);
+        prediction_frame(&decoder.predict(&belief_tensor(&[mu])?)?)
     }
 
     /// Steps since the last reset.

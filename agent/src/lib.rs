@@ -38,7 +38,7 @@ pub use config::{ActionMode, AgentConfig, ContextRule, GlobalConfig, InferenceMo
 pub use context::{ContextInference, ContextMemory};
 pub use error::{AgentError, Result};
 pub use free_energy::{FreeEnergy, FreeEnergyParams};
-pub use observation::{Goal, ObservedImage};
+pub use observation::{Goal, ObservedImage, prediction_frame};
 pub use perception::Perception;
 pub use policy::Policy;
 pub use record::{AgentAction, ContextRecord, Health, HypothesisRecord, PolicyRecord, StepRecord};

@@ -94,3 +94,22 @@ impl Goal {
         &self.image
     }
 }
+
+/// A `(1, C, H, W)` (or `(C, H, W)`) prediction in `[0, 1]` as an 8-bit
+/// camera frame, the form observations come in (values outside `[0, 1]`
+/// are clamped by the conversion).
+pub fn prediction_frame(t: &Tensor) -> Result<Frame> {
+    let t = if t.rank() == 4 {
+        t.squeeze(0)?
+    } else {
+        t.clone()
+    };
+    let (_, h, w) = t.dims3()?;
+    let v = t.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
+    Frame::from_chw_f32(w, h, &v).ok_or_else(|| {
+        AgentError::Invalid(format!(
+            "a prediction of shape {:?} is not a 3-channel image",
+            t.dims()
+        ))
+    })
+}

@@ -100,6 +100,9 @@ pub struct HypothesisRecord<const D: usize = 2> {
     /// The belief `g` was evaluated at (before the update), normalised.
     #[serde(with = "crate::pose::serde_arrays::vector")]
     pub prior: [f64; D],
+    /// `prior` in metres (and radians).
+    #[serde(with = "crate::pose::serde_arrays::vector")]
+    pub prior_m: [f64; D],
     /// The updated belief `mu_{t+1}`, normalised.
     #[serde(with = "crate::pose::serde_arrays::vector")]
     pub belief: [f64; D],

@@ -239,7 +239,15 @@ class Agent:
         ``pose_error_m``, ``action``, ``env_action`` (absolute actions as an
         env's ``[-1, 1]`` action in ``action_mode="absolute"``, the heading as
         ``h / pi``; else ``None``), ``context``,
-        ``hypotheses``, ``health``."""
+        ``hypotheses`` (each with ``prior``/``prior_m``, the belief its
+        prediction was made at, ``belief``/``belief_m``, ``free_energy``,
+        ``mse``, ``finite``, ``resampled``), ``health``."""
+    def predict(self, pose: _PoseLike, context: int | None = None) -> _Frame:
+        """What a decoder expects to see at ``pose`` (``[x, y]`` metres, or
+        ``[x, y, heading]``): an ``(h, w, 3)`` uint8 frame like an
+        observation. ``context`` is the decoder's class (default: the last
+        step's context). Raises ``ValueError`` on a pose of the wrong length
+        or non-finite, or a context the bank lacks."""
 
 def rollout(agent: Agent, env: CoreEnv, steps: int) -> list[dict[str, Any]]:
     """The Rust rollout of ``agent`` in the core env ``env`` for at most

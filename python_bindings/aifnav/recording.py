@@ -1,29 +1,45 @@
 """Rerun recordings of aifnav runs, to scrub through in the Rerun viewer.
 
-Two entry points, for the two kinds of run:
+Three entry points, one entity layout:
 
 - :func:`log_rollout` records an agent's run: the step dicts of
-  :func:`aifnav.rollout` (the one env + agent loop) with, at every step,
-  the camera frame, the view from the reported belief, the true pose, the
-  belief and every hypothesis on the map of the area, the 95% ellipse, and
-  the free energy, the pose error and the reward as time series::
+  :func:`aifnav.rollout` (the one env + agent loop; or of a Python loop of
+  ``Agent.step`` with each dict's ``pose`` set to the true pose)::
 
       steps = aifnav.rollout(agent, env, 100)
-      aifnav.recording.log_rollout(steps, env, "run.rrd")   # rerun run.rrd
+      aifnav.recording.log_rollout(steps, env, "run.rrd", agent=agent)  # rerun run.rrd
+
+- ``python -m aifnav.recording RUN.json OUT.rrd`` records a run the
+  ``aifnav`` CLI wrote (``aifnav localize|navigate|context --rerun OUT.rrd``
+  calls it): the same step dicts, with the world and the model bank.
 
 - :class:`RecordRerun`, a Gymnasium wrapper (like ``RecordVideo``) that
   records any policy's episodes: frames, the goal, poses, rewards.
 
 Frames are re-rendered from the recorded poses (the env is deterministic:
-the same pose gives the same frame), so a rollout's records stay small and
-a recording can be made after the run.
+the same pose gives the same frame), and the decoder's predictions are
+recomputed from the recorded beliefs with ``agent`` (the same decoders give
+the same image), so a run's records stay small and a recording can be made
+after the run.
 
 Entities, on the ``step`` timeline (and ``episode`` for the wrapper):
-``camera``, ``goal``, ``belief_view`` (images); ``map/robot`` (arrow of
-the true pose), ``map/trajectory``, ``map/belief``, ``map/hypotheses``,
-``map/ellipse_95``, ``map/goal``, ``map/area`` (2-D map, metres);
-``metrics/free_energy``, ``metrics/pose_error_m``, ``metrics/reward``,
-``metrics/distance_m``, ``metrics/heading_error_rad`` (scalars).
+
+- images: ``camera``; ``prediction`` (the active decoder's image at the
+  reported hypothesis' prior belief, the one its image MSE was measured
+  against) and ``error`` (``|camera - prediction|``), given ``agent``;
+  ``belief_view`` (the world rendered at the reported belief); ``goal``;
+- the 2-D map, metres: ``map/robot`` (arrow of the true pose),
+  ``map/trajectory``, ``map/belief``, ``map/hypotheses`` (every finite
+  hypothesis, its radius growing with its weight when the record has
+  weights), ``map/ellipse_95`` (a line strip: Rerun's ellipse type has no
+  rotation), ``map/goal``, ``map/area``;
+- time series: ``metrics/free_energy``, ``metrics/image_mse``,
+  ``metrics/pose_error_m``, ``metrics/reward``, ``metrics/distance_m``,
+  ``metrics/heading_error_rad``, ``metrics/hypothesis_entropy`` (when the
+  record has it), ``context/posterior/<world>`` (the evidence filter's
+  posterior, and ``context/posterior/unknown``) or
+  ``context/probability/<world>`` (the classifier's), ``context/unknown``;
+- text: ``context/active`` (the active context's world, or ``unknown``).
 
 Needs ``rerun-sdk`` (``pip install aifnav[rerun]``); its recording API is
 pinned to the 0.47 series, which writes files the 0.47 viewer opens.
@@ -33,13 +49,14 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["SUPPORTED", "RecordRerun", "check_version", "log_rollout", "open_recording"]
+__all__ = ["SUPPORTED", "RecordRerun", "check_version", "log_rollout", "open_recording", "record_cli_run", "RUN_FORMAT"]
 
 #: Length of the heading arrow on the map, metres.
 ARROW_M = 0.4
@@ -143,23 +160,63 @@ def _base(env: gym.Env[Any, Any]) -> Any:
     return base
 
 
+def _hypothesis_radii(hyps: Sequence[Mapping[str, Any]]) -> list[float] | float:
+    """Point radii, metres: growing with the weight when the record has
+    weights (a weight-1 hypothesis is 0.15 m, a negligible one 0.03 m)."""
+    weights = [h.get("weight") for h in hyps]
+    if any(w is None for w in weights):
+        return 0.06
+    return [0.03 + 0.12 * math.sqrt(max(float(w), 0.0)) for w in weights]
+
+
+def _log_context(rr: Any, rec: Any, context: Mapping[str, Any], worlds: Sequence[str]) -> None:
+    active = int(context["active"])
+    evidence = context.get("evidence")
+    unknown = bool(evidence and evidence.get("unknown"))
+    name = worlds[active] if active < len(worlds) else str(active)
+    rec.log("context/active", rr.TextLog("unknown" if unknown else name))
+    rec.log("context/unknown", rr.Scalars(1.0 if unknown else 0.0))
+    if evidence:
+        labels = [*worlds, "unknown"]
+        for label, p in zip(labels, evidence["posterior"], strict=False):
+            rec.log(f"context/posterior/{label}", rr.Scalars(float(p)))
+    elif context.get("probabilities"):
+        for label, p in zip(worlds, context["probabilities"], strict=False):
+            rec.log(f"context/probability/{label}", rr.Scalars(float(p)))
+
+
+def _prediction(agent: Any, s: Mapping[str, Any]) -> np.ndarray | None:
+    """The active decoder's image at the reported hypothesis' prior belief."""
+    hyps = s.get("hypotheses") or []
+    best = s.get("best")
+    if agent is None or best is None or best >= len(hyps) or "prior_m" not in hyps[best]:
+        return None
+    return agent.predict(hyps[best]["prior_m"], context=int(s["context"]["active"]))
+
+
 def log_rollout(
     steps: Sequence[Mapping[str, Any]],
     env: gym.Env[Any, Any],
     path: str | os.PathLike[str] | None = None,
     *,
+    agent: Any = None,
     recording: Any = None,
     application_id: str = "aifnav",
 ) -> Any:
     """Records the step dicts of :func:`aifnav.rollout` (run in ``env``) to
     ``path`` (an ``.rrd`` file, complete when this returns) or to
     ``recording`` (a ``rerun.RecordingStream``, e.g. from
-    :func:`open_recording`, left open for more), and returns the stream. Frames (the goal's too) are rendered at the recorded poses,
-    so the env may have moved on since the run."""
+    :func:`open_recording`, left open for more), and returns the stream.
+
+    Frames (the goal's too) are rendered at the recorded poses, so the env
+    may have moved on since the run. With ``agent`` (the run's
+    :class:`aifnav.Agent`, or one loaded from the same bank) the decoder's
+    prediction and error images and the context names are recorded too."""
     rr = _rerun()
     base = _base(env)
     if (path is None) == (recording is None):
         raise ValueError("give exactly one of path and recording")
+    worlds = list(agent.worlds) if agent is not None else []
     rec = recording if recording is not None else open_recording(path, application_id=application_id)
     _log_area(rr, rec, base._core.area)
     trajectory: list[list[float]] = []
@@ -168,7 +225,13 @@ def log_rollout(
             raise ValueError("log_rollout takes the step dicts of aifnav.rollout (with 'pose' and 'step')")
         rec.set_time("step", sequence=int(s["step"]))
         pose = [float(v) for v in s["pose"]]
-        rec.log("camera", rr.Image(base.render_at(pose)))
+        camera = base.render_at(pose)
+        rec.log("camera", rr.Image(camera))
+        prediction = _prediction(agent, s)
+        if prediction is not None:
+            rec.log("prediction", rr.Image(prediction))
+            error = np.abs(camera.astype(np.int16) - prediction.astype(np.int16)).astype(np.uint8)
+            rec.log("error", rr.Image(error))
         rec.log("map/robot", _arrow(rr, pose, (30, 30, 30)))
         trajectory.append(pose[:2])
         rec.log("map/trajectory", rr.LineStrips2D([trajectory], colors=[[30, 30, 30]]))
@@ -177,12 +240,22 @@ def log_rollout(
         view = belief if len(belief) == 3 else belief + [pose[2]]
         rec.log("belief_view", rr.Image(base.render_at(view)))
         rec.log("map/belief", _arrow(rr, view, (220, 40, 40)))
-        hyps = [h["belief_m"][:2] for h in s.get("hypotheses", []) if h.get("finite", True)]
+        hyps = [h for h in s.get("hypotheses", []) if h.get("finite", True)]
         if hyps:
-            rec.log("map/hypotheses", rr.Points2D(hyps, colors=[[40, 90, 220]], radii=0.06))
+            points = [h["belief_m"][:2] for h in hyps]
+            rec.log(
+                "map/hypotheses",
+                rr.Points2D(points, colors=[[40, 90, 220]], radii=_hypothesis_radii(hyps)),
+            )
         if s.get("ellipse_95"):
             rec.log("map/ellipse_95", rr.LineStrips2D([_ellipse(s["ellipse_95"])], colors=[[220, 40, 40]]))
         rec.log("metrics/free_energy", rr.Scalars(float(s["free_energy"]["total"])))
+        if s.get("mse") is not None:
+            rec.log("metrics/image_mse", rr.Scalars(float(s["mse"])))
+        if s.get("hypothesis_entropy") is not None:
+            rec.log("metrics/hypothesis_entropy", rr.Scalars(float(s["hypothesis_entropy"])))
+        if s.get("context"):
+            _log_context(rr, rec, s["context"], worlds)
         if s.get("pose_error_m") is not None:
             rec.log("metrics/pose_error_m", rr.Scalars(float(s["pose_error_m"])))
         if s.get("reward") is not None:
@@ -199,6 +272,31 @@ def log_rollout(
     if recording is None:
         rec.disconnect()  # writes the file's footer: the recording is complete
     return rec
+
+
+#: The run files of the ``aifnav`` CLI's ``--rerun`` that
+#: :func:`record_cli_run` reads.
+RUN_FORMAT = "aifnav-run/1"
+
+
+def record_cli_run(run: str | os.PathLike[str], path: str | os.PathLike[str]) -> None:
+    """Records the run file ``run`` that ``aifnav localize|navigate|context
+    --rerun`` writes (JSON: ``format``, ``world``, ``task``, ``models`` and
+    the ``steps`` in the shape of :func:`aifnav.rollout`'s dicts) to the
+    ``.rrd`` file ``path``, with the decoders of its model bank."""
+    import json
+
+    from aifnav import Agent
+    from aifnav.envs import AifnavEnv
+
+    with open(run, encoding="utf-8") as f:
+        data = json.load(f)
+    if not isinstance(data, dict) or data.get("format") != RUN_FORMAT:
+        raise ValueError(f"{os.fspath(run)!r} is not an aifnav run file ({RUN_FORMAT})")
+    env = AifnavEnv(world=data["world"], task=data["task"])
+    agent = Agent.load(data["models"])
+    log_rollout(data["steps"], env, path, agent=agent)
+    env.close()
 
 
 class RecordRerun(gym.Wrapper[Any, Any, Any, Any]):
@@ -276,3 +374,25 @@ class RecordRerun(gym.Wrapper[Any, Any, Any, Any]):
         else:
             self.recording.flush()
         super().close()
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m aifnav.recording",
+        description="Records a run file of the aifnav CLI (--rerun) as a Rerun recording.",
+    )
+    parser.add_argument("run", help="the run file (JSON) the CLI wrote")
+    parser.add_argument("out", help="the .rrd file to write")
+    args = parser.parse_args(argv)
+    try:
+        record_cli_run(args.run, args.out)
+    except (OSError, ValueError, KeyError, gym.error.DependencyNotInstalled) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())

@@ -510,6 +510,32 @@ impl PyAgent {
         record_dict(py, &record)
     }
 
+    /// What a decoder expects to see at `pose` (`[x, y]` metres, or
+    /// `[x, y, heading]` with the heading in radians): an `(h, w, 3)` uint8
+    /// frame like an observation. `context` is the decoder's class in the
+    /// bank (default: the context of the last step).
+    ///
+    /// Raises `ValueError` on a pose of the wrong length or non-finite, or
+    /// a context the bank lacks.
+    #[pyo3(signature = (pose, context = None))]
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        pose: &Bound<'py, PyAny>,
+        context: Option<usize>,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
+        let pose = point(pose, "pose")?;
+        let shape = self.shape;
+        let frame = self
+            .agent
+            .run(py, |agent| {
+                let c = context.unwrap_or_else(|| agent.context());
+                agent.predict_at(c, &pose)
+            })?
+            .map_err(agent_err)?;
+        Ok(crate::env::frame_array(py, shape, frame.into_vec()))
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Agent(worlds={:?}, classifier={}, frame_shape={:?})",

@@ -168,6 +168,22 @@ impl PoseAgent {
         })
     }
 
+    /// The active context (the last step's decoder).
+    pub fn context(&self) -> usize {
+        match self {
+            PoseAgent::Planar(a) => a.context(),
+            PoseAgent::Heading(a) => a.context(),
+        }
+    }
+
+    /// Context `context`'s decoder's image at `pose_m` (`Agent::predict_at`).
+    pub fn predict_at(&self, context: usize, pose_m: &[f64]) -> Result<Frame, AgentError> {
+        match self {
+            PoseAgent::Planar(a) => a.predict_at(context, fixed::<2>(pose_m, "pose")?),
+            PoseAgent::Heading(a) => a.predict_at(context, fixed::<3>(pose_m, "pose")?),
+        }
+    }
+
     /// The Rust rollout in `env`, ending with the episode.
     pub fn rollout(
         &mut self,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -38,3 +40,27 @@ def bank(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("bank")
     aifnav._core.write_untrained_bank(path, ["squares", "circles"], classifier=True, seed=1)
     return path
+
+
+@pytest.fixture(scope="session")
+def calibrated_bank(bank: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A copy of ``bank`` with a calibration file per decoder, fitted on
+    that decoder (its checkpoint metadata), with fit statistics: what the
+    evidence filter needs."""
+    out = tmp_path_factory.mktemp("calibrated") / "bank"
+    shutil.copytree(bank, out)
+    for world in ("squares", "circles"):
+        meta = json.loads((out / f"decoder-{world}.json").read_text())
+        calibration = {
+            "noise": {"kind": "residual"},
+            "inflation": 50.0,
+            "samples": 20,
+            "confidence": 0.95,
+            "naive_coverage": None,
+            "coverage": None,
+            "fit_mse": {"mean": 0.02, "log_mean": -3.9, "log_sd": 0.2, "max": 0.04, "samples": 20},
+        }
+        (out / f"calibration-{world}.json").write_text(
+            json.dumps({"decoder": meta, "frames": 20, "seed": 0, "calibration": calibration})
+        )
+    return out

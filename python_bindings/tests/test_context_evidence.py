@@ -6,8 +6,6 @@ with bad settings."""
 
 from __future__ import annotations
 
-import json
-import shutil
 from pathlib import Path
 
 import gymnasium as gym
@@ -16,30 +14,8 @@ import pytest
 import aifnav
 
 
-def calibrated_bank(bank: Path, tmp_path: Path) -> Path:
-    """A copy of ``bank`` with a calibration file per decoder, fitted on
-    that decoder (its checkpoint metadata), with fit statistics."""
-    out = tmp_path / "calibrated"
-    shutil.copytree(bank, out)
-    for world in ("squares", "circles"):
-        meta = json.loads((out / f"decoder-{world}.json").read_text())
-        calibration = {
-            "noise": {"kind": "residual"},
-            "inflation": 50.0,
-            "samples": 20,
-            "confidence": 0.95,
-            "naive_coverage": None,
-            "coverage": None,
-            "fit_mse": {"mean": 0.02, "log_mean": -3.9, "log_sd": 0.2, "max": 0.04, "samples": 20},
-        }
-        (out / f"calibration-{world}.json").write_text(
-            json.dumps({"decoder": meta, "frames": 20, "seed": 0, "calibration": calibration})
-        )
-    return out
-
-
-def test_the_step_dict_carries_the_filter(bank: Path, tmp_path: Path) -> None:
-    agent = aifnav.Agent.load(calibrated_bank(bank, tmp_path), mode="global", hypotheses=4, context="evidence")
+def test_the_step_dict_carries_the_filter(calibrated_bank: Path) -> None:
+    agent = aifnav.Agent.load(calibrated_bank, mode="global", hypotheses=4, context="evidence")
     env = gym.make("aifnav/Squares-v0")
     obs, info = env.reset(seed=0)
     agent.reset(info["pose"][:2])
@@ -51,14 +27,14 @@ def test_the_step_dict_carries_the_filter(bank: Path, tmp_path: Path) -> None:
     assert isinstance(evidence["unknown"], bool)
     assert record["context"]["active"] == evidence["best_known"]
     # The thesis mode keeps the vote: no filter in its dict.
-    thesis = aifnav.Agent.load(calibrated_bank(bank, tmp_path / "t"))
+    thesis = aifnav.Agent.load(calibrated_bank)
     thesis.reset([0.0, 0.0])
     assert "evidence" not in thesis.step(obs)["context"]
     env.close()
 
 
-def test_the_filter_with_its_settings_is_deterministic(bank: Path, tmp_path: Path) -> None:
-    path = calibrated_bank(bank, tmp_path)
+def test_the_filter_with_its_settings_is_deterministic(calibrated_bank: Path) -> None:
+    path = calibrated_bank
     env = gym.make("aifnav/Circles-v0")
     obs, info = env.reset(seed=3)
     runs = []

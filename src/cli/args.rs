@@ -313,4 +313,8 @@ pub struct RunArgs {
     /// Write an animated GIF of camera frame | prediction | error.
     #[arg(long)]
     pub gif: Option<std::path::PathBuf>,
+    /// Write a Rerun recording of the run (`OUT.rrd`, and the run's steps
+    /// as `OUT.run.json`); needs Python with aifnav and rerun-sdk.
+    #[arg(long)]
+    pub rerun: Option<std::path::PathBuf>,
 }

@@ -8,6 +8,7 @@ use anyhow::Result;
 use clap::Args;
 
 use super::args::{AgentArgs, DEFAULT_MODELS, load_models, load_world, parse_xy_yaw};
+use super::rerun_recording::RerunRun;
 
 /// Turn the robot from one wall to the other and watch the context memory
 /// switch decoders (eqs. 8-9).
@@ -28,6 +29,10 @@ pub struct ContextArgs {
     /// Steps before the robot is turned by pi.
     #[arg(long, default_value_t = 14)]
     turn_step: u32,
+    /// Write a Rerun recording of the run (`OUT.rrd`, and the run's steps
+    /// as `OUT.run.json`); needs Python with aifnav and rerun-sdk.
+    #[arg(long)]
+    rerun: Option<PathBuf>,
     #[command(flatten)]
     agent: AgentArgs,
 }
@@ -42,7 +47,14 @@ pub fn run(a: ContextArgs) -> Result<()> {
         position: [a.position.0, a.position.1],
         config: a.agent.resolve()?,
     };
-    let r = context_switch::run(&world, &AgentModels::from_bank(&bank)?, &spec)?;
+    let mut recording = a
+        .rerun
+        .as_deref()
+        .map(|out| RerunRun::start(out, &a.world, "localization", &a.models))
+        .transpose()?;
+    let r = context_switch::run_observed(&world, &AgentModels::from_bank(&bank)?, &spec, |s| {
+        recording.as_mut().map_or(Ok(()), |r| r.push(s))
+    })?;
     println!(
         "{:>5} {:>6} {:>7} {:>8}",
         "step", "label", "active", "ratios"
@@ -63,6 +75,9 @@ pub fn run(a: ContextArgs) -> Result<()> {
             s as i64 - spec.turn_step as i64
         ),
         None => println!("the active decoder never switched"),
+    }
+    if let Some(r) = recording {
+        r.finish()?;
     }
     Ok(())
 }

@@ -2,8 +2,8 @@
 //! per-step table and an optional GIF.
 
 use aifnav::report::animation::RunAnimation;
-use aifnav_agent::{Agent, AgentModels, InferenceMode, rollout};
-use aifnav_env::{EnvBuilder, Frame, ResetOptions, Task};
+use aifnav_agent::{Agent, AgentModels, InferenceMode, prediction_frame, rollout};
+use aifnav_env::{EnvBuilder, ResetOptions, Task};
 use anyhow::{Context, Result};
 use clap::Args;
 
@@ -11,6 +11,7 @@ use super::args::{
     AgentArgs, RunArgs, load_models, load_world, parse_xy_yaw, pose_in, set_world_context,
     with_models_calibration,
 };
+use super::rerun_recording::RerunRun;
 
 /// Localize from one camera frame by perceptual inference (eqs. 3-4), or
 /// from anywhere in the area with `--mode global` (the 95% ellipse per step).
@@ -46,6 +47,12 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
     env.reset_in_place(None, options).context("the true pose")?;
     agent.reset([a.start.0, a.start.1])?;
     let mut anim = a.run.gif.as_ref().map(|_| RunAnimation::new(3));
+    let mut recording = a
+        .run
+        .rerun
+        .as_deref()
+        .map(|out| RerunRun::start(out, &a.run.world, "localization", &a.run.models))
+        .transpose()?;
     // The covariance columns appear when the agent reports one (global
     // mode, or the thesis mode with `uncertainty = true` in the config).
     let uncertainty = agent.config().mode == InferenceMode::Global || agent.config().uncertainty;
@@ -62,6 +69,9 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
     println!();
     let mut run = rollout(&mut agent, &mut env, a.run.steps as usize)?;
     while let Some(step) = run.step()? {
+        if let Some(r) = recording.as_mut() {
+            r.push(&step)?;
+        }
         let rec = step.record;
         print!(
             "{:>5} {:>9.3} {:>9.3} {:>9.3} {:>10.5} {:>12.4} {:>4}",
@@ -92,12 +102,8 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
         anim.save(path)?;
         println!("wrote {}", path.display());
     }
+    if let Some(r) = recording {
+        r.finish()?;
+    }
     Ok(())
-}
-
-/// A `(1, C, H, W)` prediction tensor as an 8-bit frame.
-pub fn prediction_frame(t: &candle_core::Tensor) -> Result<Frame> {
-    let (_, _, h, w) = t.dims4()?;
-    let v = t.flatten_all()?.to_vec1::<f32>()?;
-    Frame::from_chw_f32(w, h, &v).context("prediction shape")
 }

@@ -10,6 +10,7 @@ mod localize;
 mod navigate;
 mod render;
 mod reproduce;
+mod rerun_recording;
 mod run_digest;
 mod soak;
 mod train;

@@ -2,7 +2,7 @@
 //! sec. 3.3) with a per-step table and an optional GIF.
 
 use aifnav::report::animation::RunAnimation;
-use aifnav_agent::{Agent, AgentModels, fixed_length_env, rollout};
+use aifnav_agent::{Agent, AgentModels, fixed_length_env, prediction_frame, rollout};
 use aifnav_env::{ResetOptions, Task};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -10,7 +10,7 @@ use clap::Args;
 use super::args::{
     AgentArgs, RunArgs, load_models, load_world, parse_xy_yaw, pose_in, set_world_context,
 };
-use super::localize::prediction_frame;
+use super::rerun_recording::RerunRun;
 
 /// Navigate to the pose whose camera frame is the goal (eqs. 5-7).
 #[derive(Debug, Args)]
@@ -47,12 +47,21 @@ pub fn run(a: NavigateArgs) -> Result<()> {
     env.reset_in_place(None, options)?;
     agent.reset([start.x, start.y])?;
     let mut anim = a.run.gif.as_ref().map(|_| RunAnimation::new(3));
+    let mut recording = a
+        .run
+        .rerun
+        .as_deref()
+        .map(|out| RerunRun::start(out, &a.run.world, "navigation", &a.run.models))
+        .transpose()?;
     println!(
         "{:>5} {:>8} {:>8} {:>9} {:>9} {:>10} {:>10}",
         "step", "x", "y", "belief_x", "belief_y", "to_goal_m", "goal_mse"
     );
     let mut run = rollout(&mut agent, &mut env, a.run.steps as usize)?;
     while let Some(step) = run.step()? {
+        if let Some(r) = recording.as_mut() {
+            r.push(&step)?;
+        }
         let (rec, p) = (step.record, step.pose_after);
         println!(
             "{:>5} {:>8.3} {:>8.3} {:>9.3} {:>9.3} {:>10.3} {:>10.5}",
@@ -71,6 +80,9 @@ pub fn run(a: NavigateArgs) -> Result<()> {
     if let (Some(anim), Some(path)) = (anim, &a.run.gif) {
         anim.save(path)?;
         println!("wrote {}", path.display());
+    }
+    if let Some(r) = recording {
+        r.finish()?;
     }
     Ok(())
 }

@@ -11,7 +11,7 @@
 
 use std::time::Instant;
 
-use aifnav_agent::{Agent, AgentConfig, AgentModels, fixed_length_env, rollout};
+use aifnav_agent::{Agent, AgentConfig, AgentModels, RolloutStep, fixed_length_env, rollout};
 use aifnav_env::{Action, Pose, ResetOptions, Task, World};
 use anyhow::{Result, bail};
 use serde::Serialize;
@@ -57,6 +57,16 @@ pub fn run(
     models: &AgentModels,
     spec: &ContextSwitchSpec,
 ) -> Result<ContextSwitchResult> {
+    run_observed(world, models, spec, |_| Ok(()))
+}
+
+/// [`run`], handing every rollout step to `observe` (e.g. a recording).
+pub fn run_observed(
+    world: &World,
+    models: &AgentModels,
+    spec: &ContextSwitchSpec,
+    mut observe: impl FnMut(&RolloutStep) -> Result<()>,
+) -> Result<ContextSwitchResult> {
     if models.classifier.is_none() {
         bail!("the context-switch experiment needs a classifier");
     }
@@ -91,9 +101,11 @@ pub fn run(
                 dyaw: std::f64::consts::PI,
             })?;
         }
-        let Some(rec) = run.step()?.map(|s| s.record) else {
+        let Some(rolled) = run.step()? else {
             bail!("step {step}: the env ended the run");
         };
+        observe(&rolled)?;
+        let rec = rolled.record;
         let Some(label) = rec.context.label else {
             bail!("step {step}: the classifier gave no label");
         };

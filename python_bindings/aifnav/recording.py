@@ -56,7 +56,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["SUPPORTED", "RecordRerun", "check_version", "log_rollout", "open_recording", "record_cli_run", "RUN_FORMAT"]
+__all__ = ["SUPPORTED", "RecordRerun", "blueprint", "check_version", "log_rollout", "open_recording", "record_cli_run", "RUN_FORMAT"]
 
 #: Length of the heading arrow on the map, metres.
 ARROW_M = 0.4
@@ -94,6 +94,29 @@ def check_version(version: str) -> None:
         )
 
 
+def blueprint() -> Any:
+    """The viewer layout of a recording: the images side by side, the map,
+    the context's text log, and the time series grouped by scale."""
+    _rerun()
+    import rerun.blueprint as rrb
+
+    images = rrb.Grid(
+        *(rrb.Spatial2DView(origin=e, name=e) for e in ("camera", "prediction", "error", "belief_view", "goal"))
+    )
+    series = rrb.Vertical(
+        rrb.TimeSeriesView(origin="metrics/free_energy", name="free energy"),
+        rrb.TimeSeriesView(origin="metrics", contents=["metrics/image_mse", "metrics/hypothesis_entropy"], name="image MSE, entropy"),
+        rrb.TimeSeriesView(
+            origin="metrics",
+            contents=["metrics/pose_error_m", "metrics/distance_m", "metrics/heading_error_rad", "metrics/reward"],
+            name="errors (m, rad), reward",
+        ),
+        rrb.TimeSeriesView(origin="context", contents=["context/posterior/**", "context/probability/**", "context/unknown"], name="context"),
+    )
+    side = rrb.Vertical(rrb.Spatial2DView(origin="map", name="map (m)"), rrb.TextLogView(origin="context/active", name="active context"), row_shares=[3, 1])
+    return rrb.Blueprint(rrb.Horizontal(images, side, series, column_shares=[2, 2, 2]), collapse_panels=True)
+
+
 def open_recording(
     path: str | os.PathLike[str] | None = None,
     *,
@@ -121,6 +144,7 @@ def open_recording(
         rec.save(path)
     else:
         rec.spawn()
+    rec.send_blueprint(blueprint())
     return rec
 
 

@@ -171,15 +171,37 @@ fn world_info(src: &EnvSource) -> WorldInfo {
     }
 }
 
-/// `true` when `dir` holds a bank trained exactly as `req` asks (same
-/// worlds and renderer fingerprints, profile, seed and sizes), so that
-/// `aifnav reproduce` can reuse it instead of training again.
-pub fn bank_matches(dir: &Path, req: &TrainRequest) -> bool {
+/// Which parts of the bank in `dir` were trained exactly as `req` asks
+/// (same worlds and renderer fingerprints, profile, seed and sizes; the
+/// classifier also by the same recipe), so that `aifnav reproduce` can
+/// reuse them instead of training again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BankMatch {
+    /// Every decoder `req` asks for matches.
+    pub decoders: bool,
+    /// The classifier matches, or `req` asks for none.
+    pub classifier: bool,
+}
+
+impl BankMatch {
+    /// The whole bank can be reused.
+    pub fn complete(self) -> bool {
+        self.decoders && self.classifier
+    }
+}
+
+/// What of the bank in `dir` matches `req` ([`BankMatch`]); nothing when
+/// there is no readable bank.
+pub fn bank_match(dir: &Path, req: &TrainRequest) -> BankMatch {
+    let none = BankMatch {
+        decoders: false,
+        classifier: false,
+    };
     let Ok(bank) = ModelBank::load(dir) else {
-        return false;
+        return none;
     };
     let Ok(srcs) = sources(req) else {
-        return false;
+        return none;
     };
     let same = |m: &aifnav_nn::checkpoint::CheckpointMeta, infos: Vec<WorldInfo>| {
         // A classifier trains on every world's training split.
@@ -190,7 +212,7 @@ pub fn bank_matches(dir: &Path, req: &TrainRequest) -> bool {
             && m.training.train_samples == samples
             && m.training.init_from.is_none() == req.init_from.is_none()
     };
-    let decoders_ok = bank.decoders().is_ok_and(|ds| {
+    let decoders = bank.decoders().is_ok_and(|ds| {
         ds.len() == srcs.len()
             && ds.iter().zip(&srcs).all(|(d, s)| {
                 same(&d.meta, vec![world_info(s)])
@@ -198,11 +220,16 @@ pub fn bank_matches(dir: &Path, req: &TrainRequest) -> bool {
                     && d.meta.training.anneal_epochs == req.spec.decoder_anneal_epochs
             })
     });
-    let classifier_ok = !req.classifier
-        || bank
-            .classifier()
-            .is_some_and(|c| same(&c.meta, srcs.iter().map(world_info).collect()));
-    decoders_ok && classifier_ok
+    let classifier = !req.classifier
+        || bank.classifier().is_some_and(|c| {
+            same(&c.meta, srcs.iter().map(world_info).collect())
+                && c.meta.training.classifier_recipe.unwrap_or_default()
+                    == req.spec.classifier_recipe
+        });
+    BankMatch {
+        decoders,
+        classifier,
+    }
 }
 
 /// Samples the datasets, trains what `req` asks and saves the bank to
@@ -315,16 +342,27 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
 }
 
 /// The bank `req` asks for: the one in `req.out` when its metadata matches
-/// ([`bank_matches`]; the summaries are then empty), else a newly trained
-/// one with one summary per trained model.
+/// ([`bank_match`]; the summaries are then empty); else the parts that do
+/// not match are trained into it (a changed classifier recipe retrains the
+/// classifier only), with one summary per trained model.
 pub fn train_or_reuse(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> {
-    if bank_matches(&req.out, req) {
+    let matched = bank_match(&req.out, req);
+    if matched.complete() {
         eprintln!(
             "reusing the models in {} (metadata match)",
             req.out.display()
         );
-        Ok((ModelBank::load(&req.out)?, Vec::new()))
-    } else {
-        train_bank(req)
+        return Ok((ModelBank::load(&req.out)?, Vec::new()));
     }
+    if matched.decoders {
+        eprintln!(
+            "reusing the decoders in {} (metadata match); training the classifier",
+            req.out.display()
+        );
+    }
+    let rest = TrainRequest {
+        decoders: req.decoders && !matched.decoders,
+        ..req.clone()
+    };
+    train_bank(&rest)
 }

@@ -1,12 +1,14 @@
 //! `train_bank` class assignment and bank extension: worlds keep their
 //! declared classes (so training `circles` alone extends a bank holding
 //! `squares` instead of overwriting it), and a run whose result could not be
-//! saved as a complete bank is refused before any training.
+//! saved as a complete bank is refused before any training; a bank whose
+//! classifier alone was trained by another recipe has only its classifier
+//! trained again.
 
-use aifnav::bank_training::{TrainRequest, train_bank, world_classes};
+use aifnav::bank_training::{TrainRequest, bank_match, train_bank, train_or_reuse, world_classes};
 use aifnav::env::{RenderQuality, World};
 use aifnav::nn::model_bank::ModelBank;
-use aifnav::train::profile::{Profile, ProfileSpecs};
+use aifnav::train::profile::{ClassifierRecipe, Profile, ProfileSpecs};
 
 fn world(name: &str) -> World {
     World::builtin(name).unwrap()
@@ -171,4 +173,32 @@ fn fine_tuning_starts_from_the_banks_decoder_of_the_same_world() {
     for d in [base, out, wrong] {
         let _ = std::fs::remove_dir_all(d);
     }
+}
+
+#[test]
+fn another_classifier_recipe_retrains_the_classifier_only() {
+    let dir = scratch("recipe");
+    let req = request(&["squares", "circles"], &dir, true);
+    train_bank(&req).unwrap();
+    let before = squares_prediction(&ModelBank::load(&dir).unwrap());
+    let m = bank_match(&dir, &req);
+    assert!(m.complete(), "{m:?}");
+    let (_, trained) = train_or_reuse(&req).unwrap();
+    assert!(trained.is_empty());
+
+    let mut calibrated = request(&["squares", "circles"], &dir, true);
+    calibrated.spec.classifier_recipe = ClassifierRecipe::Calibrated;
+    let m = bank_match(&dir, &calibrated);
+    assert!(m.decoders && !m.classifier, "{m:?}");
+    let (bank, trained) = train_or_reuse(&calibrated).unwrap();
+    let names: Vec<&str> = trained.iter().map(|t| t.name.as_str()).collect();
+    assert_eq!(names, ["classifier"]);
+    // The decoders are the ones trained before, bit for bit; the classifier
+    // records its recipe, so the bank now matches the calibrated request.
+    assert_eq!(squares_prediction(&bank), before);
+    let recipe = bank.classifier().unwrap().meta.training.classifier_recipe;
+    assert_eq!(recipe, Some(ClassifierRecipe::Calibrated));
+    assert!(bank_match(&dir, &calibrated).complete());
+    assert!(!bank_match(&dir, &req).classifier);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

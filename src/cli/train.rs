@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use aifnav::bank_training::{TrainRequest, train_bank};
-use aifnav_train::profile::{Profile, ProfileSpecs};
+use aifnav_train::profile::{ClassifierRecipe, Profile, ProfileSpecs};
 use anyhow::Context;
 use clap::Args;
 
@@ -55,6 +55,11 @@ pub struct TrainArgs {
     /// nearly tied (loss ~0.68); more epochs give a safer margin.
     #[arg(long)]
     no_early_stop: bool,
+    /// How the classifier is trained: `thesis` (SGD, the stopping rule
+    /// above) or `calibrated` (Adam for every epoch, keeping the epoch of
+    /// lowest validation cross-entropy); default: the profile's.
+    #[arg(long, value_enum)]
+    classifier_recipe: Option<Recipe>,
     /// Directory of the rendered-dataset cache (safetensors); a second run
     /// with the same world, size, seed and renderer quality loads instead of
     /// rendering. Delete it after changing the renderer.
@@ -119,6 +124,24 @@ fn parse_profile(s: &str) -> Result<Profile, String> {
     Profile::parse(s).map_err(|e| e.to_string())
 }
 
+/// A classifier recipe as a CLI value.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum Recipe {
+    /// The thesis' SGD and stopping rule.
+    Thesis,
+    /// Adam, the epoch of lowest validation cross-entropy.
+    Calibrated,
+}
+
+impl From<Recipe> for ClassifierRecipe {
+    fn from(r: Recipe) -> Self {
+        match r {
+            Recipe::Thesis => ClassifierRecipe::Thesis,
+            Recipe::Calibrated => ClassifierRecipe::Calibrated,
+        }
+    }
+}
+
 /// Runs `aifnav train`.
 pub fn run(a: TrainArgs) -> anyhow::Result<()> {
     let mut pool = rayon::ThreadPoolBuilder::new();
@@ -138,6 +161,9 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
         spec.classifier_max_epochs = e;
     }
     spec.classifier_early_stop = !a.no_early_stop;
+    if let Some(r) = a.classifier_recipe {
+        spec.classifier_recipe = r.into();
+    }
     if let Some(lr) = a.lr {
         spec.decoder_lr = lr;
     }

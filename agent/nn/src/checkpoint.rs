@@ -18,7 +18,7 @@ use crate::decoder::{Decoder, decoder_arch};
 use crate::error::{AgentError, Result};
 use crate::init::ParamSet;
 use crate::pose_input::{self, POSITION_ONLY};
-use crate::profile::Profile;
+use crate::profile::{ClassifierRecipe, Profile};
 use crate::safetensors_io::{Entry, read_file, read_json_text, write_file};
 
 /// Version tag of the checkpoint format.
@@ -75,6 +75,10 @@ pub struct TrainingSummary {
     /// initialisation: its path and what it had reached.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_from: Option<String>,
+    /// The classifier's recipe (classifier only; absent in checkpoints
+    /// written before it was recorded, which were all the thesis').
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub classifier_recipe: Option<ClassifierRecipe>,
 }
 
 fn is_zero(n: &usize) -> bool {
@@ -105,6 +109,7 @@ impl TrainingSummary {
             seconds: 0.0,
             anneal_epochs: 0,
             init_from: None,
+            classifier_recipe: None,
         }
     }
 }
@@ -374,6 +379,7 @@ mod tests {
             seconds: 0.0,
             anneal_epochs: 0,
             init_from: None,
+            classifier_recipe: None,
         };
         new_meta(kind, worlds, parameters, training)
     }

@@ -47,6 +47,24 @@ impl Profile {
     }
 }
 
+/// How the context classifier (thesis eq. 9) is trained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClassifierRecipe {
+    /// The thesis': SGD with momentum (`classifier_lr`,
+    /// `classifier_momentum`), stopping at the first epoch with 100%
+    /// validation accuracy when `classifier_early_stop`. Its probabilities
+    /// stop near 1/n: the first perfect epoch is reached long before the
+    /// cross-entropy falls.
+    #[default]
+    Thesis,
+    /// Calibrated confidence: Adam at `classifier_lr` for every one of
+    /// `classifier_max_epochs`, keeping the weights of the epoch with the
+    /// lowest validation cross-entropy (the held-out likelihood, which
+    /// calibration asks for, rather than the first perfect accuracy).
+    Calibrated,
+}
+
 impl std::fmt::Display for Profile {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())

@@ -4,7 +4,7 @@
 //! are re-exported here; their numbers ([`ProfileSpec`]) live with the
 //! training, reached by [`ProfileSpecs::spec`].
 
-pub use aifnav_nn::profile::Profile;
+pub use aifnav_nn::profile::{ClassifierRecipe, Profile};
 use serde::{Deserialize, Serialize};
 
 /// The numbers a profile stands for.
@@ -36,8 +36,12 @@ pub struct ProfileSpec {
     /// Classifier SGD momentum.
     pub classifier_momentum: f64,
     /// Stop classifier training at the first epoch with 100% validation
-    /// accuracy (the thesis' rule); `false` runs all its epochs.
+    /// accuracy (the thesis' rule, under [`ClassifierRecipe::Thesis`]);
+    /// `false` runs all its epochs.
     pub classifier_early_stop: bool,
+    /// How the classifier is trained.
+    #[serde(default)]
+    pub classifier_recipe: ClassifierRecipe,
 }
 
 impl ProfileSpec {
@@ -73,6 +77,7 @@ impl ProfileSpecs for Profile {
             classifier_lr: 1e-3,
             classifier_momentum: 0.9,
             classifier_early_stop: true,
+            classifier_recipe: ClassifierRecipe::Thesis,
         };
         match self {
             Profile::Thesis => thesis,
@@ -87,6 +92,11 @@ impl ProfileSpecs for Profile {
                 decoder_epochs: 35,
                 classifier_max_epochs: 15,
                 decoder_anneal_epochs: 15,
+                // squares/circles/stripes, 500 new frames each: 100% test
+                // accuracy, ECE 0.000, where the thesis' recipe reaches 55%
+                // with ECE 0.153 (`examples/classifier_recipe.rs`,
+                // docs/results/classifier-recipe).
+                classifier_recipe: ClassifierRecipe::Calibrated,
                 ..thesis
             },
             Profile::Tiny => ProfileSpec {
@@ -117,6 +127,13 @@ mod tests {
             assert_eq!(Profile::parse(p.name()).unwrap(), p);
         }
         assert_eq!(Profile::Quick.spec().decoder_anneal_epochs, 15);
+        // The thesis keeps its classifier recipe; the quick profile trains
+        // the calibrated one.
+        assert_eq!(t.classifier_recipe, ClassifierRecipe::Thesis);
+        assert_eq!(
+            Profile::Quick.spec().classifier_recipe,
+            ClassifierRecipe::Calibrated
+        );
         // Fewer epochs than the anneal: the whole run anneals.
         let short = Profile::Quick.spec().with_decoder_epochs(5);
         assert_eq!((short.decoder_epochs, short.decoder_anneal_epochs), (5, 5));

@@ -7,12 +7,12 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::profile::{Profile, ProfileSpec};
+use crate::profile::{ClassifierRecipe, Profile, ProfileSpec};
 use aifnav_nn::checkpoint::TrainingSummary;
 use aifnav_nn::classifier::Classifier;
 use aifnav_nn::decoder::Decoder;
 use aifnav_nn::models::{ContextModel, GenerativeModel};
-use candle_core::{Device, Tensor};
+use candle_core::{DType, Device, Tensor};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -273,6 +273,7 @@ pub fn train_decoder(
         seconds: earlier_seconds + start.elapsed().as_secs_f64(),
         anneal_epochs: spec.decoder_anneal_epochs,
         init_from,
+        classifier_recipe: None,
     };
     Ok((decoder, summary))
 }
@@ -313,9 +314,32 @@ pub fn classifier_eval(classifier: &Classifier, sets: &[Dataset]) -> Result<(f64
     Ok((loss / idx.len() as f64, correct as f64 / idx.len() as f64))
 }
 
+/// The classifier's logits (f64 rows) and the true classes over several
+/// datasets, in order: what calibration measures (temperature, expected
+/// calibration error, reliability) are computed from.
+pub fn classifier_logits(
+    classifier: &Classifier,
+    sets: &[Dataset],
+) -> Result<(Vec<Vec<f64>>, Vec<usize>)> {
+    let idx: Vec<(usize, usize)> = sets
+        .iter()
+        .enumerate()
+        .flat_map(|(d, s)| (0..s.len()).map(move |i| (d, i)))
+        .collect();
+    let (mut rows, mut labels) = (Vec::with_capacity(idx.len()), Vec::with_capacity(idx.len()));
+    for chunk in idx.chunks(EVAL_BATCH) {
+        let (x, y) = gather(sets, chunk)?;
+        rows.extend(classifier.logits(&x)?.to_dtype(DType::F64)?.to_vec2::<f64>()?);
+        labels.extend(y.to_vec1::<u32>()?.into_iter().map(|c| c as usize));
+    }
+    Ok((rows, labels))
+}
+
 /// Trains a fresh classifier over the worlds of `train` (dataset `i` must
-/// have class `i`), stopping at 100% validation accuracy (if
-/// `spec.classifier_early_stop`) or after the profile's maximum number of epochs.
+/// have class `i`) by `spec.classifier_recipe`: the thesis' SGD, stopping
+/// at 100% validation accuracy (if `spec.classifier_early_stop`) or after
+/// the profile's maximum number of epochs; or, calibrated, Adam for every
+/// epoch, returning the weights of the lowest validation cross-entropy.
 pub fn train_classifier(
     train: &[Dataset],
     val: &[Dataset],
@@ -339,11 +363,19 @@ pub fn train_classifier(
     let spec = cfg.spec;
     let start = Instant::now();
     let classifier = Classifier::new(train.len(), &mut rng(cfg.seed, 11))?;
-    let mut opt = Sgd::new(
-        classifier.params().vars(),
-        spec.classifier_lr,
-        spec.classifier_momentum,
-    );
+    let calibrated = spec.classifier_recipe == ClassifierRecipe::Calibrated;
+    let vars = classifier.params().vars();
+    let mut opt: Box<dyn Optimizer> = if calibrated {
+        Box::new(Adam::new(vars.clone(), spec.classifier_lr))
+    } else {
+        Box::new(Sgd::new(
+            vars.clone(),
+            spec.classifier_lr,
+            spec.classifier_momentum,
+        ))
+    };
+    // Calibrated: the weights (and figures) of the best validation epoch.
+    let mut best: Option<(f64, Vec<Tensor>, f64, f64)> = None;
     let mut shuffle = rng(cfg.seed, 12);
     let mut idx: Vec<(usize, usize)> = train
         .iter()
@@ -364,7 +396,7 @@ pub fn train_classifier(
         let mut sum = 0.0f64;
         for batch in idx.chunks(spec.batch) {
             let (x, y) = gather(train, batch)?;
-            sum += classifier_step(&classifier, &mut opt, &x, &y)? as f64 * batch.len() as f64;
+            sum += classifier_step(&classifier, opt.as_mut(), &x, &y)? as f64 * batch.len() as f64;
         }
         train_loss = sum / idx.len() as f64;
         (val_loss, acc) = classifier_eval(&classifier, val)?;
@@ -378,11 +410,25 @@ pub fn train_classifier(
             100.0 * acc
         ));
         pb.inc(1);
-        if spec.classifier_early_stop && acc >= 1.0 {
+        if calibrated {
+            if best.as_ref().is_none_or(|b| val_loss < b.0) {
+                let weights = vars
+                    .iter()
+                    .map(|v| v.as_tensor().copy())
+                    .collect::<candle_core::Result<Vec<_>>>()?;
+                best = Some((val_loss, weights, train_loss, acc));
+            }
+        } else if spec.classifier_early_stop && acc >= 1.0 {
             break;
         }
     }
     pb.finish();
+    if let Some((loss, weights, train, accuracy)) = best {
+        for (v, w) in vars.iter().zip(&weights) {
+            v.set(w)?;
+        }
+        (val_loss, train_loss, acc) = (loss, train, accuracy);
+    }
     let summary = TrainingSummary {
         profile: cfg.profile,
         seed: cfg.seed,
@@ -395,6 +441,7 @@ pub fn train_classifier(
         seconds: start.elapsed().as_secs_f64(),
         anneal_epochs: 0,
         init_from: None,
+        classifier_recipe: Some(spec.classifier_recipe),
     };
     Ok((classifier, summary))
 }
@@ -640,5 +687,38 @@ mod tests {
         let (_, s) = train_classifier(&train, &val, &c).unwrap();
         assert!(s.final_val_loss < loss0, "{} vs {loss0}", s.final_val_loss);
         assert_eq!(s.val_accuracy, Some(1.0));
+    }
+
+    #[test]
+    fn the_calibrated_recipe_returns_its_best_validation_epoch() {
+        let sets: Vec<Dataset> = (0..2)
+            .map(|c| sample(&SyntheticSource { class: c }, 30, 2, None).unwrap())
+            .collect();
+        let train: Vec<Dataset> = sets.iter().map(|d| d.slice(0, 20)).collect();
+        let val: Vec<Dataset> = sets.iter().map(|d| d.slice(20, 30)).collect();
+        let dir = std::env::temp_dir().join(format!("aifnav-calibrated-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut c = cfg();
+        c.spec.classifier_recipe = ClassifierRecipe::Calibrated;
+        c.spec.classifier_max_epochs = 8;
+        c.csv = Some(dir.join("log.csv"));
+        let (classifier, s) = train_classifier(&train, &val, &c).unwrap();
+        // Every epoch runs (no stop at the first perfect one) ...
+        assert_eq!(s.epochs, 8);
+        let log = std::fs::read_to_string(dir.join("log.csv")).unwrap();
+        let val_losses: Vec<f64> = log
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(val_losses.len(), 8);
+        // ... and the weights returned are those of the lowest validation
+        // cross-entropy: evaluating them again gives that epoch's figure.
+        let lowest = val_losses.iter().copied().fold(f64::INFINITY, f64::min);
+        let (again, acc) = classifier_eval(&classifier, &val).unwrap();
+        assert!((again - lowest).abs() < 1e-5, "{again} vs {lowest}");
+        assert!((s.final_val_loss - again).abs() < 1e-5);
+        assert_eq!(s.val_accuracy, Some(acc));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

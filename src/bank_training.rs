@@ -232,6 +232,35 @@ pub fn bank_match(dir: &Path, req: &TrainRequest) -> BankMatch {
     }
 }
 
+/// A classifier covers exactly the bank's decoders' worlds, so a decoder
+/// of a new world makes the bank's classifier stale: it leaves the index
+/// (its files stay) unless this request trains a new one, and the message
+/// says how to train it again.
+fn drop_stale_classifier(bank: &mut ModelBank, req: &TrainRequest) {
+    let Ok(decoders) = bank.decoders() else {
+        return;
+    };
+    let worlds: Vec<String> = decoders
+        .iter()
+        .map(|d| d.meta.worlds[0].name.clone())
+        .collect();
+    let stale = bank.classifier().is_some_and(|c| {
+        c.meta.worlds.iter().map(|w| &w.name).ne(worlds.iter())
+    });
+    if stale && !req.classifier {
+        let old = bank.remove_classifier().map(|c| c.meta.worlds);
+        let names = |w: &[String]| w.join(", ");
+        let old: Vec<String> = old.unwrap_or_default().into_iter().map(|w| w.name).collect();
+        eprintln!(
+            "the bank's classifier covered {}, not {}: it is left out of {} until one is trained over all of them \
+             (aifnav train --no-decoders --classifier yes --world ... for each world)",
+            names(&old),
+            names(&worlds),
+            req.out.display()
+        );
+    }
+}
+
 /// Samples the datasets, trains what `req` asks and saves the bank to
 /// `req.out` (after every model, so an interrupted run keeps its work). An
 /// existing bank in `req.out` is extended.
@@ -304,6 +333,7 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
                 meta: new_meta(ModelKind::Decoder, vec![world_info(src)], params, summary)
                     .with_pose_dim(pose_dim),
             });
+            drop_stale_classifier(&mut bank, req);
             if bank.decoders().is_ok() {
                 bank.save(&req.out)?;
             }

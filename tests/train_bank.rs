@@ -202,3 +202,23 @@ fn another_classifier_recipe_retrains_the_classifier_only() {
     assert!(!bank_match(&dir, &req).classifier);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_new_worlds_decoder_leaves_a_stale_classifier_out_of_the_bank() {
+    let dir = scratch("stale-classifier");
+    train_bank(&request(&["squares", "circles"], &dir, true)).unwrap();
+    // stripes declares class 2: the bank now has three decoders, and its
+    // two-world classifier no longer covers them.
+    train_bank(&request(&["stripes"], &dir, false)).unwrap();
+    let bank = ModelBank::load(&dir).unwrap();
+    assert_eq!(bank.decoders().unwrap().len(), 3);
+    assert!(bank.classifier().is_none());
+    // A classifier over all three worlds makes it whole again.
+    let mut all = request(&["squares", "circles", "stripes"], &dir, true);
+    all.decoders = false;
+    train_bank(&all).unwrap();
+    let bank = ModelBank::load(&dir).unwrap();
+    let names: Vec<String> = bank.classifier().unwrap().meta.worlds.iter().map(|w| w.name.clone()).collect();
+    assert_eq!(names, ["squares", "circles", "stripes"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

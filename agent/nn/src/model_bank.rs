@@ -120,6 +120,12 @@ impl ModelBank {
         self.classifier = Some(entry);
     }
 
+    /// Takes the classifier out of the bank (its files, if saved, stay
+    /// where they are; the next save's index no longer lists it).
+    pub fn remove_classifier(&mut self) -> Option<ClassifierEntry> {
+        self.classifier.take()
+    }
+
     /// The classifier, if any.
     pub fn classifier(&self) -> Option<&ClassifierEntry> {
         self.classifier.as_ref()

@@ -11,6 +11,7 @@ pub use aifnav_train as train;
 
 pub mod bank_training;
 pub mod fuzz_entry;
+pub mod machine_limits;
 pub mod report;
 pub mod reproduce;
 pub mod step_cost;

@@ -4,6 +4,7 @@
 use super::args::parse_count;
 use std::time::Instant;
 
+use aifnav::machine_limits::cpu_model;
 use aifnav_env::{Frame, Pose, RenderQuality, Renderer, Scene, World};
 use clap::Args;
 
@@ -66,18 +67,6 @@ fn pose_set(scenes: &[Scene], n: usize, seed: u64) -> Vec<(usize, Pose)> {
         }
     }
     out
-}
-
-pub(super) fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into())
 }
 
 /// The 1-, 5- and 15-minute load averages (`/proc/loadavg`; empty where

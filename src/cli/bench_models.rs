@@ -8,7 +8,7 @@
 //! core.
 
 use super::args::parse_count;
-use std::time::Instant;
+use super::bench_timing::{Timing, time_ms};
 
 use aifnav_agent::GenerativeModel;
 use aifnav_nn::checkpoint;
@@ -53,40 +53,7 @@ pub struct ModelsArgs {
     decoder: Option<std::path::PathBuf>,
 }
 
-/// Nanoseconds this thread has spent on a CPU (Linux schedstat), if known.
-fn thread_cpu_ns() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    s.split_whitespace().next()?.parse().ok()
-}
-
-/// A timing: median wall ms and mean on-CPU ms of the calling thread.
-#[derive(Debug, Clone, Copy)]
-struct Timing {
-    wall: f64,
-    cpu: Option<f64>,
-}
-
-/// Times `iters` runs of `f` after one warm-up run.
-fn time_ms(iters: usize, mut f: impl FnMut() -> anyhow::Result<()>) -> anyhow::Result<Timing> {
-    f()?;
-    let mut t = Vec::with_capacity(iters);
-    let cpu0 = thread_cpu_ns();
-    for _ in 0..iters.max(1) {
-        let s = Instant::now();
-        f()?;
-        t.push(s.elapsed().as_secs_f64() * 1e3);
-    }
-    let cpu = cpu0
-        .zip(thread_cpu_ns())
-        .map(|(a, b)| (b - a) as f64 / 1e6 / iters.max(1) as f64);
-    t.sort_by(f64::total_cmp);
-    Ok(Timing {
-        wall: t[t.len() / 2],
-        cpu,
-    })
-}
-
-fn uniform(rng: &mut ChaCha8Rng, dims: &[usize]) -> anyhow::Result<Tensor> {
+pub(super) fn uniform(rng: &mut ChaCha8Rng, dims: &[usize]) -> anyhow::Result<Tensor> {
     let n: usize = dims.iter().product();
     let v: Vec<f32> = (0..n).map(|_| rng.random::<f32>()).collect();
     Ok(Tensor::from_vec(v, dims, &Device::Cpu)?)

@@ -11,7 +11,8 @@ use clap::Args;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::bench_env::{cpu_model, load_average, thread_cpu_seconds};
+use super::bench_env::{load_average, thread_cpu_seconds};
+use aifnav::machine_limits::cpu_model;
 
 /// Vector-env throughput and its scaling over threads.
 #[derive(Debug, Args)]

@@ -4,6 +4,8 @@ mod args;
 mod bench;
 mod bench_env;
 mod bench_models;
+mod bench_roofline;
+mod bench_timing;
 mod bench_vector;
 mod context;
 mod localize;

@@ -17,8 +17,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::args::{AgentArgs, DEFAULT_MODELS, load_models, load_world, set_world_context};
-use super::bench_env::cpu_model;
 use super::run_digest::RunDigest;
+use aifnav::machine_limits::cpu_model;
 
 /// What to soak.
 #[derive(Debug, Subcommand)]

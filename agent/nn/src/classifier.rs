@@ -86,6 +86,11 @@ impl Classifier {
         &self.params
     }
 
+    /// The layers in order (each convolution is followed by a 2x2 max-pool).
+    pub fn layers(&self) -> &[Layer] {
+        &self.layers
+    }
+
     /// Differentiable forward (for training): logits `(n, N)`.
     pub fn forward_t(&self, images: &Tensor) -> Result<Tensor> {
         self.forward_with(images, &self.params.tensors())

@@ -16,6 +16,7 @@ pub mod decoder_training;
 pub mod error;
 pub mod init;
 pub mod jacobian_pass;
+pub mod layer_cost;
 pub mod layers;
 pub mod model_bank;
 pub mod models;

@@ -12,6 +12,7 @@ mod localize;
 mod navigate;
 mod render;
 mod reproduce;
+mod rerun_recording;
 mod run_digest;
 mod soak;
 mod train;

@@ -10,6 +10,37 @@ use std::time::Instant;
 use aifnav_nn::ops::gemm::{MatRef, matmul};
 use serde::Serialize;
 
+/// Nanoseconds the calling thread has spent on a CPU
+/// (`CLOCK_THREAD_CPUTIME_ID`: exact, where `/proc`'s schedstat of a running
+/// thread moves in scheduler ticks), if known: next to the wall time, the
+/// figure a shared machine does not inflate by preempting the thread.
+pub fn thread_cpu_ns() -> Option<u64> {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: a plain system call writing the one timespec it is given.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return None;
+    }
+    Some(u64::try_from(ts.tv_sec).ok()? * 1_000_000_000 + u64::try_from(ts.tv_nsec).ok()?)
+}
+
+/// Seconds of one run of `f`: the wall time, or the thread's CPU time where
+/// that is known and shorter (the time the thread was preempted is not the
+/// kernel's).
+fn run_seconds(f: impl FnOnce()) -> f64 {
+    let cpu0 = thread_cpu_ns();
+    let t = Instant::now();
+    f();
+    let wall = t.elapsed().as_secs_f64();
+    match cpu0.zip(thread_cpu_ns()) {
+        Some((a, b)) if b > a => wall.min((b - a) as f64 / 1e9),
+        _ => wall,
+    }
+}
+
 /// The CPU as `/proc/cpuinfo` and CPUID describe it.
 #[derive(Debug, Clone, Serialize)]
 pub struct CpuDescription {
@@ -100,7 +131,8 @@ pub fn describe_cpu() -> CpuDescription {
 }
 
 /// The achievable f32 GEMM rate: the best over `shapes` (`m, n, k`) and
-/// `repeats` runs each, in FLOP/s (2 per multiply-add), single-threaded.
+/// `repeats` runs each, in FLOP/s (2 per multiply-add), single-threaded,
+/// each run timed by [`run_seconds`].
 pub fn gemm_flops_per_second(shapes: &[[usize; 3]], repeats: usize) -> f64 {
     let mut best: f64 = 0.0;
     for &[m, n, k] in shapes {
@@ -122,9 +154,7 @@ pub fn gemm_flops_per_second(shapes: &[[usize; 3]], repeats: usize) -> f64 {
         };
         run(&mut c);
         for _ in 0..repeats.max(1) {
-            let t = Instant::now();
-            run(&mut c);
-            let s = t.elapsed().as_secs_f64();
+            let s = run_seconds(|| run(&mut c));
             best = best.max(2.0 * (m * n * k) as f64 / s);
         }
         std::hint::black_box(&c);
@@ -132,7 +162,8 @@ pub fn gemm_flops_per_second(shapes: &[[usize; 3]], repeats: usize) -> f64 {
     best
 }
 
-/// Memory bandwidth of one thread, bytes/s, best of `repeats` passes.
+/// Memory bandwidth of one thread, bytes/s, best of `repeats` passes (each
+/// timed by [`run_seconds`]).
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Bandwidth {
     /// A sum over one buffer (reads only).
@@ -177,16 +208,18 @@ pub fn memory_bandwidth(buffer_bytes: usize, repeats: usize) -> Bandwidth {
     let (mut read, mut triad): (f64, f64) = (0.0, 0.0);
     let bytes = (n * 4) as f64;
     for _ in 0..repeats.max(1) {
-        let t = Instant::now();
-        std::hint::black_box(streaming_sum(std::hint::black_box(&b)));
-        read = read.max(bytes / t.elapsed().as_secs_f64());
+        let t = run_seconds(|| {
+            std::hint::black_box(streaming_sum(std::hint::black_box(&b)));
+        });
+        read = read.max(bytes / t);
         let s = std::hint::black_box(0.5f32);
-        let t = Instant::now();
-        for ((a, b), c) in a.iter_mut().zip(&b).zip(&c) {
-            *a = b + s * c;
-        }
-        std::hint::black_box(&a);
-        triad = triad.max(3.0 * bytes / t.elapsed().as_secs_f64());
+        let t = run_seconds(|| {
+            for ((a, b), c) in a.iter_mut().zip(&b).zip(&c) {
+                *a = b + s * c;
+            }
+            std::hint::black_box(&a);
+        });
+        triad = triad.max(3.0 * bytes / t);
     }
     Bandwidth {
         read,

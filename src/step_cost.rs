@@ -19,6 +19,8 @@ use aifnav_agent::GlobalConfig;
 use aifnav_agent::perception::{MultiHypothesis, localize};
 use aifnav_agent::{AgentError, GenerativeModel, Result};
 
+use crate::machine_limits::thread_cpu_ns;
+
 /// The measured cost of one `K`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct StepCost {
@@ -40,12 +42,6 @@ pub struct StepCost {
     /// `K` plus the resampled ones, fewer once hypotheses have converged
     /// (they cost no row).
     pub rows_per_step: f64,
-}
-
-/// Nanoseconds the calling thread has spent on a CPU, if known.
-fn thread_cpu_ns() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    s.split_whitespace().next()?.parse().ok()
 }
 
 /// Times `steps` steps (median) of [`MultiHypothesis`] for every `K` in

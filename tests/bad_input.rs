@@ -317,8 +317,14 @@ impl Fixture {
 // ---------------------------------------------------------------- CLI
 
 fn cli(args: &[&str]) -> Outcome {
+    cli_env(args, &[])
+}
+
+/// `cli` with extra environment variables.
+fn cli_env(args: &[&str], vars: &[(&str, &str)]) -> Outcome {
     let out = Command::new(env!("CARGO_BIN_EXE_aifnav"))
         .args(args)
+        .envs(vars.iter().copied())
         .env_remove("RUST_BACKTRACE")
         .current_dir(std::env::temp_dir())
         .output()
@@ -1758,6 +1764,33 @@ fn cases() -> Vec<Case> {
             "exit 2",
             "0 is not in 1..=4096",
             |fx| localize(fx, &["--mode", "global", "--hypotheses", "0"])
+        ),
+        case!(
+            "cli_kernels_unknown",
+            Cli,
+            "`AIFNAV_KERNELS=sse9 aifnav render` (the kernel copies are `auto`, `amx`, `avx512`, `avx2`, `generic`)",
+            "exit 1",
+            "expected auto, amx, avx512, avx2 or generic",
+            |_| cli_env(&["render"], &[("AIFNAV_KERNELS", "sse9")])
+        ),
+        case!(
+            "kernels_beyond_the_cpu",
+            AgentConfig,
+            "`AIFNAV_KERNELS=amx` on a CPU whose best kernels are `avx512` (the check the CLI and the Python module run at start, given that CPU so that it fails on every machine; on this one `kernel_isa::force` of a copy beyond it fails the same way)",
+            "AgentError::Invalid",
+            "this CPU has no amx",
+            |_| {
+                use aifnav::nn::ops::kernel_isa::{self, KernelIsa};
+                // A copy beyond this CPU, where there is one, is refused too.
+                let detected = KernelIsa::detected();
+                if let Some(&beyond) = KernelIsa::ALL.iter().find(|&&i| i > detected) {
+                    let e = kernel_isa::force(beyond).expect_err("a copy beyond the CPU");
+                    assert!(e.to_string().contains("this CPU has no"), "{e}");
+                    assert_eq!(kernel_isa::allowed(), detected);
+                }
+                kernel_isa::parse("amx", KernelIsa::Avx512)?;
+                Ok(())
+            }
         ),
         case!(
             "cli_mode_unknown",

@@ -40,6 +40,9 @@ pub use vector::CoreVectorEnv;
 /// The compiled module `aifnav._core`.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // A kernel copy asked for (AIFNAV_KERNELS) that this CPU cannot run.
+    aifnav_nn::ops::kernel_isa::requested()
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
     m.add_class::<CoreEnv>()?;
     m.add_class::<PyAgent>()?;
     m.add_function(wrap_pyfunction!(agent::write_untrained_bank, m)?)?;

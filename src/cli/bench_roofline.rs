@@ -32,6 +32,8 @@ use serde::Serialize;
 use super::args::parse_count;
 use super::bench_models::uniform;
 use super::bench_timing::time_ms;
+use super::roofline_row::{Limits, Row};
+use super::roofline_stages::stage_rows;
 
 /// Time the model rows against this machine's measured GEMM rate and memory
 /// bandwidth (one thread).
@@ -59,6 +61,10 @@ pub struct RooflineArgs {
     /// instead of a freshly initialised one.
     #[arg(long)]
     decoder: Option<PathBuf>,
+    /// Also time the training step's layers one by one (decoder and
+    /// classifier, batch 200), each against the same limits.
+    #[arg(long)]
+    stages: bool,
     /// Also write the table to `<DIR>/roofline.json` and `<DIR>/roofline.csv`.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -71,32 +77,6 @@ const GEMM_SHAPES: [[usize; 3]; 3] = [[1024, 1024, 1024], [512, 2048, 1024], [20
 /// shown; made 8x the LLC where that is larger).
 const MIN_STREAM_BYTES: usize = 256 << 20;
 
-/// One row of the table.
-#[derive(Debug, Clone, Serialize)]
-struct Row {
-    name: String,
-    /// FLOPs of one timed unit (`None`: not a FLOP-bound kernel).
-    flops: Option<u64>,
-    bytes: u64,
-    /// Median wall ms of one unit.
-    ms: f64,
-    /// Mean on-CPU ms of the thread per unit.
-    cpu_ms: Option<f64>,
-    /// `max(flops / peak, bytes / bandwidth)`, ms.
-    bound_ms: f64,
-    /// Which limit the bound is: "compute" or "memory".
-    bound_by: &'static str,
-    /// `bound_ms / ms`.
-    fraction_of_bound: f64,
-    /// `bound_ms / cpu_ms`: the same on the thread's CPU time (fairer on a
-    /// shared machine, where the wall time includes time preempted).
-    fraction_of_bound_cpu: Option<f64>,
-    /// What the row's FLOP count runs at, GFLOP/s.
-    gflops: Option<f64>,
-    /// What the row's byte count moves at, GB/s.
-    gbytes_per_s: f64,
-}
-
 /// The whole result, as written by `--out`.
 #[derive(Debug, Serialize)]
 struct Roofline {
@@ -108,40 +88,8 @@ struct Roofline {
     bandwidth: Bandwidth,
     load_average: String,
     rows: Vec<Row>,
-}
-
-/// The machine's limits the rows are measured against.
-struct Limits {
-    flops_per_s: f64,
-    bytes_per_s: f64,
-}
-
-impl Limits {
-    fn row(&self, name: &str, cost: Cost, flops_counted: bool, ms: f64, cpu: Option<f64>) -> Row {
-        let compute = if flops_counted {
-            cost.flops as f64 / self.flops_per_s * 1e3
-        } else {
-            0.0
-        };
-        let memory = cost.bytes as f64 / self.bytes_per_s * 1e3;
-        Row {
-            name: name.to_string(),
-            flops: flops_counted.then_some(cost.flops),
-            bytes: cost.bytes,
-            ms,
-            cpu_ms: cpu,
-            bound_ms: compute.max(memory),
-            bound_by: if compute >= memory {
-                "compute"
-            } else {
-                "memory"
-            },
-            fraction_of_bound: compute.max(memory) / ms,
-            fraction_of_bound_cpu: cpu.map(|c| compute.max(memory) / c),
-            gflops: flops_counted.then(|| cost.flops as f64 / ms / 1e6),
-            gbytes_per_s: cost.bytes as f64 / ms / 1e6,
-        }
-    }
+    /// The `--stages` rows (empty without it).
+    stages: Vec<Row>,
 }
 
 /// Runs `aifnav bench roofline`.
@@ -298,6 +246,27 @@ fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
         t.cpu.map(|c| c / frames as f64),
     ));
 
+    let stages = if a.stages {
+        let mut s = stage_rows(
+            "decoder",
+            layers,
+            &decoder.params().detached(),
+            200,
+            a.train_iters,
+            &limits,
+        )?;
+        s.extend(stage_rows(
+            "classifier",
+            classifier.layers(),
+            &classifier.params().detached(),
+            200,
+            a.train_iters,
+            &limits,
+        )?);
+        s
+    } else {
+        Vec::new()
+    };
     let result = Roofline {
         command: std::env::args().collect::<Vec<_>>().join(" "),
         cpu_class: cpu.class(),
@@ -307,6 +276,7 @@ fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
         bandwidth,
         load_average: super::bench_env::load_average(),
         rows,
+        stages,
     };
     print_table(&result);
     if let Some(dir) = &a.out {
@@ -334,6 +304,20 @@ fn print_table(r: &Roofline) {
         r.bandwidth.buffer_bytes >> 20
     );
     println!("load average at the end: {}", r.load_average);
+    print_rows(&r.rows);
+    if !r.stages.is_empty() {
+        println!();
+        println!("the training step's layers one by one:");
+        print_rows(&r.stages);
+    }
+    println!();
+    println!(
+        "bound = max(FLOPs / GEMM rate, bytes / best bandwidth), a lower bound on the time \
+         (FLOPs and bytes from the layer shapes: aifnav_nn::layer_cost); of bound = bound / wall, (cpu) = bound / the thread's CPU time"
+    );
+}
+
+fn print_rows(rows: &[Row]) {
     println!();
     println!(
         "| {:<48} | {:>9} | {:>9} | {:>10} | {:>10} | {:>10} | {:>7} | {:>8} | {:>8} | {:>8} | {:>8} |",
@@ -364,7 +348,7 @@ fn print_table(r: &Roofline) {
         "-".repeat(10)
     );
     let opt = |v: Option<f64>, d: usize| v.map_or("-".to_string(), |v| format!("{v:.d$}"));
-    for row in &r.rows {
+    for row in rows {
         println!(
             "| {:<48} | {:>9} | {:>9.3} | {:>10.3} | {:>10} | {:>10.3} | {:>7} | {:>8} | {:>8.2} | {:>8.3} | {:>8} |",
             row.name,
@@ -380,11 +364,6 @@ fn print_table(r: &Roofline) {
             opt(row.fraction_of_bound_cpu, 3)
         );
     }
-    println!();
-    println!(
-        "bound = max(FLOPs / GEMM rate, bytes / best bandwidth), a lower bound on the time \
-         (FLOPs and bytes from the layer shapes: aifnav_nn::layer_cost); of bound = bound / wall, (cpu) = bound / the thread's CPU time"
-    );
 }
 
 fn write_out(dir: &std::path::Path, r: &Roofline) -> anyhow::Result<()> {
@@ -395,7 +374,7 @@ fn write_out(dir: &std::path::Path, r: &Roofline) -> anyhow::Result<()> {
     let csv_path = dir.join("roofline.csv");
     let mut w = csv::Writer::from_path(&csv_path)
         .with_context(|| format!("writing {}", csv_path.display()))?;
-    for row in &r.rows {
+    for row in r.rows.iter().chain(&r.stages) {
         w.serialize(row)?;
     }
     w.flush()?;

@@ -4,11 +4,7 @@
 
 use std::time::Instant;
 
-/// Nanoseconds this thread has spent on a CPU (Linux schedstat), if known.
-fn thread_cpu_ns() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    s.split_whitespace().next()?.parse().ok()
-}
+use aifnav::machine_limits::thread_cpu_ns;
 
 /// A timing: median wall ms and mean on-CPU ms of the calling thread.
 #[derive(Debug, Clone, Copy)]

@@ -13,6 +13,8 @@ mod navigate;
 mod render;
 mod reproduce;
 mod rerun_recording;
+mod roofline_row;
+mod roofline_stages;
 mod run_digest;
 mod soak;
 mod train;

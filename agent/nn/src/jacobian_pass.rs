@@ -29,6 +29,7 @@ use crate::ops::amx::{self, PackedA, PackedB, TileSession};
 use crate::ops::amx_conv::{PairPlanes, RowSource, TapConv, TapOutput};
 use crate::ops::bias_relu::mask_by_primal;
 use crate::ops::gemm::MatRef;
+use crate::ops::kernel_isa::{self, KernelIsa};
 use crate::ops::linear;
 use crate::pose_input;
 
@@ -44,9 +45,10 @@ pub enum JacobianPrecision {
 }
 
 impl JacobianPrecision {
-    /// Whether the AMX pass runs under this setting on this CPU.
+    /// Whether the AMX pass runs under this setting on this CPU (and the
+    /// kernel choice, `AIFNAV_KERNELS`, allows it: [`kernel_isa`]).
     pub fn uses_amx(self) -> bool {
-        self == Self::Auto && amx::available()
+        self == Self::Auto && kernel_isa::allowed() >= KernelIsa::Amx
     }
 
     /// What runs here, for reports.
@@ -267,7 +269,7 @@ impl JacobianPass {
         // The convolutions: one task per belief, its primal and its d
         // tangents, straight into its rows of the image and the Jacobian.
         #[cfg(target_arch = "x86_64")]
-        let wide = std::is_x86_feature_detected!("avx512bw");
+        let wide = crate::ops::has_avx512();
         let fc_last = &fc[self.first_conv - 1];
         img.par_chunks_mut(n)
             .zip(jac.par_chunks_mut(d * n))

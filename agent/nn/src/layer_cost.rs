@@ -113,31 +113,37 @@ pub fn jacobian(layers: &[Layer], batch: u64, tangents: u64) -> Cost {
         .sum()
 }
 
+/// The backward pass of one layer on `batch` samples after its forward:
+/// the weight gradient (input and output gradient read, the output's ReLU
+/// mask read, the gradient written) and, with `input_grad`, the input
+/// gradient (as in [`vjp`]: weights read, input gradient written).
+pub fn backward(layer: &Layer, batch: u64, input_grad: bool) -> Cost {
+    let l = layer;
+    let dw = Cost {
+        flops: 2 * macs_per_sample(l) * batch,
+        bytes: F32 * (params(l) + batch * (l.in_len() + 2 * l.out_len()) as u64),
+    };
+    let dx = if input_grad {
+        Cost {
+            flops: 2 * macs_per_sample(l) * batch,
+            bytes: F32 * (params(l) + batch * l.in_len() as u64),
+        }
+    } else {
+        Cost::default()
+    };
+    dw + dx
+}
+
 /// One training step on `batch` samples with an optimizer keeping
 /// `state_per_param` f32 per parameter (Adam 2, SGD with momentum 1): the
-/// forward; per layer the weight gradient (input and output gradient read,
-/// gradient written) and, but for the first layer, the input gradient (as
-/// in [`vjp`]); then the update (parameter and state read and written,
+/// forward, every layer's [`backward`] (the first without an input
+/// gradient), then the update (parameter and state read and written,
 /// gradient read).
 pub fn training_step(layers: &[Layer], batch: u64, state_per_param: u64) -> Cost {
     let backward: Cost = layers
         .iter()
         .enumerate()
-        .map(|(i, l)| {
-            let dw = Cost {
-                flops: 2 * macs_per_sample(l) * batch,
-                bytes: F32 * (params(l) + batch * (l.in_len() + 2 * l.out_len()) as u64),
-            };
-            let dx = if i == 0 {
-                Cost::default()
-            } else {
-                Cost {
-                    flops: 2 * macs_per_sample(l) * batch,
-                    bytes: F32 * (params(l) + batch * l.in_len() as u64),
-                }
-            };
-            dw + dx
-        })
+        .map(|(i, l)| backward(l, batch, i > 0))
         .sum();
     let p: u64 = layers.iter().map(params).sum();
     let update = Cost {

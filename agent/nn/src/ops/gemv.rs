@@ -13,7 +13,7 @@ pub const MAX_BATCH: usize = 8;
 pub fn dot_rows(x: &[f32], batch: usize, inp: usize, w: &[f32], out: usize, y: &mut [f32]) {
     assert!(x.len() >= batch * inp && w.len() >= out * inp && y.len() >= batch * out);
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+    if super::has_avx2_fma() {
         // SAFETY: the CPU supports the features the function is compiled for.
         unsafe { dot_rows_avx2(x, batch, inp, w, out, y) };
         return;
@@ -25,7 +25,7 @@ pub fn dot_rows(x: &[f32], batch: usize, inp: usize, w: &[f32], out: usize, y: &
 pub fn axpy_rows(g: &[f32], batch: usize, out: usize, w: &[f32], inp: usize, y: &mut [f32]) {
     assert!(g.len() >= batch * out && w.len() >= out * inp && y.len() >= batch * inp);
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+    if super::has_avx2_fma() {
         // SAFETY: the CPU supports the features the function is compiled for.
         unsafe { axpy_rows_avx2(g, batch, out, w, inp, y) };
         return;
@@ -51,7 +51,7 @@ pub fn dot_rows_where(
     assert!(x.len() >= batch * inp && w.len() >= out * inp && y.len() >= batch * out);
     assert!(active.len() >= batch * out);
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+    if super::has_avx2_fma() {
         // SAFETY: the CPU supports the features the function is compiled for.
         unsafe { dot_rows_where_avx2(x, batch, inp, w, out, active, y) };
         return;

@@ -25,6 +25,7 @@ pub mod gemm_abt;
 pub mod gemv;
 pub mod heap_retention;
 pub mod im2col;
+pub mod kernel_isa;
 pub mod layer_op;
 pub mod linear;
 pub mod maxpool;
@@ -69,11 +70,17 @@ pub fn to_vec(t: &Tensor) -> candle_core::Result<Vec<f32>> {
     with_slice(t, <[f32]>::to_vec)
 }
 
-/// Whether the CPU has AVX2 and FMA, for the kernels compiled for them and
-/// chosen at run time (std caches the answer).
+/// Whether the kernels compiled for AVX2 and FMA may run: the CPU has them
+/// and `AIFNAV_KERNELS` does not ask for less ([`kernel_isa`]).
 #[cfg(target_arch = "x86_64")]
-pub(crate) fn has_avx2_fma() -> bool {
-    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+pub fn has_avx2_fma() -> bool {
+    kernel_isa::allowed() >= kernel_isa::KernelIsa::Avx2
+}
+
+/// Whether the kernels compiled for AVX-512F/BW may run (as [`has_avx2_fma`]).
+#[cfg(target_arch = "x86_64")]
+pub fn has_avx512() -> bool {
+    kernel_isa::allowed() >= kernel_isa::KernelIsa::Avx512
 }
 
 /// Number of threads of the current rayon pool (what the kernels may use).

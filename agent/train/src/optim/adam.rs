@@ -118,7 +118,7 @@ struct AdamConsts {
 /// the same results, eight at a time.
 fn update(k: &AdamConsts, p: &[f32], g: &[f32], m: &mut [f32], v: &mut [f32]) -> Vec<f32> {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+    if aifnav_nn::ops::has_avx2_fma() {
         // SAFETY: the CPU supports the features the function is compiled for.
         return unsafe { update_avx2(k, p, g, m, v) };
     }

@@ -20,35 +20,67 @@ pub struct LinearSpec {
     pub out: usize,
 }
 
+/// Weight elements (1 MiB of f32) from which [`forward`] runs its GEMM as
+/// `W x^T`.
+pub const LARGE_WEIGHT: usize = 1 << 18;
+
 /// `relu?(x W^T + bias)`, `(batch, out)`.
+///
+/// Above [`gemv::MAX_BATCH`] one GEMM `x W^T`, or, for a weight of at
+/// least [`LARGE_WEIGHT`] elements, `y^T = W x^T` (`out x batch`, each row
+/// starting from its bias) transposed: `gemm` reads a large row-major `W`
+/// as its left operand at its full rate, where as the column-major right
+/// operand of `x W^T` it ran at a third of it (the decoder's fc2 at batch
+/// 96: 45-60 against 185-200 GFLOP/s on one AVX-512 core; small weights,
+/// which stay in cache, were faster the first way). The products are the
+/// same; `gemm` blocks the sums by its own shape rules, so they may round
+/// differently: within 1e-6 of the largest output (tested).
 pub fn forward(s: &LinearSpec, x: &[f32], w: &[f32], bias: Option<&[f32]>, relu: bool) -> Vec<f32> {
     assert!(x.len() == s.batch * s.inp && w.len() == s.out * s.inp);
-    let mut y = vec![0.0f32; s.batch * s.out];
-    let acc = if let Some(b) = bias {
-        for row in y.chunks_exact_mut(s.out) {
-            row.copy_from_slice(b);
+    let mut y = if s.batch <= gemv::MAX_BATCH || s.out * s.inp < LARGE_WEIGHT {
+        let mut y = vec![0.0f32; s.batch * s.out];
+        let acc = if let Some(b) = bias {
+            for row in y.chunks_exact_mut(s.out) {
+                row.copy_from_slice(b);
+            }
+            true
+        } else {
+            false
+        };
+        if s.batch <= gemv::MAX_BATCH {
+            gemv::dot_rows(x, s.batch, s.inp, w, s.out, &mut y);
+        } else {
+            matmul(
+                &mut y,
+                s.batch,
+                s.out,
+                s.inp,
+                MatRef::rows(x, s.inp),
+                MatRef::rows_t(w, s.inp),
+                acc,
+                threads(),
+            );
         }
-        true
+        y
     } else {
-        false
-    };
-    if s.batch <= gemv::MAX_BATCH {
-        if !acc {
-            y.fill(0.0);
+        let mut yt = vec![0.0f32; s.out * s.batch];
+        if let Some(b) = bias {
+            for (row, &bo) in yt.chunks_exact_mut(s.batch).zip(b) {
+                row.fill(bo);
+            }
         }
-        gemv::dot_rows(x, s.batch, s.inp, w, s.out, &mut y);
-    } else {
         matmul(
-            &mut y,
-            s.batch,
+            &mut yt,
             s.out,
+            s.batch,
             s.inp,
-            MatRef::rows(x, s.inp),
-            MatRef::rows_t(w, s.inp),
-            acc,
+            MatRef::rows(w, s.inp),
+            MatRef::rows_t(x, s.inp),
+            bias.is_some(),
             threads(),
         );
-    }
+        transpose(&yt, s.out, s.batch)
+    };
     if relu {
         for v in &mut y {
             *v = v.max(0.0);
@@ -233,6 +265,38 @@ mod tests {
     use super::*;
     use crate::ops::tests_util::{assert_close, rand_tensor};
     use candle_core::Var;
+
+    #[test]
+    fn the_transposed_gemm_matches_x_times_w_transposed() {
+        // The decoder's fc2 at a Jacobian's batch and an odd large weight
+        // (the `W x^T` path), a small one (the `x W^T` path itself).
+        use crate::ops::tests_util::rand_vec;
+        for &(batch, inp, out) in &[(96, 1024, 3200), (20, 512, 513), (9, 37, 29)] {
+            let s = LinearSpec { batch, inp, out };
+            let x = rand_vec(batch * inp, 1);
+            let w = rand_vec(out * inp, 2);
+            let b = rand_vec(out, 3);
+            for (bias, relu) in [(Some(&b[..]), true), (None, false)] {
+                let got = forward(&s, &x, &w, bias, relu);
+                // x W^T as one GEMM, the bias first.
+                let mut want = vec![0.0f32; batch * out];
+                if let Some(b) = bias {
+                    for row in want.chunks_exact_mut(out) {
+                        row.copy_from_slice(b);
+                    }
+                }
+                let (a, bm) = (MatRef::rows(&x, inp), MatRef::rows_t(&w, inp));
+                matmul(&mut want, batch, out, inp, a, bm, bias.is_some(), 1);
+                if relu {
+                    want.iter_mut().for_each(|v| *v = v.max(0.0));
+                }
+                let scale = want.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+                for (g, w) in got.iter().zip(&want) {
+                    assert!((g - w).abs() <= 1e-6 * scale, "{s:?}: {g} vs {w}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn transposed_small_batch_kernels_match_the_gemm_path() {

@@ -450,3 +450,32 @@ def test_random_garbage_never_panics() -> None:
     assert raised > len(calls) * len(junk) // 2
     env.reset(seed=0)
     env.step([0.0, 0.0])
+
+
+def test_a_kernel_choice_the_cpu_lacks_fails_the_import_not_the_process() -> None:
+    """``AIFNAV_KERNELS`` asking for an unknown copy, or for one beyond this
+    CPU, makes ``import aifnav`` raise a ValueError naming it (checked in a
+    fresh interpreter: the choice is read once per process), never an
+    illegal instruction; a copy within the CPU imports and steps."""
+    import subprocess
+    import sys
+
+    def run(value: str) -> subprocess.CompletedProcess[str]:
+        code = "import aifnav; e = aifnav.AifnavEnv(); e.reset(seed=0); e.step([0.0, 0.0])"
+        return subprocess.run(
+            [sys.executable, "-c", code],
+            env={**os.environ, "AIFNAV_KERNELS": value},
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+
+    bad = run("sse9")
+    assert bad.returncode == 1, bad.stderr
+    assert "ValueError" in bad.stderr and "expected auto, amx, avx512, avx2 or generic" in bad.stderr
+    assert run("generic").returncode == 0
+    flags = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else ""
+    if " amx_tile" not in flags and " amx_bf16" not in flags:
+        beyond = run("amx")
+        assert beyond.returncode == 1, beyond.stderr
+        assert "this CPU has no amx" in beyond.stderr

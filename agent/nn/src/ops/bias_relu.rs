@@ -4,7 +4,26 @@
 //! element-wise ops they cost more than some of the convolutions.
 
 /// `y = relu?(y + bias)` for one sample `y` of shape `(c, plane)`.
+///
+/// Runs compiled for AVX2 when the CPU has it (the same operations).
 pub fn bias_act(y: &mut [f32], bias: Option<&[f32]>, plane: usize, relu: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if super::has_avx2_fma() {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { bias_act_avx2(y, bias, plane, relu) };
+        return;
+    }
+    bias_act_impl(y, bias, plane, relu);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn bias_act_avx2(y: &mut [f32], bias: Option<&[f32]>, plane: usize, relu: bool) {
+    bias_act_impl(y, bias, plane, relu);
+}
+
+#[inline(always)]
+fn bias_act_impl(y: &mut [f32], bias: Option<&[f32]>, plane: usize, relu: bool) {
     for (ci, row) in y.chunks_exact_mut(plane).enumerate() {
         let b = bias.map_or(0.0, |b| b[ci]);
         if relu {
@@ -96,12 +115,30 @@ fn add_bias_grad_impl(g: &[f32], plane: usize, db: &mut [f32]) {
 /// Zeroes `t` where `primal` is not positive, for every block of
 /// `primal.len()` in `t` (a ReLU's rule for forward-mode tangents: several
 /// tangents of the same primal side by side).
+///
+/// A select rather than a conditional store (it vectorises), compiled for
+/// AVX2 when the CPU has it: the same values.
 pub fn mask_by_primal(t: &mut [f32], primal: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if super::has_avx2_fma() {
+        // SAFETY: the CPU supports the features the function is compiled for.
+        unsafe { mask_by_primal_avx2(t, primal) };
+        return;
+    }
+    mask_by_primal_impl(t, primal);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn mask_by_primal_avx2(t: &mut [f32], primal: &[f32]) {
+    mask_by_primal_impl(t, primal);
+}
+
+#[inline(always)]
+fn mask_by_primal_impl(t: &mut [f32], primal: &[f32]) {
     for block in t.chunks_exact_mut(primal.len().max(1)) {
         for (tv, &p) in block.iter_mut().zip(primal) {
-            if p <= 0.0 {
-                *tv = 0.0;
-            }
+            *tv = if p <= 0.0 { 0.0 } else { *tv };
         }
     }
 }
@@ -116,6 +153,44 @@ pub fn add_into(dst: &mut [f32], src: &[f32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_avx2_epilogues_give_the_generic_bits() {
+        // Signed zeros, NaN, infinities and ordinary values, 3 channels of 13.
+        let special = [0.0f32, -0.0, f32::NAN, f32::INFINITY, -f32::INFINITY, 1e-40];
+        let v: Vec<f32> = (0..39)
+            .map(|i| {
+                special
+                    .get(i % 9)
+                    .copied()
+                    .unwrap_or((i as f32 * 0.7).sin())
+            })
+            .collect();
+        let bias = [0.25f32, -0.5, 0.0];
+        let primal: Vec<f32> = v.iter().rev().copied().collect();
+        for relu in [true, false] {
+            let mut want = v.clone();
+            bias_act_impl(&mut want, Some(&bias), 13, relu);
+            let mut got = v.clone();
+            bias_act(&mut got, Some(&bias), 13, relu);
+            assert!(
+                want.iter()
+                    .zip(&got)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+        }
+        let mut want: Vec<f32> = v.iter().chain(&v).copied().collect();
+        let mut got = want.clone();
+        mask_by_primal_impl(&mut want, &primal);
+        mask_by_primal(&mut got, &primal);
+        assert!(
+            want.iter()
+                .zip(&got)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
+        // NaN primal entries keep the tangent (not `p <= 0`).
+        assert_eq!(got[v.len() - 1 - 2].to_bits(), v[v.len() - 1 - 2].to_bits());
+    }
 
     #[test]
     fn bias_grad_is_the_row_sum() {

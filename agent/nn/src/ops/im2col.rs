@@ -178,8 +178,16 @@ fn im2col_same(p: &Patch, img: &[f32], col: &mut [f32], ld: usize) {
                 dst[b..].fill(0.0);
                 if jlo > 0 || jhi < w {
                     for d in dst[lo..hi].chunks_exact_mut(w) {
-                        d[..jlo].fill(0.0);
-                        d[jhi..].fill(0.0);
+                        // One padded column per side (3x3, padding 1) is a
+                        // store; `fill` would be a `memset` call per row.
+                        match jlo {
+                            1 => d[0] = 0.0,
+                            _ => d[..jlo].fill(0.0),
+                        }
+                        match w - jhi {
+                            1 => d[jhi] = 0.0,
+                            _ => d[jhi..].fill(0.0),
+                        }
                     }
                 }
             }

@@ -86,7 +86,7 @@ pub fn world_bytes(data: &[u8]) -> Result<WorldOutcome, FuzzInputError> {
             "to_toml does not round-trip the spec".into(),
         ));
     }
-    let objects = world.spec().objects.len();
+    let objects = world.objects().len();
     let mut env = EnvBuilder::new(world).build()?;
     env.reset_in_place(Some(0), ResetOptions::default())?;
     let frame_shape = env.frame_shape();

@@ -979,6 +979,21 @@ fn cases() -> Vec<Case> {
             )
         ),
         case!(
+            "world_repeats_overlap",
+            WorldFile,
+            "aliased_wall's tile (3.1 m) repeated every 3 m",
+            "WorldError::Invalid",
+            "repeats[0].step`: the copies overlap",
+            |fx| fx.world_file(
+                "overlap.toml",
+                World::builtin("aliased_wall").unwrap().to_toml().replacen(
+                    "step = [4.0, 0.0, 0.0]",
+                    "step = [3.0, 0.0, 0.0]",
+                    1
+                )
+            )
+        ),
+        case!(
             "world_infinite_area",
             WorldFile,
             "`area.y = [-inf, 8]`",

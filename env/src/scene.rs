@@ -73,8 +73,8 @@ impl Scene {
     pub fn new(world: &World) -> Scene {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::ZERO;
-        let mut objects = Vec::with_capacity(world.spec().objects.len());
-        for (i, o) in world.spec().objects.iter().enumerate() {
+        let mut objects = Vec::with_capacity(world.objects().len());
+        for (i, o) in world.objects().iter().enumerate() {
             let rot = rpy_rotation(o.rpy);
             let builder = match o.shape {
                 Shape::Box { size } => ColliderBuilder::cuboid(

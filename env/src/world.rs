@@ -54,6 +54,10 @@ use std::path::Path;
 use crate::error::WorldError;
 use crate::pose::Area;
 
+mod repeat;
+
+pub use repeat::RepeatSpec;
+
 /// Most objects a world may hold (a guard against absurd files).
 pub const MAX_OBJECTS: usize = 4096;
 /// Largest coordinate magnitude accepted, in metres.
@@ -262,6 +266,10 @@ pub struct WorldSpec {
     pub camera: CameraSpec,
     /// The objects of the scene.
     pub objects: Vec<ObjectSpec>,
+    /// Groups of objects repeated along a step (a patterned wall); omitted
+    /// in a file, none. Their copies join `objects` in [`World::objects`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub repeats: Vec<RepeatSpec>,
 }
 
 /// How [`crate::Env::reset`] and the training sampler choose the robot's
@@ -291,6 +299,8 @@ impl HeadingSampling {
 pub struct World {
     spec: WorldSpec,
     origin: String,
+    /// `spec.objects`, then every repeat's copies.
+    objects: Vec<ObjectSpec>,
 }
 
 /// File format of a world description.
@@ -304,14 +314,17 @@ pub enum WorldFormat {
 
 /// Names of the built-in worlds: the thesis' three (fixed heading), the
 /// rooms walled on every side (heading sampled), and `stripes`, a third wall
-/// world of the thesis' kind (class 2) for banks of three contexts.
-pub const BUILTIN_WORLDS: [&str; 6] = [
+/// world of the thesis' kind (class 2) for banks of three contexts, and
+/// `aliased_wall`, a wall of one repeated tile where one view fits several
+/// poses (class 0 of a bank of its own).
+pub const BUILTIN_WORLDS: [&str; 7] = [
     "squares",
     "circles",
     "two_walls",
     "busy_room",
     "sparse_room",
     "stripes",
+    "aliased_wall",
 ];
 
 const SQUARES: &str = include_str!("../worlds/squares.toml");
@@ -320,6 +333,7 @@ const TWO_WALLS: &str = include_str!("../worlds/two_walls.toml");
 const BUSY_ROOM: &str = include_str!("../worlds/busy_room.toml");
 const SPARSE_ROOM: &str = include_str!("../worlds/sparse_room.toml");
 const STRIPES: &str = include_str!("../worlds/stripes.toml");
+const ALIASED_WALL: &str = include_str!("../worlds/aliased_wall.toml");
 
 impl World {
     /// A built-in world: `squares` (class 0), `circles` (class 1),
@@ -327,7 +341,9 @@ impl World {
     /// rooms `busy_room` and `sparse_room`, walled on every side, where a
     /// pose is `(x, y, heading)`: classes 0 and 1 of a bank of their own
     /// (a bank's decoders share one pose dimension), or `stripes` (class 2,
-    /// a wall of vertical bars: the third context of a thesis-world bank).
+    /// a wall of vertical bars: the third context of a thesis-world bank),
+    /// or `aliased_wall` (a wall of one tile repeated every 4 m: near it a
+    /// view fits several poses; class 0 of a bank of its own).
     pub fn builtin(name: &str) -> Result<World, WorldError> {
         let text = match name {
             "squares" => SQUARES,
@@ -336,6 +352,7 @@ impl World {
             "busy_room" => BUSY_ROOM,
             "sparse_room" => SPARSE_ROOM,
             "stripes" => STRIPES,
+            "aliased_wall" => ALIASED_WALL,
             other => return Err(WorldError::UnknownBuiltin(other.to_string())),
         };
         World::from_str(text, WorldFormat::Toml, &format!("builtin:{name}"))
@@ -394,9 +411,16 @@ impl World {
     /// Validates a spec built in code.
     pub fn from_spec(spec: WorldSpec, origin: &str) -> Result<World, WorldError> {
         validate(&spec, origin)?;
+        let objects = spec
+            .objects
+            .iter()
+            .cloned()
+            .chain(spec.repeats.iter().flat_map(RepeatSpec::expand))
+            .collect();
         Ok(World {
             spec,
             origin: origin.to_string(),
+            objects,
         })
     }
 
@@ -408,6 +432,12 @@ impl World {
     /// Where the world came from (file path or `builtin:<name>`).
     pub fn origin(&self) -> &str {
         &self.origin
+    }
+
+    /// Every object of the scene: the spec's objects, then each repeat's
+    /// copies in order.
+    pub fn objects(&self) -> &[ObjectSpec] {
+        &self.objects
     }
 
     /// World name.
@@ -593,16 +623,62 @@ fn validate(spec: &WorldSpec, origin: &str) -> Result<(), WorldError> {
             ),
         ));
     }
-    for (i, o) in spec.objects.iter().enumerate() {
-        let f = |k: &str| format!("objects[{i}].{k}");
+    let object = |o: &ObjectSpec, at: &str| -> Result<(), WorldError> {
+        let f = |k: &str| format!("{at}.{k}");
         finite(&f("center"), &o.center)?;
         finite(&f("rpy"), &o.rpy)?;
         match o.shape {
-            Shape::Box { size } => positive(&f("size"), &size)?,
+            Shape::Box { size } => positive(&f("size"), &size),
             Shape::Cylinder { radius, length } => {
                 positive(&f("radius"), &[radius])?;
-                positive(&f("length"), &[length])?;
+                positive(&f("length"), &[length])
             }
+        }
+    };
+    for (i, o) in spec.objects.iter().enumerate() {
+        object(o, &format!("objects[{i}]"))?;
+    }
+    let mut total = spec.objects.len();
+    for (r, rep) in spec.repeats.iter().enumerate() {
+        let at = |k: &str| format!("repeats[{r}].{k}");
+        if rep.objects.is_empty() {
+            return Err(bad(
+                at("objects"),
+                "a repeat needs at least one object".into(),
+            ));
+        }
+        if !(2..=MAX_OBJECTS).contains(&rep.count) {
+            return Err(bad(
+                at("count"),
+                format!("{} must be within 2..={MAX_OBJECTS}", rep.count),
+            ));
+        }
+        finite(&at("step"), &rep.step)?;
+        for (j, o) in rep.objects.iter().enumerate() {
+            object(o, &at(&format!("objects[{j}]")))?;
+        }
+        total = total.saturating_add(rep.count.saturating_mul(rep.objects.len()));
+        if total > MAX_OBJECTS {
+            return Err(bad(
+                at("count"),
+                format!("the repeated objects make more than the limit of {MAX_OBJECTS}"),
+            ));
+        }
+        // The last copy's centres must stay within the coordinate limit too.
+        let last = (rep.count - 1) as f64;
+        for (j, o) in rep.objects.iter().enumerate() {
+            let c: [f64; 3] = std::array::from_fn(|i| o.center[i] + last * rep.step[i]);
+            finite(&at(&format!("objects[{j}].center (last copy)")), &c)?;
+        }
+        if let Some((extent, step)) = rep.overlap() {
+            return Err(bad(
+                at("step"),
+                format!(
+                    "the copies overlap: the group's bounding box is {extent:?} m and the step \
+                     {step:?} m is shorter than it along every axis (repeated features must \
+                     not overlap)"
+                ),
+            ));
         }
     }
     Ok(())
@@ -708,6 +784,79 @@ mod tests {
         let base = World::builtin("circles").unwrap().to_toml();
         let e = err(&base.replacen("radius = 2.71021", "radius = 2.71021\nwobble = 1", 1));
         assert!(e.contains("wobble"), "{e}");
+    }
+
+    #[test]
+    fn repeats_expand_into_translated_copies() {
+        let w = World::builtin("aliased_wall").unwrap();
+        let rep = &w.spec().repeats[0];
+        assert_eq!(rep.count, 7);
+        let n = w.spec().objects.len();
+        assert_eq!(w.objects().len(), n + 7 * rep.objects.len());
+        for (k, copy) in w.objects()[n..].chunks(rep.objects.len()).enumerate() {
+            for (c, o) in copy.iter().zip(&rep.objects) {
+                assert_eq!(c.center[0], o.center[0] + 4.0 * k as f64);
+                assert_eq!(c.center[1..], o.center[1..]);
+                assert_eq!((c.shape, c.rgb, c.rpy), (o.shape, o.rgb, o.rpy));
+            }
+        }
+        // The spec round-trips with its repeats (not their copies).
+        let again = World::from_str(&w.to_toml(), WorldFormat::Toml, "rt").unwrap();
+        assert_eq!(again.spec(), w.spec());
+        assert_eq!(again.objects(), w.objects());
+    }
+
+    /// The aliasing the world is for: near the wall, poses 4 m apart see
+    /// the same frame; far from it, the pattern's end tells them apart.
+    #[test]
+    fn the_aliased_wall_aliases_near_the_wall_only() {
+        let mut env = crate::EnvBuilder::new(World::builtin("aliased_wall").unwrap())
+            .build()
+            .unwrap();
+        let yaw = std::f64::consts::FRAC_PI_2;
+        let mut view = |x: f64, y: f64| {
+            let mut f = crate::Frame::new(80, 80);
+            env.render_at(&crate::Pose::new(x, y, yaw), &mut f);
+            f.as_bytes().to_vec()
+        };
+        let differing = |a: &[u8], b: &[u8]| a.iter().zip(b).filter(|(p, q)| p != q).count();
+        for (x, y) in [(-2.0, 7.0), (-6.0, 7.5), (-3.0, 0.5)] {
+            let (a, b) = (view(x, y), view(x + 4.0, y));
+            // The same frame, up to the coverage rounding of a translated edge.
+            assert!(differing(&a, &b) < a.len() / 200, "({x}, {y})");
+        }
+        let (a, b) = (view(-2.0, -7.5), view(2.0, -7.5));
+        assert!(differing(&a, &b) > a.len() / 20);
+    }
+
+    #[test]
+    fn overlapping_repeated_features_are_an_error() {
+        let base = World::builtin("aliased_wall").unwrap().to_toml();
+        // The tile is 3.1 m wide: a 3 m step overlaps the copies.
+        let e = err(&base.replacen("step = [4.0, 0.0, 0.0]", "step = [3.0, 0.0, 0.0]", 1));
+        assert!(
+            e.contains("repeats[0].step") && e.contains("overlap"),
+            "{e}"
+        );
+        // A zero step stacks every copy on the first.
+        let e = err(&base.replacen("step = [4.0, 0.0, 0.0]", "step = [0.0, 0.0, 0.0]", 1));
+        assert!(e.contains("overlap"), "{e}");
+        // Touching is not overlapping: a step of exactly the extent is fine,
+        // and so is a step along another axis.
+        assert!(
+            World::from_str(
+                &base.replacen("step = [4.0, 0.0, 0.0]", "step = [0.0, 0.0, 21.0]", 1),
+                WorldFormat::Toml,
+                "t"
+            )
+            .is_ok()
+        );
+        let e = err(&base.replacen("count = 7", "count = 1", 1));
+        assert!(e.contains("repeats[0].count"), "{e}");
+        let e = err(&base.replacen("step = [4.0, 0.0, 0.0]", "step = [nan, 0.0, 0.0]", 1));
+        assert!(e.contains("repeats[0].step"), "{e}");
+        let e = err(&base.replacen("step = [4.0, 0.0, 0.0]", "step = [40000.0, 0.0, 0.0]", 1));
+        assert!(e.contains("last copy"), "{e}");
     }
 
     #[test]

@@ -81,6 +81,8 @@ ENV_IDS: dict[str, dict[str, object]] = {
     "aifnav/SparseRoomNav-v0": {"world": "sparse_room", "task": "navigation", "action_mode": "drive"},
     "aifnav/Stripes-v0": {"world": "stripes", "task": "localization"},
     "aifnav/StripesNav-v0": {"world": "stripes", "task": "navigation"},
+    "aifnav/AliasedWall-v0": {"world": "aliased_wall", "task": "localization"},
+    "aifnav/AliasedWallNav-v0": {"world": "aliased_wall", "task": "navigation"},
     "aifnav/World-v0": {"world": None, "task": "localization"},
 }
 

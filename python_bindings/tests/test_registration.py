@@ -27,6 +27,8 @@ EXPECTED = {
     "aifnav/SparseRoomNav-v0": ("sparse_room", True),
     "aifnav/Stripes-v0": ("stripes", False),
     "aifnav/StripesNav-v0": ("stripes", True),
+    "aifnav/AliasedWall-v0": ("aliased_wall", False),
+    "aifnav/AliasedWallNav-v0": ("aliased_wall", True),
     "aifnav/World-v0": ("circles", False),
 }
 

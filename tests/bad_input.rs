@@ -13,9 +13,10 @@ use std::process::Command;
 use std::sync::Arc;
 
 use aifnav::agent::context::EvidenceConfig;
+use aifnav::agent::policy::{EfeConfig, MovesConfig};
 use aifnav::agent::{
     Agent, AgentConfig, AgentError, AgentModels, ContextRule, GenerativeModel, Goal, InferenceMode,
-    rollout,
+    PolicyRule, rollout,
 };
 use aifnav::env::{
     Action, ActionMode, Area, Env, EnvBuilder, EnvError, Pose, PoseError, ResetOptions, Task,
@@ -131,6 +132,14 @@ fn agent_config() -> AgentConfig {
     AgentConfig::default()
         .with_sigma_o(20.0)
         .with_sigma_mu(20.0)
+}
+
+/// The global mode under the expected-free-energy policy `e`.
+fn efe_config(e: EfeConfig) -> AgentConfig {
+    agent_config()
+        .with_mode(InferenceMode::Global)
+        .with_action_mode(ActionMode::Delta)
+        .with_policy(PolicyRule::ExpectedFreeEnergy(e))
 }
 
 fn new_agent(config: AgentConfig) -> Result<Agent, AgentError> {
@@ -1429,6 +1438,86 @@ fn cases() -> Vec<Case> {
             |_| agent_with(agent_config().with_max_delta(0.0))
         ),
         case!(
+            "efe_candidates_empty",
+            AgentConfig,
+            "`policy = expected_free_energy` with `candidates = []`",
+            "AgentError::Invalid",
+            "the candidate set is empty",
+            |_| agent_with(efe_config(EfeConfig {
+                candidates: Some(vec![]),
+                ..EfeConfig::default()
+            }))
+        ),
+        case!(
+            "efe_candidates_nonfinite",
+            AgentConfig,
+            "`policy = expected_free_energy` with a candidate `[inf, 0]`",
+            "AgentError::Invalid",
+            "candidate 1 [inf, 0.0] is not finite",
+            |_| agent_with(efe_config(EfeConfig {
+                candidates: Some(vec![vec![0.0, 0.0], vec![f64::INFINITY, 0.0]]),
+                ..EfeConfig::default()
+            }))
+        ),
+        case!(
+            "efe_horizon_zero",
+            AgentConfig,
+            "`policy = expected_free_energy` with `horizon = 0`",
+            "AgentError::Invalid",
+            "horizon = 0 is outside the supported depths 1..=3",
+            |_| agent_with(efe_config(EfeConfig {
+                horizon: 0,
+                ..EfeConfig::default()
+            }))
+        ),
+        case!(
+            "efe_horizon_too_deep",
+            AgentConfig,
+            "`policy = expected_free_energy` with `horizon = 4`",
+            "AgentError::Invalid",
+            "horizon = 4 is outside the supported depths 1..=3",
+            |_| agent_with(efe_config(EfeConfig {
+                horizon: 4,
+                ..EfeConfig::default()
+            }))
+        ),
+        case!(
+            "efe_thesis_mode",
+            AgentConfig,
+            "`policy = expected_free_energy` in `mode = thesis`",
+            "AgentError::Invalid",
+            "it needs mode = global",
+            |_| agent_with(
+                agent_config()
+                    .with_action_mode(ActionMode::Delta)
+                    .with_policy(PolicyRule::ExpectedFreeEnergy(EfeConfig::default()))
+            )
+        ),
+        case!(
+            "efe_absolute_actions",
+            AgentConfig,
+            "`policy = expected_free_energy` with `action_mode = absolute`",
+            "AgentError::Invalid",
+            "it needs action_mode = delta",
+            |_| agent_with(
+                agent_config()
+                    .with_mode(InferenceMode::Global)
+                    .with_policy(PolicyRule::ExpectedFreeEnergy(EfeConfig::default()))
+            )
+        ),
+        case!(
+            "scripted_moves_empty",
+            AgentConfig,
+            "`policy = scripted_moves` with `moves = []`",
+            "AgentError::Invalid",
+            "the move list is empty",
+            |_| agent_with(
+                agent_config()
+                    .with_action_mode(ActionMode::Delta)
+                    .with_policy(PolicyRule::ScriptedMoves(MovesConfig { moves: vec![] }))
+            )
+        ),
+        case!(
             "initial_context_missing",
             AgentConfig,
             "`initial_context = 3` with 1 decoder",
@@ -1773,6 +1862,22 @@ fn cases() -> Vec<Case> {
             "exit 2",
             "0 is not in 1..=4096",
             |fx| localize(fx, &["--mode", "global", "--hypotheses", "0"])
+        ),
+        case!(
+            "cli_efe_horizon_zero",
+            Cli,
+            "`localize --policy efe --efe-horizon 0`",
+            "exit 1",
+            "horizon = 0 is outside the supported depths 1..=3",
+            |fx| localize(fx, &["--policy", "efe", "--efe-horizon", "0"])
+        ),
+        case!(
+            "cli_efe_horizon_without_policy",
+            Cli,
+            "`localize --efe-horizon 2` (no `--policy efe`)",
+            "exit 1",
+            "--efe-horizon needs --policy efe",
+            |fx| localize(fx, &["--efe-horizon", "2"])
         ),
         case!(
             "cli_mode_unknown",

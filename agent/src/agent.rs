@@ -44,20 +44,26 @@ use std::sync::Arc;
 use aifnav_env::{Area, Frame};
 use candle_core::Tensor;
 
-use crate::config::{AgentConfig, InferenceMode, MAX_BELIEF_EXCURSION, within_excursion};
+use crate::config::{
+    AgentConfig, InferenceMode, MAX_BELIEF_EXCURSION, PolicyRule, within_excursion,
+};
 mod evidence_step;
 
 use crate::context::{
-    ClassifierVote, ContextInference, ContextMemory, EvidenceFilter, FixedContext,
+    ClassifierVote, ContextInference, ContextMemory, ContextNoise, EvidenceFilter, FixedContext,
 };
 use crate::error::{AgentError, Result};
 use crate::free_energy::{belief_tensor, is_finite};
 use crate::gauss_newton::Linearisation;
+use crate::hypothesis_weights::HypothesisWeights;
 use crate::observation::{Goal, ObservedImage, prediction_frame};
 use crate::perception::{
-    BeliefStart, GradientDescent, MultiHypothesisSearch, Perception, PerceptionInput,
+    BeliefStart, GradientDescent, MultiHypothesisSearch, Percept, Perception, PerceptionInput,
 };
-use crate::policy::{ActionSpace, ActiveInference, Decision, GoalSeeking, Policy, PolicyInput};
+use crate::policy::{
+    ActionSpace, ActiveInference, Decision, ExpectedFreeEnergy, GoalSeeking, Policy, PolicyInput,
+    ScriptedMoves,
+};
 use crate::pose::PoseSpace;
 use crate::pose::linalg::Mat;
 use crate::record::{ContextRecord, Health, HypothesisRecord, StepRecord};
@@ -219,15 +225,21 @@ impl<const D: usize> Agent<D> {
         // The one place the mode is read: it picks the parts.
         let params = config.params();
         let space = ActionSpace::new(&config, models.area);
-        let (perception, policy): (Box<dyn Perception<D>>, Box<dyn Policy<D>>) = match config.mode {
-            InferenceMode::Thesis => (
-                Box::new(GradientDescent::new(params, config.uncertainty)),
-                Box::new(ActiveInference::new(space, params)),
-            ),
-            InferenceMode::Global => (
-                Box::new(MultiHypothesisSearch::new(config.global, params)),
-                Box::new(GoalSeeking::new(space, config.global)),
-            ),
+        let perception: Box<dyn Perception<D>> = match config.mode {
+            InferenceMode::Thesis => Box::new(GradientDescent::new(params, config.uncertainty)),
+            InferenceMode::Global => Box::new(MultiHypothesisSearch::new(config.global, params)),
+        };
+        let policy: Box<dyn Policy<D>> = match (&config.policy, config.mode) {
+            (PolicyRule::ExpectedFreeEnergy(e), _) => {
+                Box::new(ExpectedFreeEnergy::new(space, e.clone(), config.global)?)
+            }
+            (PolicyRule::ScriptedMoves(m), _) => Box::new(ScriptedMoves::new(space, m)?),
+            (PolicyRule::Auto, InferenceMode::Thesis) => {
+                Box::new(ActiveInference::new(space, params))
+            }
+            (PolicyRule::Auto, InferenceMode::Global) => {
+                Box::new(GoalSeeking::new(space, config.global))
+            }
         };
         Ok(Self {
             parked: (0..models.decoders.len()).map(|_| None).collect(),
@@ -392,6 +404,10 @@ impl<const D: usize> Agent<D> {
             goal: goal.map(Goal::image),
             steps: self.steps,
         })?;
+        let weights = match self.config.mode {
+            InferenceMode::Global => self.hypothesis_weights(c.active, &percept),
+            InferenceMode::Thesis => None,
+        };
         let mut policy = self.policy.clone_box();
         // A frame no known context explains moves nothing: no action (the
         // perception searches on; the last explaining state is parked).
@@ -404,6 +420,7 @@ impl<const D: usize> Agent<D> {
                 goal,
                 percept: &percept,
                 steps: self.steps,
+                weights: weights.as_ref(),
             })?
         };
         perception.predict_motion(decision.motion);
@@ -417,7 +434,8 @@ impl<const D: usize> Agent<D> {
         let hypotheses: Vec<HypothesisRecord<D>> = percept
             .hypotheses
             .iter()
-            .map(|h| {
+            .enumerate()
+            .map(|(i, h)| {
                 let belief_m = self.space.denormalize(h.belief);
                 HypothesisRecord {
                     prior: h.prior,
@@ -429,6 +447,7 @@ impl<const D: usize> Agent<D> {
                     pose_error_m: truth_m.map(|t| PoseSpace::<D>::position_distance(&belief_m, &t)),
                     finite: !h.discarded,
                     resampled: h.resampled,
+                    weight: weights.as_ref().map(|w| w.weights[i]),
                 }
             })
             .collect();
@@ -473,10 +492,33 @@ impl<const D: usize> Agent<D> {
             },
             health,
             ellipse_95: covariance_m.and_then(|cov| uncertainty::ellipse(h.belief_m, cov, 0.95)),
+            hypothesis_entropy: weights.as_ref().map(|w| w.entropy),
             covariance_m,
             policy: decision.record,
             hypotheses,
         })
+    }
+
+    /// The weights of the percept's hypotheses under decoder `context`'s
+    /// noise model ([`ContextNoise::for_hypotheses`]: the evidence filter's
+    /// likelihood); `None` when no hypothesis fits finitely.
+    fn hypothesis_weights(
+        &self,
+        context: usize,
+        percept: &Percept<D>,
+    ) -> Option<HypothesisWeights> {
+        let mse: Vec<f64> = percept.hypotheses.iter().map(|h| h.mse).collect();
+        let discarded: Vec<bool> = percept.hypotheses.iter().map(|h| h.discarded).collect();
+        let best = mse
+            .iter()
+            .zip(&discarded)
+            .filter(|(m, d)| !**d && m.is_finite())
+            .map(|(m, _)| *m)
+            .fold(f64::INFINITY, f64::min);
+        let n = self.shape.iter().product();
+        let noise =
+            ContextNoise::for_hypotheses(&self.config.calibration_for(context), n, best).ok()?;
+        HypothesisWeights::new(noise, &mse, &discarded).ok()
     }
 
     /// The calibrated Laplace covariance (metres^2) of a fit by decoder

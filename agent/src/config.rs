@@ -15,6 +15,7 @@ use crate::error::{AgentError, Result};
 use crate::free_energy::FreeEnergyParams;
 use crate::gauss_newton::LmParams;
 use crate::hypotheses::ResampleParams;
+pub use crate::policy_rule::PolicyRule;
 use crate::uncertainty::Calibration;
 use aifnav_nn::jacobian_pass::JacobianPrecision;
 
@@ -84,6 +85,8 @@ pub struct AgentConfig {
     /// evidence filter (`softmax(logits / T)`, fitted on held-out frames so
     /// that they are calibrated; 1 = as trained). The vote uses labels only.
     pub classifier_temperature: f64,
+    /// How actions are chosen ([`PolicyRule`]).
+    pub policy: PolicyRule,
 }
 
 /// How the agent chooses its context among the bank's decoders.
@@ -122,6 +125,7 @@ impl Default for AgentConfig {
             uncertainty: false,
             context: ContextRule::Auto,
             classifier_temperature: 1.0,
+            policy: PolicyRule::Auto,
         }
     }
 }
@@ -285,6 +289,26 @@ impl AgentConfig {
         if let ContextRule::Evidence(e) = &self.context {
             e.validate()?;
         }
+        if let PolicyRule::ExpectedFreeEnergy(e) = &self.policy {
+            e.validate()?;
+            if self.mode != InferenceMode::Global {
+                return Err(AgentError::Invalid(
+                    "the expected-free-energy policy weighs the global mode's hypotheses: \
+                     it needs mode = global"
+                        .into(),
+                ));
+            }
+        }
+        if let PolicyRule::ScriptedMoves(m) = &self.policy {
+            m.validate()?;
+        }
+        if self.policy != PolicyRule::Auto && self.action_mode != ActionMode::Delta {
+            return Err(AgentError::Invalid(format!(
+                "the {} policy moves by relative steps: it needs action_mode = delta, not {:?}",
+                self.policy.name(),
+                self.action_mode
+            )));
+        }
         if !(self.classifier_temperature.is_finite() && self.classifier_temperature > 0.0) {
             return Err(AgentError::Invalid(format!(
                 "classifier_temperature must be finite and > 0, got {}",
@@ -298,6 +322,13 @@ impl AgentConfig {
     #[must_use]
     pub fn with_context(mut self, rule: ContextRule) -> Self {
         self.context = rule;
+        self
+    }
+
+    /// Sets the policy rule.
+    #[must_use]
+    pub fn with_policy(mut self, rule: PolicyRule) -> Self {
+        self.policy = rule;
         self
     }
 }

@@ -307,12 +307,21 @@ pub fn image_mse<const D: usize>(
     }
     let shape = model.image_shape();
     check_images("observation", obs, 1, shape)?;
-    let prediction = checked_prediction(model, &belief_tensor(mu)?, k)?;
+    let prediction = predict_images(model, mu)?;
     let e = obs
         .to_dtype(DType::F32)?
         .broadcast_sub(&prediction.to_dtype(DType::F32)?)?;
     let n: usize = shape.iter().product();
     Ok(squared_norms(&e)?.iter().map(|s| s / n as f64).collect())
+}
+
+/// `g(mu)` of every belief of `mu` (normalised), `(K, C, H, W)`: one
+/// forward call of `model` on the batch, its shape checked.
+pub fn predict_images<const D: usize>(
+    model: &dyn GenerativeModel,
+    mu: &[[f64; D]],
+) -> Result<Tensor> {
+    checked_prediction(model, &belief_tensor(mu)?, mu.len())
 }
 
 /// The belief rate `mu_dot = J^T e_o / Sigma_o + beta J^T e_g / Sigma_mu`

@@ -22,9 +22,11 @@ pub mod error;
 pub mod free_energy;
 pub mod gauss_newton;
 pub mod hypotheses;
+pub mod hypothesis_weights;
 pub mod observation;
 pub mod perception;
 pub mod policy;
+pub mod policy_rule;
 pub mod pose;
 pub mod record;
 pub mod rollout;
@@ -34,13 +36,16 @@ pub use agent::{Agent, AgentModels, global_localize};
 pub use aifnav_nn::jacobian_pass::JacobianPrecision;
 pub use aifnav_nn::model_bank::ModelBank;
 pub use aifnav_nn::models::{ContextModel, GenerativeModel};
-pub use config::{ActionMode, AgentConfig, ContextRule, GlobalConfig, InferenceMode};
+pub use config::{ActionMode, AgentConfig, ContextRule, GlobalConfig, InferenceMode, PolicyRule};
 pub use context::{ContextInference, ContextMemory};
 pub use error::{AgentError, Result};
 pub use free_energy::{FreeEnergy, FreeEnergyParams};
 pub use observation::{Goal, ObservedImage, prediction_frame};
 pub use perception::Perception;
 pub use policy::Policy;
-pub use record::{AgentAction, ContextRecord, Health, HypothesisRecord, PolicyRecord, StepRecord};
+pub use record::{
+    AgentAction, CandidateRecord, ContextRecord, EfeRecord, Health, HypothesisRecord, PolicyRecord,
+    StepRecord,
+};
 pub use rollout::{Rollout, RolloutStep, fixed_length_env, rollout};
 pub use uncertainty::{Calibration, Ellipse};

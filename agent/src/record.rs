@@ -123,6 +123,11 @@ pub struct HypothesisRecord<const D: usize = 2> {
     /// the new point).
     #[serde(default)]
     pub resampled: bool,
+    /// Global mode: the normalised posterior weight of this hypothesis, from
+    /// its free energy under the calibrated noise model
+    /// ([`crate::hypothesis_weights`]); `None` in thesis mode.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weight: Option<f64>,
 }
 
 /// The context part of a step record.
@@ -220,6 +225,10 @@ pub struct StepRecord<const D: usize = 2> {
     /// The 95% ellipse of `covariance_m` around `belief_m`.
     #[serde(default)]
     pub ellipse_95: Option<Ellipse>,
+    /// Global mode: the entropy of the hypotheses' weights, nats
+    /// ([`HypothesisRecord::weight`]); `None` in thesis mode.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hypothesis_entropy: Option<f64>,
     /// The policy's own part.
     #[serde(flatten)]
     pub policy: PolicyRecord<D>,
@@ -232,12 +241,50 @@ pub struct PolicyRecord<const D: usize = 2> {
     /// localization, metres.
     #[serde(default, with = "crate::pose::serde_arrays::option_vector")]
     pub goal_belief_m: Option<[f64; D]>,
+    /// The expected-free-energy policy: every candidate's `G` split into
+    /// risk and ambiguity, and the choice.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub efe: Option<EfeRecord>,
 }
 
 impl<const D: usize> Default for PolicyRecord<D> {
     fn default() -> Self {
         Self {
             goal_belief_m: None,
+            efe: None,
         }
     }
+}
+
+/// One candidate action of the expected-free-energy policy
+/// (`policy::ExpectedFreeEnergy`), as its first step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CandidateRecord {
+    /// The move, metres (and radians for a heading): `[dx, dy(, dyaw)]`.
+    pub move_m: Vec<f64>,
+    /// Its one-step risk: the expected divergence of the predicted frames
+    /// from the goal image (0 without a goal), nats.
+    pub risk: f64,
+    /// Its one-step ambiguity: minus the expected information gain about
+    /// the hypotheses, nats (`<= 0`).
+    pub ambiguity: f64,
+    /// `risk + ambiguity`.
+    pub g: f64,
+    /// With a horizon above 1: the lowest `G` summed over the searched
+    /// sequences that start with this move (`None` when pruned).
+    pub plan_g: Option<f64>,
+}
+
+/// What the expected-free-energy policy weighed and chose.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EfeRecord {
+    /// Every candidate, in the configured order.
+    pub candidates: Vec<CandidateRecord>,
+    /// Index of the chosen candidate.
+    pub chosen: usize,
+    /// The search depth.
+    pub horizon: usize,
+    /// Hypotheses the prediction used (after merging and dropping the
+    /// negligible).
+    pub modes: usize,
 }

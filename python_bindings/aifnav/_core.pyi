@@ -192,7 +192,16 @@ class Agent:
         calibrations have their fit statistics) | ``"vote"`` |
         ``"evidence"`` or a dict (``{"rule": "evidence", "hazard": 0.01,
         "unknown": True, "evidence": True, "classifier": True,
-        "unknown_z": 6.0}``), ``classifier_temperature``. The calibrations
+        "unknown_z": 6.0}``), ``classifier_temperature``; ``policy`` =
+        ``"auto"`` (the mode's own) | ``"expected_free_energy"`` (global mode,
+        ``action_mode="delta"``: the move of least expected free energy, risk
+        plus ambiguity, over the hypotheses' weights) or a dict
+        (``{"rule": "expected_free_energy", "horizon": 2, "beam": 3,
+        "candidates": [[dx, dy], ...], "step_m": 0.5, "min_weight": 1e-3,
+        "merge_m": 0.05, "preference_precision": 1.0}``; ``horizon`` 1-3, an
+        empty or non-finite candidate set is a ``ValueError``), or
+        ``{"rule": "scripted_moves", "moves": [[dx, dy], ...]}`` (cycled,
+        blind to the frames). The calibrations
         the reproduction writes beside the bank (``calibration-<world>.json``,
         ``calibration-classifier.json``) are used when fitted on these
         models. Under the evidence filter the step dict's ``context`` has
@@ -241,7 +250,15 @@ class Agent:
         ``h / pi``; else ``None``), ``context``,
         ``hypotheses`` (each with ``prior``/``prior_m``, the belief its
         prediction was made at, ``belief``/``belief_m``, ``free_energy``,
-        ``mse``, ``finite``, ``resampled``), ``health``."""
+        ``mse``, ``finite``, ``resampled`` and, in the global mode,
+        ``weight``: its likelihood under the calibrated noise model,
+        normalised over the hypotheses), ``hypothesis_entropy`` (global mode:
+        the entropy of those weights, nats), ``health``; under the
+        expected-free-energy policy ``efe``: ``candidates`` (each ``move_m``,
+        ``risk``, ``ambiguity`` (minus the expected information gain, nats),
+        ``g`` = risk + ambiguity, ``plan_g`` (the best summed G of the
+        searched sequences starting with it, horizon > 1)), ``chosen``,
+        ``horizon``, ``modes``."""
     def predict(self, pose: _PoseLike, context: int | None = None) -> _Frame:
         """What a decoder expects to see at ``pose`` (``[x, y]`` metres, or
         ``[x, y, heading]``): an ``(h, w, 3)`` uint8 frame like an

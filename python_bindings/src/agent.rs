@@ -130,8 +130,9 @@ fn agent_config(py: Python<'_>, config: Option<&Bound<'_, PyDict>>) -> PyResult<
                     )));
                 }
             }
-        } else if k == "context" && v.is_string() {
-            // `context="evidence"`: the rule with its default settings.
+        } else if (k == "context" || k == "policy") && v.is_string() {
+            // `context="evidence"`, `policy="expected_free_energy"`: the
+            // rule with its default settings.
             out.insert(k, serde_json::json!({ "rule": v }));
         } else if top.contains(&k) {
             // `action_mode="pose"` is read by serde's alias of the mode.
@@ -327,7 +328,13 @@ impl PyAgent {
     /// filter in the global mode when the bank's calibrations have their fit
     /// statistics) | `"vote"` | `"evidence"`, or a dict `{"rule":
     /// "evidence", "hazard": 0.01, "unknown": True, ...}`;
-    /// `classifier_temperature`. The calibrations the reproduction writes
+    /// `classifier_temperature`. `policy` = `"auto"` (the mode's own) |
+    /// `"expected_free_energy"` (global mode, `action_mode="delta"`: the
+    /// move of least expected free energy over the hypotheses), or a dict
+    /// `{"rule": "expected_free_energy", "horizon": 2, "candidates": [[dx,
+    /// dy], ...], "step_m", "beam", "min_weight", "merge_m",
+    /// "preference_precision"}`, or `{"rule": "scripted_moves", "moves":
+    /// [[dx, dy], ...]}` (moves cycled, blind to the frames). The calibrations the reproduction writes
     /// beside the bank (`calibration-<world>.json` of every decoder,
     /// `calibration-classifier.json`) are used when fitted on these models
     /// and not given.
@@ -478,7 +485,12 @@ impl PyAgent {
     /// `context` (`active`, `switched`, `label`, `probabilities`, `ratios`,
     /// and under the evidence filter `evidence`: `posterior` over the
     /// contexts and last `unknown`, `log_evidence` and `mse` per context,
-    /// `unknown`, `best_known`), `hypotheses` and `health`.
+    /// `unknown`, `best_known`), `hypotheses` and `health`. In the global
+    /// mode each hypothesis carries its `weight` (its likelihood under the
+    /// calibrated noise model, normalised) and the step
+    /// `hypothesis_entropy` (nats); under the expected-free-energy policy
+    /// `efe` holds `candidates` (each `move_m`, `risk`, `ambiguity`, `g`,
+    /// `plan_g`), `chosen`, `horizon` and `modes`.
     #[pyo3(signature = (obs, goal = None, truth = None))]
     fn step<'py>(
         &self,

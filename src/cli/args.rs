@@ -107,6 +107,16 @@ pub struct AgentArgs {
     /// the CPU has them, else f32; the default) or `f32`.
     #[arg(long, value_parser = parse_jacobian)]
     pub jacobian: Option<JacobianPrecision>,
+    /// How actions are chosen: `auto` (the mode's own: eqs. 6-7 in the
+    /// thesis mode, goal seeking in the global mode) or `efe` (beyond the
+    /// thesis: the move of least expected free energy over the global
+    /// mode's hypotheses; implies `--mode global` and relative moves).
+    #[arg(long, value_parser = ["auto", "efe"])]
+    pub policy: Option<String>,
+    /// With `--policy efe`: the search depth, 1 (one step, the default) to
+    /// 3 (a pruned tree search).
+    #[arg(long)]
+    pub efe_horizon: Option<usize>,
 }
 
 /// Parses `auto` or `f32` (the global mode's Jacobian: `--jacobian` of the
@@ -172,6 +182,27 @@ impl AgentArgs {
         }
         if let Some(j) = self.jacobian {
             c.global.jacobian = j;
+        }
+        match self.policy.as_deref() {
+            Some("efe") => {
+                if !matches!(c.policy, aifnav_agent::PolicyRule::ExpectedFreeEnergy(_)) {
+                    c.policy = aifnav_agent::PolicyRule::ExpectedFreeEnergy(
+                        aifnav_agent::policy::EfeConfig::default(),
+                    );
+                }
+                if self.mode.is_none() {
+                    c.mode = aifnav_agent::InferenceMode::Global;
+                }
+                c.action_mode = aifnav_agent::ActionMode::Delta;
+            }
+            Some(_) => c.policy = aifnav_agent::PolicyRule::Auto,
+            None => {}
+        }
+        if let Some(h) = self.efe_horizon {
+            match &mut c.policy {
+                aifnav_agent::PolicyRule::ExpectedFreeEnergy(e) => e.horizon = h,
+                _ => anyhow::bail!("--efe-horizon needs --policy efe"),
+            }
         }
         c.validate()?;
         Ok(c)
@@ -284,6 +315,8 @@ mod tests {
             mode: None,
             hypotheses: None,
             jacobian: None,
+            policy: None,
+            efe_horizon: None,
         };
         assert_eq!(a.resolve().unwrap().mode, InferenceMode::Thesis);
         a.mode = Some(InferenceMode::Global);
@@ -295,6 +328,47 @@ mod tests {
         a.jacobian = Some(parse_jacobian("F32").unwrap());
         assert_eq!(a.resolve().unwrap().global.jacobian, JacobianPrecision::F32);
         assert!(parse_jacobian("bf16").is_err());
+    }
+
+    #[test]
+    fn the_efe_policy_flag_selects_it_with_its_depth_and_refuses_bad_depths() {
+        let mut a = AgentArgs {
+            config: None,
+            sigma_o: None,
+            sigma_mu: None,
+            beta: None,
+            dt: None,
+            memory: None,
+            mode: None,
+            hypotheses: None,
+            jacobian: None,
+            policy: Some("efe".into()),
+            efe_horizon: Some(2),
+        };
+        let c = a.resolve().unwrap();
+        assert_eq!(c.mode, InferenceMode::Global);
+        assert_eq!(c.action_mode, aifnav_agent::ActionMode::Delta);
+        match c.policy {
+            aifnav_agent::PolicyRule::ExpectedFreeEnergy(e) => assert_eq!(e.horizon, 2),
+            p => panic!("expected the EFE policy, got {p:?}"),
+        }
+        for bad in [0, 4] {
+            a.efe_horizon = Some(bad);
+            let e = a.resolve().unwrap_err().to_string();
+            assert!(e.contains("outside the supported depths 1..=3"), "{e}");
+        }
+        a.efe_horizon = Some(1);
+        a.mode = Some(InferenceMode::Thesis);
+        assert!(
+            a.resolve()
+                .unwrap_err()
+                .to_string()
+                .contains("needs mode = global")
+        );
+        a.mode = None;
+        a.policy = None;
+        let e = a.resolve().unwrap_err().to_string();
+        assert!(e.contains("--efe-horizon needs --policy efe"), "{e}");
     }
 }
 

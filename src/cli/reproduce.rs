@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use aifnav::reproduce::ExperimentSizes;
+use aifnav::reproduce::active_localization::{self, ActiveConfig};
 use aifnav::reproduce::context_evidence::{self, ContextEvidenceConfig};
 use aifnav::reproduce::global_only::{self, GlobalOnlyConfig};
 use aifnav::reproduce::pipeline::{self, ReproduceConfig};
@@ -54,8 +55,12 @@ pub struct ReproduceArgs {
     /// rooms: trains or reuses their own bank in `<out>/models`), or
     /// `context` (context by model evidence on the bank of `--models`, of
     /// two or more built-in worlds with a classifier: the switching
-    /// benchmark, unknown worlds, the fig. 14 replica under both rules).
-    #[arg(long, value_parser = ["global", "global-localization", "rooms", "context"])]
+    /// benchmark, unknown worlds, the fig. 14 replica under both rules), or
+    /// `active` (active localization and navigation in `aliased_wall`:
+    /// expected free energy against random moves, a sweep and standing
+    /// still; trains or reuses the world's bank in `<out>/models`, or uses
+    /// `--models`).
+    #[arg(long, value_parser = ["global", "global-localization", "rooms", "context", "active"])]
     only: Option<String>,
     /// With `--only context`: sequences of the switching benchmark (default
     /// 200; tiny profile 4) and visits per unknown world (default 30; tiny 2).
@@ -91,9 +96,15 @@ pub struct ReproduceArgs {
     /// With `--only global*`: global localization runs per K instead of 100
     /// (a tighter estimate of success and ellipse coverage; the thesis-mode
     /// comparison keeps 100); with `--only rooms`: the localization and the
-    /// navigation runs per room (default 100 and 50).
+    /// navigation runs per room (default 100 and 50); with `--only active`:
+    /// localization runs per strategy (default 100; navigation runs: half as
+    /// many).
     #[arg(long)]
     global_runs: Option<usize>,
+    /// With `--only active`: the expected-free-energy policy's search
+    /// depth, 1 (one step, the default) to 3.
+    #[arg(long, default_value_t = 1)]
+    efe_horizon: usize,
 }
 
 fn parse_profile(s: &str) -> Result<Profile, String> {
@@ -129,6 +140,22 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
             runs: a.global_runs,
         };
         pool.install(|| rooms::run(&cfg))?;
+        println!("report: {}", a.out.join("report.md").display());
+        return Ok(());
+    }
+    if a.only.as_deref() == Some("active") {
+        let cfg = ActiveConfig {
+            profile: a.profile,
+            out: a.out.clone(),
+            models: a.models.clone(),
+            seed: a.seed,
+            cache: (!a.no_cache).then(|| a.cache.clone()),
+            progress: !a.quiet,
+            decoder_epochs: a.epochs,
+            runs: a.global_runs,
+            horizon: a.efe_horizon,
+        };
+        pool.install(|| active_localization::run(&cfg))?;
         println!("report: {}", a.out.join("report.md").display());
         return Ok(());
     }

@@ -2,6 +2,7 @@
 //! thesis' Results section on the env's rendered frames, with CSVs, figures
 //! and a report.
 
+pub mod active_localization;
 pub mod bias_floor;
 pub mod calibration;
 pub mod context_evidence;

@@ -35,7 +35,11 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AgentError, Result};
-use crate::uncertainty::{Calibration, FitMse};
+use crate::uncertainty::{Calibration, FitMse, NoiseModel};
+
+/// The smallest pixel variance a residual noise model takes (`1e-12`: a
+/// noiseless fit would otherwise weigh by zero).
+pub const MIN_PIXEL_VARIANCE: f64 = 1e-12;
 
 /// Settings of the evidence filter.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -129,6 +133,35 @@ impl ContextNoise {
         })
     }
 
+    /// The noise model that weighs one context's hypotheses against each
+    /// other (the global mode's `hypothesis_weights`): the
+    /// calibrated one of [`ContextNoise::from_calibration`] when the
+    /// calibration has its fit statistics, else the calibration's own noise
+    /// model at the step's best fit (a fixed variance, or the residual
+    /// `best_mse`), over the same `N / c` effective pixels. `unknown_mse` is
+    /// unused there (infinite without fits).
+    pub fn for_hypotheses(cal: &Calibration, pixels: usize, best_mse: f64) -> Result<Self> {
+        if cal.fit_mse.is_some() {
+            return Self::from_calibration(cal, pixels, EvidenceConfig::default().unknown_z, 0);
+        }
+        let pixel_variance = match cal.noise {
+            NoiseModel::Fixed { variance } => variance,
+            // A perfect fit (a noiseless model) still weighs by a finite
+            // variance.
+            NoiseModel::Residual => best_mse.max(MIN_PIXEL_VARIANCE),
+        };
+        if !pixel_variance.is_finite() {
+            return Err(AgentError::Invalid(format!(
+                "no finite fit to weigh the hypotheses by (best MSE {best_mse})"
+            )));
+        }
+        Ok(Self {
+            pixel_variance,
+            effective_pixels: cal.effective_pixels(pixels),
+            unknown_mse: f64::INFINITY,
+        })
+    }
+
     /// `ln p(o | c)` of a fit with image MSE `mse` (the module docs'
     /// `-F_c`); `-inf` for a non-finite MSE.
     pub fn log_likelihood(&self, mse: f64) -> f64 {
@@ -165,7 +198,8 @@ pub struct EvidenceFilter {
     explained: bool,
 }
 
-fn log_sum_exp(v: &[f64]) -> f64 {
+/// `ln sum_i exp(v_i)`, stably; `-inf` when every `v_i` is.
+pub(crate) fn log_sum_exp(v: &[f64]) -> f64 {
     let m = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     if m == f64::NEG_INFINITY {
         return m;

@@ -23,7 +23,10 @@ pub use classifier_calibration::{
     fit_temperature, mean_nll, reliability,
 };
 pub use classifier_vote::{ClassifierVote, FixedContext, argmax, class_probabilities, softmax};
-pub use evidence::{ContextNoise, EvidenceConfig, EvidenceFilter, EvidenceStep};
+pub(crate) use evidence::log_sum_exp;
+pub use evidence::{
+    ContextNoise, EvidenceConfig, EvidenceFilter, EvidenceStep, MIN_PIXEL_VARIANCE,
+};
 pub use memory::{ContextMemory, windowed_mode};
 
 use candle_core::Tensor;

@@ -171,6 +171,7 @@ impl<const D: usize> Policy<D> for GoalSeeking<D> {
             motion,
             record: PolicyRecord {
                 goal_belief_m: Some(PoseSpace::<D>::new(self.space.area).denormalize(est)),
+                efe: None,
             },
         })
     }

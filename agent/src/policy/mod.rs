@@ -7,19 +7,33 @@
 //!   multi-hypothesis search, then move from the belief towards it; with a
 //!   heading it can drive there ([`crate::driving`]: turn, then forward).
 //!
-//! Both express their action through the agent's [`ActionSpace`]: an
+//! - [`ExpectedFreeEnergy`]: beyond the thesis, the move of least expected
+//!   free energy over the global mode's weighted hypotheses (risk towards
+//!   the goal image plus ambiguity, minus the expected information gain):
+//!   it moves to find out where it is, then to the goal.
+//!
+//! - [`ScriptedMoves`]: a fixed sequence of relative moves, blind to the
+//!   frames (the baselines: standing still, a random walk, a sweep).
+//!
+//! They express their action through the agent's [`ActionSpace`]: an
 //! absolute normalised position clipped to the action bounds, or a relative
 //! move clipped to `max_delta` and scaled to metres.
 
 mod action_space;
 mod active_inference;
+mod expected_free_energy;
 mod goal_seeking;
+mod scripted_moves;
 
+pub use crate::policy_rule::{EfeConfig, MAX_HORIZON, MovesConfig};
 pub use action_space::ActionSpace;
 pub use active_inference::ActiveInference;
+pub use expected_free_energy::ExpectedFreeEnergy;
 pub use goal_seeking::GoalSeeking;
+pub use scripted_moves::ScriptedMoves;
 
 use crate::error::Result;
+use crate::hypothesis_weights::HypothesisWeights;
 use crate::observation::Goal;
 use crate::perception::Percept;
 use crate::record::{AgentAction, PolicyRecord};
@@ -38,6 +52,9 @@ pub struct PolicyInput<'a, const D: usize = 2> {
     pub percept: &'a Percept<D>,
     /// Steps taken since the reset (before this one).
     pub steps: usize,
+    /// The global mode's hypothesis weights (and their noise model); `None`
+    /// in thesis mode.
+    pub weights: Option<&'a HypothesisWeights>,
 }
 
 /// What a policy decided.

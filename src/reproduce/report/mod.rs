@@ -4,6 +4,7 @@
 //! binary); this module turns the results into the numbers and table rows
 //! they show, formatted in Rust so that every figure keeps its exact digits.
 
+mod active_section;
 mod context_section;
 mod formatting;
 mod global_section;
@@ -21,6 +22,7 @@ use super::navigation::NavigationResult;
 use super::stats::Summary;
 use super::stopwatch::Stopwatch;
 use crate::bank_training::TrainedModel;
+pub use active_section::render_active;
 pub use context_section::render_context;
 use formatting::{cell, opt, pct};
 use global_section::GlobalSection;

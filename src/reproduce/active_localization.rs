@@ -1,0 +1,801 @@
+//! Beyond the thesis: active localization and navigation in an aliased
+//! world (`aliased_wall`, where one frame fits several poses 4 m apart),
+//! `aifnav reproduce --only active`.
+//!
+//! With the world's own decoder and its calibrated noise model:
+//! 1. **Active localization**: `runs` episodes from uniform poses (the env
+//!    samples them), the global mode's `K` hypotheses from the seeded cover,
+//!    one move per step by each strategy: the expected-free-energy policy,
+//!    random moves (uniform over the same candidate moves, seeded per run),
+//!    a fixed sweep, standing still. Resolved: the hypotheses within
+//!    [`TOL_TIGHT_M`] of the true pose hold at least [`RESOLVED_WEIGHT`] of
+//!    the weight; measured: the steps (frames seen) until then.
+//! 2. **Navigation from an ambiguous start**: starts uniform in the aliased
+//!    band near the wall, goals uniform in the band far from it (where an
+//!    end of the pattern is in view, so that the goal frame names one
+//!    pose); success: within 0.25 m of the goal (the env terminates). The
+//!    expected-free-energy policy against the global mode's
+//!    localize-then-move (goal seeking from its best hypothesis).
+//! 3. **The cost of one decision** on one core: an agent step under the
+//!    expected-free-energy policy minus one under standing still (the same
+//!    perception), beside that perception step (the anchor), `K` = 32.
+
+use std::path::{Path, PathBuf};
+
+use aifnav_agent::policy::EfeConfig;
+use aifnav_agent::policy_rule::MovesConfig;
+use aifnav_agent::uncertainty::{Calibration, CalibrationConfig, calibrate};
+use aifnav_agent::{
+    ActionMode, Agent, AgentConfig, AgentModels, ContextRule, GlobalConfig, ObservedImage,
+    PolicyRule, StepRecord, rollout,
+};
+use aifnav_env::{EnvBuilder, Frame, Pose, RenderQuality, ResetOptions, Task, World};
+use aifnav_train::profile::{Profile, ProfileSpecs};
+use anyhow::{Context, Result, bail};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::bank_training::{TrainRequest, TrainedModel, train_or_reuse};
+
+use super::report::Timing;
+use super::stats::{TOL_TIGHT_M, median, share};
+use super::stopwatch::Stopwatch;
+
+/// The weight the hypotheses near the truth must hold to call a run
+/// resolved.
+pub const RESOLVED_WEIGHT: f64 = 0.95;
+
+/// How a localization run moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Strategy {
+    /// The move of least expected free energy.
+    ExpectedFreeEnergy,
+    /// A move drawn uniformly from the same candidates (standing still
+    /// excluded), seeded per run.
+    Random,
+    /// The fixed sweep [`SWEEP`], cycled.
+    Sweep,
+    /// No move.
+    Still,
+}
+
+impl Strategy {
+    /// Every strategy, in the report's order.
+    pub const ALL: [Strategy; 4] = [
+        Strategy::ExpectedFreeEnergy,
+        Strategy::Random,
+        Strategy::Sweep,
+        Strategy::Still,
+    ];
+
+    /// The name in CSVs and the report.
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::ExpectedFreeEnergy => "efe",
+            Strategy::Random => "random",
+            Strategy::Sweep => "sweep",
+            Strategy::Still => "still",
+        }
+    }
+}
+
+/// The fixed sweep, metres per step: a square of 2 m sides (right, back,
+/// left, forward), blind to what is seen.
+pub const SWEEP: [[f64; 2]; 16] = [
+    [0.5, 0.0],
+    [0.5, 0.0],
+    [0.5, 0.0],
+    [0.5, 0.0],
+    [0.0, -0.5],
+    [0.0, -0.5],
+    [0.0, -0.5],
+    [0.0, -0.5],
+    [-0.5, 0.0],
+    [-0.5, 0.0],
+    [-0.5, 0.0],
+    [-0.5, 0.0],
+    [0.0, 0.5],
+    [0.0, 0.5],
+    [0.0, 0.5],
+    [0.0, 0.5],
+];
+
+/// Sizes and settings of the experiments.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ActiveSpec {
+    /// Hypotheses `K`.
+    pub hypotheses: usize,
+    /// The expected-free-energy policy's settings.
+    pub efe: EfeConfig,
+    /// Held-out frames the noise model is calibrated on.
+    pub calibration_frames: usize,
+    /// Localization runs per strategy.
+    pub localization_runs: usize,
+    /// Steps of a localization run (it ends when resolved).
+    pub localization_steps: usize,
+    /// Navigation runs per policy.
+    pub navigation_runs: usize,
+    /// Steps of a navigation run (it ends at the goal).
+    pub navigation_steps: usize,
+    /// Starts of the navigation runs: `y` at least this, metres (near the
+    /// wall, where views repeat).
+    pub start_min_y: f64,
+    /// Goals of the navigation runs: `y` at most this, metres (far from the
+    /// wall, where an end is in view).
+    pub goal_max_y: f64,
+    /// Steps timed by the one-core decision cost (0: not measured).
+    pub cost_steps: usize,
+}
+
+impl ActiveSpec {
+    /// The sizes of a profile: 100 localization runs of up to 20 steps per
+    /// strategy, 50 navigation runs of up to 60 steps per policy, the
+    /// calibration on 300 frames, `K` = 32 (tiny: a handful of each).
+    pub fn new(profile: Profile) -> Self {
+        let tiny = profile == Profile::Tiny;
+        Self {
+            hypotheses: if tiny { 8 } else { 32 },
+            efe: EfeConfig::default(),
+            calibration_frames: if tiny { 6 } else { 300 },
+            localization_runs: if tiny { 2 } else { 100 },
+            localization_steps: if tiny { 3 } else { 20 },
+            navigation_runs: if tiny { 1 } else { 50 },
+            navigation_steps: if tiny { 3 } else { 60 },
+            start_min_y: 2.0,
+            goal_max_y: -6.0,
+            cost_steps: if tiny { 2 } else { 20 },
+        }
+    }
+}
+
+/// One localization run.
+#[derive(Debug, Clone, Serialize)]
+pub struct LocalizationRun {
+    /// How it moved.
+    pub strategy: Strategy,
+    /// Run index (the same start for every strategy).
+    pub run: usize,
+    /// The start pose, metres.
+    pub start: [f64; 2],
+    /// Frames seen until resolved (1 = the first frame), `None` when not
+    /// within the run's steps.
+    pub steps_to_resolve: Option<usize>,
+    /// The weight within [`TOL_TIGHT_M`] of the truth at the first step.
+    pub first_weight: f64,
+    /// The entropy of the weights at the first step, nats.
+    pub first_entropy: f64,
+    /// The best hypothesis' position error at the last step, metres.
+    pub final_error_m: f64,
+    /// Steps the env shortened a move (area boundary).
+    pub blocked_steps: usize,
+}
+
+/// One navigation run.
+#[derive(Debug, Clone, Serialize)]
+pub struct NavigationRun {
+    /// `efe` or `global` (goal seeking).
+    pub policy: String,
+    /// Run index.
+    pub run: usize,
+    /// Start and goal, metres.
+    pub start: [f64; 2],
+    /// Goal, metres.
+    pub goal: [f64; 2],
+    /// The weight within [`TOL_TIGHT_M`] of the truth at the first step
+    /// (below [`RESOLVED_WEIGHT`]: an ambiguous start).
+    pub first_weight: f64,
+    /// Reached within the env's 0.25 m.
+    pub success: bool,
+    /// Steps taken.
+    pub steps: usize,
+    /// Final distance to the goal, metres.
+    pub distance_m: f64,
+}
+
+/// The one-core cost of one decision.
+#[derive(Debug, Clone, Serialize)]
+pub struct DecisionCost {
+    /// Hypotheses `K`.
+    pub hypotheses: usize,
+    /// Steps timed.
+    pub steps: usize,
+    /// Median of the step under the expected-free-energy policy, ms.
+    pub efe_step_ms: f64,
+    /// Median of the step standing still (the perception alone: the anchor), ms.
+    pub anchor_step_ms: f64,
+    /// `efe_step_ms - anchor_step_ms`: the decision, ms.
+    pub decision_ms: f64,
+    /// `efe_step_ms / anchor_step_ms`.
+    pub ratio: f64,
+    /// Mean modes the prediction used per timed step.
+    pub modes: f64,
+    /// Candidate moves.
+    pub candidates: usize,
+}
+
+/// What the experiments measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct ActiveResult {
+    /// The world.
+    pub world: String,
+    /// The calibration's inflation and fit MSE.
+    pub calibration: Calibration,
+    /// Every localization run.
+    pub localization: Vec<LocalizationRun>,
+    /// Every navigation run.
+    pub navigation: Vec<NavigationRun>,
+    /// The decision cost, one core.
+    pub cost: Option<DecisionCost>,
+}
+
+/// Frames at `n` poses the env samples (uniform over the free area),
+/// seeded: reset `i` uses `seed + i`.
+fn sampled_frames(world: &World, n: usize, seed: u64) -> Result<(Vec<Frame>, Vec<[f64; 2]>)> {
+    let mut env = EnvBuilder::new(world.clone()).build()?;
+    let mut frames = Vec::with_capacity(n);
+    let mut poses = Vec::with_capacity(n);
+    for i in 0..n as u64 {
+        env.reset_in_place(Some(seed.wrapping_add(i)), ResetOptions::default())?;
+        frames.push(env.frame().clone());
+        let p = env.scene().pose();
+        poses.push([p.x, p.y]);
+    }
+    Ok((frames, poses))
+}
+
+/// The weight of the hypotheses within [`TOL_TIGHT_M`] of the truth (0
+/// without weights).
+pub fn weight_near_truth(r: &StepRecord<2>) -> f64 {
+    r.hypotheses
+        .iter()
+        .filter(|h| h.pose_error_m.is_some_and(|e| e <= TOL_TIGHT_M))
+        .filter_map(|h| h.weight)
+        .sum()
+}
+
+/// The agent config of a strategy: the global mode with `K` hypotheses,
+/// relative moves, the calibration.
+pub fn strategy_config(
+    spec: &ActiveSpec,
+    calibration: &Calibration,
+    policy: PolicyRule,
+) -> AgentConfig {
+    AgentConfig::global()
+        .with_global(GlobalConfig {
+            hypotheses: spec.hypotheses,
+            ..GlobalConfig::default()
+        })
+        .with_action_mode(ActionMode::Delta)
+        .with_calibration(vec![calibration.clone()])
+        .with_context(ContextRule::Vote)
+        .with_policy(policy)
+}
+
+/// The policy of `strategy` in run `run` (the random moves seeded by it).
+fn strategy_policy(spec: &ActiveSpec, strategy: Strategy, run_seed: u64) -> Result<PolicyRule> {
+    Ok(match strategy {
+        Strategy::ExpectedFreeEnergy => PolicyRule::ExpectedFreeEnergy(spec.efe.clone()),
+        Strategy::Random => {
+            let candidates = spec.efe.moves::<2>()?;
+            let moving: Vec<[f64; 2]> = candidates
+                .into_iter()
+                .filter(|m| m.iter().any(|v| *v != 0.0))
+                .collect();
+            let mut rng = ChaCha8Rng::seed_from_u64(run_seed);
+            PolicyRule::ScriptedMoves(MovesConfig {
+                moves: (0..spec.localization_steps.max(spec.navigation_steps))
+                    .map(|_| moving[rng.random_range(0..moving.len())].to_vec())
+                    .collect(),
+            })
+        }
+        Strategy::Sweep => PolicyRule::ScriptedMoves(MovesConfig {
+            moves: SWEEP.iter().map(|m| m.to_vec()).collect(),
+        }),
+        Strategy::Still => PolicyRule::ScriptedMoves(MovesConfig {
+            moves: vec![vec![0.0, 0.0]],
+        }),
+    })
+}
+
+fn localize_run(
+    world: &World,
+    models: &AgentModels,
+    spec: &ActiveSpec,
+    calibration: &Calibration,
+    strategy: Strategy,
+    run: usize,
+    seed: u64,
+) -> Result<LocalizationRun> {
+    let mut env = EnvBuilder::new(world.clone())
+        .task(Task::Localization)
+        .max_episode_steps(spec.localization_steps.max(1))
+        .build()?;
+    env.reset_in_place(Some(seed), ResetOptions::default())?;
+    let start = env.scene().pose();
+    let policy = strategy_policy(spec, strategy, seed ^ 0x7a4d_0f5e)?;
+    let mut agent = Agent::new(models.clone(), strategy_config(spec, calibration, policy))?;
+    let (x, y) = models.area.denormalize(0.5, 0.5);
+    agent.reset([x, y])?;
+    let mut steps_to_resolve = None;
+    let (mut first_weight, mut first_entropy) = (f64::NAN, f64::NAN);
+    let mut final_error_m = f64::NAN;
+    let mut blocked_steps = 0;
+    let mut r = rollout(&mut agent, &mut env, spec.localization_steps)?;
+    while let Some(step) = r.step()? {
+        let w = weight_near_truth(&step.record);
+        if step.record.step == 1 {
+            first_weight = w;
+            first_entropy = step.record.hypothesis_entropy.unwrap_or(f64::NAN);
+        }
+        final_error_m = step.record.pose_error_m.unwrap_or(f64::NAN);
+        blocked_steps += usize::from(step.transition.as_ref().is_some_and(|t| t.info.blocked));
+        if w >= RESOLVED_WEIGHT {
+            steps_to_resolve = Some(step.record.step);
+            break;
+        }
+    }
+    Ok(LocalizationRun {
+        strategy,
+        run,
+        start: [start.x, start.y],
+        steps_to_resolve,
+        first_weight,
+        first_entropy,
+        final_error_m,
+        blocked_steps,
+    })
+}
+
+/// A pose uniform in the area's `x` and in `[y_lo, y_hi]`.
+fn pose_in_band(world: &World, rng: &mut ChaCha8Rng, y_lo: f64, y_hi: f64) -> Pose {
+    let a = world.area();
+    // Keep the robot's footprint off the area's edge.
+    let m = 0.3;
+    Pose::new(
+        rng.random_range(a.x[0] + m..a.x[1] - m),
+        rng.random_range(y_lo.max(a.y[0] + m)..y_hi.min(a.y[1] - m)),
+        world.spec().start_yaw,
+    )
+}
+
+fn navigation_run(
+    world: &World,
+    models: &AgentModels,
+    spec: &ActiveSpec,
+    calibration: &Calibration,
+    efe: bool,
+    run: usize,
+    seed: u64,
+) -> Result<NavigationRun> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let a = world.area();
+    let start = pose_in_band(world, &mut rng, spec.start_min_y, a.y[1]);
+    let goal = pose_in_band(world, &mut rng, a.y[0], spec.goal_max_y);
+    let mut env = EnvBuilder::new(world.clone())
+        .task(Task::Navigation)
+        .max_episode_steps(spec.navigation_steps.max(1))
+        .build()?;
+    env.reset_in_place(
+        None,
+        ResetOptions {
+            pose: Some(start),
+            goal: Some(goal),
+            ..ResetOptions::default()
+        },
+    )?;
+    let policy = if efe {
+        PolicyRule::ExpectedFreeEnergy(spec.efe.clone())
+    } else {
+        PolicyRule::Auto
+    };
+    let mut agent = Agent::new(models.clone(), strategy_config(spec, calibration, policy))?;
+    let (x, y) = models.area.denormalize(0.5, 0.5);
+    agent.reset([x, y])?;
+    let mut first_weight = f64::NAN;
+    let mut success = false;
+    let mut steps = 0;
+    let mut r = rollout(&mut agent, &mut env, spec.navigation_steps)?;
+    while let Some(step) = r.step()? {
+        steps += 1;
+        if step.record.step == 1 {
+            first_weight = weight_near_truth(&step.record);
+        }
+        success |= step.transition.as_ref().is_some_and(|t| t.terminated);
+    }
+    let end = env.scene().pose();
+    Ok(NavigationRun {
+        policy: if efe { "efe" } else { "global" }.into(),
+        run,
+        start: [start.x, start.y],
+        goal: [goal.x, goal.y],
+        first_weight,
+        success,
+        steps,
+        distance_m: end.distance(&goal),
+    })
+}
+
+/// The value of `f` and its wall seconds.
+fn timed<T>(f: impl FnOnce() -> Result<T>) -> Result<(T, f64)> {
+    let t = std::time::Instant::now();
+    let v = f()?;
+    Ok((v, t.elapsed().as_secs_f64()))
+}
+
+/// The decision cost: `spec.cost_steps` steps on `frame` (an aliased view)
+/// from the seeded cover, under the expected-free-energy policy and
+/// standing still, interleaved; medians of each. Run it on one thread.
+pub fn decision_cost(
+    models: &AgentModels,
+    spec: &ActiveSpec,
+    calibration: &Calibration,
+    frame: &Frame,
+) -> Result<DecisionCost> {
+    let efe_cfg = strategy_config(
+        spec,
+        calibration,
+        PolicyRule::ExpectedFreeEnergy(spec.efe.clone()),
+    );
+    let still_cfg = strategy_config(
+        spec,
+        calibration,
+        strategy_policy(spec, Strategy::Still, 0)?,
+    );
+    let mut efe = Agent::new(models.clone(), efe_cfg)?;
+    let mut still = Agent::new(models.clone(), still_cfg)?;
+    let (x, y) = models.area.denormalize(0.5, 0.5);
+    let (mut te, mut ts, mut modes) = (Vec::new(), Vec::new(), 0.0);
+    for i in 0..=spec.cost_steps {
+        // Every timed step starts from the cover, the worst case: the
+        // hypotheses spread, few merged.
+        efe.reset([x, y])?;
+        still.reset([x, y])?;
+        let (re, e) = timed(|| Ok(efe.step(frame, None)?))?;
+        let (_, s) = timed(|| Ok(still.step(frame, None)?))?;
+        if i > 0 {
+            te.push(e * 1e3);
+            ts.push(s * 1e3);
+            modes += re.policy.efe.map_or(0.0, |r| r.modes as f64);
+        }
+    }
+    let (e, s) = (median(&te), median(&ts));
+    Ok(DecisionCost {
+        hypotheses: spec.hypotheses,
+        steps: spec.cost_steps,
+        efe_step_ms: e,
+        anchor_step_ms: s,
+        decision_ms: e - s,
+        ratio: e / s,
+        modes: modes / spec.cost_steps.max(1) as f64,
+        candidates: spec.efe.moves::<2>()?.len(),
+    })
+}
+
+/// Runs every experiment in `world` with `models` (its one decoder).
+pub fn experiments(
+    world: &World,
+    models: &AgentModels,
+    spec: &ActiveSpec,
+    seed: u64,
+) -> Result<ActiveResult> {
+    let decoder = models
+        .decoders
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("the bank has no decoder"))?;
+    // Held-out frames: seeds far from the training sampler's.
+    let base = seed.wrapping_mul(1_000_003).wrapping_add(0xac71_0000);
+    let (frames, truth) = sampled_frames(world, spec.calibration_frames, base)?;
+    let observed: Vec<ObservedImage<'_>> = frames.iter().map(ObservedImage::from).collect();
+    let calibration = calibrate::<2>(
+        decoder.as_ref(),
+        world.area(),
+        &observed,
+        &truth,
+        &CalibrationConfig::default(),
+    )?;
+    let jobs: Vec<(Strategy, usize)> = Strategy::ALL
+        .iter()
+        .flat_map(|&s| (0..spec.localization_runs).map(move |i| (s, i)))
+        .collect();
+    let localization = jobs
+        .par_iter()
+        .map(|&(s, i)| {
+            let run_seed = base.wrapping_add(1 << 32).wrapping_add(i as u64);
+            localize_run(world, models, spec, &calibration, s, i, run_seed)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let nav_jobs: Vec<(bool, usize)> = [true, false]
+        .iter()
+        .flat_map(|&e| (0..spec.navigation_runs).map(move |i| (e, i)))
+        .collect();
+    let navigation = nav_jobs
+        .par_iter()
+        .map(|&(efe, i)| {
+            let run_seed = base.wrapping_add(2 << 32).wrapping_add(i as u64);
+            navigation_run(world, models, spec, &calibration, efe, i, run_seed)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let cost = if spec.cost_steps > 0 {
+        // An aliased view: near the wall, mid-area.
+        let mut env = EnvBuilder::new(world.clone()).build()?;
+        env.reset_in_place(
+            None,
+            ResetOptions {
+                pose: Some(Pose::new(0.7, 4.0, world.spec().start_yaw)),
+                ..ResetOptions::default()
+            },
+        )?;
+        let frame = env.frame().clone();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+        Some(pool.install(|| decision_cost(models, spec, &calibration, &frame))?)
+    } else {
+        None
+    };
+    Ok(ActiveResult {
+        world: world.name().to_string(),
+        calibration,
+        localization,
+        navigation,
+        cost,
+    })
+}
+
+/// One strategy's summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct StrategySummary {
+    /// The strategy.
+    pub strategy: Strategy,
+    /// Runs.
+    pub runs: usize,
+    /// Share resolved within 10 steps.
+    pub resolved_10: f64,
+    /// Share resolved within the run's steps.
+    pub resolved: f64,
+    /// Median steps to resolve (unresolved runs count as infinite:
+    /// `inf` when more than half are).
+    pub median_steps: f64,
+    /// Share of runs whose first frame was ambiguous (weight near the
+    /// truth below [`RESOLVED_WEIGHT`]).
+    pub ambiguous_start: f64,
+    /// Median steps to resolve over the ambiguous starts.
+    pub median_steps_ambiguous: f64,
+}
+
+/// The summary of one strategy's runs.
+pub fn summarize(runs: &[LocalizationRun], strategy: Strategy) -> StrategySummary {
+    let r: Vec<&LocalizationRun> = runs.iter().filter(|r| r.strategy == strategy).collect();
+    let steps = |r: &LocalizationRun| r.steps_to_resolve.map_or(f64::INFINITY, |s| s as f64);
+    let ambiguous: Vec<f64> = r
+        .iter()
+        .filter(|r| r.first_weight < RESOLVED_WEIGHT)
+        .map(|r| steps(r))
+        .collect();
+    StrategySummary {
+        strategy,
+        runs: r.len(),
+        resolved_10: share(
+            &r.iter()
+                .map(|r| r.steps_to_resolve.is_some_and(|s| s <= 10))
+                .collect::<Vec<_>>(),
+        ),
+        resolved: share(
+            &r.iter()
+                .map(|r| r.steps_to_resolve.is_some())
+                .collect::<Vec<_>>(),
+        ),
+        median_steps: median(&r.iter().map(|r| steps(r)).collect::<Vec<_>>()),
+        ambiguous_start: share(
+            &r.iter()
+                .map(|r| r.first_weight < RESOLVED_WEIGHT)
+                .collect::<Vec<_>>(),
+        ),
+        median_steps_ambiguous: median(&ambiguous),
+    }
+}
+
+/// What `aifnav reproduce --only active` needs.
+#[derive(Debug, Clone)]
+pub struct ActiveConfig {
+    /// Training profile of the world's bank and the experiment sizes.
+    pub profile: Profile,
+    /// Output directory (`models/` unless `models` is given, CSVs,
+    /// `report.md`).
+    pub out: PathBuf,
+    /// A bank of the aliased world's decoder to use instead of training
+    /// (or reusing) one in `<out>/models`.
+    pub models: Option<PathBuf>,
+    /// Seed of training and of every experiment.
+    pub seed: u64,
+    /// Dataset cache directory.
+    pub cache: Option<PathBuf>,
+    /// Show progress bars.
+    pub progress: bool,
+    /// Decoder epochs override (e.g. for tests).
+    pub decoder_epochs: Option<usize>,
+    /// Runs per strategy instead of the profile's.
+    pub runs: Option<usize>,
+    /// The expected-free-energy policy's search depth.
+    pub horizon: usize,
+}
+
+/// Everything the experiments measured, with how.
+#[derive(Debug, Clone)]
+pub struct ActiveReport {
+    /// Profile.
+    pub profile: Profile,
+    /// Seed.
+    pub seed: u64,
+    /// The bank directory.
+    pub models_dir: String,
+    /// Its training summaries (empty when reused).
+    pub trained: Vec<TrainedModel>,
+    /// The settings.
+    pub spec: ActiveSpec,
+    /// The results.
+    pub result: ActiveResult,
+    /// Wall time per part.
+    pub timings: Vec<Timing>,
+}
+
+/// Trains (or reuses) the aliased world's bank, runs the experiments and
+/// writes `localization.csv`, `navigation.csv`, `summary.json` and
+/// `report.md` under `<out>`.
+pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
+    std::fs::create_dir_all(&cfg.out).with_context(|| cfg.out.display().to_string())?;
+    let world = World::builtin("aliased_wall")?;
+    let mut timings = Vec::new();
+    let t = Stopwatch::start();
+    let (bank, trained, models_dir) = match &cfg.models {
+        Some(dir) => (
+            aifnav_nn::model_bank::ModelBank::load(dir)
+                .with_context(|| format!("the aliased world's bank in {}", dir.display()))?,
+            Vec::new(),
+            dir.clone(),
+        ),
+        None => {
+            let mut train = cfg.profile.spec();
+            if let Some(e) = cfg.decoder_epochs {
+                train = train.with_decoder_epochs(e);
+            }
+            let dir = cfg.out.join("models");
+            let req = TrainRequest {
+                worlds: vec![world.clone()],
+                profile: cfg.profile,
+                spec: train,
+                seed: cfg.seed,
+                out: dir.clone(),
+                cache: cfg.cache.clone(),
+                quality: RenderQuality::Default,
+                decoders: true,
+                classifier: false,
+                progress: cfg.progress,
+                resume: false,
+                init_from: None,
+            };
+            let (bank, trained) = train_or_reuse(&req)?;
+            (bank, trained, dir)
+        }
+    };
+    let decoders = bank.decoders()?;
+    if decoders.len() != 1 || decoders[0].meta.worlds[0].name != world.name() {
+        bail!(
+            "the bank in {} must hold exactly one decoder, trained on {} (train one with \
+             `aifnav train --world {} --out DIR`)",
+            models_dir.display(),
+            world.name(),
+            world.name()
+        );
+    }
+    timings.push(Timing::new(
+        if trained.is_empty() {
+            "models (reused)"
+        } else {
+            "training"
+        },
+        &t,
+    ));
+    let models = AgentModels::from_bank(&bank)?;
+    let mut spec = ActiveSpec::new(cfg.profile);
+    spec.efe.horizon = cfg.horizon;
+    if let Some(n) = cfg.runs {
+        spec.localization_runs = n;
+        spec.navigation_runs = n.div_ceil(2);
+    }
+    spec.efe.validate()?;
+    let t = Stopwatch::start();
+    let result = experiments(&world, &models, &spec, cfg.seed)?;
+    timings.push(Timing::new("experiments", &t));
+    write_csv(&cfg.out, &result)?;
+    let report = ActiveReport {
+        profile: cfg.profile,
+        seed: cfg.seed,
+        models_dir: models_dir.display().to_string(),
+        trained,
+        spec,
+        result,
+        timings,
+    };
+    let path = cfg.out.join("report.md");
+    std::fs::write(&path, super::report::render_active(&report))
+        .with_context(|| path.display().to_string())?;
+    Ok(report)
+}
+
+/// Writes one row per run (`localization.csv`, `navigation.csv`) and the
+/// summaries and cost (`summary.json`).
+pub fn write_csv(dir: &Path, r: &ActiveResult) -> Result<()> {
+    let path = dir.join("localization.csv");
+    let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
+    w.write_record([
+        "strategy",
+        "run",
+        "start_x",
+        "start_y",
+        "steps_to_resolve",
+        "first_weight",
+        "first_entropy",
+        "final_error_m",
+        "blocked_steps",
+    ])?;
+    for l in &r.localization {
+        w.write_record([
+            l.strategy.name().to_string(),
+            l.run.to_string(),
+            l.start[0].to_string(),
+            l.start[1].to_string(),
+            l.steps_to_resolve.map_or(String::new(), |s| s.to_string()),
+            l.first_weight.to_string(),
+            l.first_entropy.to_string(),
+            l.final_error_m.to_string(),
+            l.blocked_steps.to_string(),
+        ])?;
+    }
+    w.flush()?;
+    let path = dir.join("navigation.csv");
+    let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
+    w.write_record([
+        "policy",
+        "run",
+        "start_x",
+        "start_y",
+        "goal_x",
+        "goal_y",
+        "first_weight",
+        "success",
+        "steps",
+        "distance_m",
+    ])?;
+    for n in &r.navigation {
+        w.write_record([
+            n.policy.clone(),
+            n.run.to_string(),
+            n.start[0].to_string(),
+            n.start[1].to_string(),
+            n.goal[0].to_string(),
+            n.goal[1].to_string(),
+            n.first_weight.to_string(),
+            n.success.to_string(),
+            n.steps.to_string(),
+            n.distance_m.to_string(),
+        ])?;
+    }
+    w.flush()?;
+    let summaries: Vec<StrategySummary> = Strategy::ALL
+        .iter()
+        .map(|&s| summarize(&r.localization, s))
+        .collect();
+    let path = dir.join("summary.json");
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&serde_json::json!({
+            "localization": summaries,
+            "cost": r.cost,
+            "inflation": r.calibration.inflation,
+        }))?,
+    )
+    .with_context(|| path.display().to_string())?;
+    Ok(())
+}

@@ -1,0 +1,90 @@
+//! `aifnav reproduce --only active` at the tiny profile: the aliased
+//! world's bank is trained (then reused), every strategy's localization
+//! runs, navigation under both policies and the decision cost are measured,
+//! and the CSVs and the report hold them. Numbers are meaningless at this
+//! size.
+
+use aifnav::reproduce::active_localization::{ActiveConfig, Strategy, run};
+use aifnav::train::profile::Profile;
+
+#[test]
+fn the_active_section_trains_its_bank_and_runs_every_strategy() {
+    let root = std::env::temp_dir().join(format!("aifnav-active-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let cfg = ActiveConfig {
+        profile: Profile::Tiny,
+        out: root.clone(),
+        models: None,
+        seed: 3,
+        cache: None,
+        progress: false,
+        decoder_epochs: Some(2),
+        runs: None,
+        horizon: 2,
+    };
+    let r = run(&cfg).unwrap();
+    assert_eq!(r.trained.len(), 1, "one decoder, no classifier");
+    let res = &r.result;
+    assert_eq!(res.world, "aliased_wall");
+    assert_eq!(
+        res.localization.len(),
+        Strategy::ALL.len() * r.spec.localization_runs
+    );
+    for s in Strategy::ALL {
+        let runs: Vec<_> = res
+            .localization
+            .iter()
+            .filter(|l| l.strategy == s)
+            .collect();
+        assert_eq!(runs.len(), r.spec.localization_runs);
+        for l in runs {
+            // Every strategy starts from the same pose of its run index.
+            let same = res
+                .localization
+                .iter()
+                .find(|o| o.run == l.run && o.strategy == Strategy::Still)
+                .unwrap();
+            assert_eq!(l.start, same.start);
+            assert!((0.0..=1.0 + 1e-9).contains(&l.first_weight), "{l:?}");
+            assert!(l.first_entropy >= 0.0);
+            assert!(
+                l.steps_to_resolve
+                    .is_none_or(|s| s <= r.spec.localization_steps)
+            );
+        }
+    }
+    assert_eq!(res.navigation.len(), 2 * r.spec.navigation_runs);
+    for n in &res.navigation {
+        assert!(n.start[1] >= r.spec.start_min_y && n.goal[1] <= r.spec.goal_max_y);
+        assert!(n.steps >= 1 && n.steps <= r.spec.navigation_steps && n.distance_m.is_finite());
+    }
+    let cost = res.cost.as_ref().expect("the decision cost");
+    assert!(cost.efe_step_ms > 0.0 && cost.anchor_step_ms > 0.0 && cost.modes >= 1.0);
+    for f in [
+        "localization.csv",
+        "navigation.csv",
+        "summary.json",
+        "report.md",
+    ] {
+        assert!(root.join(f).exists(), "missing {f}");
+    }
+    let md = std::fs::read_to_string(root.join("report.md")).unwrap();
+    for s in [
+        "## Targets",
+        "| efe |",
+        "| random |",
+        "| sweep |",
+        "| still |",
+    ] {
+        assert!(md.contains(s), "report lacks {s}");
+    }
+    // A second run reuses the bank and measures the same runs (seeded).
+    let again = run(&cfg).unwrap();
+    assert!(again.trained.is_empty());
+    for (a, b) in res.localization.iter().zip(&again.result.localization) {
+        assert_eq!(a.steps_to_resolve, b.steps_to_resolve);
+        assert_eq!(a.first_weight.to_bits(), b.first_weight.to_bits());
+        assert_eq!(a.final_error_m.to_bits(), b.final_error_m.to_bits());
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

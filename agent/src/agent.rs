@@ -501,7 +501,8 @@ impl<const D: usize> Agent<D> {
 
     /// The weights of the percept's hypotheses under decoder `context`'s
     /// noise model ([`ContextNoise::for_hypotheses`]: the evidence filter's
-    /// likelihood); `None` when no hypothesis fits finitely.
+    /// likelihood), tempered by `hypothesis_temperature`; `None` when no
+    /// hypothesis fits finitely.
     fn hypothesis_weights(
         &self,
         context: usize,
@@ -516,8 +517,9 @@ impl<const D: usize> Agent<D> {
             .map(|(m, _)| *m)
             .fold(f64::INFINITY, f64::min);
         let n = self.shape.iter().product();
-        let noise =
+        let mut noise =
             ContextNoise::for_hypotheses(&self.config.calibration_for(context), n, best).ok()?;
+        noise.pixel_variance *= self.config.hypothesis_temperature;
         HypothesisWeights::new(noise, &mse, &discarded).ok()
     }
 

@@ -85,6 +85,14 @@ pub struct AgentConfig {
     /// evidence filter (`softmax(logits / T)`, fitted on held-out frames so
     /// that they are calibrated; 1 = as trained). The vote uses labels only.
     pub classifier_temperature: f64,
+    /// Global mode: the temperature `tau` of the hypotheses' weights (a
+    /// tempered likelihood, the noise model's pixel variance times `tau`,
+    /// in the weights and in the expected-free-energy policy's predicted
+    /// outcomes): a decoder's errors are not independent pixel noise, and
+    /// between aliased poses its bias alone would pick a mode. Fitted on
+    /// held-out frames by held-out NLL (`aifnav reproduce --only active`);
+    /// 1 = the calibrated noise model as it is.
+    pub hypothesis_temperature: f64,
     /// How actions are chosen ([`PolicyRule`]).
     pub policy: PolicyRule,
 }
@@ -125,6 +133,7 @@ impl Default for AgentConfig {
             uncertainty: false,
             context: ContextRule::Auto,
             classifier_temperature: 1.0,
+            hypothesis_temperature: 1.0,
             policy: PolicyRule::Auto,
         }
     }
@@ -309,6 +318,12 @@ impl AgentConfig {
                 self.action_mode
             )));
         }
+        if !(self.hypothesis_temperature.is_finite() && self.hypothesis_temperature > 0.0) {
+            return Err(AgentError::Invalid(format!(
+                "hypothesis_temperature must be finite and > 0, got {}",
+                self.hypothesis_temperature
+            )));
+        }
         if !(self.classifier_temperature.is_finite() && self.classifier_temperature > 0.0) {
             return Err(AgentError::Invalid(format!(
                 "classifier_temperature must be finite and > 0, got {}",
@@ -322,6 +337,13 @@ impl AgentConfig {
     #[must_use]
     pub fn with_context(mut self, rule: ContextRule) -> Self {
         self.context = rule;
+        self
+    }
+
+    /// Sets the temperature of the hypotheses' weights.
+    #[must_use]
+    pub fn with_hypothesis_temperature(mut self, tau: f64) -> Self {
+        self.hypothesis_temperature = tau;
         self
     }
 

@@ -41,6 +41,9 @@ impl PolicyRule {
     }
 }
 
+/// The longest straight line [`EfeConfig::reach`] looks along.
+pub const MAX_REACH: usize = 64;
+
 /// The deepest tree search supported.
 pub const MAX_HORIZON: usize = 3;
 
@@ -62,6 +65,12 @@ pub struct EfeConfig {
     pub horizon: usize,
     /// Nodes expanded per depth of the tree search (>= 1).
     pub beam: usize,
+    /// When every candidate ties within the horizon while the modes
+    /// disagree (no move within reach tells them apart), the candidates are
+    /// scored again at the end of straight lines of `2..=reach` repeats
+    /// (nearest first), and the first that separates them chooses; 1: no
+    /// such look (ties stand still). At most [`MAX_REACH`].
+    pub reach: usize,
     /// Modes lighter than this are left out of the prediction, `[0, 1)`.
     pub min_weight: f64,
     /// Hypotheses closer than this (metres, and as many radians of heading)
@@ -79,7 +88,9 @@ pub struct EfeConfig {
 
 impl Default for EfeConfig {
     /// The default candidates of 0.5 m and pi/4, one step ahead, beam 3,
-    /// modes from 1e-3 of the weight, merged within 5 cm, `lambda = 1`, the
+    /// straight lines of up to 8 repeats (4 m) when the step ties,
+    /// modes from 1% of the weight, merged within 0.2 m (one basin of the
+    /// fit: its hypotheses predict nearly the same frames), `lambda = 1`, the
     /// risk on the goal image.
     fn default() -> Self {
         Self {
@@ -88,8 +99,9 @@ impl Default for EfeConfig {
             turn_rad: FRAC_PI_4,
             horizon: 1,
             beam: 3,
-            min_weight: 1e-3,
-            merge_m: 0.05,
+            reach: 8,
+            min_weight: 0.01,
+            merge_m: 0.2,
             preference_precision: 1.0,
             goal_pose_sd_m: None,
         }
@@ -127,6 +139,12 @@ impl EfeConfig {
         }
         if self.beam == 0 {
             return bad("beam must be >= 1".into());
+        }
+        if !(1..=MAX_REACH).contains(&self.reach) {
+            return bad(format!(
+                "reach must be in 1..={MAX_REACH}, got {}",
+                self.reach
+            ));
         }
         for (name, v) in [("step_m", self.step_m), ("turn_rad", self.turn_rad)] {
             if !(v.is_finite() && v > 0.0) {

@@ -284,6 +284,11 @@ pub struct EfeRecord {
     pub chosen: usize,
     /// The search depth.
     pub horizon: usize,
+    /// When every candidate tied within the horizon while the modes
+    /// disagreed: the repeats `k` of the straight line ("this move, `k`
+    /// times") whose end first told them apart, the choice then.
+    #[serde(default)]
+    pub reach: Option<usize>,
     /// Hypotheses the prediction used (after merging and dropping the
     /// negligible).
     pub modes: usize,

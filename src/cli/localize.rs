@@ -66,6 +66,16 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
             "cov_xx", "cov_xy", "cov_yy", "ell95_a_m", "ell95_b_m", "ell_deg"
         );
     }
+    let efe = matches!(
+        agent.config().policy,
+        aifnav_agent::PolicyRule::ExpectedFreeEnergy(_)
+    );
+    if agent.config().mode == InferenceMode::Global {
+        print!(" {:>9}", "entropy");
+    }
+    if efe {
+        print!(" {:>5} {:>15} {:>10}", "modes", "move_m", "G");
+    }
     println!();
     let mut run = rollout(&mut agent, &mut env, a.run.steps as usize)?;
     while let Some(step) = run.step()? {
@@ -91,6 +101,18 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
             print!(
                 " {:>10.3e} {:>10.3e} {:>10.3e} {:>9.4} {:>9.4} {:>7.1}",
                 c[0][0], c[0][1], c[1][1], ea, eb, deg
+            );
+        }
+        if let Some(h) = rec.hypothesis_entropy {
+            print!(" {h:>9.4}");
+        }
+        if let Some(e) = &rec.policy.efe {
+            let c = &e.candidates[e.chosen];
+            print!(
+                " {:>5} {:>15} {:>10.4}",
+                e.modes,
+                format!("[{:.3}, {:.3}]", c.move_m[0], c.move_m[1]),
+                c.g
             );
         }
         println!();

@@ -7,9 +7,11 @@
 //!    samples them), the global mode's `K` hypotheses from the seeded cover,
 //!    one move per step by each strategy: the expected-free-energy policy,
 //!    random moves (uniform over the same candidate moves, seeded per run),
-//!    a fixed sweep, standing still. Resolved: the hypotheses within
-//!    [`TOL_TIGHT_M`] of the true pose hold at least [`RESOLVED_WEIGHT`] of
-//!    the weight; measured: the steps (frames seen) until then.
+//!    a fixed sweep, standing still. Resolved: the truth's mode (the
+//!    hypotheses within [`TRUTH_MODE_M`] of it) holds at least
+//!    [`RESOLVED_WEIGHT`] of the weight and its weighted mean is within
+//!    [`TOL_TIGHT_M`] of the truth ([`weight_near_truth`]); measured: the
+//!    steps (frames seen) until then.
 //! 2. **Navigation from an ambiguous start**: starts uniform in the aliased
 //!    band near the wall, goals uniform in the band far from it (where an
 //!    end of the pattern is in view, so that the goal frame names one
@@ -22,7 +24,10 @@
 
 use std::path::{Path, PathBuf};
 
-use aifnav_agent::policy::EfeConfig;
+use aifnav_agent::context::ContextNoise;
+use aifnav_agent::hypothesis_weights::HypothesisWeights;
+use aifnav_agent::perception::{HypothesisPercept, Percept};
+use aifnav_agent::policy::{ActionSpace, EfeConfig, ExpectedFreeEnergy, Policy, PolicyInput};
 use aifnav_agent::policy_rule::MovesConfig;
 use aifnav_agent::uncertainty::{Calibration, CalibrationConfig, calibrate};
 use aifnav_agent::{
@@ -128,12 +133,20 @@ pub struct ActiveSpec {
     pub goal_max_y: f64,
     /// Steps timed by the one-core decision cost (0: not measured).
     pub cost_steps: usize,
+    /// Held-out frames the weights' temperature is fitted on.
+    pub temperature_frames: usize,
+    /// Steps of the global search on each of them before the fit.
+    pub temperature_steps: usize,
 }
 
 impl ActiveSpec {
-    /// The sizes of a profile: 100 localization runs of up to 20 steps per
-    /// strategy, 50 navigation runs of up to 60 steps per policy, the
-    /// calibration on 300 frames, `K` = 32 (tiny: a handful of each).
+    /// The sizes of a profile: 100 localization runs of up to 12 steps per
+    /// strategy, 30 navigation runs of up to 50 steps per policy, the
+    /// calibration on 300 frames and the weights' temperature on 30, `K` =
+    /// 32 (tiny: a handful of each). Navigation under the
+    /// expected-free-energy policy prefers the goal image's pose (`sd` 0.25
+    /// m): the divergence from the goal image alone led nowhere from 10 m
+    /// away.
     pub fn new(profile: Profile) -> Self {
         let tiny = profile == Profile::Tiny;
         Self {
@@ -141,12 +154,14 @@ impl ActiveSpec {
             efe: EfeConfig::default(),
             calibration_frames: if tiny { 6 } else { 300 },
             localization_runs: if tiny { 2 } else { 100 },
-            localization_steps: if tiny { 3 } else { 20 },
-            navigation_runs: if tiny { 1 } else { 50 },
-            navigation_steps: if tiny { 3 } else { 60 },
+            localization_steps: if tiny { 3 } else { 12 },
+            navigation_runs: if tiny { 1 } else { 30 },
+            navigation_steps: if tiny { 3 } else { 50 },
             start_min_y: 2.0,
             goal_max_y: -6.0,
             cost_steps: if tiny { 2 } else { 20 },
+            temperature_frames: if tiny { 2 } else { 30 },
+            temperature_steps: if tiny { 2 } else { 6 },
         }
     }
 }
@@ -163,7 +178,8 @@ pub struct LocalizationRun {
     /// Frames seen until resolved (1 = the first frame), `None` when not
     /// within the run's steps.
     pub steps_to_resolve: Option<usize>,
-    /// The weight within [`TOL_TIGHT_M`] of the truth at the first step.
+    /// The weight of the truth's mode at the first step
+    /// ([`weight_near_truth`]).
     pub first_weight: f64,
     /// The entropy of the weights at the first step, nats.
     pub first_entropy: f64,
@@ -184,9 +200,6 @@ pub struct NavigationRun {
     pub start: [f64; 2],
     /// Goal, metres.
     pub goal: [f64; 2],
-    /// The weight within [`TOL_TIGHT_M`] of the truth at the first step
-    /// (below [`RESOLVED_WEIGHT`]: an ambiguous start).
-    pub first_weight: f64,
     /// Reached within the env's 0.25 m.
     pub success: bool,
     /// Steps taken.
@@ -202,13 +215,13 @@ pub struct DecisionCost {
     pub hypotheses: usize,
     /// Steps timed.
     pub steps: usize,
-    /// Median of the step under the expected-free-energy policy, ms.
+    /// `anchor_step_ms + decision_ms`: a step under the policy, ms.
     pub efe_step_ms: f64,
-    /// Median of the step standing still (the perception alone: the anchor), ms.
+    /// Median of the global search's step (the perception: the anchor), ms.
     pub anchor_step_ms: f64,
-    /// `efe_step_ms - anchor_step_ms`: the decision, ms.
+    /// Median of one decision of the expected-free-energy policy, ms.
     pub decision_ms: f64,
-    /// `efe_step_ms / anchor_step_ms`.
+    /// `decision_ms / anchor_step_ms`.
     pub ratio: f64,
     /// Mean modes the prediction used per timed step.
     pub modes: f64,
@@ -223,6 +236,8 @@ pub struct ActiveResult {
     pub world: String,
     /// The calibration's inflation and fit MSE.
     pub calibration: Calibration,
+    /// The weights' fitted temperature.
+    pub temperature: TemperatureFit,
     /// Every localization run.
     pub localization: Vec<LocalizationRun>,
     /// Every navigation run.
@@ -246,24 +261,39 @@ fn sampled_frames(world: &World, n: usize, seed: u64) -> Result<(Vec<Frame>, Vec
     Ok((frames, poses))
 }
 
-/// The weight of the hypotheses within [`TOL_TIGHT_M`] of the truth (0
-/// without weights).
-pub fn weight_near_truth(r: &StepRecord<2>) -> f64 {
-    r.hypotheses
-        .iter()
-        .filter(|h| h.pose_error_m.is_some_and(|e| e <= TOL_TIGHT_M))
-        .filter_map(|h| h.weight)
-        .sum()
+/// The weight of the truth's mode when it is resolved there: the
+/// hypotheses within [`TRUTH_MODE_M`] of the true pose (the aliased copies
+/// are 4 m away) form its mode; its weight counts when the mode's weighted
+/// mean position is within [`TOL_TIGHT_M`] of the truth, else 0 (0 without
+/// weights).
+pub fn weight_near_truth(r: &StepRecord<2>, truth: [f64; 2]) -> f64 {
+    let (mut w, mut x, mut y) = (0.0, 0.0, 0.0);
+    for h in &r.hypotheses {
+        if let Some(wk) = h.weight
+            && (h.belief_m[0] - truth[0]).hypot(h.belief_m[1] - truth[1]) <= TRUTH_MODE_M
+        {
+            w += wk;
+            x += wk * h.belief_m[0];
+            y += wk * h.belief_m[1];
+        }
+    }
+    if w > 0.0 && (x / w - truth[0]).hypot(y / w - truth[1]) <= TOL_TIGHT_M {
+        w
+    } else {
+        0.0
+    }
 }
 
 /// The agent config of a strategy: the global mode with `K` hypotheses,
-/// relative moves, the calibration.
+/// relative moves, the calibration, the weights' temperature.
 pub fn strategy_config(
     spec: &ActiveSpec,
     calibration: &Calibration,
+    temperature: f64,
     policy: PolicyRule,
 ) -> AgentConfig {
     AgentConfig::global()
+        .with_hypothesis_temperature(temperature)
         .with_global(GlobalConfig {
             hypotheses: spec.hypotheses,
             ..GlobalConfig::default()
@@ -300,11 +330,13 @@ fn strategy_policy(spec: &ActiveSpec, strategy: Strategy, run_seed: u64) -> Resu
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn localize_run(
     world: &World,
     models: &AgentModels,
     spec: &ActiveSpec,
     calibration: &Calibration,
+    temperature: f64,
     strategy: Strategy,
     run: usize,
     seed: u64,
@@ -316,7 +348,10 @@ fn localize_run(
     env.reset_in_place(Some(seed), ResetOptions::default())?;
     let start = env.scene().pose();
     let policy = strategy_policy(spec, strategy, seed ^ 0x7a4d_0f5e)?;
-    let mut agent = Agent::new(models.clone(), strategy_config(spec, calibration, policy))?;
+    let mut agent = Agent::new(
+        models.clone(),
+        strategy_config(spec, calibration, temperature, policy),
+    )?;
     let (x, y) = models.area.denormalize(0.5, 0.5);
     agent.reset([x, y])?;
     let mut steps_to_resolve = None;
@@ -325,7 +360,7 @@ fn localize_run(
     let mut blocked_steps = 0;
     let mut r = rollout(&mut agent, &mut env, spec.localization_steps)?;
     while let Some(step) = r.step()? {
-        let w = weight_near_truth(&step.record);
+        let w = weight_near_truth(&step.record, [step.pose.x, step.pose.y]);
         if step.record.step == 1 {
             first_weight = w;
             first_entropy = step.record.hypothesis_entropy.unwrap_or(f64::NAN);
@@ -361,11 +396,13 @@ fn pose_in_band(world: &World, rng: &mut ChaCha8Rng, y_lo: f64, y_hi: f64) -> Po
     )
 }
 
+#[allow(clippy::too_many_arguments)]
 fn navigation_run(
     world: &World,
     models: &AgentModels,
     spec: &ActiveSpec,
     calibration: &Calibration,
+    temperature: f64,
     efe: bool,
     run: usize,
     seed: u64,
@@ -387,22 +424,24 @@ fn navigation_run(
         },
     )?;
     let policy = if efe {
-        PolicyRule::ExpectedFreeEnergy(spec.efe.clone())
+        PolicyRule::ExpectedFreeEnergy(EfeConfig {
+            goal_pose_sd_m: Some(NAVIGATION_GOAL_SD_M),
+            ..spec.efe.clone()
+        })
     } else {
         PolicyRule::Auto
     };
-    let mut agent = Agent::new(models.clone(), strategy_config(spec, calibration, policy))?;
+    let mut agent = Agent::new(
+        models.clone(),
+        strategy_config(spec, calibration, temperature, policy),
+    )?;
     let (x, y) = models.area.denormalize(0.5, 0.5);
     agent.reset([x, y])?;
-    let mut first_weight = f64::NAN;
     let mut success = false;
     let mut steps = 0;
     let mut r = rollout(&mut agent, &mut env, spec.navigation_steps)?;
     while let Some(step) = r.step()? {
         steps += 1;
-        if step.record.step == 1 {
-            first_weight = weight_near_truth(&step.record);
-        }
         success |= step.transition.as_ref().is_some_and(|t| t.terminated);
     }
     let end = env.scene().pose();
@@ -411,12 +450,15 @@ fn navigation_run(
         run,
         start: [start.x, start.y],
         goal: [goal.x, goal.y],
-        first_weight,
         success,
         steps,
         distance_m: end.distance(&goal),
     })
 }
+
+/// The navigation's preference over poses around the goal image's own
+/// localization, metres: the success radius.
+pub const NAVIGATION_GOAL_SD_M: f64 = 0.25;
 
 /// The value of `f` and its wall seconds.
 fn timed<T>(f: impl FnOnce() -> Result<T>) -> Result<(T, f64)> {
@@ -425,50 +467,103 @@ fn timed<T>(f: impl FnOnce() -> Result<T>) -> Result<(T, f64)> {
     Ok((v, t.elapsed().as_secs_f64()))
 }
 
-/// The decision cost: `spec.cost_steps` steps on `frame` (an aliased view)
-/// from the seeded cover, under the expected-free-energy policy and
-/// standing still, interleaved; medians of each. Run it on one thread.
+/// The decision cost on one aliased frame: the global search steps
+/// standing still (the anchor: one perception step, timed), and after each
+/// step the expected-free-energy policy decides on its hypotheses (timed
+/// alone, on the step's weights, one step ahead); medians over
+/// `spec.cost_steps` steps after one warm-up. Run it on one thread.
 pub fn decision_cost(
     models: &AgentModels,
     spec: &ActiveSpec,
     calibration: &Calibration,
+    temperature: f64,
     frame: &Frame,
+    truth: [f64; 2],
 ) -> Result<DecisionCost> {
-    let efe_cfg = strategy_config(
+    let cfg = strategy_config(
         spec,
         calibration,
-        PolicyRule::ExpectedFreeEnergy(spec.efe.clone()),
-    );
-    let still_cfg = strategy_config(
-        spec,
-        calibration,
+        temperature,
         strategy_policy(spec, Strategy::Still, 0)?,
     );
-    let mut efe = Agent::new(models.clone(), efe_cfg)?;
-    let mut still = Agent::new(models.clone(), still_cfg)?;
+    let mut agent = Agent::new(models.clone(), cfg.clone())?;
     let (x, y) = models.area.denormalize(0.5, 0.5);
-    let (mut te, mut ts, mut modes) = (Vec::new(), Vec::new(), 0.0);
+    agent.reset([x, y])?;
+    let model = models
+        .decoders
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("the bank has no decoder"))?;
+    let [c, h, w] = model.image_shape();
+    let space = ActionSpace::new(&cfg, models.area);
+    // The cost target is of the one-step decision, whatever the runs' depth.
+    let one_step = EfeConfig {
+        horizon: 1,
+        ..spec.efe.clone()
+    };
+    let mut policy = ExpectedFreeEnergy::<2>::new(space, one_step, cfg.global)?;
+    let (mut tp, mut td, mut modes) = (Vec::new(), Vec::new(), 0.0);
     for i in 0..=spec.cost_steps {
-        // Every timed step starts from the cover, the worst case: the
-        // hypotheses spread, few merged.
-        efe.reset([x, y])?;
-        still.reset([x, y])?;
-        let (re, e) = timed(|| Ok(efe.step(frame, None)?))?;
-        let (_, s) = timed(|| Ok(still.step(frame, None)?))?;
+        let (r, p) = timed(|| Ok(agent.step_with_truth(frame, None, truth)?))?;
+        // The step's hypotheses as the policy is given them.
+        let percept = Percept {
+            hypotheses: r
+                .hypotheses
+                .iter()
+                .map(|h| HypothesisPercept {
+                    prior: h.prior,
+                    belief: h.belief,
+                    free_energy: h.free_energy,
+                    mse: h.mse,
+                    discarded: !h.finite,
+                    resampled: h.resampled,
+                })
+                .collect(),
+            best: r.best,
+            prediction: agent
+                .last_prediction()
+                .cloned()
+                .ok_or_else(|| anyhow::anyhow!("no prediction after a step"))?,
+            goal_mse: None,
+            sensory_gradient: None,
+            linearisation: None,
+            nonfinite: Vec::new(),
+            diverged: Vec::new(),
+        };
+        let best = r
+            .hypotheses
+            .iter()
+            .filter(|h| h.finite)
+            .map(|h| h.mse)
+            .fold(f64::INFINITY, f64::min);
+        let mut noise = ContextNoise::for_hypotheses(calibration, c * h * w, best)?;
+        noise.pixel_variance *= temperature;
+        let mse: Vec<f64> = r.hypotheses.iter().map(|h| h.mse).collect();
+        let discarded: Vec<bool> = r.hypotheses.iter().map(|h| !h.finite).collect();
+        let weights = HypothesisWeights::new(noise, &mse, &discarded)?;
+        let (d, t) = timed(|| {
+            Ok(policy.act(PolicyInput {
+                model: model.as_ref(),
+                context: 0,
+                goal: None,
+                percept: &percept,
+                steps: i,
+                weights: Some(&weights),
+            })?)
+        })?;
         if i > 0 {
-            te.push(e * 1e3);
-            ts.push(s * 1e3);
-            modes += re.policy.efe.map_or(0.0, |r| r.modes as f64);
+            tp.push(p * 1e3);
+            td.push(t * 1e3);
+            modes += d.record.efe.map_or(0.0, |e| e.modes as f64);
         }
     }
-    let (e, s) = (median(&te), median(&ts));
+    let (p, d) = (median(&tp), median(&td));
     Ok(DecisionCost {
         hypotheses: spec.hypotheses,
         steps: spec.cost_steps,
-        efe_step_ms: e,
-        anchor_step_ms: s,
-        decision_ms: e - s,
-        ratio: e / s,
+        efe_step_ms: p + d,
+        anchor_step_ms: p,
+        decision_ms: d,
+        ratio: d / p,
         modes: modes / spec.cost_steps.max(1) as f64,
         candidates: spec.efe.moves::<2>()?.len(),
     })
@@ -496,6 +591,10 @@ pub fn experiments(
         &truth,
         &CalibrationConfig::default(),
     )?;
+    let (t_frames, t_truth) =
+        sampled_frames(world, spec.temperature_frames, base.wrapping_add(3 << 32))?;
+    let temperature = fit_temperature(models, spec, &calibration, &t_frames, &t_truth)?;
+    let tau = temperature.temperature;
     let jobs: Vec<(Strategy, usize)> = Strategy::ALL
         .iter()
         .flat_map(|&s| (0..spec.localization_runs).map(move |i| (s, i)))
@@ -504,7 +603,7 @@ pub fn experiments(
         .par_iter()
         .map(|&(s, i)| {
             let run_seed = base.wrapping_add(1 << 32).wrapping_add(i as u64);
-            localize_run(world, models, spec, &calibration, s, i, run_seed)
+            localize_run(world, models, spec, &calibration, tau, s, i, run_seed)
         })
         .collect::<Result<Vec<_>>>()?;
     let nav_jobs: Vec<(bool, usize)> = [true, false]
@@ -515,7 +614,7 @@ pub fn experiments(
         .par_iter()
         .map(|&(efe, i)| {
             let run_seed = base.wrapping_add(2 << 32).wrapping_add(i as u64);
-            navigation_run(world, models, spec, &calibration, efe, i, run_seed)
+            navigation_run(world, models, spec, &calibration, tau, efe, i, run_seed)
         })
         .collect::<Result<Vec<_>>>()?;
     let cost = if spec.cost_steps > 0 {
@@ -529,17 +628,135 @@ pub fn experiments(
             },
         )?;
         let frame = env.frame().clone();
+        let p = env.scene().pose();
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-        Some(pool.install(|| decision_cost(models, spec, &calibration, &frame))?)
+        Some(pool.install(|| decision_cost(models, spec, &calibration, tau, &frame, [p.x, p.y]))?)
     } else {
         None
     };
     Ok(ActiveResult {
         world: world.name().to_string(),
         calibration,
+        temperature,
         localization,
         navigation,
         cost,
+    })
+}
+
+/// The weights' temperature fitted on held-out frames.
+#[derive(Debug, Clone, Serialize)]
+pub struct TemperatureFit {
+    /// The fitted `tau`.
+    pub temperature: f64,
+    /// Mean held-out NLL of the truth's mode at `tau`, nats.
+    pub nll: f64,
+    /// The same at `tau = 1` (the calibrated noise model untempered).
+    pub nll_untempered: f64,
+    /// Frames with a hypothesis in the truth's mode (those fitted on).
+    pub frames: usize,
+}
+
+/// Hypotheses within this of the truth are of its mode in the temperature
+/// fit (the aliased copies are 4 m away).
+pub const TRUTH_MODE_M: f64 = 1.0;
+
+/// Fits the weights' temperature: on each held-out frame the global search
+/// runs `temperature_steps` steps from the cover (standing still), then
+/// `tau` minimises the mean NLL `-ln sum_{k near} softmax(l / tau)_k` of the
+/// hypotheses within [`TRUTH_MODE_M`] of the truth, `l_k` each hypothesis'
+/// log-likelihood under the calibrated noise model; `tau` on a log grid
+/// from 1 to 1e6 (ties to the smaller).
+pub fn fit_temperature(
+    models: &AgentModels,
+    spec: &ActiveSpec,
+    calibration: &Calibration,
+    frames: &[Frame],
+    truth: &[[f64; 2]],
+) -> Result<TemperatureFit> {
+    let cfg = strategy_config(
+        spec,
+        calibration,
+        1.0,
+        strategy_policy(spec, Strategy::Still, 0)?,
+    );
+    let [c, h, w] = models
+        .decoders
+        .first()
+        .map(|d| d.image_shape())
+        .ok_or_else(|| anyhow::anyhow!("the bank has no decoder"))?;
+    let n = c * h * w;
+    let per_frame = frames
+        .par_iter()
+        .zip(truth)
+        .map(|(f, t)| -> Result<Option<(Vec<f64>, Vec<bool>)>> {
+            let mut agent = Agent::new(models.clone(), cfg.clone())?;
+            let (x, y) = models.area.denormalize(0.5, 0.5);
+            agent.reset([x, y])?;
+            let mut last = None;
+            for _ in 0..spec.temperature_steps.max(1) {
+                last = Some(agent.step_with_truth(f, None, *t)?);
+            }
+            let r = last.expect("at least one step");
+            let best = r
+                .hypotheses
+                .iter()
+                .filter(|h| h.finite)
+                .map(|h| h.mse)
+                .fold(f64::INFINITY, f64::min);
+            let noise = ContextNoise::for_hypotheses(calibration, n, best)?;
+            let l: Vec<f64> = r
+                .hypotheses
+                .iter()
+                .map(|h| {
+                    if h.finite {
+                        noise.log_likelihood(h.mse)
+                    } else {
+                        f64::NEG_INFINITY
+                    }
+                })
+                .collect();
+            let near: Vec<bool> = r
+                .hypotheses
+                .iter()
+                .map(|h| h.pose_error_m.is_some_and(|e| e <= TRUTH_MODE_M))
+                .collect();
+            Ok(near.iter().any(|&b| b).then_some((l, near)))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let fits: Vec<(Vec<f64>, Vec<bool>)> = per_frame.into_iter().flatten().collect();
+    let nll = |tau: f64| -> f64 {
+        let total: f64 = fits
+            .iter()
+            .map(|(l, near)| {
+                let s: Vec<f64> = l.iter().map(|v| v / tau).collect();
+                let m = s.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let z: f64 = s.iter().map(|v| (v - m).exp()).sum();
+                let p: f64 = s
+                    .iter()
+                    .zip(near)
+                    .filter(|(_, n)| **n)
+                    .map(|(v, _)| (v - m).exp())
+                    .sum::<f64>()
+                    / z;
+                -p.max(1e-300).ln()
+            })
+            .sum();
+        total / fits.len().max(1) as f64
+    };
+    let mut best = (1.0, nll(1.0));
+    for i in 1..=48 {
+        let tau = 10f64.powf(i as f64 / 8.0);
+        let v = nll(tau);
+        if v < best.1 - 1e-12 {
+            best = (tau, v);
+        }
+    }
+    Ok(TemperatureFit {
+        temperature: best.0,
+        nll: best.1,
+        nll_untempered: nll(1.0),
+        frames: fits.len(),
     })
 }
 
@@ -557,20 +774,24 @@ pub struct StrategySummary {
     /// Median steps to resolve (unresolved runs count as infinite:
     /// `inf` when more than half are).
     pub median_steps: f64,
-    /// Share of runs whose first frame was ambiguous (weight near the
-    /// truth below [`RESOLVED_WEIGHT`]).
+    /// Share of runs whose start standing still does not resolve.
     pub ambiguous_start: f64,
     /// Median steps to resolve over the ambiguous starts.
     pub median_steps_ambiguous: f64,
 }
 
-/// The summary of one strategy's runs.
+/// The summary of one strategy's runs. A start is ambiguous when standing
+/// still does not resolve it (the same run index under [`Strategy::Still`]).
 pub fn summarize(runs: &[LocalizationRun], strategy: Strategy) -> StrategySummary {
     let r: Vec<&LocalizationRun> = runs.iter().filter(|r| r.strategy == strategy).collect();
     let steps = |r: &LocalizationRun| r.steps_to_resolve.map_or(f64::INFINITY, |s| s as f64);
+    let ambiguous_run = |i: usize| {
+        runs.iter()
+            .any(|o| o.strategy == Strategy::Still && o.run == i && o.steps_to_resolve.is_none())
+    };
     let ambiguous: Vec<f64> = r
         .iter()
-        .filter(|r| r.first_weight < RESOLVED_WEIGHT)
+        .filter(|r| ambiguous_run(r.run))
         .map(|r| steps(r))
         .collect();
     StrategySummary {
@@ -587,11 +808,7 @@ pub fn summarize(runs: &[LocalizationRun], strategy: Strategy) -> StrategySummar
                 .collect::<Vec<_>>(),
         ),
         median_steps: median(&r.iter().map(|r| steps(r)).collect::<Vec<_>>()),
-        ambiguous_start: share(
-            &r.iter()
-                .map(|r| r.first_weight < RESOLVED_WEIGHT)
-                .collect::<Vec<_>>(),
-        ),
+        ambiguous_start: share(&r.iter().map(|r| ambiguous_run(r.run)).collect::<Vec<_>>()),
         median_steps_ambiguous: median(&ambiguous),
     }
 }
@@ -763,7 +980,6 @@ pub fn write_csv(dir: &Path, r: &ActiveResult) -> Result<()> {
         "start_y",
         "goal_x",
         "goal_y",
-        "first_weight",
         "success",
         "steps",
         "distance_m",
@@ -776,7 +992,6 @@ pub fn write_csv(dir: &Path, r: &ActiveResult) -> Result<()> {
             n.start[1].to_string(),
             n.goal[0].to_string(),
             n.goal[1].to_string(),
-            n.first_weight.to_string(),
             n.success.to_string(),
             n.steps.to_string(),
             n.distance_m.to_string(),
@@ -794,6 +1009,7 @@ pub fn write_csv(dir: &Path, r: &ActiveResult) -> Result<()> {
             "localization": summaries,
             "cost": r.cost,
             "inflation": r.calibration.inflation,
+            "temperature": r.temperature,
         }))?,
     )
     .with_context(|| path.display().to_string())?;

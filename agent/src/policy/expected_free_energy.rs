@@ -46,7 +46,13 @@
 //! G(pi, tau)` under the current weights), expanding the
 //! [`EfeConfig::beam`] best nodes of each depth, and takes the first move of
 //! the best sequence. Every depth is one decoder call on all its
-//! (node x candidate x hypothesis) poses. Hypotheses within
+//! (node x candidate x hypothesis) poses. When every candidate ties while
+//! the modes disagree (nothing within the horizon tells them apart: aliased
+//! views a few metres apart), standing still would never learn; the
+//! candidates are then scored at the ends of straight lines of `k =
+//! 2..=`[`EfeConfig::reach`] repeats (the open-loop policies "this move,
+//! `k` times"), nearest first, and the first `k` that separates them
+//! chooses. Hypotheses within
 //! [`EfeConfig::merge_m`] of a heavier one are merged into its mode and
 //! modes lighter than [`EfeConfig::min_weight`] left out, so the decoder
 //! runs on the belief's modes, not on every duplicate.
@@ -180,13 +186,6 @@ impl<const D: usize> ExpectedFreeEnergy<D> {
         nodes: &[Node<D>],
         goal_pose: Option<[f64; D]>,
     ) -> Result<Vec<(f64, f64)>> {
-        let m = w.len();
-        let children = nodes.len() * self.moves.len();
-        let no_goal = input.goal.is_none();
-        if m == 1 && no_goal {
-            // One mode and no preference: nothing to learn, nothing to seek.
-            return Ok(vec![(0.0, 0.0); children]);
-        }
         let poses: Vec<[f64; D]> = nodes
             .iter()
             .flat_map(|n| {
@@ -195,6 +194,26 @@ impl<const D: usize> ExpectedFreeEnergy<D> {
                     .flat_map(move |d| n.poses.iter().map(move |p| Self::moved(*p, *d)))
             })
             .collect();
+        self.score_poses(input, weights, w, poses, goal_pose)
+    }
+
+    /// Risk and ambiguity of each child whose modes (in `w`'s order, `w.len()`
+    /// per child) are at `poses`: one decoder call.
+    fn score_poses(
+        &self,
+        input: &PolicyInput<'_, D>,
+        weights: &HypothesisWeights,
+        w: &[f64],
+        poses: Vec<[f64; D]>,
+        goal_pose: Option<[f64; D]>,
+    ) -> Result<Vec<(f64, f64)>> {
+        let m = w.len();
+        let children = poses.len() / m.max(1);
+        let no_goal = input.goal.is_none();
+        if m == 1 && no_goal {
+            // One mode and no preference: nothing to learn, nothing to seek.
+            return Ok(vec![(0.0, 0.0); children]);
+        }
         let y = predict_images(input.model, &poses)?
             .to_dtype(DType::F64)?
             .flatten_from(1)?;
@@ -370,6 +389,38 @@ impl<const D: usize> Policy<D> for ExpectedFreeEnergy<D> {
                     .filter_map(|(i, p)| p.map(|g| (i, g))),
             )
         };
+        // Every candidate ties while the modes disagree: nothing within the
+        // horizon tells them apart. Look further along straight lines (the
+        // open-loop policies "this move, `k` times"), nearest first.
+        let mut reach = None;
+        let g_min = candidates.iter().map(|c| c.g).fold(f64::INFINITY, f64::min);
+        let g_max = candidates
+            .iter()
+            .map(|c| c.g)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let mut chosen = chosen;
+        if w.len() > 1 && g_max - g_min <= 1e-6 * (1.0 + g_min.abs()) {
+            for k in 2..=self.config.reach {
+                let poses: Vec<[f64; D]> = self
+                    .moves
+                    .iter()
+                    .flat_map(|d| {
+                        modes
+                            .iter()
+                            .map(move |p| (0..k).fold(*p, |q, _| Self::moved(q, *d)))
+                    })
+                    .collect();
+                let scores = self.score_poses(&input, weights, &w, poses, goal_pose)?;
+                let g: Vec<f64> = scores.iter().map(|(r, a)| r + a).collect();
+                let lo = g.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = g.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                if hi - lo > 1e-6 * (1.0 + lo.abs()) {
+                    chosen = least(g.iter().copied().enumerate());
+                    reach = Some(k);
+                    break;
+                }
+            }
+        }
         let Some(chosen) = chosen.filter(|&i| candidates[i].g.is_finite()) else {
             return Ok(Decision {
                 nonfinite: true,
@@ -387,6 +438,7 @@ impl<const D: usize> Policy<D> for ExpectedFreeEnergy<D> {
                     candidates,
                     chosen,
                     horizon: self.config.horizon,
+                    reach,
                     modes: modes.len(),
                 }),
             },
@@ -533,7 +585,7 @@ mod tests {
         // Two modes 0.25 apart see the same frame at y = 0.3.
         let (d, r) = decide(&mut p, &model, &[[0.2, 0.3], [0.45, 0.3]], None);
         assert_eq!(r.candidates.len(), 17);
-        assert_eq!((r.horizon, r.modes), (1, 2));
+        assert_eq!((r.horizon, r.modes, r.reach), (1, 2, None));
         let chosen = &r.candidates[r.chosen];
         // The first move that reveals the end, straight towards it.
         assert_eq!(chosen.move_m, vec![0.0, 0.5]);
@@ -599,14 +651,24 @@ mod tests {
             vec![0.2, 0.0],
         ]);
         let modes = [[0.2, 0.3], [0.45, 0.3]];
-        // One step of 0.2 m reaches y = 0.5: every move ties, so it stays.
+        // One step of 0.2 m reaches y = 0.5: every move ties, so without a
+        // look along straight lines it stays.
         let mut one = policy(EfeConfig {
             candidates: candidates.clone(),
+            reach: 1,
             ..EfeConfig::default()
         });
         let (_, r) = decide(&mut one, &model, &modes, None);
-        assert_eq!(r.chosen, 0, "{r:?}");
+        assert_eq!((r.chosen, r.reach), (0, None), "{r:?}");
         assert!(r.candidates.iter().all(|c| c.g.abs() < 1e-6), "{r:?}");
+        // Two repeats of the move towards the end reach y = 0.7.
+        let mut line = policy(EfeConfig {
+            candidates: candidates.clone(),
+            ..EfeConfig::default()
+        });
+        let (d, r) = decide(&mut line, &model, &modes, None);
+        assert_eq!((r.chosen, r.reach), (1, Some(2)), "{r:?}");
+        assert_eq!(d.motion, [0.0, 0.2]);
         // Two steps reach y = 0.7, where the modes differ.
         let mut two = policy(EfeConfig {
             candidates,
@@ -662,6 +724,13 @@ mod tests {
                 ..EfeConfig::default()
             })
             .contains("beam")
+        );
+        assert!(
+            err(EfeConfig {
+                reach: 0,
+                ..EfeConfig::default()
+            })
+            .contains("reach must be in 1..=64")
         );
         assert!(
             err(EfeConfig {

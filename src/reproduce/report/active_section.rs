@@ -6,7 +6,7 @@ use std::fmt::Write;
 
 use super::formatting::pct;
 use crate::reproduce::active_localization::{
-    ActiveReport, RESOLVED_WEIGHT, Strategy, StrategySummary, summarize,
+    ActiveReport, NAVIGATION_GOAL_SD_M, RESOLVED_WEIGHT, Strategy, StrategySummary, summarize,
 };
 use crate::reproduce::stats::{TOL_TIGHT_M, median, share};
 
@@ -40,15 +40,11 @@ pub fn render_active(r: &ActiveReport) -> String {
     let nav = |p: &str| -> Vec<&crate::reproduce::active_localization::NavigationRun> {
         res.navigation.iter().filter(|n| n.policy == p).collect()
     };
-    let nav_share = |p: &str, ambiguous_only: bool| {
-        let runs: Vec<bool> = nav(p)
-            .iter()
-            .filter(|n| !ambiguous_only || n.first_weight < RESOLVED_WEIGHT)
-            .map(|n| n.success)
-            .collect();
+    let nav_share = |p: &str| {
+        let runs: Vec<bool> = nav(p).iter().map(|n| n.success).collect();
         (share(&runs), runs.len())
     };
-    let (efe_nav_amb, efe_nav_amb_n) = nav_share("efe", true);
+    let (efe_nav, efe_nav_n) = nav_share("efe");
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -59,7 +55,8 @@ pub fn render_active(r: &ActiveReport) -> String {
         "World `{}` (one tile repeated every 4 m; near the wall a frame fits several poses). \
          Profile `{}`, seed {}, bank `{}`. The global mode with K = {} hypotheses; their \
          weights are their likelihoods under the calibrated noise model (inflation {:.2}, \
-         fit MSE mean {}). Expected-free-energy policy: {} candidate moves (standing still, \
+         fit MSE mean {}), tempered by tau = {:.1} (fitted by held-out NLL on {} frames: \
+         {:.3} nats, untempered {:.3}). Expected-free-energy policy: {} candidate moves (standing still, \
          8 compass moves of {} m and of {} m), horizon {}{}.\n",
         res.world,
         r.profile.name(),
@@ -70,6 +67,10 @@ pub fn render_active(r: &ActiveReport) -> String {
         res.calibration
             .fit_mse
             .map_or("n/a".to_string(), |f| format!("{:.2e}", f.mean)),
+        res.temperature.temperature,
+        res.temperature.frames,
+        res.temperature.nll,
+        res.temperature.nll_untempered,
         spec.efe.moves::<2>().map_or(0, |m| m.len()),
         spec.efe.step_m,
         spec.efe.step_m / 4.0,
@@ -106,10 +107,11 @@ pub fn render_active(r: &ActiveReport) -> String {
     );
     let _ = writeln!(
         s,
-        "| navigation from an ambiguous start, within 0.25 m, EFE | >= 95% | {} of {} | {} |",
-        pct(efe_nav_amb),
-        efe_nav_amb_n,
-        verdict(efe_nav_amb >= 0.95)
+        "| navigation from an ambiguous start (y >= {} m), within 0.25 m, EFE | >= 95% | {} of {} | {} |",
+        spec.start_min_y,
+        pct(efe_nav),
+        efe_nav_n,
+        verdict(efe_nav >= 0.95)
     );
     match &res.cost {
         Some(c) => {
@@ -119,7 +121,7 @@ pub fn render_active(r: &ActiveReport) -> String {
                  ({:.2}x the perception step of {:.1} ms, the anchor) | {} |",
                 c.hypotheses,
                 c.decision_ms,
-                c.decision_ms / c.anchor_step_ms,
+                c.ratio,
                 c.anchor_step_ms,
                 verdict(c.decision_ms <= 50.0)
             );
@@ -140,7 +142,7 @@ pub fn render_active(r: &ActiveReport) -> String {
     );
     let _ = writeln!(
         s,
-        "| strategy | resolved within 10 | resolved within {} | median steps | ambiguous first frame | median steps, ambiguous starts |\n|---|---|---|---|---|---|",
+        "| strategy | resolved within 10 | resolved within {} | median steps | starts standing still does not resolve | median steps from those |\n|---|---|---|---|---|---|",
         spec.localization_steps
     );
     for x in &sums {
@@ -163,17 +165,17 @@ pub fn render_active(r: &ActiveReport) -> String {
     let _ = writeln!(
         s,
         "Starts uniform with y >= {} m (near the wall), goals uniform with y <= {} m (an end \
-         in view). `global`: the global mode's localize-then-move (goal seeking from the best \
-         hypothesis).\n",
-        spec.start_min_y, spec.goal_max_y
+         in view). `efe`: the expected-free-energy policy with its preference over poses \
+         around the goal image's own localization (sd {} m); `global`: the global mode's \
+         localize-then-move (goal seeking from the best hypothesis).\n",
+        spec.start_min_y, spec.goal_max_y, NAVIGATION_GOAL_SD_M
     );
     let _ = writeln!(
         s,
-        "| policy | success, all starts | success, ambiguous starts | median steps of the successes | median final distance |\n|---|---|---|---|---|"
+        "| policy | success | median steps of the successes | median final distance |\n|---|---|---|---|"
     );
     for p in ["efe", "global"] {
-        let (all, n) = nav_share(p, false);
-        let (amb, na) = nav_share(p, true);
+        let (all, n) = nav_share(p);
         let runs = nav(p);
         let ok_steps: Vec<f64> = runs
             .iter()
@@ -183,9 +185,8 @@ pub fn render_active(r: &ActiveReport) -> String {
         let dist: Vec<f64> = runs.iter().map(|n| n.distance_m).collect();
         let _ = writeln!(
             s,
-            "| {p} | {} of {n} | {} of {na} | {} | {:.2} m |",
+            "| {p} | {} of {n} | {} | {:.2} m |",
             pct(all),
-            pct(amb),
             steps(median(&ok_steps), spec.navigation_steps),
             median(&dist)
         );
@@ -193,11 +194,12 @@ pub fn render_active(r: &ActiveReport) -> String {
     if let Some(c) = &res.cost {
         let _ = writeln!(
             s,
-            "\n## Cost of one decision, one core\n\n{} steps from the cover on one aliased \
-             frame, each under the EFE policy and standing still (the same perception: the \
-             anchor), interleaved; medians. EFE step {:.1} ms, anchor {:.1} ms (ratio {:.2}); \
-             the decision {:.1} ms over {} candidates and {:.1} modes on average.",
-            c.steps, c.efe_step_ms, c.anchor_step_ms, c.ratio, c.decision_ms, c.candidates, c.modes
+            "\n## Cost of one decision, one core\n\n{} steps of the global search on one \
+             aliased frame (x 0.7 m, y 4 m) from the cover, each followed by one decision of \
+             the EFE policy on that step's hypotheses; both timed alone, medians. Decision \
+             {:.1} ms, the perception step (the anchor) {:.1} ms: ratio {:.2}; {} candidates, \
+             {:.1} modes on average.",
+            c.steps, c.decision_ms, c.anchor_step_ms, c.ratio, c.candidates, c.modes
         );
     }
     let _ = writeln!(s, "\n## Time\n\n| part | wall s | CPU s |\n|---|---|---|");

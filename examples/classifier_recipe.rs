@@ -26,7 +26,9 @@ fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let profile = Profile::parse(args.first().map_or("quick", String::as_str))?;
     let test_n: usize = match args.get(1) {
-        Some(s) => s.parse().with_context(|| format!("TEST_FRAMES_PER_WORLD = `{s}`"))?,
+        Some(s) => s
+            .parse()
+            .with_context(|| format!("TEST_FRAMES_PER_WORLD = `{s}`"))?,
         None => 500,
     };
     let names: Vec<String> = if args.len() > 2 {
@@ -78,13 +80,12 @@ fn main() -> anyhow::Result<()> {
             .zip(&labels)
             .filter(|(row, c)| argmax(row) == **c)
             .count();
-        let top: Vec<f64> = logits
-            .iter()
-            .map(|row| softmax(row)[argmax(row)])
-            .collect();
+        let top: Vec<f64> = logits.iter().map(|row| softmax(row)[argmax(row)]).collect();
         let (lo, hi) = top
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &p| (a.min(p), b.max(p)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &p| {
+                (a.min(p), b.max(p))
+            });
         let ece = |t: f64| expected_calibration_error(&reliability(&logits, &labels, t));
         println!(
             "| {recipe:?} | {} | {secs:.0} | {:.4} | {:.4} | {:.4} | {lo:.3}-{hi:.3} | {t:.3} | {:.4} | {:.4} |",

@@ -244,13 +244,17 @@ fn drop_stale_classifier(bank: &mut ModelBank, req: &TrainRequest) {
         .iter()
         .map(|d| d.meta.worlds[0].name.clone())
         .collect();
-    let stale = bank.classifier().is_some_and(|c| {
-        c.meta.worlds.iter().map(|w| &w.name).ne(worlds.iter())
-    });
+    let stale = bank
+        .classifier()
+        .is_some_and(|c| c.meta.worlds.iter().map(|w| &w.name).ne(worlds.iter()));
     if stale && !req.classifier {
         let old = bank.remove_classifier().map(|c| c.meta.worlds);
         let names = |w: &[String]| w.join(", ");
-        let old: Vec<String> = old.unwrap_or_default().into_iter().map(|w| w.name).collect();
+        let old: Vec<String> = old
+            .unwrap_or_default()
+            .into_iter()
+            .map(|w| w.name)
+            .collect();
         eprintln!(
             "the bank's classifier covered {}, not {}: it is left out of {} until one is trained over all of them \
              (aifnav train --no-decoders --classifier yes --world ... for each world)",

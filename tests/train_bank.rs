@@ -218,7 +218,14 @@ fn a_new_worlds_decoder_leaves_a_stale_classifier_out_of_the_bank() {
     all.decoders = false;
     train_bank(&all).unwrap();
     let bank = ModelBank::load(&dir).unwrap();
-    let names: Vec<String> = bank.classifier().unwrap().meta.worlds.iter().map(|w| w.name.clone()).collect();
+    let names: Vec<String> = bank
+        .classifier()
+        .unwrap()
+        .meta
+        .worlds
+        .iter()
+        .map(|w| w.name.clone())
+        .collect();
     assert_eq!(names, ["squares", "circles", "stripes"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -329,7 +329,12 @@ pub fn classifier_logits(
     let (mut rows, mut labels) = (Vec::with_capacity(idx.len()), Vec::with_capacity(idx.len()));
     for chunk in idx.chunks(EVAL_BATCH) {
         let (x, y) = gather(sets, chunk)?;
-        rows.extend(classifier.logits(&x)?.to_dtype(DType::F64)?.to_vec2::<f64>()?);
+        rows.extend(
+            classifier
+                .logits(&x)?
+                .to_dtype(DType::F64)?
+                .to_vec2::<f64>()?,
+        );
         labels.extend(y.to_vec1::<u32>()?.into_iter().map(|c| c as usize));
     }
     Ok((rows, labels))

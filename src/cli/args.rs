@@ -76,7 +76,7 @@ pub fn parse_count(s: &str) -> Result<usize, String> {
 
 /// Agent parameters: a config file (TOML or JSON `AgentConfig`) and flags
 /// that override single values; defaults are the thesis appendix.
-#[derive(Debug, Clone, clap::Args)]
+#[derive(Debug, Clone, Default, clap::Args)]
 pub struct AgentArgs {
     /// Agent config file (TOML, or JSON by extension); flags override it.
     #[arg(long)]
@@ -305,19 +305,7 @@ mod tests {
         assert_eq!(parse_mode("global"), Ok(InferenceMode::Global));
         assert_eq!(parse_mode("Thesis"), Ok(InferenceMode::Thesis));
         assert!(parse_mode("fast").is_err());
-        let mut a = AgentArgs {
-            config: None,
-            sigma_o: None,
-            sigma_mu: None,
-            beta: None,
-            dt: None,
-            memory: None,
-            mode: None,
-            hypotheses: None,
-            jacobian: None,
-            policy: None,
-            efe_horizon: None,
-        };
+        let mut a = AgentArgs::default();
         assert_eq!(a.resolve().unwrap().mode, InferenceMode::Thesis);
         a.mode = Some(InferenceMode::Global);
         a.hypotheses = Some(16);
@@ -333,17 +321,9 @@ mod tests {
     #[test]
     fn the_efe_policy_flag_selects_it_with_its_depth_and_refuses_bad_depths() {
         let mut a = AgentArgs {
-            config: None,
-            sigma_o: None,
-            sigma_mu: None,
-            beta: None,
-            dt: None,
-            memory: None,
-            mode: None,
-            hypotheses: None,
-            jacobian: None,
             policy: Some("efe".into()),
             efe_horizon: Some(2),
+            ..AgentArgs::default()
         };
         let c = a.resolve().unwrap();
         assert_eq!(c.mode, InferenceMode::Global);

@@ -132,7 +132,8 @@ pub fn describe_cpu() -> CpuDescription {
 
 /// The achievable f32 GEMM rate: the best over `shapes` (`m, n, k`) and
 /// `repeats` runs each, in FLOP/s (2 per multiply-add), single-threaded,
-/// each run timed by [`run_seconds`].
+/// each run timed by its wall time, or the thread's CPU time where that is
+/// known and shorter.
 pub fn gemm_flops_per_second(shapes: &[[usize; 3]], repeats: usize) -> f64 {
     let mut best: f64 = 0.0;
     for &[m, n, k] in shapes {
@@ -163,7 +164,7 @@ pub fn gemm_flops_per_second(shapes: &[[usize; 3]], repeats: usize) -> f64 {
 }
 
 /// Memory bandwidth of one thread, bytes/s, best of `repeats` passes (each
-/// timed by [`run_seconds`]).
+/// timed like [`gemm_flops_per_second`]'s runs).
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Bandwidth {
     /// A sum over one buffer (reads only).

@@ -4,7 +4,7 @@
 //! and the CSVs and the report hold them. Numbers are meaningless at this
 //! size.
 
-use aifnav::reproduce::active_localization::{ActiveConfig, Strategy, run};
+use aifnav::reproduce::active_localization::{ActiveConfig, Strategy, figure_run, run};
 use aifnav::train::profile::Profile;
 
 #[test]
@@ -65,9 +65,14 @@ fn the_active_section_trains_its_bank_and_runs_every_strategy() {
         "navigation.csv",
         "summary.json",
         "report.md",
+        "one_run.png",
     ] {
         assert!(root.join(f).exists(), "missing {f}");
     }
+    // The figure shows an expected-free-energy run the experiments measured.
+    let fig = r.figure.as_ref().expect("the figure of one run");
+    assert_eq!(fig.run, figure_run(&res.localization));
+    assert!(fig.run < r.spec.localization_runs);
     let md = std::fs::read_to_string(root.join("report.md")).unwrap();
     for s in [
         "## Targets",
@@ -75,6 +80,7 @@ fn the_active_section_trains_its_bank_and_runs_every_strategy() {
         "| random |",
         "| sweep |",
         "| still |",
+        "![one run](one_run.png)",
     ] {
         assert!(md.contains(s), "report lacks {s}");
     }

@@ -32,7 +32,7 @@ use aifnav_agent::policy_rule::MovesConfig;
 use aifnav_agent::uncertainty::{Calibration, CalibrationConfig, calibrate};
 use aifnav_agent::{
     ActionMode, Agent, AgentConfig, AgentModels, ContextRule, GlobalConfig, ObservedImage,
-    PolicyRule, StepRecord, rollout,
+    PolicyRule, RolloutStep, StepRecord, rollout,
 };
 use aifnav_env::{EnvBuilder, Frame, Pose, RenderQuality, ResetOptions, Task, World};
 use aifnav_train::profile::{Profile, ProfileSpecs};
@@ -43,6 +43,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::bank_training::{TrainRequest, TrainedModel, train_or_reuse};
+use crate::report::plots;
 
 use super::report::Timing;
 use super::stats::{TOL_TIGHT_M, median, share};
@@ -340,6 +341,7 @@ fn localize_run(
     strategy: Strategy,
     run: usize,
     seed: u64,
+    mut trace: Option<&mut Vec<RolloutStep<2>>>,
 ) -> Result<LocalizationRun> {
     let mut env = EnvBuilder::new(world.clone())
         .task(Task::Localization)
@@ -360,6 +362,9 @@ fn localize_run(
     let mut blocked_steps = 0;
     let mut r = rollout(&mut agent, &mut env, spec.localization_steps)?;
     while let Some(step) = r.step()? {
+        if let Some(t) = trace.as_deref_mut() {
+            t.push(step.clone());
+        }
         let w = weight_near_truth(&step.record, [step.pose.x, step.pose.y]);
         if step.record.step == 1 {
             first_weight = w;
@@ -569,6 +574,17 @@ pub fn decision_cost(
     })
 }
 
+/// The base of the experiments' seeds: far from the training sampler's
+/// (held-out frames).
+fn held_out_seed(seed: u64) -> u64 {
+    seed.wrapping_mul(1_000_003).wrapping_add(0xac71_0000)
+}
+
+/// The seed of localization run `run` (the same start for every strategy).
+fn localization_seed(base: u64, run: usize) -> u64 {
+    base.wrapping_add(1 << 32).wrapping_add(run as u64)
+}
+
 /// Runs every experiment in `world` with `models` (its one decoder).
 pub fn experiments(
     world: &World,
@@ -580,8 +596,7 @@ pub fn experiments(
         .decoders
         .first()
         .ok_or_else(|| anyhow::anyhow!("the bank has no decoder"))?;
-    // Held-out frames: seeds far from the training sampler's.
-    let base = seed.wrapping_mul(1_000_003).wrapping_add(0xac71_0000);
+    let base = held_out_seed(seed);
     let (frames, truth) = sampled_frames(world, spec.calibration_frames, base)?;
     let observed: Vec<ObservedImage<'_>> = frames.iter().map(ObservedImage::from).collect();
     let calibration = calibrate::<2>(
@@ -602,8 +617,17 @@ pub fn experiments(
     let localization = jobs
         .par_iter()
         .map(|&(s, i)| {
-            let run_seed = base.wrapping_add(1 << 32).wrapping_add(i as u64);
-            localize_run(world, models, spec, &calibration, tau, s, i, run_seed)
+            localize_run(
+                world,
+                models,
+                spec,
+                &calibration,
+                tau,
+                s,
+                i,
+                localization_seed(base, i),
+                None,
+            )
         })
         .collect::<Result<Vec<_>>>()?;
     let nav_jobs: Vec<(bool, usize)> = [true, false]
@@ -838,6 +862,112 @@ pub struct ActiveConfig {
     pub horizon: usize,
 }
 
+/// The figure of one expected-free-energy run (`one_run.png`).
+#[derive(Debug, Clone)]
+pub struct RunFigure {
+    /// Its file name under the output directory.
+    pub file: String,
+    /// The run it shows.
+    pub run: usize,
+}
+
+/// The run the figure shows: the first whose start standing still does not
+/// resolve and the expected-free-energy policy does, else the first that
+/// standing still does not resolve, else run 0.
+pub fn figure_run(runs: &[LocalizationRun]) -> usize {
+    let of = |s: Strategy, i: usize| runs.iter().find(|r| r.strategy == s && r.run == i);
+    let ambiguous: Vec<usize> = runs
+        .iter()
+        .filter(|r| r.strategy == Strategy::Still && r.steps_to_resolve.is_none())
+        .map(|r| r.run)
+        .collect();
+    ambiguous
+        .iter()
+        .copied()
+        .find(|&i| {
+            of(Strategy::ExpectedFreeEnergy, i).is_some_and(|r| r.steps_to_resolve.is_some())
+        })
+        .or(ambiguous.first().copied())
+        .unwrap_or(0)
+}
+
+/// Runs the expected-free-energy localization run [`figure_run`] again,
+/// recording its steps, checks that it is the run the experiments measured
+/// (the same seed gives the same run) and draws it into `<out>/one_run.png`.
+fn draw_run_figure(
+    world: &World,
+    models: &AgentModels,
+    spec: &ActiveSpec,
+    result: &ActiveResult,
+    seed: u64,
+    out: &Path,
+) -> Result<RunFigure> {
+    let run = figure_run(&result.localization);
+    let mut steps = Vec::new();
+    let again = localize_run(
+        world,
+        models,
+        spec,
+        &result.calibration,
+        result.temperature.temperature,
+        Strategy::ExpectedFreeEnergy,
+        run,
+        localization_seed(held_out_seed(seed), run),
+        Some(&mut steps),
+    )?;
+    let measured = result
+        .localization
+        .iter()
+        .find(|r| r.strategy == Strategy::ExpectedFreeEnergy && r.run == run)
+        .context("the figure's run is not among the measured runs")?;
+    if again.steps_to_resolve != measured.steps_to_resolve
+        || again.final_error_m.to_bits() != measured.final_error_m.to_bits()
+    {
+        bail!(
+            "the expected-free-energy run {run} did not repeat: resolved at {:?} then {:?}",
+            measured.steps_to_resolve,
+            again.steps_to_resolve
+        );
+    }
+    let columns: Vec<plots::EpisodeStep> = steps
+        .iter()
+        .map(|s| {
+            let efe = s.record.policy.efe.as_ref();
+            plots::EpisodeStep {
+                frame: (
+                    s.observation.width(),
+                    s.observation.height(),
+                    s.observation.as_bytes().to_vec(),
+                ),
+                truth: [s.pose.x, s.pose.y],
+                hypotheses: s
+                    .record
+                    .hypotheses
+                    .iter()
+                    .map(|h| (h.belief_m, h.weight.unwrap_or(0.0)))
+                    .collect(),
+                g: efe.map_or_else(Vec::new, |e| e.candidates.iter().map(|c| c.g).collect()),
+                chosen: efe.map(|e| e.chosen),
+                truth_weight: weight_near_truth(&s.record, [s.pose.x, s.pose.y]),
+            }
+        })
+        .collect();
+    let a = world.area();
+    let file = "one_run.png".to_string();
+    plots::active_episode(
+        &out.join(&file),
+        &format!(
+            "{}: expected-free-energy run {run}, start ({:.2}, {:.2})",
+            world.name(),
+            measured.start[0],
+            measured.start[1]
+        ),
+        (a.x, a.y),
+        &columns,
+    )?;
+    Ok(RunFigure { file, run })
+}
+
 /// Everything the experiments measured, with how.
 #[derive(Debug, Clone)]
 pub struct ActiveReport {
@@ -853,13 +983,15 @@ pub struct ActiveReport {
     pub spec: ActiveSpec,
     /// The results.
     pub result: ActiveResult,
+    /// The figure of one run.
+    pub figure: Option<RunFigure>,
     /// Wall time per part.
     pub timings: Vec<Timing>,
 }
 
 /// Trains (or reuses) the aliased world's bank, runs the experiments and
-/// writes `localization.csv`, `navigation.csv`, `summary.json` and
-/// `report.md` under `<out>`.
+/// writes `localization.csv`, `navigation.csv`, `summary.json`,
+/// `one_run.png` and `report.md` under `<out>`.
 pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
     std::fs::create_dir_all(&cfg.out).with_context(|| cfg.out.display().to_string())?;
     let world = World::builtin("aliased_wall")?;
@@ -926,6 +1058,7 @@ pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
     let result = experiments(&world, &models, &spec, cfg.seed)?;
     timings.push(Timing::new("experiments", &t));
     write_csv(&cfg.out, &result)?;
+    let figure = draw_run_figure(&world, &models, &spec, &result, cfg.seed, &cfg.out)?;
     let report = ActiveReport {
         profile: cfg.profile,
         seed: cfg.seed,
@@ -933,10 +1066,11 @@ pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
         trained,
         spec,
         result,
+        figure: Some(figure),
         timings,
     };
     let path = cfg.out.join("report.md");
-    std::fs::write(&path, super::report::render_active(&report))
+    std::fs::write(&path, super::report::render_active(&report)?)
         .with_context(|| path.display().to_string())?;
     Ok(report)
 }

@@ -14,7 +14,7 @@ use minijinja::{AutoEscape, Environment, UndefinedBehavior};
 use serde::Serialize;
 
 /// Every template by name: the two reports and the sections they share.
-const TEMPLATES: [(&str, &str); 7] = [
+const TEMPLATES: [(&str, &str); 8] = [
     ("report.md", include_str!("templates/report.md")),
     (
         "global_report.md",
@@ -30,6 +30,10 @@ const TEMPLATES: [(&str, &str); 7] = [
     (
         "context_report.md",
         include_str!("templates/context_report.md"),
+    ),
+    (
+        "active_report.md",
+        include_str!("templates/active_report.md"),
     ),
 ];
 

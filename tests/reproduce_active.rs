@@ -5,6 +5,7 @@
 //! size.
 
 use aifnav::reproduce::active_localization::{ActiveConfig, Strategy, figure_run, run};
+use aifnav::reproduce::section_training::SectionTraining;
 use aifnav::train::profile::Profile;
 
 #[test]
@@ -12,13 +13,15 @@ fn the_active_section_trains_its_bank_and_runs_every_strategy() {
     let root = std::env::temp_dir().join(format!("aifnav-active-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     let cfg = ActiveConfig {
-        profile: Profile::Tiny,
-        out: root.clone(),
+        training: SectionTraining {
+            profile: Profile::Tiny,
+            out: root.clone(),
+            seed: 3,
+            cache: None,
+            progress: false,
+            decoder_epochs: Some(2),
+        },
         models: None,
-        seed: 3,
-        cache: None,
-        progress: false,
-        decoder_epochs: Some(2),
         runs: None,
         horizon: 2,
     };

@@ -82,6 +82,7 @@ fn the_context_section_runs_every_rule_on_the_same_sequences() {
         "context_unknown.csv",
         "context_switch_vote.png",
         "context_switch_posterior.png",
+        "classifier_reliability.png",
     ] {
         assert!(root.join(f).exists(), "missing {f}");
     }

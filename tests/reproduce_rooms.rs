@@ -5,6 +5,7 @@
 
 use aifnav::reproduce::ExperimentSizes;
 use aifnav::reproduce::rooms::{RoomsConfig, run};
+use aifnav::reproduce::section_training::SectionTraining;
 use aifnav::train::profile::Profile;
 
 #[test]
@@ -12,13 +13,15 @@ fn the_rooms_section_trains_its_bank_and_runs_every_room() {
     let root = std::env::temp_dir().join(format!("aifnav-rooms-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     let cfg = RoomsConfig {
-        profile: Profile::Tiny,
+        training: SectionTraining {
+            profile: Profile::Tiny,
+            out: root.clone(),
+            seed: 2,
+            cache: None,
+            progress: false,
+            decoder_epochs: Some(2),
+        },
         sizes: ExperimentSizes::TINY,
-        out: root.clone(),
-        seed: 2,
-        cache: None,
-        progress: false,
-        decoder_epochs: Some(2),
         jacobian: aifnav_nn::jacobian_pass::JacobianPrecision::Auto,
         hypotheses: None,
         runs: None,

@@ -8,6 +8,7 @@ use aifnav::reproduce::context_evidence::{self, ContextEvidenceConfig};
 use aifnav::reproduce::global_only::{self, GlobalOnlyConfig};
 use aifnav::reproduce::pipeline::{self, ReproduceConfig};
 use aifnav::reproduce::rooms::{self, RoomsConfig};
+use aifnav::reproduce::section_training::SectionTraining;
 use aifnav_nn::jacobian_pass::JacobianPrecision;
 use aifnav_train::profile::Profile;
 use anyhow::Context;
@@ -112,6 +113,18 @@ fn parse_profile(s: &str) -> Result<Profile, String> {
 }
 
 /// Runs `aifnav reproduce`.
+/// The settings a section beyond the thesis trains its bank with.
+fn section_training(a: &ReproduceArgs) -> SectionTraining {
+    SectionTraining {
+        profile: a.profile,
+        out: a.out.clone(),
+        seed: a.seed,
+        cache: (!a.no_cache).then(|| a.cache.clone()),
+        progress: !a.quiet,
+        decoder_epochs: a.epochs,
+    }
+}
+
 pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     let sizes = match a.profile {
         Profile::Tiny => ExperimentSizes::TINY,
@@ -128,13 +141,8 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     let pool = pool.build().context("building the thread pool")?;
     if a.only.as_deref() == Some("rooms") {
         let cfg = RoomsConfig {
-            profile: a.profile,
+            training: section_training(&a),
             sizes,
-            out: a.out.clone(),
-            seed: a.seed,
-            cache: (!a.no_cache).then(|| a.cache.clone()),
-            progress: !a.quiet,
-            decoder_epochs: a.epochs,
             jacobian: a.jacobian,
             hypotheses: a.hypotheses.as_ref().and_then(|k| k.first().copied()),
             runs: a.global_runs,
@@ -145,13 +153,8 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     }
     if a.only.as_deref() == Some("active") {
         let cfg = ActiveConfig {
-            profile: a.profile,
-            out: a.out.clone(),
+            training: section_training(&a),
             models: a.models.clone(),
-            seed: a.seed,
-            cache: (!a.no_cache).then(|| a.cache.clone()),
-            progress: !a.quiet,
-            decoder_epochs: a.epochs,
             runs: a.global_runs,
             horizon: a.efe_horizon,
         };

@@ -355,6 +355,70 @@ pub fn class_shares(
         .with_context(|| path.display().to_string())
 }
 
+/// A reliability diagram: per curve, each non-empty confidence bin's mean
+/// confidence against its accuracy (`(confidence, accuracy)` points), with
+/// the diagonal of perfect calibration.
+pub fn reliability_diagram(
+    path: &Path,
+    title: &str,
+    curves: &[(String, Vec<(f64, f64)>)],
+) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0f64..1.0f64, 0f64..1.02f64)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("confidence (mean top probability in the bin)")
+        .y_desc("accuracy in the bin")
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(plot_err)?;
+    chart
+        .draw_series(LineSeries::new(
+            [(0.0, 0.0), (1.0, 1.0)],
+            BLACK.mix(0.4).stroke_width(1),
+        ))
+        .map_err(plot_err)?
+        .label("perfect calibration")
+        .legend(|(x, y)| {
+            PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.4).stroke_width(1))
+        });
+    for (c, (name, points)) in curves.iter().enumerate() {
+        let color = Palette99::pick(c).to_rgba();
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().copied(),
+                color.stroke_width(2),
+            ))
+            .map_err(plot_err)?
+            .label(name.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+        chart
+            .draw_series(points.iter().map(|&p| Circle::new(p, 4, color.filled())))
+            .map_err(plot_err)?;
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(plot_err)?;
+    root.present()
+        .map_err(plot_err)
+        .with_context(|| path.display().to_string())
+}
+
 /// Fig. 5: a grid of equally sized RGB images (HWC bytes), scaled up by
 /// `scale` with nearest-neighbour sampling, with a 4-pixel white gutter.
 pub fn image_grid(path: &Path, rows: &[Vec<(usize, usize, Vec<u8>)>], scale: u32) -> Result<()> {
@@ -733,9 +797,18 @@ mod tests {
             &image::Rgb([255, 255, 255])
         );
         assert!(active_episode(&dir.join("h.png"), "none", ([0.0, 1.0], [0.0, 1.0]), &[]).is_err());
+        reliability_diagram(
+            &dir.join("i.png"),
+            "reliability",
+            &[
+                ("T = 1".into(), vec![(0.55, 0.5), (0.95, 0.9)]),
+                ("fitted T".into(), vec![]),
+            ],
+        )
+        .unwrap();
         let pts = ellipse_points(([1.0, 0.0], 2.0, 1.0, std::f64::consts::FRAC_PI_2), 4);
         assert!((pts[0].0 - 1.0).abs() < 1e-12 && (pts[0].1 - 2.0).abs() < 1e-12);
-        for f in ["a", "b", "c", "d", "e", "f", "g"] {
+        for f in ["a", "b", "c", "d", "e", "f", "g", "i"] {
             let img = image::open(dir.join(format!("{f}.png"))).unwrap();
             assert!(img.width() > 10 && img.height() > 10);
         }

@@ -34,18 +34,19 @@ use aifnav_agent::{
     ActionMode, Agent, AgentConfig, AgentModels, ContextRule, GlobalConfig, ObservedImage,
     PolicyRule, RolloutStep, StepRecord, rollout,
 };
-use aifnav_env::{EnvBuilder, Frame, Pose, RenderQuality, ResetOptions, Task, World};
-use aifnav_train::profile::{Profile, ProfileSpecs};
+use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, Task, World};
+use aifnav_train::profile::Profile;
 use anyhow::{Context, Result, bail};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::bank_training::{TrainRequest, TrainedModel, train_or_reuse};
+use crate::bank_training::TrainedModel;
 use crate::report::plots;
 
 use super::report::Timing;
+use super::section_training::SectionTraining;
 use super::stats::{TOL_TIGHT_M, median, share};
 use super::stopwatch::Stopwatch;
 
@@ -840,22 +841,13 @@ pub fn summarize(runs: &[LocalizationRun], strategy: Strategy) -> StrategySummar
 /// What `aifnav reproduce --only active` needs.
 #[derive(Debug, Clone)]
 pub struct ActiveConfig {
-    /// Training profile of the world's bank and the experiment sizes.
-    pub profile: Profile,
-    /// Output directory (`models/` unless `models` is given, CSVs,
-    /// `report.md`).
-    pub out: PathBuf,
+    /// The world's bank (trained in `<out>/models` or reused, unless
+    /// `models` is given), the profile of its training and of the
+    /// experiment sizes, the seed, the output.
+    pub training: SectionTraining,
     /// A bank of the aliased world's decoder to use instead of training
     /// (or reusing) one in `<out>/models`.
     pub models: Option<PathBuf>,
-    /// Seed of training and of every experiment.
-    pub seed: u64,
-    /// Dataset cache directory.
-    pub cache: Option<PathBuf>,
-    /// Show progress bars.
-    pub progress: bool,
-    /// Decoder epochs override (e.g. for tests).
-    pub decoder_epochs: Option<usize>,
     /// Runs per strategy instead of the profile's.
     pub runs: Option<usize>,
     /// The expected-free-energy policy's search depth.
@@ -993,39 +985,24 @@ pub struct ActiveReport {
 /// writes `localization.csv`, `navigation.csv`, `summary.json`,
 /// `one_run.png` and `report.md` under `<out>`.
 pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
-    std::fs::create_dir_all(&cfg.out).with_context(|| cfg.out.display().to_string())?;
+    let run = &cfg.training;
+    std::fs::create_dir_all(&run.out).with_context(|| run.out.display().to_string())?;
     let world = World::builtin("aliased_wall")?;
-    let mut timings = Vec::new();
-    let t = Stopwatch::start();
-    let (bank, trained, models_dir) = match &cfg.models {
-        Some(dir) => (
-            aifnav_nn::model_bank::ModelBank::load(dir)
-                .with_context(|| format!("the aliased world's bank in {}", dir.display()))?,
-            Vec::new(),
-            dir.clone(),
-        ),
+    let (bank, trained, models_dir, timing) = match &cfg.models {
+        Some(dir) => {
+            let t = Stopwatch::start();
+            let bank = aifnav_nn::model_bank::ModelBank::load(dir)
+                .with_context(|| format!("the aliased world's bank in {}", dir.display()))?;
+            (
+                bank,
+                Vec::new(),
+                dir.clone(),
+                Timing::new("models (reused)", &t),
+            )
+        }
         None => {
-            let mut train = cfg.profile.spec();
-            if let Some(e) = cfg.decoder_epochs {
-                train = train.with_decoder_epochs(e);
-            }
-            let dir = cfg.out.join("models");
-            let req = TrainRequest {
-                worlds: vec![world.clone()],
-                profile: cfg.profile,
-                spec: train,
-                seed: cfg.seed,
-                out: dir.clone(),
-                cache: cfg.cache.clone(),
-                quality: RenderQuality::Default,
-                decoders: true,
-                classifier: false,
-                progress: cfg.progress,
-                resume: false,
-                init_from: None,
-            };
-            let (bank, trained) = train_or_reuse(&req)?;
-            (bank, trained, dir)
+            let (bank, trained, timing) = run.bank(std::slice::from_ref(&world), false)?;
+            (bank, trained, run.models_dir(), timing)
         }
     };
     let decoders = bank.decoders()?;
@@ -1038,16 +1015,9 @@ pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
             world.name()
         );
     }
-    timings.push(Timing::new(
-        if trained.is_empty() {
-            "models (reused)"
-        } else {
-            "training"
-        },
-        &t,
-    ));
+    let mut timings = vec![timing];
     let models = AgentModels::from_bank(&bank)?;
-    let mut spec = ActiveSpec::new(cfg.profile);
+    let mut spec = ActiveSpec::new(run.profile);
     spec.efe.horizon = cfg.horizon;
     if let Some(n) = cfg.runs {
         spec.localization_runs = n;
@@ -1055,13 +1025,13 @@ pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
     }
     spec.efe.validate()?;
     let t = Stopwatch::start();
-    let result = experiments(&world, &models, &spec, cfg.seed)?;
+    let result = experiments(&world, &models, &spec, run.seed)?;
     timings.push(Timing::new("experiments", &t));
-    write_csv(&cfg.out, &result)?;
-    let figure = draw_run_figure(&world, &models, &spec, &result, cfg.seed, &cfg.out)?;
+    write_csv(&run.out, &result)?;
+    let figure = draw_run_figure(&world, &models, &spec, &result, run.seed, &run.out)?;
     let report = ActiveReport {
-        profile: cfg.profile,
-        seed: cfg.seed,
+        profile: run.profile,
+        seed: run.seed,
         models_dir: models_dir.display().to_string(),
         trained,
         spec,
@@ -1069,7 +1039,7 @@ pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
         figure: Some(figure),
         timings,
     };
-    let path = cfg.out.join("report.md");
+    let path = run.out.join("report.md");
     std::fs::write(&path, super::report::render_active(&report)?)
         .with_context(|| path.display().to_string())?;
     Ok(report)

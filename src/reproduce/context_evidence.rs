@@ -587,7 +587,8 @@ pub fn run(cfg: &ContextEvidenceConfig) -> Result<ContextEvidenceReport> {
 /// Writes the section's files into `out`: `report.md`, `context.json` (every
 /// figure), `context_switching.csv` (one row per rule), `context_lags.csv`
 /// (one row per detected switch), `context_unknown.csv`, and the fig. 14
-/// replica's `context_switch_vote.png` and `context_switch_posterior.png`.
+/// replica's `context_switch_vote.png` and `context_switch_posterior.png`,
+/// and the classifier's reliability diagram `classifier_reliability.png`.
 pub fn write(out: &Path, r: &ContextEvidenceReport) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let path = |name: &str| out.join(name);
@@ -681,6 +682,24 @@ pub fn write(out: &Path, r: &ContextEvidenceReport) -> Result<()> {
         &with_unknown,
         &filter.posterior,
         filter.switch_step,
+    )?;
+    let curves: Vec<(String, Vec<(f64, f64)>)> = [1.0, r.classifier.temperature]
+        .iter()
+        .zip(&r.reliability)
+        .map(|(t, bins)| {
+            (
+                format!("T = {t:.3}"),
+                bins.iter()
+                    .filter(|b| b.count > 0)
+                    .map(|b| (b.confidence, b.accuracy))
+                    .collect(),
+            )
+        })
+        .collect();
+    crate::report::plots::reliability_diagram(
+        &path("classifier_reliability.png"),
+        "the classifier on held-out frames: reliability",
+        &curves,
     )?;
     let models = r.config.models.display().to_string();
     write_text("report.md", super::report::render_context(r, &models)?)?;

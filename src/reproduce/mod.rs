@@ -16,6 +16,7 @@ pub mod pipeline;
 pub mod report;
 pub mod rooms;
 pub mod sampling;
+pub mod section_training;
 pub mod stats;
 pub mod stopwatch;
 

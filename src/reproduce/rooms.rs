@@ -18,7 +18,7 @@
 //!    rapier at contact); success: the env terminated within 0.25 m and 10
 //!    degrees of the goal.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use aifnav_agent::uncertainty::{
     CalibrationConfig, Mat, calibrate, calibration_samples, chi2_quantile, coverage, mahalanobis2,
@@ -27,20 +27,19 @@ use aifnav_agent::{
     ActionMode, Agent, AgentConfig, AgentModels, GlobalConfig, ObservedImage, StepRecord,
     fixed_length_env, rollout,
 };
-use aifnav_env::{
-    EnvBuilder, Frame, Pose, RenderQuality, ResetOptions, Task, World, heading_error,
-};
+use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, Task, World, heading_error};
 use aifnav_nn::jacobian_pass::JacobianPrecision;
-use aifnav_train::profile::{Profile, ProfileSpecs};
+use aifnav_train::profile::Profile;
 use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::bank_training::{TrainRequest, TrainedModel, train_or_reuse};
+use crate::bank_training::TrainedModel;
 use crate::step_cost::{StepCost, step_cost};
 
 use super::ExperimentSizes;
 use super::report::{Timing, render_rooms};
+use super::section_training::SectionTraining;
 use super::stats::{TOL_TIGHT_M, median, share};
 use super::stopwatch::Stopwatch;
 
@@ -499,20 +498,11 @@ pub fn write_csv(dir: &Path, r: &RoomResult) -> Result<()> {
 /// What `aifnav reproduce --only rooms` needs.
 #[derive(Debug, Clone)]
 pub struct RoomsConfig {
-    /// Training profile of the rooms' bank and the experiment sizes.
-    pub profile: Profile,
+    /// The rooms' bank (trained in `<out>/models` or reused), the profile
+    /// of its training and of the experiment sizes, the seed, the output.
+    pub training: SectionTraining,
     /// Experiment sizes.
     pub sizes: ExperimentSizes,
-    /// Output directory (`models/`, CSVs, `report.md`).
-    pub out: PathBuf,
-    /// Seed of training and of every experiment.
-    pub seed: u64,
-    /// Dataset cache directory.
-    pub cache: Option<PathBuf>,
-    /// Show progress bars.
-    pub progress: bool,
-    /// Decoder epochs override (e.g. for tests).
-    pub decoder_epochs: Option<usize>,
     /// The Jacobian setting.
     pub jacobian: JacobianPrecision,
     /// Hypotheses `K` instead of the profile's.
@@ -543,40 +533,14 @@ pub struct RoomsReport {
 /// Trains (or reuses) the rooms' bank in `<out>/models`, runs every room's
 /// experiments and writes their CSVs and `<out>/report.md`.
 pub fn run(cfg: &RoomsConfig) -> Result<RoomsReport> {
-    std::fs::create_dir_all(&cfg.out).with_context(|| cfg.out.display().to_string())?;
+    let run = &cfg.training;
+    std::fs::create_dir_all(&run.out).with_context(|| run.out.display().to_string())?;
     let worlds = vec![World::builtin("busy_room")?, World::builtin("sparse_room")?];
-    let mut timings = Vec::new();
-    let t = Stopwatch::start();
-    let mut train = cfg.profile.spec();
-    if let Some(e) = cfg.decoder_epochs {
-        train = train.with_decoder_epochs(e);
-    }
-    let models_dir = cfg.out.join("models");
-    let req = TrainRequest {
-        worlds: worlds.clone(),
-        profile: cfg.profile,
-        spec: train,
-        seed: cfg.seed,
-        out: models_dir.clone(),
-        cache: cfg.cache.clone(),
-        quality: RenderQuality::Default,
-        decoders: true,
-        classifier: true,
-        progress: cfg.progress,
-        resume: false,
-        init_from: None,
-    };
-    let (bank, trained) = train_or_reuse(&req)?;
-    timings.push(Timing::new(
-        if trained.is_empty() {
-            "models (reused)"
-        } else {
-            "training"
-        },
-        &t,
-    ));
+    let (bank, trained, timing) = run.bank(&worlds, true)?;
+    let models_dir = run.models_dir();
+    let mut timings = vec![timing];
     let models = AgentModels::from_bank_for_poses::<3>(&bank)?;
-    let mut spec = RoomSpec::new(cfg.profile, &cfg.sizes);
+    let mut spec = RoomSpec::new(run.profile, &cfg.sizes);
     spec.jacobian = cfg.jacobian;
     if let Some(k) = cfg.hypotheses {
         spec.hypotheses = k;
@@ -588,21 +552,21 @@ pub fn run(cfg: &RoomsConfig) -> Result<RoomsReport> {
     let mut rooms = Vec::new();
     for (class, world) in worlds.iter().enumerate() {
         let t = Stopwatch::start();
-        let r = room(world, &models, class, &spec, cfg.seed)?;
-        write_csv(&cfg.out, &r)?;
+        let r = room(world, &models, class, &spec, run.seed)?;
+        write_csv(&run.out, &r)?;
         timings.push(Timing::new(&format!("{} experiments", world.name()), &t));
         rooms.push(r);
     }
     let report = RoomsReport {
-        profile: cfg.profile,
-        seed: cfg.seed,
+        profile: run.profile,
+        seed: run.seed,
         models_dir: models_dir.display().to_string(),
         trained,
         spec,
         rooms,
         timings,
     };
-    let path = cfg.out.join("report.md");
+    let path = run.out.join("report.md");
     std::fs::write(&path, render_rooms(&report)?).with_context(|| path.display().to_string())?;
     Ok(report)
 }

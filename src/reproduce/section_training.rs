@@ -1,0 +1,75 @@
+//! How a section beyond the thesis (`reproduce --only rooms`, `--only
+//! active`) trains the bank of its own worlds in `<out>/models`, or reuses
+//! the one a run with the same settings left there.
+
+use std::path::PathBuf;
+
+use aifnav_env::{RenderQuality, World};
+use aifnav_nn::model_bank::ModelBank;
+use aifnav_train::profile::{Profile, ProfileSpecs};
+use anyhow::Result;
+
+use super::report::Timing;
+use super::stopwatch::Stopwatch;
+use crate::bank_training::{TrainRequest, TrainedModel, train_or_reuse};
+
+/// The training settings and output directory a section shares with the
+/// others.
+#[derive(Debug, Clone)]
+pub struct SectionTraining {
+    /// Training profile of the bank and the experiment sizes.
+    pub profile: Profile,
+    /// Output directory (`models/`, CSVs, `report.md`).
+    pub out: PathBuf,
+    /// Seed of training and of every experiment.
+    pub seed: u64,
+    /// Dataset cache directory.
+    pub cache: Option<PathBuf>,
+    /// Show progress bars.
+    pub progress: bool,
+    /// Decoder epochs override (e.g. for tests).
+    pub decoder_epochs: Option<usize>,
+}
+
+impl SectionTraining {
+    /// Where the bank is trained: `<out>/models`.
+    pub fn models_dir(&self) -> PathBuf {
+        self.out.join("models")
+    }
+
+    /// Trains (or reuses) the bank of `worlds` in [`Self::models_dir`]: a
+    /// decoder per world and, with `classifier`, the context classifier;
+    /// with the part's wall time, named `training` or `models (reused)`.
+    pub fn bank(
+        &self,
+        worlds: &[World],
+        classifier: bool,
+    ) -> Result<(ModelBank, Vec<TrainedModel>, Timing)> {
+        let t = Stopwatch::start();
+        let mut spec = self.profile.spec();
+        if let Some(e) = self.decoder_epochs {
+            spec = spec.with_decoder_epochs(e);
+        }
+        let req = TrainRequest {
+            worlds: worlds.to_vec(),
+            profile: self.profile,
+            spec,
+            seed: self.seed,
+            out: self.models_dir(),
+            cache: self.cache.clone(),
+            quality: RenderQuality::Default,
+            decoders: true,
+            classifier,
+            progress: self.progress,
+            resume: false,
+            init_from: None,
+        };
+        let (bank, trained) = train_or_reuse(&req)?;
+        let part = if trained.is_empty() {
+            "models (reused)"
+        } else {
+            "training"
+        };
+        Ok((bank, trained, Timing::new(part, &t)))
+    }
+}

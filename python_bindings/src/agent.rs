@@ -371,7 +371,7 @@ impl PyAgent {
                 let classifier = bank.classifier().is_some();
                 let area = bank.area()?;
                 // The noise models the reproduction fitted beside the bank.
-                let config = with_bank_calibrations(config, &path, &bank);
+                let config = with_bank_calibrations(config, &path, &bank)?;
                 let agent = PoseAgent::from_bank(&bank, config)?;
                 Ok((agent, worlds, classifier, area))
             })

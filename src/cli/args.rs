@@ -211,13 +211,15 @@ impl AgentArgs {
 
 /// The models directory's calibrations (`calibration-<world>.json` of every
 /// decoder, `calibration-classifier.json`; written by `aifnav reproduce`),
-/// where `config` has none of its own.
+/// where `config` has none of its own; a malformed file is an error.
 pub fn with_models_calibration(
     config: aifnav_agent::AgentConfig,
     dir: &std::path::Path,
     bank: &aifnav_nn::model_bank::ModelBank,
-) -> aifnav_agent::AgentConfig {
-    aifnav_agent::calibration_file::with_bank_calibrations(config, dir, bank)
+) -> anyhow::Result<aifnav_agent::AgentConfig> {
+    Ok(aifnav_agent::calibration_file::with_bank_calibrations(
+        config, dir, bank,
+    )?)
 }
 
 /// The model bank directory every command defaults to.

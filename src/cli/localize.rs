@@ -36,7 +36,7 @@ pub fn run(a: LocalizeArgs) -> Result<()> {
     let bank = load_models(&a.run.models)?;
     let mut config = a.agent.resolve()?;
     set_world_context(&mut config, &world, &bank, &a.run.models)?;
-    let config = with_models_calibration(config, &a.run.models, &bank);
+    let config = with_models_calibration(config, &a.run.models, &bank)?;
     let mut agent = Agent::new(AgentModels::from_bank(&bank)?, config)?;
     let truth = pose_in(&world, a.truth);
     let mut env = EnvBuilder::new(world).task(Task::Localization).build()?;

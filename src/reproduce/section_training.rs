@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use aifnav_env::{RenderQuality, World};
 use aifnav_nn::model_bank::ModelBank;
-use aifnav_train::profile::{Profile, ProfileSpecs};
+use aifnav_train::profile::{Profile, ProfileSpec, ProfileSpecs};
 use anyhow::Result;
 
 use super::report::Timing;
@@ -45,14 +45,26 @@ impl SectionTraining {
         worlds: &[World],
         classifier: bool,
     ) -> Result<(ModelBank, Vec<TrainedModel>, Timing)> {
+        self.bank_with(worlds, classifier, self.profile, self.profile.spec())
+    }
+
+    /// [`Self::bank`] by the recipe `spec`, recorded in the checkpoints as
+    /// `profile` (a section whose worlds need another recipe than its
+    /// profile's); [`Self::decoder_epochs`] still overrides its epochs.
+    pub fn bank_with(
+        &self,
+        worlds: &[World],
+        classifier: bool,
+        profile: Profile,
+        mut spec: ProfileSpec,
+    ) -> Result<(ModelBank, Vec<TrainedModel>, Timing)> {
         let t = Stopwatch::start();
-        let mut spec = self.profile.spec();
         if let Some(e) = self.decoder_epochs {
             spec = spec.with_decoder_epochs(e);
         }
         let req = TrainRequest {
             worlds: worlds.to_vec(),
-            profile: self.profile,
+            profile,
             spec,
             seed: self.seed,
             out: self.models_dir(),

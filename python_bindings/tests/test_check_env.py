@@ -59,6 +59,11 @@ SB3_VARIANTS: list[dict[str, object]] = [{}, {"action_mode": "absolute"}, {"turn
 def test_stable_baselines3_check_env(env_id: str, variant: dict[str, object]) -> None:
     """SB3's checker, with its warnings as errors, on every registered id."""
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    if "turn" in variant and gym.spec(env_id).kwargs.get("action_mode") == "drive":
+        # `turn` gives delta or absolute actions their heading component; the
+        # rooms' ids drive by default (a drive action always turns), so their
+        # turning variant is the delta action with `turn`.
+        variant = {"action_mode": "delta", **variant}
     env = gym.make(env_id, **MAKE_KWARGS[env_id], **variant)
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)

@@ -245,6 +245,14 @@ pub fn train_decoder(
             "{},{lr:e},{train_loss:.6},{val_loss:.6},{secs:.1}",
             epoch + 1
         ))?;
+        // Before the resume file is overwritten: it keeps the last good epoch.
+        diverged(
+            "decoder",
+            epoch + 1,
+            train_loss,
+            (!val.is_empty()).then_some(val_loss),
+            spec.decoder_lr,
+        )?;
         if let Some(stem) = &cfg.resume_stem {
             let point = resume::ResumePoint {
                 epochs_done: epoch + 1,
@@ -279,6 +287,21 @@ pub fn train_decoder(
 }
 
 /// Samples of several datasets addressed as `(dataset, sample)` pairs.
+/// A training that has diverged (a non-finite training loss, or validation
+/// loss where there is a validation set) is an error naming the epoch and
+/// the rate, instead of a model of non-finite weights.
+fn diverged(what: &str, epoch: usize, train: f64, val: Option<f64>, lr: f64) -> Result<()> {
+    if train.is_finite() && val.is_none_or(f64::is_finite) {
+        return Ok(());
+    }
+    Err(AgentError::Invalid(format!(
+        "{what} training diverged at epoch {epoch}: training loss {train}, validation loss {} \
+         (learning rate {lr:e}); nothing after the last finished epoch was saved; train again \
+         with a lower learning rate (`aifnav train --lr`)",
+        val.unwrap_or(f64::NAN)
+    )))
+}
+
 fn gather(sets: &[Dataset], idx: &[(usize, usize)]) -> Result<(Tensor, Tensor)> {
     let mut images = Vec::with_capacity(idx.len());
     for &(d, i) in idx {
@@ -410,6 +433,13 @@ pub fn train_classifier(
         log.line(&format!(
             "{epochs},{train_loss:.6},{val_loss:.6},{acc:.6},{secs:.1}"
         ))?;
+        diverged(
+            "classifier",
+            epochs,
+            train_loss,
+            val.iter().any(|d| !d.is_empty()).then_some(val_loss),
+            spec.classifier_lr,
+        )?;
         pb.set_message(format!(
             "loss {train_loss:.4} val {val_loss:.4} acc {:.2}%",
             100.0 * acc
@@ -673,6 +703,35 @@ mod tests {
             .to_string();
         assert!(err.contains("decoder-x.resume.safetensors"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_diverging_training_is_an_error_naming_its_epoch() {
+        // An absurd rate: the first updates overflow the weights, and the
+        // losses stop being finite.
+        let ds = sample(&SyntheticSource { class: 0 }, 30, 5, None).unwrap();
+        let (train, val) = (ds.slice(0, 20), ds.slice(20, 30));
+        let mut c = cfg();
+        c.spec.decoder_lr = 1e30;
+        let e = train_decoder(&train, &val, &c).unwrap_err().to_string();
+        assert!(e.contains("decoder training diverged at epoch "), "{e}");
+        assert!(e.contains("learning rate 1e30"), "{e}");
+        let sets: Vec<Dataset> = (0..2)
+            .map(|k| sample(&SyntheticSource { class: k }, 30, 2, None).unwrap())
+            .collect();
+        let train: Vec<Dataset> = sets.iter().map(|d| d.slice(0, 20)).collect();
+        let val: Vec<Dataset> = sets.iter().map(|d| d.slice(20, 30)).collect();
+        for recipe in [ClassifierRecipe::Thesis, ClassifierRecipe::Calibrated] {
+            let mut c = cfg();
+            c.spec.classifier_recipe = recipe;
+            c.spec.classifier_early_stop = false;
+            c.spec.classifier_lr = 1e30;
+            let e = train_classifier(&train, &val, &c).unwrap_err().to_string();
+            assert!(
+                e.contains("classifier training diverged at epoch "),
+                "{recipe:?}: {e}"
+            );
+        }
     }
 
     #[test]

@@ -9,6 +9,7 @@ pub use aifnav_env as env;
 pub use aifnav_nn as nn;
 pub use aifnav_train as train;
 
+pub mod bank_check;
 pub mod bank_training;
 pub mod fuzz_entry;
 pub mod machine_limits;

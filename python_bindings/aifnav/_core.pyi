@@ -286,7 +286,8 @@ def train_decoder(
     quality: str = "default",
 ) -> dict[str, Any]:
     """Trains one world's decoder with a training profile (``"thesis"``,
-    ``"quick"``, ``"tiny"``; ``epochs`` overrides its decoder epochs), the
+    ``"quick"``, ``"accurate"``, ``"tiny"``; ``epochs`` overrides its decoder
+    epochs), the
     loop of ``aifnav train``, GIL released, and writes its checkpoint
     (``decoder-<world>.safetensors``/``.json``) and per-epoch log into the
     directory ``out``. Its class (bank slot) is ``class_index``, else the

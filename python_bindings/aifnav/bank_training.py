@@ -34,7 +34,7 @@ from aifnav.envs import AifnavEnv
 __all__ = ["PROFILES", "train_bank"]
 
 #: The training profiles (``aifnav train --profile``).
-PROFILES = ("thesis", "quick", "tiny")
+PROFILES = ("thesis", "quick", "accurate", "tiny")
 PathArg = Union[str, "os.PathLike[str]"]
 
 

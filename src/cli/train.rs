@@ -3,7 +3,8 @@
 
 use std::path::PathBuf;
 
-use aifnav::bank_training::{TrainRequest, train_bank};
+use aifnav::bank_check::{BankCheckSpec, WorldCheck, check_bank, check_path};
+use aifnav::bank_training::{TrainRequest, train_bank, world_classes};
 use aifnav_train::profile::{ClassifierRecipe, Profile, ProfileSpecs};
 use anyhow::Context;
 use clap::Args;
@@ -25,10 +26,14 @@ pub struct TrainArgs {
     /// world file (.toml/.json). Repeat for several worlds.
     #[arg(long = "world", required = true)]
     worlds: Vec<String>,
-    /// Training profile: `thesis` (10,000 samples per world, 200 decoder
-    /// epochs, classifier up to 50 epochs; hours), `quick` (3,000 samples,
-    /// 35 epochs, classifier up to 15; minutes) or `tiny` (for smoke tests).
-    #[arg(long, default_value = "quick", value_parser = parse_profile)]
+    /// Training profile: `accurate` (10,000 samples per world, 40 decoder
+    /// epochs of which the last 15 anneal, classifier up to 15 epochs; a
+    /// new world's bank to about a centimetre in 7-14 minutes per world on
+    /// 2 cores), `thesis` (10,000 samples, 200 decoder epochs, classifier
+    /// up to 50 epochs; hours), `quick` (3,000 samples, 35 epochs,
+    /// classifier up to 15; minutes, the main job's) or `tiny` (for smoke
+    /// tests).
+    #[arg(long, default_value = "accurate", value_parser = parse_profile)]
     profile: Profile,
     /// Output directory of the model bank.
     #[arg(long, default_value = "models")]
@@ -99,6 +104,13 @@ pub struct TrainArgs {
     /// Override the profile's decoder learning rate (Adam; thesis 1e-3).
     #[arg(long, value_parser = parse_lr)]
     lr: Option<f64>,
+    /// The bank's own check after training: global-localization runs per
+    /// trained decoder (K = 32, 20 steps, new poses), with its calibration
+    /// and bias floor, printed and written as `check-<world>.json`; 0 skips
+    /// it. Worlds with a heading are not checked here (`aifnav reproduce
+    /// --only rooms` measures them).
+    #[arg(long, default_value_t = BankCheckSpec::default().runs)]
+    check_runs: usize,
 }
 
 fn parse_lr(s: &str) -> Result<f64, String> {
@@ -187,7 +199,7 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
         Toggle::No => false,
     };
     let req = TrainRequest {
-        worlds,
+        worlds: worlds.clone(),
         profile: a.profile,
         spec,
         seed: a.seed,
@@ -200,7 +212,57 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
         resume: a.resume,
         init_from: a.init_from.clone(),
     };
-    train_bank(&req)?;
+    let (bank, trained) = train_bank(&req)?;
     println!("saved the model bank to {}", a.out.display());
+    if a.check_runs == 0 || a.no_decoders {
+        return Ok(());
+    }
+    // The decoders this run trained, at their classes.
+    let checked: Vec<_> = worlds
+        .iter()
+        .cloned()
+        .zip(world_classes(&worlds))
+        .filter(|(w, _)| {
+            trained
+                .iter()
+                .any(|t| t.name == format!("decoder {}", w.name()))
+        })
+        .collect();
+    let spec = BankCheckSpec {
+        runs: a.check_runs,
+        seed: a.seed,
+        ..BankCheckSpec::default()
+    };
+    let checks = check_bank(&a.out, &bank, &checked, &spec)?;
+    print_checks(&a.out, &spec, &checks);
     Ok(())
+}
+
+/// The bank check as a table on stdout.
+fn print_checks(dir: &std::path::Path, spec: &BankCheckSpec, checks: &[WorldCheck]) {
+    if checks.is_empty() {
+        return;
+    }
+    println!(
+        "bank check: global mode from the cover, K = {}, {} steps, {} new poses per world",
+        spec.hypotheses, spec.steps, spec.runs
+    );
+    println!(
+        "| world | val MSE | within 0.10 m | within 0.25 m | median m | in 95% ellipse | bias floor median m | s | file |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for c in checks {
+        println!(
+            "| {} | {:.5} | {:.1}% | {:.1}% | {:.4} | {:.1}% | {:.4} | {:.0} | {} |",
+            c.world,
+            c.validation_mse,
+            100.0 * c.global.within_0_10,
+            100.0 * c.global.within_0_25,
+            c.global.median,
+            100.0 * c.global.coverage,
+            c.floor.floor_median_m,
+            c.seconds,
+            check_path(dir, &c.world).display()
+        );
+    }
 }

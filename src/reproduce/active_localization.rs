@@ -35,7 +35,7 @@ use aifnav_agent::{
     PolicyRule, RolloutStep, StepRecord, rollout,
 };
 use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, Task, World};
-use aifnav_train::profile::{Profile, ProfileSpec, ProfileSpecs};
+use aifnav_train::profile::Profile;
 use anyhow::{Context, Result, bail};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -981,25 +981,18 @@ pub struct ActiveReport {
     pub timings: Vec<Timing>,
 }
 
-/// How the section trains the aliased world's decoder at `profile`, and
-/// the profile its checkpoint records. The quick profile's 2,100 frames and
-/// 35 epochs leave this world's repeating tiles at validation MSE 0.033,
-/// and no run of any strategy then resolves to 0.10 m; beyond `tiny` the
-/// decoder is trained at the thesis' data size (10,000 frames) for 40
-/// epochs, the last 15 annealed, recorded as the thesis profile
-/// (validation MSE 0.0021, ~7 min on 2 cores;
+/// The profile the section trains the aliased world's decoder by, at
+/// `profile`. The quick profile's 2,100 frames and 35 epochs leave this
+/// world's repeating tiles at validation MSE 0.033, and no run of any
+/// strategy then resolves to 0.10 m; beyond `tiny` the decoder is trained
+/// by the accurate profile (the thesis' 10,000 frames, 40 epochs, the last
+/// 15 annealed: validation MSE 0.0018-0.0021, 7-14 min on 2 cores;
 /// `docs/results/active-localization/`). The thesis and tiny profiles keep
 /// their own.
-pub fn decoder_recipe(profile: Profile) -> (Profile, ProfileSpec) {
+pub fn decoder_profile(profile: Profile) -> Profile {
     match profile {
-        Profile::Quick => (
-            Profile::Thesis,
-            ProfileSpec {
-                decoder_anneal_epochs: 15,
-                ..Profile::Thesis.spec().with_decoder_epochs(40)
-            },
-        ),
-        Profile::Tiny | Profile::Thesis => (profile, profile.spec()),
+        Profile::Quick => Profile::Accurate,
+        other => other,
     }
 }
 
@@ -1023,9 +1016,11 @@ pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
             )
         }
         None => {
-            let (profile, spec) = decoder_recipe(run.profile);
-            let (bank, trained, timing) =
-                run.bank_with(std::slice::from_ref(&world), false, profile, spec)?;
+            let (bank, trained, timing) = run.bank_with(
+                std::slice::from_ref(&world),
+                false,
+                decoder_profile(run.profile),
+            )?;
             (bank, trained, run.models_dir(), timing)
         }
     };

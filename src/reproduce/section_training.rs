@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use aifnav_env::{RenderQuality, World};
 use aifnav_nn::model_bank::ModelBank;
-use aifnav_train::profile::{Profile, ProfileSpec, ProfileSpecs};
+use aifnav_train::profile::{Profile, ProfileSpecs};
 use anyhow::Result;
 
 use super::report::Timing;
@@ -45,20 +45,20 @@ impl SectionTraining {
         worlds: &[World],
         classifier: bool,
     ) -> Result<(ModelBank, Vec<TrainedModel>, Timing)> {
-        self.bank_with(worlds, classifier, self.profile, self.profile.spec())
+        self.bank_with(worlds, classifier, self.profile)
     }
 
-    /// [`Self::bank`] by the recipe `spec`, recorded in the checkpoints as
-    /// `profile` (a section whose worlds need another recipe than its
-    /// profile's); [`Self::decoder_epochs`] still overrides its epochs.
+    /// [`Self::bank`] trained by `profile` instead of the section's (a
+    /// section whose worlds need another recipe than its experiments'
+    /// sizes); [`Self::decoder_epochs`] still overrides its epochs.
     pub fn bank_with(
         &self,
         worlds: &[World],
         classifier: bool,
         profile: Profile,
-        mut spec: ProfileSpec,
     ) -> Result<(ModelBank, Vec<TrainedModel>, Timing)> {
         let t = Stopwatch::start();
+        let mut spec = profile.spec();
         if let Some(e) = self.decoder_epochs {
             spec = spec.with_decoder_epochs(e);
         }

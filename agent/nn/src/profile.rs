@@ -1,6 +1,6 @@
 //! The names of the training profiles, recorded in every checkpoint: the
-//! thesis' sizes, a quick one for the ~15-minute reproduction, and a tiny
-//! one for tests. What each stands for (sizes, epochs, rates) is
+//! thesis' sizes, a quick one for the ~15-minute reproduction, an accurate
+//! one for a new world's bank, and a tiny one for tests. What each stands for (sizes, epochs, rates) is
 //! `aifnav-train`'s `profile::ProfileSpec`.
 
 use serde::{Deserialize, Serialize};
@@ -19,19 +19,30 @@ pub enum Profile {
     /// learning rate to 0 (not the thesis' schedule: halves the decoder's
     /// localization bias at the same cost).
     Quick,
+    /// A new world's bank to about a centimetre: the thesis' 10,000
+    /// samples per world, 40 decoder epochs of which the last 15 anneal the
+    /// learning rate to 0, the quick profile's classifier recipe. The
+    /// default of `aifnav train`.
+    Accurate,
     /// A few dozen samples and epochs, for tests.
     Tiny,
 }
 
 impl Profile {
     /// All profiles, for CLI help and parsing.
-    pub const ALL: [Profile; 3] = [Profile::Thesis, Profile::Quick, Profile::Tiny];
+    pub const ALL: [Profile; 4] = [
+        Profile::Thesis,
+        Profile::Quick,
+        Profile::Accurate,
+        Profile::Tiny,
+    ];
 
     /// Lower-case name.
     pub fn name(self) -> &'static str {
         match self {
             Profile::Thesis => "thesis",
             Profile::Quick => "quick",
+            Profile::Accurate => "accurate",
             Profile::Tiny => "tiny",
         }
     }
@@ -42,7 +53,9 @@ impl Profile {
             .into_iter()
             .find(|p| p.name() == s)
             .ok_or_else(|| {
-                AgentError::Invalid(format!("unknown profile `{s}` (thesis, quick, tiny)"))
+                AgentError::Invalid(format!(
+                    "unknown profile `{s}` (thesis, quick, accurate, tiny)"
+                ))
             })
     }
 }

@@ -1,5 +1,6 @@
 //! What the training profiles stand for: the thesis' sizes, a quick one for
-//! the ~15-minute reproduction, and a tiny one for tests. The names
+//! the ~15-minute reproduction, an accurate one for a new world's bank, and
+//! a tiny one for tests. The names
 //! ([`Profile`]) are `aifnav-nn`'s, which records them in checkpoints, and
 //! are re-exported here; their numbers ([`ProfileSpec`]) live with the
 //! training, reached by [`ProfileSpecs::spec`].
@@ -99,6 +100,19 @@ impl ProfileSpecs for Profile {
                 classifier_recipe: ClassifierRecipe::Calibrated,
                 ..thesis
             },
+            // A new world's bank to centimetres: squares at the thesis'
+            // data size, 40 epochs (15 annealed): 200 global runs (K = 32,
+            // 20 steps) all within 0.10 m, median 0.013 m, at its bias
+            // floor; 826 s of training on 2 AVX2 cores
+            // (docs/results/training-recipe). 2,800 Adam steps against the
+            // quick profile's 735 and the thesis' 14,000.
+            Profile::Accurate => ProfileSpec {
+                decoder_epochs: 40,
+                decoder_anneal_epochs: 15,
+                classifier_max_epochs: 15,
+                classifier_recipe: ClassifierRecipe::Calibrated,
+                ..thesis
+            },
             Profile::Tiny => ProfileSpec {
                 samples_per_world: 60,
                 train_per_world: 40,
@@ -140,5 +154,17 @@ mod tests {
         let long = Profile::Quick.spec().with_decoder_epochs(50);
         assert_eq!((long.decoder_epochs, long.decoder_anneal_epochs), (50, 15));
         assert!(Profile::parse("nope").is_err());
+    }
+
+    #[test]
+    fn the_accurate_profile_is_the_thesis_data_with_forty_annealed_epochs() {
+        let (a, t) = (Profile::Accurate.spec(), Profile::Thesis.spec());
+        assert_eq!((a.samples_per_world, a.train_per_world), (10_000, 7_000));
+        assert_eq!((a.decoder_epochs, a.decoder_anneal_epochs), (40, 15));
+        assert_eq!(
+            (a.batch, a.decoder_lr, a.lr_step),
+            (t.batch, t.decoder_lr, t.lr_step)
+        );
+        assert_eq!(a.classifier_recipe, ClassifierRecipe::Calibrated);
     }
 }

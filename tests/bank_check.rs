@@ -1,0 +1,105 @@
+//! The bank's own check after training (`aifnav train` ends with it): a
+//! calibration, a short global localization and the bias floor per trained
+//! 2-DoF decoder, written as `check-<world>.json`; the same bank gives the
+//! same numbers on a second check, which reuses the calibration file.
+
+use aifnav::bank_check::{BankCheckSpec, WorldCheck, check_bank, check_path};
+use aifnav::bank_training::{TrainRequest, train_bank};
+use aifnav::env::{RenderQuality, World};
+use aifnav::train::profile::{Profile, ProfileSpecs};
+
+fn tiny_bank(out: &std::path::Path) -> aifnav::nn::model_bank::ModelBank {
+    let mut spec = Profile::Tiny.spec();
+    spec.decoder_epochs = 1;
+    let req = TrainRequest {
+        worlds: vec![World::builtin("squares").unwrap()],
+        profile: Profile::Tiny,
+        spec,
+        seed: 3,
+        out: out.to_path_buf(),
+        cache: None,
+        quality: RenderQuality::Default,
+        decoders: true,
+        classifier: false,
+        progress: false,
+        resume: false,
+        init_from: None,
+    };
+    train_bank(&req).unwrap().0
+}
+
+fn small_spec() -> BankCheckSpec {
+    BankCheckSpec {
+        runs: 3,
+        hypotheses: 4,
+        steps: 2,
+        calibration_frames: 6,
+        seed: 3,
+    }
+}
+
+#[test]
+fn the_check_writes_what_it_measured_and_repeats_it() {
+    let dir = std::env::temp_dir().join(format!("aifnav-bank-check-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let bank = tiny_bank(&dir);
+    let squares = World::builtin("squares").unwrap();
+    let spec = small_spec();
+    let first = check_bank(&dir, &bank, &[(squares.clone(), 0)], &spec).unwrap();
+    assert_eq!(first.len(), 1);
+    let c = &first[0];
+    assert_eq!(c.world, "squares");
+    assert!(!c.calibration_reused);
+    assert_eq!((c.global.n, c.floor.n), (3, 3));
+    for share in [
+        c.global.within_0_10,
+        c.global.within_0_25,
+        c.global.coverage,
+    ] {
+        assert!((0.0..=1.0).contains(&share), "{c:?}");
+    }
+    assert!(c.global.within_0_10 <= c.global.within_0_25);
+    assert!(c.global.median.is_finite() && c.floor.floor_median_m.is_finite());
+    assert!(c.inflation > 0.0 && c.validation_mse > 0.0);
+    assert!(dir.join("calibration-squares.json").is_file());
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(check_path(&dir, "squares")).unwrap())
+            .unwrap();
+    assert_eq!(written["global"]["n"], 3);
+    assert_eq!(written["spec"]["hypotheses"], 4);
+
+    // A second check of the same bank: the calibration is reused and every
+    // number repeats.
+    let second = check_bank(&dir, &bank, &[(squares, 0)], &spec).unwrap();
+    let same = |c: &WorldCheck| {
+        (
+            c.global.within_0_10,
+            c.global.median,
+            c.floor.floor_median_m,
+            c.inflation,
+        )
+    };
+    assert!(second[0].calibration_reused);
+    assert_eq!(same(&second[0]), same(c));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn empty_sizes_and_missing_decoders_are_refused() {
+    let dir = std::env::temp_dir().join(format!("aifnav-bank-check-bad-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let bank = tiny_bank(&dir);
+    let squares = World::builtin("squares").unwrap();
+    let none = BankCheckSpec {
+        runs: 0,
+        ..small_spec()
+    };
+    let e = check_bank(&dir, &bank, &[(squares.clone(), 0)], &none).unwrap_err();
+    assert!(
+        e.to_string().contains("needs runs, K and steps >= 1"),
+        "{e}"
+    );
+    let e = check_bank(&dir, &bank, &[(squares, 1)], &small_spec()).unwrap_err();
+    assert!(e.to_string().contains("no decoder of class 1"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -27,6 +27,32 @@ fn plot_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plotting failed: {e:?}")
 }
 
+/// The legend box of every figure with labelled series, at `position`
+/// (plotters' default is `MiddleRight`).
+fn draw_legend<'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, CT>,
+    position: SeriesLabelPosition,
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(position)
+        .draw()
+        .map_err(plot_err)
+}
+
+/// Writes a figure's file, naming it in the error.
+fn present(
+    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    path: &Path,
+) -> Result<()> {
+    root.present()
+        .map_err(plot_err)
+        .with_context(|| path.display().to_string())
+}
+
 /// Mean and (population) standard deviation of each column of `runs`
 /// (runs x steps; all runs the same length).
 pub fn mean_sd_per_step(runs: &[Vec<f64>]) -> Vec<(f64, f64)> {
@@ -130,16 +156,8 @@ pub fn error_per_step(
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
             });
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(plot_err)?;
-    root.present()
-        .map_err(plot_err)
-        .with_context(|| path.display().to_string())
+    draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
+    present(&root, path)
 }
 
 /// Figs. 7 and 11: error at the start against error at the end of each
@@ -187,17 +205,8 @@ pub fn start_vs_end(path: &Path, title: &str, start: &[f64], end: &[f64]) -> Res
         .map_err(plot_err)?
         .label(format!("trend: end = {a:.2} + {b:.2} start"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(plot_err)?;
-    root.present()
-        .map_err(plot_err)
-        .with_context(|| path.display().to_string())
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+    present(&root, path)
 }
 
 /// Figs. 8-9 and 12-13: one coordinate at the start against the same
@@ -263,9 +272,7 @@ pub fn coordinate_start_end(
         Rectangle::new([(0.0, e0), (1.0, e1)], cmap(e0).filled())
     }))
     .map_err(plot_err)?;
-    root.present()
-        .map_err(plot_err)
-        .with_context(|| path.display().to_string())
+    present(&root, path)
 }
 
 /// Fig. 14: the share of each class in the context memory per step, with
@@ -342,17 +349,8 @@ pub fn class_shares(
             .label(format!("decoder switched at step {s}"))
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::MiddleRight)
-        .draw()
-        .map_err(plot_err)?;
-    root.present()
-        .map_err(plot_err)
-        .with_context(|| path.display().to_string())
+    draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
+    present(&root, path)
 }
 
 /// A reliability diagram: per curve, each non-empty confidence bin's mean
@@ -406,17 +404,8 @@ pub fn reliability_diagram(
             .draw_series(points.iter().map(|&p| Circle::new(p, 4, color.filled())))
             .map_err(plot_err)?;
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(plot_err)?;
-    root.present()
-        .map_err(plot_err)
-        .with_context(|| path.display().to_string())
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+    present(&root, path)
 }
 
 /// Fig. 5: a grid of equally sized RGB images (HWC bytes), scaled up by
@@ -548,9 +537,7 @@ pub fn belief_ellipses(path: &Path, title: &str, runs: &[BeliefEllipse]) -> Resu
                 .map_err(plot_err)?;
         }
     }
-    root.present()
-        .map_err(plot_err)
-        .with_context(|| path.display().to_string())
+    present(&root, path)
 }
 
 /// One step of [`active_episode`].

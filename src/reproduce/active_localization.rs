@@ -31,8 +31,8 @@ use aifnav_agent::policy::{ActionSpace, EfeConfig, ExpectedFreeEnergy, Policy, P
 use aifnav_agent::policy_rule::MovesConfig;
 use aifnav_agent::uncertainty::{Calibration, CalibrationConfig, calibrate};
 use aifnav_agent::{
-    ActionMode, Agent, AgentConfig, AgentModels, ContextRule, GlobalConfig, ObservedImage,
-    PolicyRule, RolloutStep, StepRecord, rollout,
+    ActionMode, AgentConfig, AgentModels, ContextRule, GlobalConfig, ObservedImage, PolicyRule,
+    RolloutStep, StepRecord, rollout,
 };
 use aifnav_env::{EnvBuilder, Frame, Pose, ResetOptions, Task, World};
 use aifnav_train::profile::Profile;
@@ -45,6 +45,7 @@ use serde::Serialize;
 use crate::bank_training::TrainedModel;
 use crate::report::plots;
 
+use super::global::cover_agent;
 use super::report::Timing;
 use super::section_training::SectionTraining;
 use super::stats::{TOL_TIGHT_M, median, share};
@@ -351,12 +352,10 @@ fn localize_run(
     env.reset_in_place(Some(seed), ResetOptions::default())?;
     let start = env.scene().pose();
     let policy = strategy_policy(spec, strategy, seed ^ 0x7a4d_0f5e)?;
-    let mut agent = Agent::new(
-        models.clone(),
+    let mut agent = cover_agent(
+        models,
         strategy_config(spec, calibration, temperature, policy),
     )?;
-    let (x, y) = models.area.denormalize(0.5, 0.5);
-    agent.reset([x, y])?;
     let mut steps_to_resolve = None;
     let (mut first_weight, mut first_entropy) = (f64::NAN, f64::NAN);
     let mut final_error_m = f64::NAN;
@@ -437,12 +436,10 @@ fn navigation_run(
     } else {
         PolicyRule::Auto
     };
-    let mut agent = Agent::new(
-        models.clone(),
+    let mut agent = cover_agent(
+        models,
         strategy_config(spec, calibration, temperature, policy),
     )?;
-    let (x, y) = models.area.denormalize(0.5, 0.5);
-    agent.reset([x, y])?;
     let mut success = false;
     let mut steps = 0;
     let mut r = rollout(&mut agent, &mut env, spec.navigation_steps)?;
@@ -492,9 +489,7 @@ pub fn decision_cost(
         temperature,
         strategy_policy(spec, Strategy::Still, 0)?,
     );
-    let mut agent = Agent::new(models.clone(), cfg.clone())?;
-    let (x, y) = models.area.denormalize(0.5, 0.5);
-    agent.reset([x, y])?;
+    let mut agent = cover_agent(models, cfg.clone())?;
     let model = models
         .decoders
         .first()
@@ -715,9 +710,7 @@ pub fn fit_temperature(
         .par_iter()
         .zip(truth)
         .map(|(f, t)| -> Result<Option<(Vec<f64>, Vec<bool>)>> {
-            let mut agent = Agent::new(models.clone(), cfg.clone())?;
-            let (x, y) = models.area.denormalize(0.5, 0.5);
-            agent.reset([x, y])?;
+            let mut agent = cover_agent(models, cfg.clone())?;
             let mut last = None;
             for _ in 0..spec.temperature_steps.max(1) {
                 last = Some(agent.step_with_truth(f, None, *t)?);

@@ -156,6 +156,16 @@ pub fn inside_ellipse(
         .is_some_and(|d| d <= chi2_2_quantile(confidence))
 }
 
+/// A global-mode agent of `config`, reset for a search from the cover: its
+/// hypotheses come from the cover, and its belief (the action state) starts
+/// at the area's centre.
+pub fn cover_agent(models: &AgentModels, config: AgentConfig) -> Result<Agent> {
+    let mut agent = Agent::new(models.clone(), config)?;
+    let (x, y) = models.area.denormalize(0.5, 0.5);
+    agent.reset([x, y])?;
+    Ok(agent)
+}
+
 /// One global localization run: the agent of `config` (global mode) from
 /// its seeded cover, `steps` steps in a localization env reset at `truth`.
 fn localize_run(
@@ -171,10 +181,7 @@ fn localize_run(
         ..ResetOptions::default()
     };
     env.reset_in_place(None, options)?;
-    let mut agent = Agent::new(models.clone(), config.clone())?;
-    // The beliefs come from the cover; the action state is unused.
-    let (x, y) = models.area.denormalize(0.5, 0.5);
-    agent.reset([x, y])?;
+    let mut agent = cover_agent(models, config.clone())?;
     rollout(&mut agent, &mut env, steps)?
         .map(|s| Ok(s?.record))
         .collect()

@@ -9,7 +9,7 @@ use aifnav_env::{RenderQuality, World};
 use aifnav_nn::checkpoint::{ModelKind, WorldInfo, new_meta, read_meta};
 use aifnav_nn::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
 use aifnav_train::dataset::{Dataset, EnvSource, FrameSource, sample};
-use aifnav_train::profile::{Profile, ProfileSpec};
+use aifnav_train::profile::{Profile, ProfileSpec, ProfileSpecs};
 use aifnav_train::training::{TrainConfig, train_classifier, train_decoder};
 use anyhow::{Context, Result};
 
@@ -43,6 +43,29 @@ pub struct TrainRequest {
     /// A model bank directory whose decoder of each world starts that
     /// world's training (fine-tuning) instead of a fresh initialisation.
     pub init_from: Option<PathBuf>,
+}
+
+impl TrainRequest {
+    /// The request to train the decoders of `worlds` by `profile`'s
+    /// numbers into `out`: seed 0, no dataset cache, the default renderer,
+    /// no classifier, no progress bars, a fresh start. Other settings by
+    /// struct update: `TrainRequest { seed: 3, ..TrainRequest::new(..) }`.
+    pub fn new(worlds: Vec<World>, profile: Profile, out: impl Into<PathBuf>) -> Self {
+        Self {
+            worlds,
+            profile,
+            spec: profile.spec(),
+            seed: 0,
+            out: out.into(),
+            cache: None,
+            quality: RenderQuality::Default,
+            decoders: true,
+            classifier: false,
+            progress: false,
+            resume: false,
+            init_from: None,
+        }
+    }
 }
 
 /// One line per trained model, for logs and the report.

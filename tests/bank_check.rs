@@ -5,25 +5,16 @@
 
 use aifnav::bank_check::{BankCheckSpec, WorldCheck, check_bank, check_path};
 use aifnav::bank_training::{TrainRequest, train_bank};
-use aifnav::env::{RenderQuality, World};
+use aifnav::env::World;
 use aifnav::train::profile::{Profile, ProfileSpecs};
 
 fn tiny_bank(out: &std::path::Path) -> aifnav::nn::model_bank::ModelBank {
     let mut spec = Profile::Tiny.spec();
     spec.decoder_epochs = 1;
     let req = TrainRequest {
-        worlds: vec![World::builtin("squares").unwrap()],
-        profile: Profile::Tiny,
         spec,
         seed: 3,
-        out: out.to_path_buf(),
-        cache: None,
-        quality: RenderQuality::Default,
-        decoders: true,
-        classifier: false,
-        progress: false,
-        resume: false,
-        init_from: None,
+        ..TrainRequest::new(vec![World::builtin("squares").unwrap()], Profile::Tiny, out)
     };
     train_bank(&req).unwrap().0
 }

@@ -14,9 +14,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use aifnav::bank_training::{TrainRequest, train_bank};
-use aifnav_env::{RenderQuality, World};
+use aifnav_env::World;
 use aifnav_nn::safetensors_io::read_file;
-use aifnav_train::profile::{Profile, ProfileSpecs};
+use aifnav_train::profile::Profile;
 
 /// Runs the binary with `threads` rayon threads and returns its `digest:`.
 fn digest(threads: usize, args: &[&str]) -> String {
@@ -72,21 +72,15 @@ fn vector_env_is_bit_identical_across_threads() {
 /// Trains the tiny profile on squares + circles in a pool of `threads`.
 fn train_tiny(threads: usize, out: &Path) {
     let req = TrainRequest {
-        worlds: vec![
-            World::builtin("squares").unwrap(),
-            World::builtin("circles").unwrap(),
-        ],
-        profile: Profile::Tiny,
-        spec: Profile::Tiny.spec(),
-        seed: 0,
-        out: out.to_path_buf(),
-        cache: None,
-        quality: RenderQuality::Default,
-        decoders: true,
         classifier: true,
-        progress: false,
-        resume: false,
-        init_from: None,
+        ..TrainRequest::new(
+            vec![
+                World::builtin("squares").unwrap(),
+                World::builtin("circles").unwrap(),
+            ],
+            Profile::Tiny,
+            out,
+        )
     };
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

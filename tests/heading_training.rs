@@ -82,18 +82,10 @@ fn request(world: World, out: &std::path::Path) -> TrainRequest {
     let mut spec = Profile::Tiny.spec();
     spec.decoder_epochs = 2;
     TrainRequest {
-        worlds: vec![world],
-        profile: Profile::Tiny,
         spec,
         seed: 3,
-        out: out.to_path_buf(),
-        cache: None,
         quality: RenderQuality::Fast,
-        decoders: true,
-        classifier: false,
-        progress: false,
-        resume: false,
-        init_from: None,
+        ..TrainRequest::new(vec![world], Profile::Tiny, out)
     }
 }
 

@@ -6,7 +6,7 @@
 //! size; the measured ones are in docs/results/.
 
 use aifnav::bank_training::{TrainRequest, train_bank};
-use aifnav::env::{RenderQuality, World};
+use aifnav::env::World;
 use aifnav::reproduce::context_evidence::{ContextEvidenceConfig, RuleVariant, run, write};
 use aifnav::train::profile::{Profile, ProfileSpecs};
 
@@ -18,21 +18,17 @@ fn the_context_section_runs_every_rule_on_the_same_sequences() {
     let mut spec = Profile::Tiny.spec();
     spec.decoder_epochs = 2;
     train_bank(&TrainRequest {
-        worlds: vec![
-            World::builtin("squares").unwrap(),
-            World::builtin("circles").unwrap(),
-        ],
-        profile: Profile::Tiny,
         spec,
         seed: 4,
-        out: models.clone(),
-        cache: None,
-        quality: RenderQuality::Default,
-        decoders: true,
         classifier: true,
-        progress: false,
-        resume: false,
-        init_from: None,
+        ..TrainRequest::new(
+            vec![
+                World::builtin("squares").unwrap(),
+                World::builtin("circles").unwrap(),
+            ],
+            Profile::Tiny,
+            &models,
+        )
     })
     .unwrap();
     let cfg = ContextEvidenceConfig {

@@ -6,7 +6,7 @@
 //! meaningless at this size.
 
 use aifnav::bank_training::{TrainRequest, train_bank};
-use aifnav::env::{RenderQuality, World};
+use aifnav::env::World;
 use aifnav::reproduce::ExperimentSizes;
 use aifnav::reproduce::global_only::{GlobalOnlyConfig, run};
 use aifnav::train::profile::{Profile, ProfileSpecs};
@@ -19,18 +19,13 @@ fn global_section_alone_on_a_single_world_bank() {
     let mut spec = Profile::Tiny.spec();
     spec.decoder_epochs = 2;
     train_bank(&TrainRequest {
-        worlds: vec![World::builtin("squares").unwrap()],
-        profile: Profile::Tiny,
         spec,
         seed: 3,
-        out: models.clone(),
-        cache: None,
-        quality: RenderQuality::Default,
-        decoders: true,
-        classifier: false,
-        progress: false,
-        resume: false,
-        init_from: None,
+        ..TrainRequest::new(
+            vec![World::builtin("squares").unwrap()],
+            Profile::Tiny,
+            &models,
+        )
     })
     .unwrap();
     let cfg = GlobalOnlyConfig {

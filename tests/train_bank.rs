@@ -6,7 +6,7 @@
 //! trained again.
 
 use aifnav::bank_training::{TrainRequest, bank_match, train_bank, train_or_reuse, world_classes};
-use aifnav::env::{RenderQuality, World};
+use aifnav::env::World;
 use aifnav::nn::model_bank::ModelBank;
 use aifnav::train::profile::{ClassifierRecipe, Profile, ProfileSpecs};
 
@@ -19,18 +19,14 @@ fn request(worlds: &[&str], out: &std::path::Path, classifier: bool) -> TrainReq
     spec.decoder_epochs = 1;
     spec.classifier_max_epochs = 1;
     TrainRequest {
-        worlds: worlds.iter().map(|w| world(w)).collect(),
-        profile: Profile::Tiny,
         spec,
         seed: 5,
-        out: out.to_path_buf(),
-        cache: None,
-        quality: RenderQuality::Default,
-        decoders: true,
         classifier,
-        progress: false,
-        resume: false,
-        init_from: None,
+        ..TrainRequest::new(
+            worlds.iter().map(|w| world(w)).collect(),
+            Profile::Tiny,
+            out,
+        )
     }
 }
 

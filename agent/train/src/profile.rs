@@ -103,7 +103,8 @@ impl ProfileSpecs for Profile {
             // A new world's bank to centimetres: squares at the thesis'
             // data size, 40 epochs (15 annealed): 200 global runs (K = 32,
             // 20 steps) all within 0.10 m, median 0.013 m, at its bias
-            // floor; 826 s of training on 2 AVX2 cores
+            // floor; 826 s of training on 2 AVX2 cores; a busy world of our
+            // own 99.5%, 0.015 m; a low-contrast one only 26%, 0.34 m
             // (docs/results/training-recipe). 2,800 Adam steps against the
             // quick profile's 735 and the thesis' 14,000.
             Profile::Accurate => ProfileSpec {

@@ -279,7 +279,7 @@ def write_untrained_bank(
 def train_decoder(
     world: str,
     out: str | os.PathLike[str],
-    profile: str = "quick",
+    profile: str = "accurate",
     seed: int = 0,
     class_index: int | None = None,
     epochs: int | None = None,

@@ -80,7 +80,7 @@ def train_bank(
     worlds: Sequence[PathArg],
     out: PathArg,
     *,
-    profile: str = "quick",
+    profile: str = "accurate",
     seed: int = 0,
     epochs: int | None = None,
     backend: str = "ray",

@@ -34,7 +34,7 @@ use crate::errors::catch_panic;
 /// `FileNotFoundError` (no such world file) or `OSError`-like `ValueError`s
 /// for files that cannot be written.
 #[pyfunction]
-#[pyo3(signature = (world, out, profile = "quick", seed = 0, class_index = None, epochs = None, quality = "default"))]
+#[pyo3(signature = (world, out, profile = "accurate", seed = 0, class_index = None, epochs = None, quality = "default"))]
 #[allow(clippy::too_many_arguments)]
 pub fn train_decoder<'py>(
     py: Python<'py>,

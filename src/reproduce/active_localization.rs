@@ -51,6 +51,15 @@ use super::section_training::SectionTraining;
 use super::stats::{TOL_TIGHT_M, median, share};
 use super::stopwatch::Stopwatch;
 
+mod decision_cost;
+mod run_figure;
+mod temperature;
+
+pub use decision_cost::{DecisionCost, decision_cost};
+use run_figure::draw_run_figure;
+pub use run_figure::{RunFigure, figure_run};
+pub use temperature::{TRUTH_MODE_M, TemperatureFit, fit_temperature};
+
 /// The weight the hypotheses near the truth must hold to call a run
 /// resolved.
 pub const RESOLVED_WEIGHT: f64 = 0.95;
@@ -209,27 +218,6 @@ pub struct NavigationRun {
     pub steps: usize,
     /// Final distance to the goal, metres.
     pub distance_m: f64,
-}
-
-/// The one-core cost of one decision.
-#[derive(Debug, Clone, Serialize)]
-pub struct DecisionCost {
-    /// Hypotheses `K`.
-    pub hypotheses: usize,
-    /// Steps timed.
-    pub steps: usize,
-    /// `anchor_step_ms + decision_ms`: a step under the policy, ms.
-    pub efe_step_ms: f64,
-    /// Median of the global search's step (the perception: the anchor), ms.
-    pub anchor_step_ms: f64,
-    /// Median of one decision of the expected-free-energy policy, ms.
-    pub decision_ms: f64,
-    /// `decision_ms / anchor_step_ms`.
-    pub ratio: f64,
-    /// Mean modes the prediction used per timed step.
-    pub modes: f64,
-    /// Candidate moves.
-    pub candidates: usize,
 }
 
 /// What the experiments measured.
@@ -463,113 +451,6 @@ fn navigation_run(
 /// localization, metres: the success radius.
 pub const NAVIGATION_GOAL_SD_M: f64 = 0.25;
 
-/// The value of `f` and its wall seconds.
-fn timed<T>(f: impl FnOnce() -> Result<T>) -> Result<(T, f64)> {
-    let t = std::time::Instant::now();
-    let v = f()?;
-    Ok((v, t.elapsed().as_secs_f64()))
-}
-
-/// The decision cost on one aliased frame: the global search steps
-/// standing still (the anchor: one perception step, timed), and after each
-/// step the expected-free-energy policy decides on its hypotheses (timed
-/// alone, on the step's weights, one step ahead); medians over
-/// `spec.cost_steps` steps after one warm-up. Run it on one thread.
-pub fn decision_cost(
-    models: &AgentModels,
-    spec: &ActiveSpec,
-    calibration: &Calibration,
-    temperature: f64,
-    frame: &Frame,
-    truth: [f64; 2],
-) -> Result<DecisionCost> {
-    let cfg = strategy_config(
-        spec,
-        calibration,
-        temperature,
-        strategy_policy(spec, Strategy::Still, 0)?,
-    );
-    let mut agent = cover_agent(models, cfg.clone())?;
-    let model = models
-        .decoders
-        .first()
-        .ok_or_else(|| anyhow::anyhow!("the bank has no decoder"))?;
-    let [c, h, w] = model.image_shape();
-    let space = ActionSpace::new(&cfg, models.area);
-    // The cost target is of the one-step decision, whatever the runs' depth.
-    let one_step = EfeConfig {
-        horizon: 1,
-        ..spec.efe.clone()
-    };
-    let mut policy = ExpectedFreeEnergy::<2>::new(space, one_step, cfg.global)?;
-    let (mut tp, mut td, mut modes) = (Vec::new(), Vec::new(), 0.0);
-    for i in 0..=spec.cost_steps {
-        let (r, p) = timed(|| Ok(agent.step_with_truth(frame, None, truth)?))?;
-        // The step's hypotheses as the policy is given them.
-        let percept = Percept {
-            hypotheses: r
-                .hypotheses
-                .iter()
-                .map(|h| HypothesisPercept {
-                    prior: h.prior,
-                    belief: h.belief,
-                    free_energy: h.free_energy,
-                    mse: h.mse,
-                    discarded: !h.finite,
-                    resampled: h.resampled,
-                })
-                .collect(),
-            best: r.best,
-            prediction: agent
-                .last_prediction()
-                .cloned()
-                .ok_or_else(|| anyhow::anyhow!("no prediction after a step"))?,
-            goal_mse: None,
-            sensory_gradient: None,
-            linearisation: None,
-            nonfinite: Vec::new(),
-            diverged: Vec::new(),
-        };
-        let best = r
-            .hypotheses
-            .iter()
-            .filter(|h| h.finite)
-            .map(|h| h.mse)
-            .fold(f64::INFINITY, f64::min);
-        let mut noise = ContextNoise::for_hypotheses(calibration, c * h * w, best)?;
-        noise.pixel_variance *= temperature;
-        let mse: Vec<f64> = r.hypotheses.iter().map(|h| h.mse).collect();
-        let discarded: Vec<bool> = r.hypotheses.iter().map(|h| !h.finite).collect();
-        let weights = HypothesisWeights::new(noise, &mse, &discarded)?;
-        let (d, t) = timed(|| {
-            Ok(policy.act(PolicyInput {
-                model: model.as_ref(),
-                context: 0,
-                goal: None,
-                percept: &percept,
-                steps: i,
-                weights: Some(&weights),
-            })?)
-        })?;
-        if i > 0 {
-            tp.push(p * 1e3);
-            td.push(t * 1e3);
-            modes += d.record.efe.map_or(0.0, |e| e.modes as f64);
-        }
-    }
-    let (p, d) = (median(&tp), median(&td));
-    Ok(DecisionCost {
-        hypotheses: spec.hypotheses,
-        steps: spec.cost_steps,
-        efe_step_ms: p + d,
-        anchor_step_ms: p,
-        decision_ms: d,
-        ratio: d / p,
-        modes: modes / spec.cost_steps.max(1) as f64,
-        candidates: spec.efe.moves::<2>()?.len(),
-    })
-}
-
 /// The base of the experiments' seeds: far from the training sampler's
 /// (held-out frames).
 fn held_out_seed(seed: u64) -> u64 {
@@ -664,120 +545,6 @@ pub fn experiments(
     })
 }
 
-/// The weights' temperature fitted on held-out frames.
-#[derive(Debug, Clone, Serialize)]
-pub struct TemperatureFit {
-    /// The fitted `tau`.
-    pub temperature: f64,
-    /// Mean held-out NLL of the truth's mode at `tau`, nats.
-    pub nll: f64,
-    /// The same at `tau = 1` (the calibrated noise model untempered).
-    pub nll_untempered: f64,
-    /// Frames with a hypothesis in the truth's mode (those fitted on).
-    pub frames: usize,
-}
-
-/// Hypotheses within this of the truth are of its mode in the temperature
-/// fit (the aliased copies are 4 m away).
-pub const TRUTH_MODE_M: f64 = 1.0;
-
-/// Fits the weights' temperature: on each held-out frame the global search
-/// runs `temperature_steps` steps from the cover (standing still), then
-/// `tau` minimises the mean NLL `-ln sum_{k near} softmax(l / tau)_k` of the
-/// hypotheses within [`TRUTH_MODE_M`] of the truth, `l_k` each hypothesis'
-/// log-likelihood under the calibrated noise model; `tau` on a log grid
-/// from 1 to 1e6 (ties to the smaller).
-pub fn fit_temperature(
-    models: &AgentModels,
-    spec: &ActiveSpec,
-    calibration: &Calibration,
-    frames: &[Frame],
-    truth: &[[f64; 2]],
-) -> Result<TemperatureFit> {
-    let cfg = strategy_config(
-        spec,
-        calibration,
-        1.0,
-        strategy_policy(spec, Strategy::Still, 0)?,
-    );
-    let [c, h, w] = models
-        .decoders
-        .first()
-        .map(|d| d.image_shape())
-        .ok_or_else(|| anyhow::anyhow!("the bank has no decoder"))?;
-    let n = c * h * w;
-    let per_frame = frames
-        .par_iter()
-        .zip(truth)
-        .map(|(f, t)| -> Result<Option<(Vec<f64>, Vec<bool>)>> {
-            let mut agent = cover_agent(models, cfg.clone())?;
-            let mut last = None;
-            for _ in 0..spec.temperature_steps.max(1) {
-                last = Some(agent.step_with_truth(f, None, *t)?);
-            }
-            let r = last.expect("at least one step");
-            let best = r
-                .hypotheses
-                .iter()
-                .filter(|h| h.finite)
-                .map(|h| h.mse)
-                .fold(f64::INFINITY, f64::min);
-            let noise = ContextNoise::for_hypotheses(calibration, n, best)?;
-            let l: Vec<f64> = r
-                .hypotheses
-                .iter()
-                .map(|h| {
-                    if h.finite {
-                        noise.log_likelihood(h.mse)
-                    } else {
-                        f64::NEG_INFINITY
-                    }
-                })
-                .collect();
-            let near: Vec<bool> = r
-                .hypotheses
-                .iter()
-                .map(|h| h.pose_error_m.is_some_and(|e| e <= TRUTH_MODE_M))
-                .collect();
-            Ok(near.iter().any(|&b| b).then_some((l, near)))
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let fits: Vec<(Vec<f64>, Vec<bool>)> = per_frame.into_iter().flatten().collect();
-    let nll = |tau: f64| -> f64 {
-        let total: f64 = fits
-            .iter()
-            .map(|(l, near)| {
-                let s: Vec<f64> = l.iter().map(|v| v / tau).collect();
-                let m = s.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                let z: f64 = s.iter().map(|v| (v - m).exp()).sum();
-                let p: f64 = s
-                    .iter()
-                    .zip(near)
-                    .filter(|(_, n)| **n)
-                    .map(|(v, _)| (v - m).exp())
-                    .sum::<f64>()
-                    / z;
-                -p.max(1e-300).ln()
-            })
-            .sum();
-        total / fits.len().max(1) as f64
-    };
-    let mut best = (1.0, nll(1.0));
-    for i in 1..=48 {
-        let tau = 10f64.powf(i as f64 / 8.0);
-        let v = nll(tau);
-        if v < best.1 - 1e-12 {
-            best = (tau, v);
-        }
-    }
-    Ok(TemperatureFit {
-        temperature: best.0,
-        nll: best.1,
-        nll_untempered: nll(1.0),
-        frames: fits.len(),
-    })
-}
-
 /// One strategy's summary.
 #[derive(Debug, Clone, Serialize)]
 pub struct StrategySummary {
@@ -845,112 +612,6 @@ pub struct ActiveConfig {
     pub runs: Option<usize>,
     /// The expected-free-energy policy's search depth.
     pub horizon: usize,
-}
-
-/// The figure of one expected-free-energy run (`one_run.png`).
-#[derive(Debug, Clone)]
-pub struct RunFigure {
-    /// Its file name under the output directory.
-    pub file: String,
-    /// The run it shows.
-    pub run: usize,
-}
-
-/// The run the figure shows: the first whose start standing still does not
-/// resolve and the expected-free-energy policy does, else the first that
-/// standing still does not resolve, else run 0.
-pub fn figure_run(runs: &[LocalizationRun]) -> usize {
-    let of = |s: Strategy, i: usize| runs.iter().find(|r| r.strategy == s && r.run == i);
-    let ambiguous: Vec<usize> = runs
-        .iter()
-        .filter(|r| r.strategy == Strategy::Still && r.steps_to_resolve.is_none())
-        .map(|r| r.run)
-        .collect();
-    ambiguous
-        .iter()
-        .copied()
-        .find(|&i| {
-            of(Strategy::ExpectedFreeEnergy, i).is_some_and(|r| r.steps_to_resolve.is_some())
-        })
-        .or(ambiguous.first().copied())
-        .unwrap_or(0)
-}
-
-/// Runs the expected-free-energy localization run [`figure_run`] again,
-/// recording its steps, checks that it is the run the experiments measured
-/// (the same seed gives the same run) and draws it into `<out>/one_run.png`.
-fn draw_run_figure(
-    world: &World,
-    models: &AgentModels,
-    spec: &ActiveSpec,
-    result: &ActiveResult,
-    seed: u64,
-    out: &Path,
-) -> Result<RunFigure> {
-    let run = figure_run(&result.localization);
-    let mut steps = Vec::new();
-    let again = localize_run(
-        world,
-        models,
-        spec,
-        &result.calibration,
-        result.temperature.temperature,
-        Strategy::ExpectedFreeEnergy,
-        run,
-        localization_seed(held_out_seed(seed), run),
-        Some(&mut steps),
-    )?;
-    let measured = result
-        .localization
-        .iter()
-        .find(|r| r.strategy == Strategy::ExpectedFreeEnergy && r.run == run)
-        .context("the figure's run is not among the measured runs")?;
-    if again.steps_to_resolve != measured.steps_to_resolve
-        || again.final_error_m.to_bits() != measured.final_error_m.to_bits()
-    {
-        bail!(
-            "the expected-free-energy run {run} did not repeat: resolved at {:?} then {:?}",
-            measured.steps_to_resolve,
-            again.steps_to_resolve
-        );
-    }
-    let columns: Vec<plots::EpisodeStep> = steps
-        .iter()
-        .map(|s| {
-            let efe = s.record.policy.efe.as_ref();
-            plots::EpisodeStep {
-                frame: (
-                    s.observation.width(),
-                    s.observation.height(),
-                    s.observation.as_bytes().to_vec(),
-                ),
-                truth: [s.pose.x, s.pose.y],
-                hypotheses: s
-                    .record
-                    .hypotheses
-                    .iter()
-                    .map(|h| (h.belief_m, h.weight.unwrap_or(0.0)))
-                    .collect(),
-                g: efe.map_or_else(Vec::new, |e| e.candidates.iter().map(|c| c.g).collect()),
-                chosen: efe.map(|e| e.chosen),
-                truth_weight: weight_near_truth(&s.record, [s.pose.x, s.pose.y]),
-            }
-        })
-        .collect();
-    let a = world.area();
-    let file = "one_run.png".to_string();
-    plots::active_episode(
-        &out.join(&file),
-        &format!(
-            "{}: expected-free-energy run {run}, start ({:.2}, {:.2})",
-            world.name(),
-            measured.start[0],
-            measured.start[1]
-        ),
-        (a.x, a.y),
-        &columns,
-    )?;
-    Ok(RunFigure { file, run })
 }
 
 /// Everything the experiments measured, with how.

@@ -28,12 +28,14 @@ if [ ! -f "$stamp" ]; then
 fi
 case " ${AIFNAV_PY_EXTRAS:-} " in
   *" rl "*)
-    if [ ! -f "$venv/.aifnav-extras-rl-2" ]; then
-      # The [rl] extra of python_bindings/pyproject.toml (examples/rl_baseline):
-      # stable-baselines3 pulls in torch (from PyPI, ~3 GB with its CUDA libs);
-      # tqdm + rich for SB3's progress bar, matplotlib for the plot.
-      python -m pip install --quiet "stable-baselines3>=2.3" "torch>=2.3" "tqdm>=4.66" "rich>=13" "matplotlib>=3.8"
-      touch "$venv/.aifnav-extras-rl-2"
+    if [ ! -f "$venv/.aifnav-extras-rl-3" ]; then
+      # The [rl] extra of python_bindings/pyproject.toml (examples/rl_baseline,
+      # examples/rllib_ppo.py): stable-baselines3 pulls in torch (from PyPI,
+      # ~3 GB with its CUDA libs); tqdm + rich for SB3's progress bar,
+      # matplotlib for the plot; RLlib; safetensors for the pose CNN's frames.
+      python -m pip install --quiet "stable-baselines3>=2.3" "torch>=2.3" "tqdm>=4.66" "rich>=13" "matplotlib>=3.8" \
+        "ray[rllib]>=2.40,<3" "safetensors>=0.4"
+      touch "$venv/.aifnav-extras-rl-3"
     fi
     ;;
 esac

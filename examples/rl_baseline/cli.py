@@ -13,9 +13,9 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from .agent_runs import evaluate_agents, start_agent_worker
-from .evaluation import NEAR_M, evaluate
+from .evaluation import NEAR_M, Evaluation, evaluate
 from .model_bank import REPO, ensure_bank
-from .pairs import ENV_ID, ENV_KWARGS, make_pairs, read_pairs, write_pairs
+from .pairs import ENV_ID, ENV_KWARGS, Pair, make_pairs, read_pairs, write_pairs
 from .policies import RandomPolicy
 from .ppo_training import PPOSettings, train_ppo
 from .report import Row, curve_points, read_curve_csv, table, write_curve_csv, write_json, write_markdown, write_plot
@@ -54,6 +54,17 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--checkpoint-every", type=int, default=25_000, help="env steps between checkpoints")
     p.add_argument("--vec-env", choices=("native", "dummy"), default="native",
                    help="native: aifnav's Rust vector env through an SB3 adapter; dummy: SB3's DummyVecEnv")
+    p.add_argument("--observation", choices=("image", "pose"), default="image",
+                   help="PPO's observation: image (camera and goal frames, the agent's) or pose (the privileged "
+                   "true and goal poses: the RL upper bound)")
+    p.add_argument("--no-agents", action="store_true", help="skip the agent's rows (no model bank needed)")
+    p.add_argument("--pose-cnn", type=Path, metavar="DATASET",
+                   help="add the pose-regression CNN baseline, trained on this decoder dataset file "
+                   "(aifnav train --data-cache writes it)")
+    p.add_argument("--pose-cnn-train", type=int, default=7_000, help="its first N frames train, the rest validate")
+    p.add_argument("--pose-cnn-epochs", type=int, default=30)
+    p.add_argument("--merge", type=Path, nargs="+", metavar="RUN_DIR",
+                   help="only merge the results of these earlier runs into one table and plot in --out")
     p.add_argument("--no-global", action="store_true", help="skip the agent's global mode row")
     p.add_argument("--hypotheses", type=int, default=32, help="global mode: hypotheses K")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -66,10 +77,24 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="only measure env steps/s of the native and dummy VecEnvs (random actions) and exit")
     a = p.parse_args(argv)
     for name in ("steps", "pairs_count", "num_envs", "n_steps", "batch_size", "n_epochs", "eval_every",
-                 "checkpoint_every", "hypotheses"):
+                 "checkpoint_every", "hypotheses", "pose_cnn_train", "pose_cnn_epochs"):
         if getattr(a, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     return a
+
+
+def pose_cnn_row(dataset: Path, train: int, epochs: int, seed: int, pairs: list[Pair]) -> Row:
+    """Trains the pose-regression CNN on ``dataset`` and evaluates it."""
+    from .pose_regression import PoseRegressionPolicy, load_frames, train_pose_cnn
+
+    frames = load_frames(dataset, train)
+    print(f"training the pose-regression CNN on {frames.count} frames of {dataset.name}", flush=True)
+    reg = train_pose_cnn(frames, epochs, seed)
+    print("evaluating: pose-regression CNN", flush=True)
+    ev = evaluate("pose-regression CNN", PoseRegressionPolicy(reg), pairs, ENV_KWARGS)
+    note = (f"{frames.count} labelled frames (the decoder's: {train} train, {frames.count - train} validation), "
+            f"{epochs} epochs; validation mean error {reg.best_error_m:.3f} m")
+    return Row(ev, reg.seconds, frames.count, note)
 
 
 def _load() -> str:
@@ -87,6 +112,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"best of 3, {a.num_envs} envs, {platform.machine()} x {os.cpu_count()} cores, "
               + ", ".join(f"{k} {v:.0f} env steps/s" for k, v in best.items()))
         return 0
+    if a.merge:
+        from .merge import merge_runs
+
+        merge_runs(a.merge, a.out)
+        return 0
     t_start = time.perf_counter()
     started = datetime.now(timezone.utc)
     load_start = _load()
@@ -95,42 +125,50 @@ def main(argv: list[str] | None = None) -> int:
     pairs = read_pairs(a.pairs) if a.pairs else make_pairs(a.pairs_count, a.pairs_seed)
     write_pairs(a.out / "pairs.json", pairs)
 
-    models = a.models if (a.models / "bank.json").is_file() else a.out / "agent-models"
-    bank = ensure_bank(models, a.train_profile)
-    bank_note = (f"{bank.frames} rendered frames; trained now ({a.train_profile}, incl. cargo build)"
-                 if bank.trained_now else f"{bank.frames} rendered frames; {', '.join(bank.models)} (reused)")
-
     rows: list[Row] = []
     print("evaluating: random", flush=True)
     rows.append(Row(evaluate("random", RandomPolicy(a.seed), pairs, ENV_KWARGS), 0.0, 0, "-"))
-    hypotheses = None if a.no_global else a.hypotheses
-    if a.sequential:
-        agents = evaluate_agents(bank.path, pairs, hypotheses)
-    else:
-        pool, pending = start_agent_worker(bank.path, pairs, hypotheses)
+    if a.pose_cnn is not None:
+        rows.append(pose_cnn_row(a.pose_cnn, a.pose_cnn_train, a.pose_cnn_epochs, a.seed, pairs))
+    agents: list[Evaluation] = []
+    bank_models = ""
+    if not a.no_agents:
+        models = a.models if (a.models / "bank.json").is_file() else a.out / "agent-models"
+        bank = ensure_bank(models, a.train_profile)
+        bank_note = (f"{bank.frames} rendered frames; trained now ({a.train_profile}, incl. cargo build)"
+                     if bank.trained_now else f"{bank.frames} rendered frames; {', '.join(bank.models)} (reused)")
+        bank_models = ", ".join(bank.models)
+        hypotheses = None if a.no_global else a.hypotheses
+        if a.sequential:
+            agents = evaluate_agents(bank.path, pairs, hypotheses)
+        else:
+            pool, pending = start_agent_worker(bank.path, pairs, hypotheses)
 
     settings = PPOSettings(
         steps=a.steps, num_envs=a.num_envs, n_steps=a.n_steps, batch_size=a.batch_size, n_epochs=a.n_epochs,
         seed=a.seed, eval_every=a.eval_every, checkpoint_every=a.checkpoint_every, vec_env=a.vec_env,
+        observation=a.observation,
     )
+    ppo_name = "PPO (privileged pose)" if a.observation == "pose" else "PPO"
     prior_seconds, prior_steps, prior_points = 0.0, 0, []
     if a.resume is not None:
         prior = json.loads((a.resume / "results.json").read_text())["rows"][0]
         prior_seconds, prior_steps = float(prior["train_seconds"]), int(prior["train_steps"])
         prior_points = read_curve_csv(a.resume / "learning_curve.csv")
         print(f"resuming PPO from {a.resume} ({prior_steps} env steps, {prior_seconds:.0f} s)", flush=True)
-    print(f"training PPO for {a.steps} env steps ({a.vec_env} vec env, {a.num_envs} envs)", flush=True)
+    print(f"training {ppo_name} for {a.steps} env steps ({a.num_envs} envs)", flush=True)
     ppo = train_ppo(settings, pairs, ENV_KWARGS, a.out, progress=not a.no_progress,
-                    resume=a.resume / "ppo_final.zip" if a.resume is not None else None)
-    points = curve_points(ppo.curve)
+                    resume=a.resume / "ppo_final.zip" if a.resume is not None else None, name=ppo_name)
+    points = curve_points(ppo.curve, prior_seconds)
     # The resumed model's first evaluation repeats the earlier run's last point.
     points = [p for p in prior_points if p.env_steps < points[0].env_steps] + points
-    if not a.sequential:
+    if not a.no_agents and not a.sequential:
         print("waiting for the agent's evaluations", flush=True)
         agents = pending.result()
         pool.shutdown()
-    rows.extend(Row(ev, bank.seconds, bank.frames, bank_note) for ev in agents)
-    final = ppo.curve[-1][1]
+    if agents:
+        rows.extend(Row(ev, bank.seconds, bank.frames, bank_note) for ev in agents)
+    final = ppo.curve[-1][2]
     rows.insert(0, Row(final, prior_seconds + ppo.seconds, ppo.env_steps, f"{ppo.env_steps} env steps"))
 
     total = time.perf_counter() - t_start
@@ -148,7 +186,11 @@ def main(argv: list[str] | None = None) -> int:
     notes = [
         f"success <= 0.25 m: the episode ended within the env's success radius; final <= {NEAR_M:g} m: the distance "
         "when the episode ended; steps to success: steps of the successful episodes.",
-        f"PPO: stable-baselines3 `MultiInputPolicy` (NatureCNN on `image` and on `goal`), {a.num_envs} envs x "
+        f"{ppo_name}: stable-baselines3 "
+        + ("`MlpPolicy` on the privileged observation (true position and goal position, scaled to [-1, 1]; "
+           "SB3's DummyVecEnv)" if a.observation == "pose" else
+           "`MultiInputPolicy` (NatureCNN on `image` and on `goal`)")
+        + f", {a.num_envs} envs x "
         f"{a.n_steps} steps per rollout, batch {a.batch_size}, {a.n_epochs} epochs, lr 3e-4, gamma 0.99, seed {a.seed}, "
         f"torch {__import__('torch').__version__} on 1 thread; {a.vec_env} vec env; the row is the final model "
         f"(deterministic actions), no model selection. "
@@ -168,10 +210,18 @@ def main(argv: list[str] | None = None) -> int:
         "action started at the true start pose (the thesis' protocol: privileged information PPO does not get).",
         "agent (global): `mode=\"global\"` (the project's beyond-the-thesis mode): beliefs from a cover of the whole "
         "area, not from the true start; perception-only steps hold the robot in place.",
-        f"agent training cost: the bank's models ({', '.join(bank.models)}): wall time as recorded in their files "
+        f"agent training cost: the bank's models ({bank_models}): wall time as recorded in their files "
         "(or measured now), and their rendered training frames (train + validation) in place of env steps.",
         "random: uniform actions in [-1, 1]^2 (teleports to uniform targets).",
     ]
+    if a.no_agents:
+        notes = [n for n in notes if not n.startswith("agent")]
+    if a.pose_cnn is not None:
+        notes.append("pose-regression CNN: a torch CNN (4 stride-2 convolutions, 2 dense layers; "
+                     "`pose_regression.py`) regressing the position from the camera image, trained with Adam "
+                     "(lr 1e-3 annealed to 0 by a cosine, batch 64, 1 thread) on the decoder's own labelled frames; "
+                     "the epoch of lowest validation error is kept. Each step it moves (absolute action) to the "
+                     "position it regresses from the goal image.")
     write_curve_csv(a.out / "learning_curve.csv", points)
     write_json(a.out / "results.json", rows, {"command": command, "started": started.isoformat(), "total_seconds": total,
                                               "load_start": load_start, "load_end": load_end, "ppo_env_steps_per_s": rate})

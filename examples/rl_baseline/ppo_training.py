@@ -17,6 +17,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 from .evaluation import Evaluation, evaluate
 from .pairs import ENV_ID, Pair
 from .policies import SB3Policy
+from .privileged import PrivilegedPose, PrivilegedPosePolicy
 from .sb3_vec_env import NativeVecEnv
 
 __all__ = ["PPOSettings", "PPOTraining", "make_vec_env", "train_ppo"]
@@ -42,6 +43,10 @@ class PPOSettings:
     #: ``native`` (:class:`NativeVecEnv`) or ``dummy`` (SB3's DummyVecEnv
     #: over ``gymnasium.make`` envs, exact same-step autoreset).
     vec_env: str = "native"
+    #: ``image`` (the camera and goal frames, ``MultiInputPolicy``) or
+    #: ``pose`` (the privileged true and goal poses, ``MlpPolicy``, over
+    #: SB3's DummyVecEnv of :class:`PrivilegedPose` envs).
+    observation: str = "image"
 
 
 @dataclass
@@ -55,20 +60,25 @@ class PPOTraining:
     env_steps: int
     #: Of these, native autoreset steps whose action was ignored.
     autoreset_steps: int
-    #: ``(env_steps, Evaluation)`` per learning-curve point (the last one is
-    #: the final model).
-    curve: list[tuple[int, Evaluation]] = field(default_factory=list)
+    #: ``(env_steps, training seconds, Evaluation)`` per learning-curve
+    #: point (the last one is the final model); the seconds exclude the
+    #: evaluations.
+    curve: list[tuple[int, float, Evaluation]] = field(default_factory=list)
     #: Wall time of the learning-curve evaluations, seconds.
     curve_seconds: float = 0.0
 
 
-def make_vec_env(kind: str, num_envs: int, env_kwargs: dict[str, Any]) -> VecEnv:
-    """The training VecEnv (see :class:`PPOSettings.vec_env`)."""
+def make_vec_env(kind: str, num_envs: int, env_kwargs: dict[str, Any], observation: str = "image") -> VecEnv:
+    """The training VecEnv (see :class:`PPOSettings.vec_env` and ``observation``)."""
+    import gymnasium as gym
+
+    if observation == "pose":
+        return DummyVecEnv([lambda: PrivilegedPose(gym.make(ENV_ID, **env_kwargs)) for _ in range(num_envs)])
+    if observation != "image":
+        raise ValueError(f"observation = {observation!r}: expected 'image' or 'pose'")
     if kind == "native":
         return NativeVecEnv(num_envs, world="squares", **env_kwargs)
     if kind == "dummy":
-        import gymnasium as gym
-
         return DummyVecEnv([lambda: gym.make(ENV_ID, **env_kwargs) for _ in range(num_envs)])
     raise ValueError(f"vec_env = {kind!r}: expected 'native' or 'dummy'")
 
@@ -78,22 +88,27 @@ class _LearningCurve(BaseCallback):
     first rollout start after every ``every`` env steps (the policy has then
     been updated on all the steps so far) and at the end."""
 
-    def __init__(self, pairs: list[Pair], env_kwargs: dict[str, Any], every: int, out: PPOTraining) -> None:
+    def __init__(self, pairs: list[Pair], env_kwargs: dict[str, Any], every: int, out: PPOTraining,
+                 observation: str, name: str) -> None:
         super().__init__()
         self.pairs, self.env_kwargs, self.every, self.out = pairs, env_kwargs, every, out
+        self.observation, self.name = observation, name
         self._next = 0
+        self._t0 = time.perf_counter()
 
     def _evaluate(self) -> None:
         t0 = time.perf_counter()
-        ev = evaluate("PPO", SB3Policy(self.model), self.pairs, self.env_kwargs)
+        ev = evaluate(self.name, policy_of(self.model, self.observation), self.pairs, self.env_kwargs)
+        point = (self.num_timesteps, t0 - self._t0 - self.out.curve_seconds, ev)
         self.out.curve_seconds += time.perf_counter() - t0
         if self.out.curve and self.out.curve[-1][0] == self.num_timesteps:
-            self.out.curve[-1] = (self.num_timesteps, ev)
+            self.out.curve[-1] = point
         else:
-            self.out.curve.append((self.num_timesteps, ev))
+            self.out.curve.append(point)
         self._next = self.num_timesteps + self.every
 
     def _on_training_start(self) -> None:
+        self._t0 = time.perf_counter()
         self._evaluate()
 
     def _on_rollout_start(self) -> None:
@@ -129,6 +144,18 @@ def _has_progress_bar() -> bool:
     return all(importlib.util.find_spec(m) is not None for m in ("tqdm", "rich"))
 
 
+def policy_of(model: Any, observation: str) -> Any:
+    """The evaluation policy of a model trained on ``observation``."""
+    if observation == "pose":
+        import gymnasium as gym
+
+        env = gym.make(ENV_ID)
+        area = env.unwrapped._core.area  # type: ignore[attr-defined]
+        env.close()
+        return PrivilegedPosePolicy(model, area)
+    return SB3Policy(model)
+
+
 def train_ppo(
     settings: PPOSettings,
     pairs: list[Pair],
@@ -136,20 +163,21 @@ def train_ppo(
     out_dir: Path,
     progress: bool = True,
     resume: Path | None = None,
+    name: str = "PPO",
 ) -> PPOTraining:
     """Trains PPO for ``settings.steps`` env steps (with ``resume``, a saved
     model, that many more, with the model's own hyperparameters);
     checkpoints go to ``out_dir/checkpoints``, the final model to
     ``out_dir/ppo_final.zip``."""
     torch.set_num_threads(1)
-    venv = make_vec_env(settings.vec_env, settings.num_envs, env_kwargs)
+    venv = make_vec_env(settings.vec_env, settings.num_envs, env_kwargs, settings.observation)
     # A resumed run draws other training episodes than the run it extends.
     venv.seed(settings.seed + (1_000 if resume is not None else 0))
     if resume is not None:
         model = PPO.load(resume, env=VecMonitor(venv), device="cpu")
     else:
         model = PPO(
-            "MultiInputPolicy",
+            "MlpPolicy" if settings.observation == "pose" else "MultiInputPolicy",
             VecMonitor(venv),
             n_steps=settings.n_steps,
             batch_size=settings.batch_size,
@@ -167,7 +195,7 @@ def train_ppo(
             save_path=str(out_dir / "checkpoints"),
             name_prefix="ppo",
         ),
-        _LearningCurve(pairs, env_kwargs, settings.eval_every, result),
+        _LearningCurve(pairs, env_kwargs, settings.eval_every, result, settings.observation, name),
     ]
     bar = progress and _has_progress_bar()
     if progress and not bar:

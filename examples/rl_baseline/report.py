@@ -15,7 +15,7 @@ from .evaluation import NEAR_M, Evaluation
 __all__ = ["CurvePoint", "Row", "curve_points", "read_curve_csv", "write_curve_csv", "write_markdown", "write_plot",
            "write_json"]
 
-_CURVE_COLUMNS = ["env_steps", "success_025", "success_1m", "final_mean_m", "final_median_m"]
+_CURVE_COLUMNS = ["env_steps", "success_025", "success_1m", "final_mean_m", "final_median_m", "train_s"]
 
 
 @dataclass(frozen=True)
@@ -27,21 +27,30 @@ class CurvePoint:
     success_1m: float
     final_mean_m: float
     final_median_m: float
+    #: Training wall seconds up to this point, evaluations excluded (NaN
+    #: where the run did not record it).
+    train_s: float = float("nan")
 
 
-def curve_points(curve: list[tuple[int, Evaluation]]) -> list[CurvePoint]:
-    """The points of ``(env_steps, Evaluation)`` pairs."""
+def curve_points(curve: list[tuple[int, float, Evaluation]], prior_seconds: float = 0.0) -> list[CurvePoint]:
+    """The points of ``(env_steps, training seconds, Evaluation)`` triples;
+    ``prior_seconds`` (a resumed run's earlier training) is added to the seconds."""
     out = []
-    for steps, ev in curve:
+    for steps, seconds, ev in curve:
         s = ev.summary()
-        out.append(CurvePoint(steps, s["success_025"], s["success_1m"], s["final_mean_m"], s["final_median_m"]))
+        out.append(CurvePoint(steps, s["success_025"], s["success_1m"], s["final_mean_m"], s["final_median_m"],
+                              prior_seconds + seconds))
     return out
 
 
 def read_curve_csv(path: Path) -> list[CurvePoint]:
-    """The points of a :func:`write_curve_csv` file."""
+    """The points of a :func:`write_curve_csv` file (files without the
+    ``train_s`` column read it as NaN)."""
     with path.open(newline="") as f:
-        return [CurvePoint(int(r["env_steps"]), *(float(r[c]) for c in _CURVE_COLUMNS[1:])) for r in csv.DictReader(f)]
+        return [
+            CurvePoint(int(r["env_steps"]), *(float(r.get(c) or "nan") for c in _CURVE_COLUMNS[1:]))
+            for r in csv.DictReader(f)
+        ]
 
 
 @dataclass(frozen=True)
@@ -75,7 +84,7 @@ def write_curve_csv(path: Path, points: list[CurvePoint]) -> None:
         w.writerow(_CURVE_COLUMNS)
         for p in points:
             w.writerow([p.env_steps, f"{p.success_025:.4f}", f"{p.success_1m:.4f}",
-                        f"{p.final_mean_m:.4f}", f"{p.final_median_m:.4f}"])
+                        f"{p.final_mean_m:.4f}", f"{p.final_median_m:.4f}", f"{p.train_s:.1f}"])
 
 
 def write_json(path: Path, rows: list[Row], meta: dict[str, Any]) -> None:
@@ -134,7 +143,7 @@ def write_plot(path: Path, rows: list[Row], points: list[CurvePoint]) -> None:
     left.plot(xs, [100 * p.success_1m for p in points], "s--", color="C0", alpha=0.6,
               label=f"PPO, final <= {NEAR_M:g} m")
     for k, r in enumerate(rows):
-        if r.evaluation.name == "PPO":
+        if r.evaluation.name.startswith("PPO"):
             continue
         color = f"C{k + 1}"
         left.axhline(100 * r.evaluation.success_rate(), color=color, label=f"{r.evaluation.name}, <= 0.25 m")
@@ -147,7 +156,7 @@ def write_plot(path: Path, rows: list[Row], points: list[CurvePoint]) -> None:
     left.grid(alpha=0.3)
     for k, r in enumerate(rows):
         d = sorted(r.evaluation.final_distances())
-        color = "C0" if r.evaluation.name == "PPO" else f"C{k + 1}"
+        color = "C0" if r.evaluation.name.startswith("PPO") else f"C{k + 1}"
         right.step([0.0] + d, [0.0] + [100 * (i + 1) / len(d) for i in range(len(d))], where="post",
                    color=color, label=r.evaluation.name)
     for x in (0.25, NEAR_M):

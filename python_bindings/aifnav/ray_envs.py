@@ -34,7 +34,7 @@ from typing import Any
 import gymnasium
 
 import aifnav
-from aifnav.envs import AifnavEnv
+from aifnav.envs import AifnavEnv, AifnavVectorEnv
 
 try:
     from ray.tune.registry import ENV_CREATOR, _global_registry, register_env
@@ -47,8 +47,10 @@ except ImportError as e:  # pragma: no cover - exercised only without ray
 __all__ = [
     "ENV_CONFIG_KEYS",
     "check_env_config",
+    "check_env_id",
     "make_env",
     "make_registered_env",
+    "make_vector_env",
     "register_ray_envs",
     "registered_env_creator",
 ]
@@ -60,7 +62,9 @@ ENV_CONFIG_KEYS: tuple[str, ...] = tuple(
 )
 
 
-def _check_env_id(env_id: Any) -> str:
+def check_env_id(env_id: Any) -> str:
+    """``env_id`` when it is an aifnav id; else ``TypeError`` / ``ValueError``
+    naming the ids."""
     if not isinstance(env_id, str):
         raise TypeError(f"env id must be a str, got {type(env_id).__name__}")
     if env_id not in aifnav.ENV_IDS:
@@ -90,7 +94,7 @@ def make_env(env_id: str, config: Mapping[str, Any] | None = None) -> gymnasium.
     value (an unknown built-in world is a ``FileNotFoundError`` naming the
     built-in worlds).
     """
-    kwargs = _check_keys(_check_env_id(env_id), config or {})
+    kwargs = _check_keys(check_env_id(env_id), config or {})
     return gymnasium.make(env_id, **kwargs)
 
 
@@ -104,13 +108,40 @@ def check_env_config(env_id: str, config: Mapping[str, Any] | None = None) -> No
     make_env(env_id, config).close()
 
 
-def make_registered_env(env_id: str, env_config: Mapping[str, Any]) -> gymnasium.Env[Any, Any]:
+def make_vector_env(env_id: str, num_envs: int, config: Mapping[str, Any] | None = None) -> AifnavVectorEnv:
+    """``num_envs`` envs of ``env_id`` stepped together in Rust: the native
+    :class:`aifnav.AifnavVectorEnv`, built by ``gymnasium.make_vec(env_id,
+    num_envs, vectorization_mode="vector_entry_point", **config)`` (the
+    id's 100-step limit included). ``config`` as in :func:`make_env`.
+
+    Raises ``TypeError`` / ``ValueError`` for a non-integer or out-of-range
+    ``num_envs``, and the errors of :func:`make_env` for the rest.
+    """
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int):
+        raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
+    kwargs = _check_keys(check_env_id(env_id), config or {})
+    venv = gymnasium.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    assert isinstance(venv, AifnavVectorEnv)
+    return venv
+
+
+def make_registered_env(
+    env_id: str, env_config: Mapping[str, Any]
+) -> gymnasium.Env[Any, Any] | AifnavVectorEnv:
     """The creator registered for ``env_id`` (bound with ``functools.partial``):
     RLlib and :func:`ray.tune.registry` callers call it with the env config
     alone, inside the worker. RLlib's ``EnvContext`` is a dict of the config
     (its ``worker_index`` etc. are attributes, not keys), so it passes as is.
+
+    A config with ``num_envs`` builds the native vector env
+    (:func:`make_vector_env`): that is how an RLlib env runner calls it
+    with ``gym_env_vectorize_mode="vector_entry_point"``, so its
+    ``num_envs_per_env_runner`` envs step together in Rust.
     """
-    return make_env(env_id, env_config)
+    config = dict(env_config)
+    if "num_envs" in config:
+        return make_vector_env(env_id, config.pop("num_envs"), config)
+    return make_env(env_id, config)
 
 
 def register_ray_envs(
@@ -128,9 +159,9 @@ def register_ray_envs(
     Raises ``ValueError`` / ``TypeError`` for an unknown env id, a config of
     an id not registered here, or a bad config.
     """
-    ids = sorted(aifnav.ENV_IDS) if env_ids is None else [_check_env_id(i) for i in env_ids]
+    ids = sorted(aifnav.ENV_IDS) if env_ids is None else [check_env_id(i) for i in env_ids]
     for env_id, config in (configs or {}).items():
-        if _check_env_id(env_id) not in ids:
+        if check_env_id(env_id) not in ids:
             raise ValueError(f"config given for {env_id}, which is not among the ids registered: {', '.join(ids)}")
         check_env_config(env_id, config)
     for env_id in ids:
@@ -146,7 +177,7 @@ def registered_env_creator(env_id: str) -> Any:
     Raises ``ValueError`` when ``env_id`` is not an aifnav id or was not
     registered in this Ray job.
     """
-    _check_env_id(env_id)
+    check_env_id(env_id)
     if not _global_registry.contains(ENV_CREATOR, env_id):
         raise ValueError(f"{env_id} is not registered with Ray in this job: call aifnav.ray_envs.register_ray_envs() first")
     return _global_registry.get(ENV_CREATOR, env_id)

@@ -97,6 +97,38 @@ def test_bad_env_ids_and_configs_are_refused_in_the_driver_and_in_the_worker(ray
         ray.get(episode_in_worker.remote("aifnav/World-v0", {"world": "nowhere"}, 0, 1))
 
 
+@ray.remote(num_cpus=1)
+def vector_batch_in_worker(env_id: str, config: dict[str, Any], seed: int, steps: int) -> tuple[str, list[Any]]:
+    """The registered creator called as an RLlib env runner calls it with
+    ``gym_env_vectorize_mode="vector_entry_point"`` (``num_envs`` in the
+    config): (the env's class name, reset and seeded random batch steps)."""
+    env = ray_envs.registered_env_creator(env_id)(config)
+    try:
+        env.action_space.seed(seed)
+        out: list[Any] = [env.reset(seed=seed)]
+        out += [env.step(env.action_space.sample()) for _ in range(steps)]
+        return type(env).__name__, out
+    finally:
+        env.close()
+
+
+def test_a_config_with_num_envs_builds_the_native_vector_env_in_a_worker(ray_instance: None) -> None:
+    ray_envs.register_ray_envs(["aifnav/SquaresNav-v0"])
+    config = {"action_mode": "absolute", "num_envs": 3}
+    name, got = ray.get(vector_batch_in_worker.remote("aifnav/SquaresNav-v0", config, 5, 4))
+    assert name == "AifnavVectorEnv"
+    want_env = gym.make_vec("aifnav/SquaresNav-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                            action_mode="absolute")
+    want_env.action_space.seed(5)
+    want = [want_env.reset(seed=5)] + [want_env.step(want_env.action_space.sample()) for _ in range(4)]
+    assert got[0][0]["image"].shape == (3, 80, 80, 3)
+    assert data_equivalence(got, want, exact=True)
+    with pytest.raises(TypeError, match="num_envs must be an int"):
+        ray_envs.make_registered_env("aifnav/Squares-v0", {"num_envs": "3"})
+    with pytest.raises(ValueError, match="num_envs = 0 must be >= 1"):
+        ray_envs.make_vector_env("aifnav/Squares-v0", 0)
+
+
 # --- sweeps -----------------------------------------------------------------
 
 

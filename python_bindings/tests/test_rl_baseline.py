@@ -1,14 +1,17 @@
 """The RL baseline comparison (examples/rl_baseline): the SB3 adapter over the
-native vector env, the fixed pairs, and a tiny end-to-end run. Skipped
-without the `rl` extra (stable-baselines3, torch, matplotlib)."""
+native vector env, the fixed pairs, a tiny end-to-end run, the privileged
+PPO and pose-regression CNN baselines and the merged table. Skipped without
+the `rl` extra (stable-baselines3, torch, matplotlib, safetensors)."""
 
 from __future__ import annotations
 
 import csv
 import json
+import math
 import sys
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -132,3 +135,52 @@ def test_resume_continues_the_earlier_runs_ppo(tiny_run: tuple[Path, Path], tmp_
     after = json.loads((out / "results.json").read_text())["rows"][0]
     assert after["train_steps"] == 192 and after["train_seconds"] > before["train_seconds"]
     assert "Resumed from" in (out / "rl_comparison.md").read_text()
+
+
+def tiny_dataset(path: Path, n: int = 40, seed: int = 0) -> Path:
+    """A decoder dataset file of ``n`` frames at uniform positions (the
+    layout ``aifnav train --data-cache`` writes)."""
+    from safetensors.numpy import save_file
+
+    env = gym.make("aifnav/Squares-v0")
+    x0, x1, y0, y1 = env.unwrapped._core.area
+    rng = np.random.default_rng(seed)
+    uv = rng.uniform(0.05, 0.95, (n, 2))
+    metres = np.stack([x0 + uv[:, 0] * (x1 - x0), y0 + uv[:, 1] * (y1 - y0)], axis=1)
+    images = np.stack([env.unwrapped._core.render_at([*m, math.pi / 2]).transpose(2, 0, 1) for m in metres])
+    env.close()
+    save_file({"images": np.ascontiguousarray(images, np.uint8), "poses": uv.astype(np.float32),
+               "poses_m": metres}, str(path))
+    return path
+
+
+def test_privileged_ppo_the_pose_cnn_and_their_merge_with_the_first_run(
+    tiny_run: tuple[Path, Path], tmp_path: Path
+) -> None:
+    pytest.importorskip("safetensors")
+    _, first = tiny_run
+    out = tmp_path / "privileged"
+    dataset = tiny_dataset(tmp_path / "frames.safetensors")
+    argv = ["--steps", "64", "--observation", "pose", "--no-agents", "--pose-cnn", str(dataset),
+            "--pose-cnn-train", "30", "--pose-cnn-epochs", "2", "--pairs", str(first / "pairs.json"),
+            "--out", str(out), *TINY]
+    assert main(argv) == 0
+    rows = json.loads((out / "results.json").read_text())["rows"]
+    assert [r["policy"] for r in rows] == ["PPO (privileged pose)", "random", "pose-regression CNN"]
+    assert rows[2]["train_steps"] == 40 and "validation mean error" in rows[2]["train_note"]
+    with (out / "learning_curve.csv").open() as f:
+        curve = list(csv.DictReader(f))
+    assert [int(r["env_steps"]) for r in curve] == [0, 64]
+    assert float(curve[0]["train_s"]) == pytest.approx(0.0, abs=1.0) and float(curve[1]["train_s"]) > 0
+    merged = tmp_path / "merged"
+    assert main(["--merge", str(first), str(out), "--out", str(merged)]) == 0
+    md = (merged / "fair_comparison.md").read_text()
+    policies = [line.split("|")[1].strip() for line in md.splitlines() if line.startswith("| ") and "---" not in line]
+    assert policies == ["policy", "PPO", "random", "agent (thesis)", "agent (global, K = 2)",
+                        "PPO (privileged pose)", "pose-regression CNN"]
+    assert (merged / "fair_comparison.png").stat().st_size > 0
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "results.json").write_text((out / "results.json").read_text())
+    (tmp_path / "other" / "pairs.json").write_text(json.dumps({"format": "x"}))
+    with pytest.raises(ValueError, match="pairs differ"):
+        main(["--merge", str(first), str(tmp_path / "other"), "--out", str(merged)])

@@ -9,8 +9,10 @@ import platform
 import shlex
 import sys
 import time
+from collections.abc import Callable
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Any
 
 from .agent_runs import evaluate_agents, start_agent_worker
 from .evaluation import NEAR_M, Evaluation, evaluate
@@ -18,7 +20,7 @@ from .model_bank import REPO, ensure_bank
 from .pairs import ENV_ID, ENV_KWARGS, Pair, make_pairs, read_pairs, write_pairs
 from .policies import RandomPolicy
 from .ppo_training import PPOSettings, train_ppo
-from .report import Row, curve_points, read_curve_csv, table, write_curve_csv, write_json, write_markdown, write_plot
+from .report import CurvePoint, Row, curve_points, read_curve_csv, table, write_curve_csv, write_json, write_markdown, write_plot
 from .vec_env_bench import bench_vec_envs
 
 __all__ = ["main", "DEFAULT_STEPS"]
@@ -71,16 +73,60 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--sequential", action="store_true",
                    help="evaluate the agent before PPO's training instead of in a second process alongside it")
     p.add_argument("--resume", type=Path, metavar="RUN_DIR",
-                   help="continue the PPO of an earlier run's output directory (its ppo_final.zip, with its "
+                   help="continue the PPO of an earlier run's output directory (its ppo_final.zip, or, for a run "
+                   "stopped before its end, its last learning-curve point, checkpoints/latest.zip; with its "
                    "hyperparameters) for --steps more env steps; its training time and learning curve are carried over")
+    p.add_argument("--torch-threads", type=int, default=1, help="torch threads of PPO's training (default 1)")
     p.add_argument("--bench-vec-env", action="store_true",
                    help="only measure env steps/s of the native and dummy VecEnvs (random actions) and exit")
     a = p.parse_args(argv)
     for name in ("steps", "pairs_count", "num_envs", "n_steps", "batch_size", "n_epochs", "eval_every",
-                 "checkpoint_every", "hypotheses", "pose_cnn_train", "pose_cnn_epochs"):
+                 "checkpoint_every", "hypotheses", "pose_cnn_train", "pose_cnn_epochs", "torch_threads"):
         if getattr(a, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     return a
+
+
+#: What a run saves at every learning-curve point, so that a run stopped
+#: before its end resumes from there (``--resume RUN_DIR``).
+LATEST = "checkpoints/latest"
+
+
+def save_point(out: Path, prior_points: list[CurvePoint], prior_seconds: float) -> Callable[[Any, Any], None]:
+    """The ``on_point`` of :func:`train_ppo`: the curve so far to
+    ``learning_curve.csv`` and the model with its env steps and training
+    seconds to ``checkpoints/latest.{zip,json}``, each written atomically."""
+
+    def save(model: Any, training: Any) -> None:
+        points = curve_points(training.curve, prior_seconds)
+        points = [p for p in prior_points if p.env_steps < points[0].env_steps] + points
+        tmp = out / "learning_curve.csv.tmp"
+        write_curve_csv(tmp, points)
+        tmp.replace(out / "learning_curve.csv")
+        (out / "checkpoints").mkdir(exist_ok=True)
+        model.save(out / "checkpoints" / "latest-tmp.zip")
+        (out / "checkpoints" / "latest-tmp.zip").replace(out / f"{LATEST}.zip")
+        state = {"env_steps": points[-1].env_steps, "train_seconds": points[-1].train_s}
+        (out / f"{LATEST}.json.tmp").write_text(json.dumps(state) + "\n")
+        (out / f"{LATEST}.json.tmp").replace(out / f"{LATEST}.json")
+
+    return save
+
+
+def resume_point(run: Path) -> tuple[int, float, list[CurvePoint], Path]:
+    """(env steps, training seconds, learning curve, model) to resume
+    ``run`` from: its final model when it finished, else its latest
+    learning-curve point. Raises ``ValueError`` when it has neither."""
+    if (run / "ppo_final.zip").is_file() and (run / "results.json").is_file():
+        prior = json.loads((run / "results.json").read_text())["rows"][0]
+        return int(prior["train_steps"]), float(prior["train_seconds"]), read_curve_csv(
+            run / "learning_curve.csv"), run / "ppo_final.zip"
+    if (run / f"{LATEST}.zip").is_file() and (run / f"{LATEST}.json").is_file():
+        state = json.loads((run / f"{LATEST}.json").read_text())
+        points = [p for p in read_curve_csv(run / "learning_curve.csv") if p.env_steps <= state["env_steps"]]
+        return int(state["env_steps"]), float(state["train_seconds"]), points, run / f"{LATEST}.zip"
+    raise ValueError(f"--resume {run}: neither a finished run (ppo_final.zip, results.json) nor a saved "
+                     f"learning-curve point ({LATEST}.zip, {LATEST}.json)")
 
 
 def pose_cnn_row(dataset: Path, train: int, epochs: int, seed: int, pairs: list[Pair]) -> Row:
@@ -147,18 +193,17 @@ def main(argv: list[str] | None = None) -> int:
     settings = PPOSettings(
         steps=a.steps, num_envs=a.num_envs, n_steps=a.n_steps, batch_size=a.batch_size, n_epochs=a.n_epochs,
         seed=a.seed, eval_every=a.eval_every, checkpoint_every=a.checkpoint_every, vec_env=a.vec_env,
-        observation=a.observation,
+        observation=a.observation, torch_threads=a.torch_threads,
     )
     ppo_name = "PPO (privileged pose)" if a.observation == "pose" else "PPO"
     prior_seconds, prior_steps, prior_points = 0.0, 0, []
+    resume_model = None
     if a.resume is not None:
-        prior = json.loads((a.resume / "results.json").read_text())["rows"][0]
-        prior_seconds, prior_steps = float(prior["train_seconds"]), int(prior["train_steps"])
-        prior_points = read_curve_csv(a.resume / "learning_curve.csv")
-        print(f"resuming PPO from {a.resume} ({prior_steps} env steps, {prior_seconds:.0f} s)", flush=True)
+        prior_steps, prior_seconds, prior_points, resume_model = resume_point(a.resume)
+        print(f"resuming PPO from {resume_model} ({prior_steps} env steps, {prior_seconds:.0f} s)", flush=True)
     print(f"training {ppo_name} for {a.steps} env steps ({a.num_envs} envs)", flush=True)
-    ppo = train_ppo(settings, pairs, ENV_KWARGS, a.out, progress=not a.no_progress,
-                    resume=a.resume / "ppo_final.zip" if a.resume is not None else None, name=ppo_name)
+    ppo = train_ppo(settings, pairs, ENV_KWARGS, a.out, progress=not a.no_progress, resume=resume_model,
+                    name=ppo_name, on_point=save_point(a.out, prior_points, prior_seconds))
     points = curve_points(ppo.curve, prior_seconds)
     # The resumed model's first evaluation repeats the earlier run's last point.
     points = [p for p in prior_points if p.env_steps < points[0].env_steps] + points
@@ -192,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
            "`MultiInputPolicy` (NatureCNN on `image` and on `goal`)")
         + f", {a.num_envs} envs x "
         f"{a.n_steps} steps per rollout, batch {a.batch_size}, {a.n_epochs} epochs, lr 3e-4, gamma 0.99, seed {a.seed}, "
-        f"torch {__import__('torch').__version__} on 1 thread; {a.vec_env} vec env; the row is the final model "
+        f"torch {__import__('torch').__version__} on {a.torch_threads} thread{'s' if a.torch_threads > 1 else ''}; {a.vec_env} vec env; the row is the final model "
         f"(deterministic actions), no model selection. "
         + (f"Resumed from `{a.resume}` ({prior_steps} env steps, {prior_seconds:.0f} s of training; its learning curve "
            f"up to there), then trained {ppo.env_steps - prior_steps} more env steps on other training seeds. "

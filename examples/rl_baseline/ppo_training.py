@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,8 @@ class PPOSettings:
     #: ``pose`` (the privileged true and goal poses, ``MlpPolicy``, over
     #: SB3's DummyVecEnv of :class:`PrivilegedPose` envs).
     observation: str = "image"
+    #: torch threads of the training.
+    torch_threads: int = 1
 
 
 @dataclass
@@ -89,10 +92,10 @@ class _LearningCurve(BaseCallback):
     been updated on all the steps so far) and at the end."""
 
     def __init__(self, pairs: list[Pair], env_kwargs: dict[str, Any], every: int, out: PPOTraining,
-                 observation: str, name: str) -> None:
+                 observation: str, name: str, on_point: Callable[[Any, PPOTraining], None] | None) -> None:
         super().__init__()
         self.pairs, self.env_kwargs, self.every, self.out = pairs, env_kwargs, every, out
-        self.observation, self.name = observation, name
+        self.observation, self.name, self.on_point = observation, name, on_point
         self._next = 0
         self._t0 = time.perf_counter()
 
@@ -105,6 +108,10 @@ class _LearningCurve(BaseCallback):
             self.out.curve[-1] = point
         else:
             self.out.curve.append(point)
+        if self.on_point is not None:
+            t1 = time.perf_counter()
+            self.on_point(self.model, self.out)
+            self.out.curve_seconds += time.perf_counter() - t1
         self._next = self.num_timesteps + self.every
 
     def _on_training_start(self) -> None:
@@ -164,12 +171,15 @@ def train_ppo(
     progress: bool = True,
     resume: Path | None = None,
     name: str = "PPO",
+    on_point: Callable[[Any, PPOTraining], None] | None = None,
 ) -> PPOTraining:
     """Trains PPO for ``settings.steps`` env steps (with ``resume``, a saved
     model, that many more, with the model's own hyperparameters);
     checkpoints go to ``out_dir/checkpoints``, the final model to
-    ``out_dir/ppo_final.zip``."""
-    torch.set_num_threads(1)
+    ``out_dir/ppo_final.zip``. ``on_point(model, training)`` runs after each
+    learning-curve point (the caller saves what a resume needs there); its
+    time counts with the evaluations', not as training."""
+    torch.set_num_threads(settings.torch_threads)
     venv = make_vec_env(settings.vec_env, settings.num_envs, env_kwargs, settings.observation)
     # A resumed run draws other training episodes than the run it extends.
     venv.seed(settings.seed + (1_000 if resume is not None else 0))
@@ -195,7 +205,7 @@ def train_ppo(
             save_path=str(out_dir / "checkpoints"),
             name_prefix="ppo",
         ),
-        _LearningCurve(pairs, env_kwargs, settings.eval_every, result, settings.observation, name),
+        _LearningCurve(pairs, env_kwargs, settings.eval_every, result, settings.observation, name, on_point),
     ]
     bar = progress and _has_progress_bar()
     if progress and not bar:

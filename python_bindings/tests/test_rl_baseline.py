@@ -104,7 +104,8 @@ def test_tiny_comparison_writes_the_table_plot_and_curve(tiny_run: tuple[Path, P
     for name in ("rl_comparison.md", "rl_comparison.png", "learning_curve.csv", "results.json", "pairs.json",
                  "ppo_final.zip"):
         assert (out / name).stat().st_size > 0, name
-    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["ppo_128_steps.zip", "ppo_64_steps.zip"]
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [
+        "latest.json", "latest.zip", "ppo_128_steps.zip", "ppo_64_steps.zip"]
     md = (out / "rl_comparison.md").read_text()
     policies = [line.split("|")[1].strip() for line in md.splitlines() if line.startswith("| ") and "---" not in line]
     assert policies == ["policy", "PPO", "random", "agent (thesis)", "agent (global, K = 2)"]
@@ -184,3 +185,30 @@ def test_privileged_ppo_the_pose_cnn_and_their_merge_with_the_first_run(
     (tmp_path / "other" / "pairs.json").write_text(json.dumps({"format": "x"}))
     with pytest.raises(ValueError, match="pairs differ"):
         main(["--merge", str(first), str(tmp_path / "other"), "--out", str(merged)])
+
+
+def test_a_run_stopped_before_its_end_resumes_from_its_last_curve_point(
+    tiny_run: tuple[Path, Path], tmp_path: Path
+) -> None:
+    import shutil
+
+    bank, first = tiny_run
+    stopped = tmp_path / "stopped"
+    shutil.copytree(first, stopped)
+    # What a run killed before its end leaves: no final model, no results.
+    (stopped / "ppo_final.zip").unlink()
+    (stopped / "results.json").unlink()
+    state = json.loads((stopped / "checkpoints" / "latest.json").read_text())
+    assert state["env_steps"] == 128 and state["train_seconds"] > 0
+    out = tmp_path / "resumed"
+    argv = ["--steps", "64", "--resume", str(stopped), "--models", str(bank), "--out", str(out), "--no-global",
+            "--sequential", *TINY]
+    assert main(argv) == 0
+    with (out / "learning_curve.csv").open() as f:
+        curve = list(csv.DictReader(f))
+    assert [int(r["env_steps"]) for r in curve] == [0, 64, 128, 192]
+    seconds = [float(r["train_s"]) for r in curve]
+    assert seconds == sorted(seconds) and seconds[2] == pytest.approx(state["train_seconds"], abs=0.05)
+    (stopped / "checkpoints" / "latest.zip").unlink()
+    with pytest.raises(ValueError, match="neither a finished run"):
+        main(["--resume", str(stopped), "--out", str(tmp_path / "again"), "--no-agents", *TINY])

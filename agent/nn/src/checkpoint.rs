@@ -19,7 +19,8 @@ use crate::error::{AgentError, Result};
 use crate::init::ParamSet;
 use crate::pose_input::{self, POSITION_ONLY};
 use crate::profile::{ClassifierRecipe, Profile};
-use crate::safetensors_io::{Entry, read_file, read_json_text, write_file};
+use crate::safetensors_io::{Entry, read_file, read_json_text, stage_file};
+use crate::staged_file::StagedFile;
 
 /// Version tag of the checkpoint format.
 pub const FORMAT: &str = "aifnav-checkpoint-1";
@@ -160,10 +161,14 @@ fn save(stem: &Path, params: &ParamSet, meta: &CheckpointMeta) -> Result<()> {
         entries.push(Entry::f32(name, t.dims().to_vec(), &v));
     }
     // The weights carry the identity of their JSON, so a mismatched pair is caught.
-    write_file(&weights, &entries, identity(meta))?;
     let text = serde_json::to_string_pretty(meta)
         .map_err(|e| AgentError::file(&json, format!("cannot serialise metadata: {e}")))?;
-    std::fs::write(&json, text).map_err(|e| AgentError::file(&json, format!("cannot write: {e}")))
+    // Both files are written before either replaces the old pair: a failed
+    // write (a full disk) leaves the previous checkpoint whole.
+    let staged_weights = stage_file(&weights, &entries, identity(meta))?;
+    let staged_json = StagedFile::bytes(&json, text.as_bytes())?;
+    staged_weights.commit()?;
+    staged_json.commit()
 }
 
 fn identity(meta: &CheckpointMeta) -> HashMap<String, String> {
@@ -438,6 +443,35 @@ mod tests {
             0.0,
             "logits",
         );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A disk that fills while a checkpoint is written (Linux's `/dev/full`
+    /// behind either file's temporary name): an error naming the cause, and
+    /// the previous checkpoint loads as it was.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_full_disk_during_a_checkpoint_write_keeps_the_previous_checkpoint() {
+        use crate::staged_file::staging_path;
+        let dir = tmp("full");
+        let stem = dir.join("decoder-w0");
+        let (weights, json) = paths(&stem);
+        let old = Decoder::new(&mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let new = Decoder::new(&mut ChaCha8Rng::seed_from_u64(2)).unwrap();
+        let m = meta(ModelKind::Decoder, 1, old.params().num_elements());
+        save_decoder(&stem, &old, &m).unwrap();
+        let before = (std::fs::read(&weights).unwrap(), std::fs::read(&json).unwrap());
+        for file in [&weights, &json] {
+            std::os::unix::fs::symlink("/dev/full", staging_path(file)).unwrap();
+            let err = save_decoder(&stem, &new, &m).unwrap_err().to_string();
+            assert!(err.contains("No space left on device"), "{err}");
+            assert_eq!(
+                (std::fs::read(&weights).unwrap(), std::fs::read(&json).unwrap()),
+                before
+            );
+            assert!(!staging_path(&weights).exists() && !staging_path(&json).exists());
+            assert!(load_decoder(&stem).is_ok());
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

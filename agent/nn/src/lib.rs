@@ -25,6 +25,7 @@ pub mod param_epoch;
 pub mod pose_input;
 pub mod profile;
 pub mod safetensors_io;
+pub mod staged_file;
 
 pub use error::{AgentError, Result};
 pub use models::{ContextModel, GenerativeModel};

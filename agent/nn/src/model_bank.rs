@@ -225,8 +225,7 @@ impl ModelBank {
         }
         let path = dir.join(INDEX);
         let text = serde_json::to_string_pretty(&index).expect("index serialises");
-        std::fs::write(&path, text)
-            .map_err(|e| AgentError::file(&path, format!("cannot write: {e}")))
+        crate::staged_file::write_bytes(&path, text.as_bytes())
     }
 
     /// Loads a bank written by [`ModelBank::save`] and checks that the

@@ -8,6 +8,7 @@ use std::path::Path;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 
 use crate::error::{AgentError, Result};
+use crate::staged_file::StagedFile;
 
 /// A tensor to write: name, dims and little-endian bytes.
 #[derive(Debug)]
@@ -97,9 +98,20 @@ impl RawTensor {
     }
 }
 
-/// Writes `entries` and `meta` to `path` (via a temporary file and rename,
-/// so a crash never leaves a half-written file under the final name).
+/// Writes `entries` and `meta` to `path` (via a temporary file and rename:
+/// a failed write, a full disk included, is an error naming the cause and
+/// leaves the previous file as it was; [`crate::staged_file`]).
 pub fn write_file(path: &Path, entries: &[Entry], meta: HashMap<String, String>) -> Result<()> {
+    stage_file(path, entries, meta)?.commit()
+}
+
+/// [`write_file`] up to the rename: the caller commits it, e.g. after the
+/// other files of a checkpoint are staged too.
+pub fn stage_file(
+    path: &Path,
+    entries: &[Entry],
+    meta: HashMap<String, String>,
+) -> Result<StagedFile> {
     let views = entries
         .iter()
         .map(|e| {
@@ -108,11 +120,9 @@ pub fn write_file(path: &Path, entries: &[Entry], meta: HashMap<String, String>)
                 .map_err(|err| AgentError::file(path, format!("tensor `{}`: {err}", e.name)))
         })
         .collect::<Result<Vec<_>>>()?;
-    let tmp = path.with_extension("safetensors.tmp");
-    safetensors::serialize_to_file(views, Some(meta), &tmp)
-        .map_err(|e| AgentError::file(&tmp, format!("cannot write: {e}")))?;
-    std::fs::rename(&tmp, path)
-        .map_err(|e| AgentError::file(path, format!("cannot rename from temporary file: {e}")))
+    let bytes = safetensors::serialize(views, Some(meta))
+        .map_err(|e| AgentError::file(path, format!("cannot serialise: {e}")))?;
+    StagedFile::bytes(path, &bytes)
 }
 
 /// Largest safetensors file [`read_file`] accepts (1 GiB; a thesis decoder

@@ -102,6 +102,40 @@ fn sources(req: &TrainRequest) -> Result<Vec<EnvSource>> {
     Ok(srcs)
 }
 
+/// Frames of a dataset checked for views that show nothing of the world.
+pub const VIEWS_CHECKED: usize = 400;
+
+/// Above this share of empty views a world is refused: most of its poses
+/// look alike, so its decoder could not localize there.
+pub const MAX_EMPTY_VIEW_SHARE: f64 = 0.5;
+
+/// Above this share of empty views training goes on with a warning.
+pub const WARN_EMPTY_VIEW_SHARE: f64 = 0.1;
+
+/// Refuses a world whose views are degenerate (more than
+/// [`MAX_EMPTY_VIEW_SHARE`] of its sampled frames show nothing of it) and
+/// warns above [`WARN_EMPTY_VIEW_SHARE`], before any training.
+fn check_views(src: &EnvSource, ds: &Dataset) -> Result<()> {
+    let views = src.empty_view_share(ds, VIEWS_CHECKED)?;
+    let what = format!(
+        "world `{}`: {} of {} sampled views ({:.0}%) show nothing of the world (floor and sky only)",
+        src.name(),
+        views.empty,
+        views.checked,
+        100.0 * views.share()
+    );
+    if views.share() > MAX_EMPTY_VIEW_SHARE {
+        anyhow::bail!(
+            "{what}: a decoder cannot tell those poses apart; put objects in view of the area \
+             (the camera faces the world's start_yaw) or shrink the area"
+        );
+    }
+    if views.share() > WARN_EMPTY_VIEW_SHARE {
+        eprintln!("warning: {what}; the bank will be uncertain at those poses");
+    }
+    Ok(())
+}
+
 /// Refuses, before hours of training, a request whose result could not be
 /// saved: a classifier needs classes 0..N-1, and the bank needs a decoder in
 /// every class slot up to the highest (from `existing` or this request).
@@ -306,6 +340,7 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
     for src in &srcs {
         let t = std::time::Instant::now();
         let ds = sample(src, spec.samples_per_world, req.seed, req.cache.as_deref())?;
+        check_views(src, &ds)?;
         let (tr, va) = (
             ds.slice(0, spec.train_per_world),
             ds.slice(spec.train_per_world, ds.len()),

@@ -460,13 +460,19 @@ mod tests {
         let new = Decoder::new(&mut ChaCha8Rng::seed_from_u64(2)).unwrap();
         let m = meta(ModelKind::Decoder, 1, old.params().num_elements());
         save_decoder(&stem, &old, &m).unwrap();
-        let before = (std::fs::read(&weights).unwrap(), std::fs::read(&json).unwrap());
+        let before = (
+            std::fs::read(&weights).unwrap(),
+            std::fs::read(&json).unwrap(),
+        );
         for file in [&weights, &json] {
             std::os::unix::fs::symlink("/dev/full", staging_path(file)).unwrap();
             let err = save_decoder(&stem, &new, &m).unwrap_err().to_string();
             assert!(err.contains("No space left on device"), "{err}");
             assert_eq!(
-                (std::fs::read(&weights).unwrap(), std::fs::read(&json).unwrap()),
+                (
+                    std::fs::read(&weights).unwrap(),
+                    std::fs::read(&json).unwrap()
+                ),
                 before
             );
             assert!(!staging_path(&weights).exists() && !staging_path(&json).exists());

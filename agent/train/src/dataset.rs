@@ -15,6 +15,7 @@ use std::collections::HashMap;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
+use aifnav_env::world::Shape;
 use aifnav_env::{Area, Env, EnvBuilder, Frame, HeadingSampling, Pose, RenderQuality, World};
 use aifnav_nn::pose_input::{self, POSITION_ONLY, WITH_HEADING};
 use aifnav_nn::safetensors_io::{Entry, read_file, write_file};
@@ -168,12 +169,107 @@ impl EnvSource {
         &self.world
     }
 
+    /// The share of `ds`'s frames (at most `checked` of them, evenly
+    /// spaced; `ds` sampled from this source) that show nothing of the
+    /// world: a frame is empty when at most [`EMPTY_VIEW_MAX_CHANGED`] of its
+    /// pixels differ by more than [`EMPTY_VIEW_PIXEL_TOLERANCE`] from the
+    /// frame the same pose gives in the world without its objects (floor and
+    /// sky only). A decoder cannot tell such poses apart.
+    pub fn empty_view_share(&self, ds: &Dataset, checked: usize) -> Result<EmptyViews> {
+        let n = ds.len();
+        let picked: Vec<usize> = if n == 0 || checked == 0 {
+            Vec::new()
+        } else {
+            let k = checked.min(n);
+            (0..k).map(|i| i * n / k).collect()
+        };
+        let poses: Vec<Pose> = picked
+            .iter()
+            .map(|&i| {
+                let [x, y] = ds.poses_m[i];
+                let yaw = ds
+                    .headings
+                    .get(i)
+                    .copied()
+                    .unwrap_or(self.world.spec().start_yaw);
+                Pose::new(x, y, yaw)
+            })
+            .collect();
+        // A world needs an object: one a centimetre wide, 50 m under the floor.
+        let mut spec = self.world.spec().clone();
+        let mut hidden = self.world.objects()[0].clone();
+        hidden.shape = Shape::Box {
+            size: [0.01, 0.01, 0.01],
+        };
+        hidden.center = [self.area().x[0], self.area().y[0], -50.0];
+        spec.objects = vec![hidden];
+        spec.repeats.clear();
+        let bare = EnvSource {
+            world: World::from_spec(spec, self.world.origin())
+                .map_err(aifnav_env::EnvError::from)?,
+            class: self.class,
+            quality: self.quality,
+        };
+        let mut frames = vec![0u8; poses.len() * IMAGE_LEN];
+        bare.render(&poses, &mut frames)?;
+        let empty = picked
+            .iter()
+            .zip(frames.chunks_exact(IMAGE_LEN))
+            .filter(|&(&i, bare)| {
+                let frame = &ds.images[i * IMAGE_LEN..(i + 1) * IMAGE_LEN];
+                let pixels = IMAGE_LEN / 3;
+                let changed = (0..pixels)
+                    .filter(|&p| {
+                        (0..3).any(|c| {
+                            let k = c * pixels + p;
+                            frame[k].abs_diff(bare[k]) > EMPTY_VIEW_PIXEL_TOLERANCE
+                        })
+                    })
+                    .count();
+                (changed as f64) <= EMPTY_VIEW_MAX_CHANGED * pixels as f64
+            })
+            .count();
+        Ok(EmptyViews {
+            empty,
+            checked: picked.len(),
+        })
+    }
+
     /// An env on the world that renders at the source's quality: poses are
     /// checked and frames rendered through the env's public API.
     fn env(&self) -> Result<Env> {
         Ok(EnvBuilder::new(self.world.clone())
             .quality(self.quality)
             .build()?)
+    }
+}
+
+/// A channel difference (of 255) up to which a pixel counts as unchanged
+/// from the world without its objects (rendering noise, shading).
+pub const EMPTY_VIEW_PIXEL_TOLERANCE: u8 = 8;
+
+/// The share of changed pixels up to which a frame shows nothing of the
+/// world (0.5%: 32 of the 6,400 pixels of an 80x80 frame).
+pub const EMPTY_VIEW_MAX_CHANGED: f64 = 0.005;
+
+/// The frames of a dataset that show nothing of the world
+/// ([`EnvSource::empty_view_share`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EmptyViews {
+    /// Frames that show nothing of the world.
+    pub empty: usize,
+    /// Frames checked.
+    pub checked: usize,
+}
+
+impl EmptyViews {
+    /// `empty / checked` (0 when nothing was checked).
+    pub fn share(&self) -> f64 {
+        if self.checked == 0 {
+            0.0
+        } else {
+            self.empty as f64 / self.checked as f64
+        }
     }
 }
 

@@ -92,13 +92,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 LATEST = "checkpoints/latest"
 
 
-def save_point(out: Path, prior_points: list[CurvePoint], prior_seconds: float) -> Callable[[Any, Any], None]:
+def save_point(out: Path, prior_points: list[CurvePoint], prior_seconds: float,
+               prior_cpu_seconds: float) -> Callable[[Any, Any], None]:
     """The ``on_point`` of :func:`train_ppo`: the curve so far to
     ``learning_curve.csv`` and the model with its env steps and training
     seconds to ``checkpoints/latest.{zip,json}``, each written atomically."""
 
     def save(model: Any, training: Any) -> None:
-        points = curve_points(training.curve, prior_seconds)
+        points = curve_points(training.curve, prior_seconds, prior_cpu_seconds)
         points = [p for p in prior_points if p.env_steps < points[0].env_steps] + points
         tmp = out / "learning_curve.csv.tmp"
         write_curve_csv(tmp, points)
@@ -106,25 +107,28 @@ def save_point(out: Path, prior_points: list[CurvePoint], prior_seconds: float) 
         (out / "checkpoints").mkdir(exist_ok=True)
         model.save(out / "checkpoints" / "latest-tmp.zip")
         (out / "checkpoints" / "latest-tmp.zip").replace(out / f"{LATEST}.zip")
-        state = {"env_steps": points[-1].env_steps, "train_seconds": points[-1].train_s}
+        state = {"env_steps": points[-1].env_steps, "train_seconds": points[-1].train_s,
+                 "train_cpu_seconds": points[-1].train_cpu_s}
         (out / f"{LATEST}.json.tmp").write_text(json.dumps(state) + "\n")
         (out / f"{LATEST}.json.tmp").replace(out / f"{LATEST}.json")
 
     return save
 
 
-def resume_point(run: Path) -> tuple[int, float, list[CurvePoint], Path]:
-    """(env steps, training seconds, learning curve, model) to resume
+def resume_point(run: Path) -> tuple[int, float, float, list[CurvePoint], Path]:
+    """(env steps, training wall and CPU seconds, learning curve, model) to resume
     ``run`` from: its final model when it finished, else its latest
     learning-curve point. Raises ``ValueError`` when it has neither."""
     if (run / "ppo_final.zip").is_file() and (run / "results.json").is_file():
         prior = json.loads((run / "results.json").read_text())["rows"][0]
-        return int(prior["train_steps"]), float(prior["train_seconds"]), read_curve_csv(
-            run / "learning_curve.csv"), run / "ppo_final.zip"
+        points = read_curve_csv(run / "learning_curve.csv")
+        return (int(prior["train_steps"]), float(prior["train_seconds"]), points[-1].train_cpu_s, points,
+                run / "ppo_final.zip")
     if (run / f"{LATEST}.zip").is_file() and (run / f"{LATEST}.json").is_file():
         state = json.loads((run / f"{LATEST}.json").read_text())
         points = [p for p in read_curve_csv(run / "learning_curve.csv") if p.env_steps <= state["env_steps"]]
-        return int(state["env_steps"]), float(state["train_seconds"]), points, run / f"{LATEST}.zip"
+        return (int(state["env_steps"]), float(state["train_seconds"]), float(state["train_cpu_seconds"]), points,
+                run / f"{LATEST}.zip")
     raise ValueError(f"--resume {run}: neither a finished run (ppo_final.zip, results.json) nor a saved "
                      f"learning-curve point ({LATEST}.zip, {LATEST}.json)")
 
@@ -196,15 +200,15 @@ def main(argv: list[str] | None = None) -> int:
         observation=a.observation, torch_threads=a.torch_threads,
     )
     ppo_name = "PPO (privileged pose)" if a.observation == "pose" else "PPO"
-    prior_seconds, prior_steps, prior_points = 0.0, 0, []
+    prior_seconds, prior_cpu_seconds, prior_steps, prior_points = 0.0, 0.0, 0, []
     resume_model = None
     if a.resume is not None:
-        prior_steps, prior_seconds, prior_points, resume_model = resume_point(a.resume)
+        prior_steps, prior_seconds, prior_cpu_seconds, prior_points, resume_model = resume_point(a.resume)
         print(f"resuming PPO from {resume_model} ({prior_steps} env steps, {prior_seconds:.0f} s)", flush=True)
     print(f"training {ppo_name} for {a.steps} env steps ({a.num_envs} envs)", flush=True)
     ppo = train_ppo(settings, pairs, ENV_KWARGS, a.out, progress=not a.no_progress, resume=resume_model,
-                    name=ppo_name, on_point=save_point(a.out, prior_points, prior_seconds))
-    points = curve_points(ppo.curve, prior_seconds)
+                    name=ppo_name, on_point=save_point(a.out, prior_points, prior_seconds, prior_cpu_seconds))
+    points = curve_points(ppo.curve, prior_seconds, prior_cpu_seconds)
     # The resumed model's first evaluation repeats the earlier run's last point.
     points = [p for p in prior_points if p.env_steps < points[0].env_steps] + points
     if not a.no_agents and not a.sequential:
@@ -213,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
         pool.shutdown()
     if agents:
         rows.extend(Row(ev, bank.seconds, bank.frames, bank_note) for ev in agents)
-    final = ppo.curve[-1][2]
+    final = ppo.curve[-1][3]
     rows.insert(0, Row(final, prior_seconds + ppo.seconds, ppo.env_steps, f"{ppo.env_steps} env steps"))
 
     total = time.perf_counter() - t_start

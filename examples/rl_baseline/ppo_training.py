@@ -63,12 +63,15 @@ class PPOTraining:
     env_steps: int
     #: Of these, native autoreset steps whose action was ignored.
     autoreset_steps: int
-    #: ``(env_steps, training seconds, Evaluation)`` per learning-curve
-    #: point (the last one is the final model); the seconds exclude the
-    #: evaluations.
-    curve: list[tuple[int, float, Evaluation]] = field(default_factory=list)
+    #: ``(env_steps, training wall seconds, training CPU seconds,
+    #: Evaluation)`` per learning-curve point (the last one is the final
+    #: model); the seconds exclude the evaluations. The CPU seconds are this
+    #: process's, all its threads (torch's and the env's) summed.
+    curve: list[tuple[int, float, float, Evaluation]] = field(default_factory=list)
     #: Wall time of the learning-curve evaluations, seconds.
     curve_seconds: float = 0.0
+    #: CPU time of the learning-curve evaluations, seconds.
+    curve_cpu_seconds: float = 0.0
 
 
 def make_vec_env(kind: str, num_envs: int, env_kwargs: dict[str, Any], observation: str = "image") -> VecEnv:
@@ -97,25 +100,28 @@ class _LearningCurve(BaseCallback):
         self.pairs, self.env_kwargs, self.every, self.out = pairs, env_kwargs, every, out
         self.observation, self.name, self.on_point = observation, name, on_point
         self._next = 0
-        self._t0 = time.perf_counter()
+        self._t0, self._c0 = time.perf_counter(), time.process_time()
 
     def _evaluate(self) -> None:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         ev = evaluate(self.name, policy_of(self.model, self.observation), self.pairs, self.env_kwargs)
-        point = (self.num_timesteps, t0 - self._t0 - self.out.curve_seconds, ev)
+        point = (self.num_timesteps, t0 - self._t0 - self.out.curve_seconds,
+                 c0 - self._c0 - self.out.curve_cpu_seconds, ev)
         self.out.curve_seconds += time.perf_counter() - t0
+        self.out.curve_cpu_seconds += time.process_time() - c0
         if self.out.curve and self.out.curve[-1][0] == self.num_timesteps:
             self.out.curve[-1] = point
         else:
             self.out.curve.append(point)
         if self.on_point is not None:
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             self.on_point(self.model, self.out)
             self.out.curve_seconds += time.perf_counter() - t1
+            self.out.curve_cpu_seconds += time.process_time() - c1
         self._next = self.num_timesteps + self.every
 
     def _on_training_start(self) -> None:
-        self._t0 = time.perf_counter()
+        self._t0, self._c0 = time.perf_counter(), time.process_time()
         self._evaluate()
 
     def _on_rollout_start(self) -> None:

@@ -15,7 +15,8 @@ from .evaluation import NEAR_M, Evaluation
 __all__ = ["CurvePoint", "Row", "curve_points", "read_curve_csv", "write_curve_csv", "write_markdown", "write_plot",
            "write_json"]
 
-_CURVE_COLUMNS = ["env_steps", "success_025", "success_1m", "final_mean_m", "final_median_m", "train_s"]
+_CURVE_COLUMNS = ["env_steps", "success_025", "success_1m", "final_mean_m", "final_median_m", "train_s",
+                  "train_cpu_s"]
 
 
 @dataclass(frozen=True)
@@ -30,22 +31,27 @@ class CurvePoint:
     #: Training wall seconds up to this point, evaluations excluded (NaN
     #: where the run did not record it).
     train_s: float = float("nan")
+    #: Training CPU seconds of the training process up to this point
+    #: (NaN where not recorded).
+    train_cpu_s: float = float("nan")
 
 
-def curve_points(curve: list[tuple[int, float, Evaluation]], prior_seconds: float = 0.0) -> list[CurvePoint]:
-    """The points of ``(env_steps, training seconds, Evaluation)`` triples;
-    ``prior_seconds`` (a resumed run's earlier training) is added to the seconds."""
+def curve_points(
+    curve: list[tuple[int, float, float, Evaluation]], prior_seconds: float = 0.0, prior_cpu_seconds: float = 0.0
+) -> list[CurvePoint]:
+    """The points of ``(env_steps, wall seconds, CPU seconds, Evaluation)``;
+    a resumed run's earlier training (``prior_*``) is added to the seconds."""
     out = []
-    for steps, seconds, ev in curve:
+    for steps, seconds, cpu, ev in curve:
         s = ev.summary()
         out.append(CurvePoint(steps, s["success_025"], s["success_1m"], s["final_mean_m"], s["final_median_m"],
-                              prior_seconds + seconds))
+                              prior_seconds + seconds, prior_cpu_seconds + cpu))
     return out
 
 
 def read_curve_csv(path: Path) -> list[CurvePoint]:
     """The points of a :func:`write_curve_csv` file (files without the
-    ``train_s`` column read it as NaN)."""
+    ``train_s`` or ``train_cpu_s`` column read them as NaN)."""
     with path.open(newline="") as f:
         return [
             CurvePoint(int(r["env_steps"]), *(float(r.get(c) or "nan") for c in _CURVE_COLUMNS[1:]))
@@ -84,7 +90,8 @@ def write_curve_csv(path: Path, points: list[CurvePoint]) -> None:
         w.writerow(_CURVE_COLUMNS)
         for p in points:
             w.writerow([p.env_steps, f"{p.success_025:.4f}", f"{p.success_1m:.4f}",
-                        f"{p.final_mean_m:.4f}", f"{p.final_median_m:.4f}", f"{p.train_s:.1f}"])
+                        f"{p.final_mean_m:.4f}", f"{p.final_median_m:.4f}", f"{p.train_s:.3f}",
+                        f"{p.train_cpu_s:.3f}"])
 
 
 def write_json(path: Path, rows: list[Row], meta: dict[str, Any]) -> None:

@@ -173,6 +173,7 @@ def test_privileged_ppo_the_pose_cnn_and_their_merge_with_the_first_run(
         curve = list(csv.DictReader(f))
     assert [int(r["env_steps"]) for r in curve] == [0, 64]
     assert float(curve[0]["train_s"]) == pytest.approx(0.0, abs=1.0) and float(curve[1]["train_s"]) > 0
+    assert 0 < float(curve[1]["train_cpu_s"])
     merged = tmp_path / "merged"
     assert main(["--merge", str(first), str(out), "--out", str(merged)]) == 0
     md = (merged / "fair_comparison.md").read_text()
@@ -199,7 +200,7 @@ def test_a_run_stopped_before_its_end_resumes_from_its_last_curve_point(
     (stopped / "ppo_final.zip").unlink()
     (stopped / "results.json").unlink()
     state = json.loads((stopped / "checkpoints" / "latest.json").read_text())
-    assert state["env_steps"] == 128 and state["train_seconds"] > 0
+    assert state["env_steps"] == 128 and state["train_seconds"] > 0 and state["train_cpu_seconds"] > 0
     out = tmp_path / "resumed"
     argv = ["--steps", "64", "--resume", str(stopped), "--models", str(bank), "--out", str(out), "--no-global",
             "--sequential", *TINY]

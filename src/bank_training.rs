@@ -89,9 +89,49 @@ pub fn world_classes(worlds: &[World]) -> Vec<usize> {
     }
 }
 
-/// The frame sources of `req`, in class order.
-fn sources(req: &TrainRequest) -> Result<Vec<EnvSource>> {
-    let classes = world_classes(&req.worlds);
+/// The bank slot of each world of `req`, given the bank it extends:
+/// a world the bank already holds (by name) keeps its slot; into a new
+/// bank the declared classes are numbered densely from 0 in their order
+/// (a world file of `class_index = 2` trained alone is class 0 of its
+/// bank, noted on stderr); else [`world_classes`].
+fn bank_slots(req: &TrainRequest, existing: &ModelBank) -> Vec<usize> {
+    let declared = world_classes(&req.worlds);
+    if existing.decoders_len() == 0 && existing.classifier().is_none() {
+        let mut sorted = declared.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        let dense: Vec<usize> = declared
+            .iter()
+            .map(|c| sorted.binary_search(c).unwrap_or(0))
+            .collect();
+        for ((w, &d), &c) in req.worlds.iter().zip(&dense).zip(&declared) {
+            if d != c {
+                eprintln!(
+                    "note: world `{}` (class {c} in its file) is class {d} of the new bank in {}",
+                    w.name(),
+                    req.out.display()
+                );
+            }
+        }
+        return dense;
+    }
+    let held = |name: &str| {
+        (0..existing.decoders_len()).find(|&c| {
+            existing
+                .decoder_slot(c)
+                .is_some_and(|d| d.meta.worlds[0].name == name)
+        })
+    };
+    req.worlds
+        .iter()
+        .zip(declared)
+        .map(|(w, c)| held(w.name()).unwrap_or(c))
+        .collect()
+}
+
+/// The frame sources of `req` in the slots of `existing`'s bank, in class order.
+fn sources(req: &TrainRequest, existing: &ModelBank) -> Result<Vec<EnvSource>> {
+    let classes = bank_slots(req, existing);
     let mut srcs = req
         .worlds
         .iter()
@@ -183,6 +223,25 @@ fn check_plan(req: &TrainRequest, srcs: &[EnvSource], existing: &ModelBank) -> R
         }
     }
     if req.decoders {
+        // A slot holding another world is never replaced silently.
+        for src in srcs {
+            if let Some(held) = existing
+                .decoder_slot(src.class())
+                .map(|d| d.meta.worlds[0].name.as_str())
+                .filter(|&held| held != src.name())
+            {
+                anyhow::bail!(
+                    "class {} of the model bank in {} holds `{held}`, and `{}` would go into that \
+                     slot, replacing `{held}`'s decoder; give `{}` a free `class_index` (the bank \
+                     has {} slots) or train it into another --out directory",
+                    src.class(),
+                    req.out.display(),
+                    src.name(),
+                    src.name(),
+                    existing.decoders_len()
+                );
+            }
+        }
         // One pose dimension per bank: the inference runs on one D.
         let held = (0..existing.decoders_len()).filter_map(|c| existing.decoder_slot(c));
         let dims = srcs
@@ -257,7 +316,7 @@ pub fn bank_match(dir: &Path, req: &TrainRequest) -> BankMatch {
     let Ok(bank) = ModelBank::load(dir) else {
         return none;
     };
-    let Ok(srcs) = sources(req) else {
+    let Ok(srcs) = sources(req, &bank) else {
         return none;
     };
     let same = |m: &aifnav_nn::checkpoint::CheckpointMeta, infos: Vec<WorldInfo>| {
@@ -329,12 +388,12 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
     // Before the datasets are rendered: see `retain_freed_memory`.
     aifnav_nn::ops::heap_retention::retain_freed_memory();
     let spec = req.spec;
-    let srcs = sources(req)?;
     let mut bank = if ModelBank::index_path(&req.out).exists() {
         ModelBank::load(&req.out).context("extending the existing model bank")?
     } else {
         ModelBank::new()
     };
+    let srcs = sources(req, &bank)?;
     check_plan(req, &srcs, &bank)?;
     let mut splits: Vec<(Dataset, Dataset)> = Vec::new();
     for src in &srcs {

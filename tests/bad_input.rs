@@ -1945,7 +1945,10 @@ fn cases() -> Vec<Case> {
             |fx| {
                 let p = fx.file("class2.toml");
                 let squares = include_str!("../env/worlds/squares.toml");
-                let text = squares.replace("class_index = 0", "class_index = 2");
+                // Another world (by name): the bank's squares decoder is not its own.
+                let text = squares
+                    .replace("class_index = 0", "class_index = 2")
+                    .replace("name = \"squares\"", "name = \"class2\"");
                 std::fs::write(&p, text).unwrap();
                 localize(fx, &["--world", p.to_str().unwrap()])
             }
@@ -2053,24 +2056,66 @@ fn cases() -> Vec<Case> {
         case!(
             "cli_train_class_gap",
             Cli,
-            "`train --world circles` (class 1) into a directory with no class-0 decoder",
+            "`train --world stripes` (class 2) into a bank holding only squares (class 0)",
             "exit 1",
-            "has none for class 0 and this run trains only circles = 1",
+            "has none for class 1 and this run trains only stripes = 2",
             |_| {
                 let out = std::env::temp_dir()
                     .join(format!("aifnav-bad-train-gap-{}", std::process::id()));
                 let _ = std::fs::remove_dir_all(&out);
                 let out = out.to_string_lossy().into_owned();
-                let args = [
-                    "train",
-                    "--world",
-                    "circles",
-                    "--profile",
-                    "tiny",
-                    "--out",
-                    &out,
-                ];
-                cli(&[&args[..], &["--no-cache", "--quiet"]].concat())
+                let train = |world: &str| {
+                    let args = [
+                        "train",
+                        "--world",
+                        world,
+                        "--profile",
+                        "tiny",
+                        "--out",
+                        &out,
+                    ];
+                    cli(&[&args[..], &["--no-cache", "--quiet", "--check-runs", "0"]].concat())
+                };
+                // A world alone into a new bank is class 0 of it, whatever its file says.
+                train("stripes").unwrap_or_else(|e| panic!("stripes alone into a new bank: {e}"));
+                std::fs::remove_dir_all(&out).unwrap();
+                train("squares").unwrap_or_else(|e| panic!("squares: {e}"));
+                train("stripes")
+            }
+        ),
+        case!(
+            "cli_train_slot_of_another_world",
+            Cli,
+            "`train --world` a file of `class_index = 0` named `other` into a bank whose class 0 is squares",
+            "exit 1",
+            "class 0 of the model bank in",
+            |_| {
+                let dir = std::env::temp_dir()
+                    .join(format!("aifnav-bad-train-slot-{}", std::process::id()));
+                let _ = std::fs::remove_dir_all(&dir);
+                std::fs::create_dir_all(&dir).unwrap();
+                let text = World::builtin("squares").unwrap().to_toml().replacen(
+                    "name = \"squares\"",
+                    "name = \"other\"",
+                    1,
+                );
+                let file = dir.join("other.toml");
+                std::fs::write(&file, text).unwrap();
+                let out = dir.join("bank").to_string_lossy().into_owned();
+                let train = |world: &str| {
+                    let args = [
+                        "train",
+                        "--world",
+                        world,
+                        "--profile",
+                        "tiny",
+                        "--out",
+                        &out,
+                    ];
+                    cli(&[&args[..], &["--no-cache", "--quiet", "--check-runs", "0"]].concat())
+                };
+                train("squares").unwrap_or_else(|e| panic!("squares: {e}"));
+                train(&file.to_string_lossy())
             }
         ),
         case!(

@@ -277,6 +277,12 @@ pub fn set_world_context(
         config.initial_context = class;
         return Ok(());
     }
+    // A world trained into a new bank alone sits in slot 0 whatever its
+    // file's class: its own decoder, found by name, is the right one.
+    if let Some(i) = (0..decoders.len()).find(|&i| trained_on(i)) {
+        config.initial_context = i;
+        return Ok(());
+    }
     if class < decoders.len() {
         anyhow::bail!(
             "world `{}` is context class {class}, but the model bank in {} was not trained on it \

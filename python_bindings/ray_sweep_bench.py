@@ -1,6 +1,8 @@
 """Sweep speed-up: one grid of global-localization runs in one process
 (the anchor) and on a local Ray instance of 2 workers, side by side, with
-a check that both give the same ``results.csv`` byte for byte.
+a check that both give the same ``results.csv`` byte for byte; and the
+same seeds dealt to as many plain processes as workers, started together
+(no Ray): the machine's own scaling, which bounds what Ray can show.
 
     python python_bindings/ray_sweep_bench.py --bank runs/quick/models --runs 200 --out runs/ray-sweep
 
@@ -69,6 +71,8 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", type=Path, required=True, help="folder for the grid and the sweeps' outputs (replaced)")
     p.add_argument("--skip-threads", action="store_true", help="skip the single-process row with the default threads")
+    p.add_argument("--skip-processes", action="store_true",
+                   help="skip the row of plain processes (the machine's own scaling without Ray)")
     args = p.parse_args()
     if args.out.exists():
         shutil.rmtree(args.out)
@@ -91,6 +95,20 @@ def main() -> None:
         rows.append(("1 process, default rayon threads", wall, inner))
     wall, inner = timed(ON_RAY, [str(grid_file), str(args.out / "ray"), str(args.workers)], dict(os.environ))
     rows.append((f"Ray, {args.workers} local workers (1 CPU, 1 thread each)", wall, inner))
+    if not args.skip_processes:
+        # The machine's own scaling, without Ray: the grid's seeds dealt to
+        # `workers` plain processes started together (1 thread each).
+        procs, t = [], time.perf_counter()
+        for k in range(args.workers):
+            part = args.out / f"grid-{k}.json"
+            part.write_text(json.dumps(dict(grid, seeds=list(range(k, args.runs, args.workers))), indent=2) + "\n")
+            procs.append(subprocess.Popen([sys.executable, "-c", ONE_PROCESS, str(part), str(args.out / f"process-{k}")],
+                                          env=one_thread, stdout=subprocess.PIPE, text=True))
+        inner = max(float(p.communicate()[0].strip().splitlines()[-1]) for p in procs)
+        if any(p.returncode for p in procs):
+            raise SystemExit("a plain process of the scaling row failed")
+        rows.append((f"{args.workers} plain processes, the seeds dealt between them (no Ray)",
+                     time.perf_counter() - t, inner))
     after = load()
     want = (args.out / "one-process" / "results.csv").read_bytes()
     same = {

@@ -241,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
            "`MultiInputPolicy` (NatureCNN on `image` and on `goal`)")
         + f", {a.num_envs} envs x "
         f"{a.n_steps} steps per rollout, batch {a.batch_size}, {a.n_epochs} epochs, lr 3e-4, gamma 0.99, seed {a.seed}, "
-        f"torch {__import__('torch').__version__} on {a.torch_threads} thread{'s' if a.torch_threads > 1 else ''}; {a.vec_env} vec env; the row is the final model "
+        f"torch {__import__('torch').__version__} on {a.torch_threads} thread{'s' if a.torch_threads > 1 else ''}; "
+        f"{'SB3 DummyVecEnv' if a.observation == 'pose' else a.vec_env + ' vec env'}; the row is the final model "
         f"(deterministic actions), no model selection. "
         + (f"Resumed from `{a.resume}` ({prior_steps} env steps, {prior_seconds:.0f} s of training; its learning curve "
            f"up to there), then trained {ppo.env_steps - prior_steps} more env steps on other training seeds. "
@@ -250,7 +251,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{ppo.env_steps - prior_steps} env steps "
         f"({rate:.0f} env steps/s incl. the updates), not counting the {len(ppo.curve)} learning-curve evaluations "
         f"({ppo.curve_seconds:.0f} s). "
-        + ("The agent's evaluations ran before it, in the same process."
+        + ("" if a.no_agents else
+           "The agent's evaluations ran before it, in the same process."
            if a.sequential else
            "The agent's evaluations ran at the same time in a second process, on one thread (RAYON_NUM_THREADS=1)."),
         f"native vec env: {ppo.autoreset_steps} of the {ppo.env_steps - prior_steps} training env steps{' of this run' if a.resume is not None else ''} were next-step autoreset "
@@ -265,6 +267,8 @@ def main(argv: list[str] | None = None) -> int:
     ]
     if a.no_agents:
         notes = [n for n in notes if not n.startswith("agent")]
+    if a.observation == "pose" or a.vec_env != "native":
+        notes = [n for n in notes if not n.startswith("native vec env")]
     if a.pose_cnn is not None:
         notes.append("pose-regression CNN: a torch CNN (4 stride-2 convolutions, 2 dense layers; "
                      "`pose_regression.py`) regressing the position from the camera image, trained with Adam "

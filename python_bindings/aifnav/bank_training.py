@@ -132,7 +132,7 @@ def _train_on_ray(
 
     from aifnav.ray_session import one_cpu_task, ray_session
 
-    with ray_session(address, workers):
-        task = one_cpu_task(_train_one, retries)
+    with ray_session(address, workers) as one_thread:
+        task = one_cpu_task(_train_one, retries, one_thread)
         return list(ray.get([task.remote(*job) for job in jobs]))
 

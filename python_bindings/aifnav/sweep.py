@@ -582,10 +582,10 @@ def _run_ray(
 
     from aifnav.ray_session import one_cpu_task, ray_session
 
-    with ray_session(address, workers):
+    with ray_session(address, workers) as one_thread:
         # One CPU per run and one rayon thread inside it: Ray schedules as many
         # runs as there are CPUs and each uses one.
-        task = one_cpu_task(_execute, retries)
+        task = one_cpu_task(_execute, retries, one_thread)
         pending = {task.remote(experiment, spec): spec for spec in specs}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)

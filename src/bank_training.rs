@@ -223,6 +223,24 @@ fn check_plan(req: &TrainRequest, srcs: &[EnvSource], existing: &ModelBank) -> R
         }
     }
     if req.decoders {
+        // One pose dimension per bank: the inference runs on one D.
+        let held = (0..existing.decoders_len()).filter_map(|c| existing.decoder_slot(c));
+        let dims = srcs
+            .iter()
+            .map(|s| (s.name().to_string(), s.pose_dim()))
+            .chain(held.map(|d| (d.meta.worlds[0].name.clone(), d.meta.pose_dim)));
+        let mut first: Option<(String, usize)> = None;
+        for (name, d) in dims {
+            match &first {
+                Some((f, fd)) if *fd != d => anyhow::bail!(
+                    "pose dimension mismatch: `{f}` has {fd}-coordinate poses, `{name}` {d}; \
+                     a model bank holds worlds of one pose dimension (train them into \
+                     separate --out directories)"
+                ),
+                Some(_) => {}
+                None => first = Some((name, d)),
+            }
+        }
         // A slot holding another world is never replaced silently.
         for src in srcs {
             if let Some(held) = existing
@@ -240,24 +258,6 @@ fn check_plan(req: &TrainRequest, srcs: &[EnvSource], existing: &ModelBank) -> R
                     src.name(),
                     existing.decoders_len()
                 );
-            }
-        }
-        // One pose dimension per bank: the inference runs on one D.
-        let held = (0..existing.decoders_len()).filter_map(|c| existing.decoder_slot(c));
-        let dims = srcs
-            .iter()
-            .map(|s| (s.name().to_string(), s.pose_dim()))
-            .chain(held.map(|d| (d.meta.worlds[0].name.clone(), d.meta.pose_dim)));
-        let mut first: Option<(String, usize)> = None;
-        for (name, d) in dims {
-            match &first {
-                Some((f, fd)) if *fd != d => anyhow::bail!(
-                    "pose dimension mismatch: `{f}` has {fd}-coordinate poses, `{name}` {d}; \
-                     a model bank holds worlds of one pose dimension (train them into \
-                     separate --out directories)"
-                ),
-                Some(_) => {}
-                None => first = Some((name, d)),
             }
         }
         let top = srcs.iter().map(EnvSource::class).max().unwrap_or(0);

@@ -99,23 +99,47 @@ fn circles_alone_extends_a_squares_bank() {
 }
 
 #[test]
+fn a_world_alone_into_a_new_bank_is_its_class_0() {
+    // circles' file says class 1; alone in a new bank it is class 0.
+    let out = scratch("alone");
+    let (bank, _) = train_bank(&request(&["circles"], &out, false)).unwrap();
+    let decoders = bank.decoders().unwrap();
+    assert_eq!(decoders.len(), 1);
+    assert_eq!(decoders[0].meta.worlds[0].name, "circles");
+    assert_eq!(decoders[0].meta.worlds[0].class, 0);
+    assert!(ModelBank::load(&out).is_ok());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
 fn a_bank_with_a_missing_class_is_refused_before_training() {
     let out = scratch("gap");
-    let err = train_bank(&request(&["circles"], &out, false)).unwrap_err();
+    train_bank(&request(&["squares"], &out, false)).unwrap();
+    let before = std::fs::read(out.join("bank.json")).unwrap();
+    // stripes is class 2: the bank would have no decoder for class 1.
+    let err = train_bank(&request(&["stripes"], &out, false)).unwrap_err();
     let msg = format!("{err:#}");
-    assert!(msg.contains("has none for class 0"), "{msg}");
-    assert!(msg.contains("circles = 1"), "{msg}");
-    assert!(!out.exists(), "nothing was trained or written");
+    assert!(msg.contains("has none for class 1"), "{msg}");
+    assert!(msg.contains("stripes = 2"), "{msg}");
+    assert_eq!(
+        std::fs::read(out.join("bank.json")).unwrap(),
+        before,
+        "nothing was trained or written"
+    );
+    assert!(!out.join("decoder-stripes.json").exists());
+    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]
 fn a_classifier_over_non_contiguous_classes_is_refused() {
     let out = scratch("classifier");
-    let mut req = request(&["circles"], &out, true);
+    train_bank(&request(&["squares"], &out, false)).unwrap();
+    let mut req = request(&["stripes"], &out, true);
     req.decoders = false;
     let msg = format!("{:#}", train_bank(&req).unwrap_err());
     assert!(msg.contains("classifier needs world classes 0..0"), "{msg}");
-    assert!(!out.exists());
+    assert!(!out.join("classifier.json").exists());
+    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]

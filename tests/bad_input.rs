@@ -329,6 +329,24 @@ fn cli(args: &[&str]) -> Outcome {
     cli_env(args, &[])
 }
 
+/// `aifnav train --world WORLD --profile tiny --out OUT`, uncached, quiet,
+/// without the bank's check.
+fn train_tiny(world: &str, out: &str) -> Outcome {
+    cli(&[
+        "train",
+        "--world",
+        world,
+        "--profile",
+        "tiny",
+        "--out",
+        out,
+        "--no-cache",
+        "--quiet",
+        "--check-runs",
+        "0",
+    ])
+}
+
 /// `cli` with extra environment variables.
 fn cli_env(args: &[&str], vars: &[(&str, &str)]) -> Outcome {
     let out = Command::new(env!("CARGO_BIN_EXE_aifnav"))
@@ -2064,18 +2082,7 @@ fn cases() -> Vec<Case> {
                     .join(format!("aifnav-bad-train-gap-{}", std::process::id()));
                 let _ = std::fs::remove_dir_all(&out);
                 let out = out.to_string_lossy().into_owned();
-                let train = |world: &str| {
-                    let args = [
-                        "train",
-                        "--world",
-                        world,
-                        "--profile",
-                        "tiny",
-                        "--out",
-                        &out,
-                    ];
-                    cli(&[&args[..], &["--no-cache", "--quiet", "--check-runs", "0"]].concat())
-                };
+                let train = |world: &str| train_tiny(world, &out);
                 // A world alone into a new bank is class 0 of it, whatever its file says.
                 train("stripes").unwrap_or_else(|e| panic!("stripes alone into a new bank: {e}"));
                 std::fs::remove_dir_all(&out).unwrap();
@@ -2102,18 +2109,7 @@ fn cases() -> Vec<Case> {
                 let file = dir.join("other.toml");
                 std::fs::write(&file, text).unwrap();
                 let out = dir.join("bank").to_string_lossy().into_owned();
-                let train = |world: &str| {
-                    let args = [
-                        "train",
-                        "--world",
-                        world,
-                        "--profile",
-                        "tiny",
-                        "--out",
-                        &out,
-                    ];
-                    cli(&[&args[..], &["--no-cache", "--quiet", "--check-runs", "0"]].concat())
-                };
+                let train = |world: &str| train_tiny(world, &out);
                 train("squares").unwrap_or_else(|e| panic!("squares: {e}"));
                 train(&file.to_string_lossy())
             }

@@ -65,6 +65,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    "(aifnav train --data-cache writes it)")
     p.add_argument("--pose-cnn-train", type=int, default=7_000, help="its first N frames train, the rest validate")
     p.add_argument("--pose-cnn-epochs", type=int, default=30)
+    p.add_argument("--no-ppo", action="store_true",
+                   help="no PPO: only the other rows (random, the agent, the pose CNN); --steps is ignored")
     p.add_argument("--merge", type=Path, nargs="+", metavar="RUN_DIR",
                    help="only merge the results of these earlier runs into one table and plot in --out")
     p.add_argument("--no-global", action="store_true", help="skip the agent's global mode row")
@@ -193,6 +195,19 @@ def main(argv: list[str] | None = None) -> int:
             agents = evaluate_agents(bank.path, pairs, hypotheses)
         else:
             pool, pending = start_agent_worker(bank.path, pairs, hypotheses)
+
+    if a.no_ppo:
+        if not a.no_agents and not a.sequential:
+            agents = pending.result()
+            pool.shutdown()
+        rows.extend(Row(ev, bank.seconds, bank.frames, bank_note) for ev in agents)
+        total = time.perf_counter() - t_start
+        command = "python examples/rl_baseline " + " ".join(shlex.quote(x) for x in (argv or sys.argv[1:]))
+        write_json(a.out / "results.json", rows, {"command": command, "started": started.isoformat(),
+                                                  "total_seconds": total, "load_start": load_start,
+                                                  "load_end": _load()})
+        print(table(rows))
+        return 0
 
     settings = PPOSettings(
         steps=a.steps, num_envs=a.num_envs, n_steps=a.n_steps, batch_size=a.batch_size, n_epochs=a.n_epochs,

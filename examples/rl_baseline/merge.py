@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -25,8 +26,33 @@ def _pct(x: float) -> str:
     return f"{100 * x:.0f}%"
 
 
+def _cpu(row: dict[str, Any]) -> str:
+    cpu = row.get("train_cpu_seconds")
+    return "-" if cpu is None or math.isnan(cpu) else f"{cpu:.0f}"
+
+
 def _cost(row: dict[str, Any]) -> str:
     return row["train_note"] if row["train_steps"] else "-"
+
+
+def _results(run: Path) -> dict[str, Any]:
+    """``run``'s ``results.json``; for a run still training (or stopped
+    before its end), its PPO row from the last learning-curve point saved
+    with ``checkpoints/latest.json``."""
+    if (run / "results.json").is_file():
+        return json.loads((run / "results.json").read_text())
+    latest = run / "checkpoints" / "latest.json"
+    if not (latest.is_file() and (run / "learning_curve.csv").is_file()):
+        raise ValueError(f"{run}: neither results.json nor a saved learning-curve point (not a run of the comparison)")
+    state = json.loads(latest.read_text())
+    point = [p for p in read_curve_csv(run / "learning_curve.csv") if p.env_steps == state["env_steps"]][-1]
+    steps = point.env_steps
+    row = {"policy": "PPO", "success_025": point.success_025, "success_1m": point.success_1m,
+           "final_median_m": point.final_median_m, "train_seconds": point.train_s, "train_steps": steps,
+           "train_note": f"{steps} env steps (the run's last saved point; it had not finished)"}
+    started = datetime.fromtimestamp(latest.stat().st_mtime, timezone.utc).isoformat()
+    meta = {"command": f"(unfinished: {run.name}, last saved point)", "started": started, "total_seconds": 0.0}
+    return {"meta": meta, "rows": [row]}
 
 
 def merge_runs(runs: list[Path], out: Path) -> None:
@@ -38,14 +64,13 @@ def merge_runs(runs: list[Path], out: Path) -> None:
     sources: list[str] = []
     pairs_text = None
     for run in runs:
-        for name in ("results.json", "pairs.json"):
-            if not (run / name).is_file():
-                raise ValueError(f"{run}: no {name} (not a finished run of the comparison)")
+        if not (run / "pairs.json").is_file():
+            raise ValueError(f"{run}: no pairs.json (not a run of the comparison)")
         text = (run / "pairs.json").read_text()
         if pairs_text is not None and text != pairs_text:
             raise ValueError(f"{run}: its pairs differ from {runs[0]}'s; the rows would not be comparable")
         pairs_text = text
-        doc = json.loads((run / "results.json").read_text())
+        doc = _results(run)
         sources.append(f"- `{run.name}`: `{doc['meta']['command']}` ({doc['meta']['started'][:16]} UTC, "
                        f"{doc['meta']['total_seconds'] / 60:.1f} min)")
         for row in doc["rows"]:
@@ -53,12 +78,14 @@ def merge_runs(runs: list[Path], out: Path) -> None:
                 continue
             rows.append(dict(row, run=run.name))
             if row["policy"].startswith("PPO") and (run / "learning_curve.csv").is_file():
-                curves[row["policy"]] = read_curve_csv(run / "learning_curve.csv")
+                points = read_curve_csv(run / "learning_curve.csv")
+                curves[row["policy"]] = [p for p in points if p.env_steps <= row["train_steps"]]
+                rows[-1]["train_cpu_seconds"] = curves[row["policy"]][-1].train_cpu_s
     head = (f"| policy | success <= 0.25 m | final <= {NEAR_M:g} m | final median m | training cost "
-            "| training wall s | run |\n|---|---|---|---|---|---|---|\n")
+            "| training wall s | training CPU s | run |\n|---|---|---|---|---|---|---|---|\n")
     body = "".join(
         f"| {r['policy']} | {_pct(r['success_025'])} | {_pct(r['success_1m'])} | {r['final_median_m']:.2f} "
-        f"| {_cost(r)} | {r['train_seconds']:.0f} | {r['run']} |\n"
+        f"| {_cost(r)} | {r['train_seconds']:.0f} | {_cpu(r)} | {r['run']} |\n"
         for r in rows
     )
     text = ("# Fair baselines: every method's success against its training cost\n\n"

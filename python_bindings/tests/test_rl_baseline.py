@@ -210,6 +210,20 @@ def test_a_run_stopped_before_its_end_resumes_from_its_last_curve_point(
     assert [int(r["env_steps"]) for r in curve] == [0, 64, 128, 192]
     seconds = [float(r["train_s"]) for r in curve]
     assert seconds == sorted(seconds) and seconds[2] == pytest.approx(state["train_seconds"], abs=0.05)
+    # An unfinished run merges with its last saved point as its PPO row.
+    assert main(["--merge", str(stopped), "--out", str(tmp_path / "merged")]) == 0
+    assert "128 env steps (the run's last saved point" in (tmp_path / "merged" / "fair_comparison.md").read_text()
     (stopped / "checkpoints" / "latest.zip").unlink()
     with pytest.raises(ValueError, match="neither a finished run"):
         main(["--resume", str(stopped), "--out", str(tmp_path / "again"), "--no-agents", *TINY])
+
+
+def test_no_ppo_evaluates_only_the_other_rows(tiny_run: tuple[Path, Path], tmp_path: Path) -> None:
+    bank, first = tiny_run
+    out = tmp_path / "no-ppo"
+    argv = ["--no-ppo", "--models", str(bank), "--no-global", "--sequential", "--pairs", str(first / "pairs.json"),
+            "--out", str(out), *TINY]
+    assert main(argv) == 0
+    rows = json.loads((out / "results.json").read_text())["rows"]
+    assert [r["policy"] for r in rows] == ["random", "agent (thesis)"]
+    assert not (out / "checkpoints").exists()

@@ -73,6 +73,9 @@ impl TrainRequest {
 pub struct TrainedModel {
     /// `decoder <world>` or `classifier`.
     pub name: String,
+    /// A decoder's world and the bank slot (class) it is in; `None` for the
+    /// classifier.
+    pub decoder: Option<(String, usize)>,
     /// Training summary as stored in the checkpoint.
     pub summary: aifnav_nn::checkpoint::TrainingSummary,
 }
@@ -446,6 +449,7 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
             let params = decoder.params().num_elements();
             trained.push(TrainedModel {
                 name: format!("decoder {}", src.name()),
+                decoder: Some((src.name().to_string(), src.class())),
                 summary: summary.clone(),
             });
             let pose_dim = decoder.pose_dim();
@@ -476,6 +480,7 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
         let params = classifier.params().num_elements();
         trained.push(TrainedModel {
             name: "classifier".into(),
+            decoder: None,
             summary: summary.clone(),
         });
         bank.set_classifier(ClassifierEntry {

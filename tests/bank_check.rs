@@ -94,3 +94,32 @@ fn empty_sizes_and_missing_decoders_are_refused() {
     assert!(e.to_string().contains("no decoder of class 1"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `aifnav train` of one world whose file says class 2 into a new bank: the
+/// bank's own check runs on the slot the decoder went into (0).
+#[test]
+fn the_cli_checks_a_world_trained_alone_at_its_bank_slot() {
+    let out = std::env::temp_dir().join(format!("aifnav-check-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_aifnav"))
+        .args([
+            "train",
+            "--world",
+            "stripes",
+            "--profile",
+            "tiny",
+            "--no-cache",
+            "--quiet",
+        ])
+        .args(["--check-runs", "2", "--out"])
+        .arg(&out)
+        .output()
+        .expect("the aifnav binary runs");
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    assert!(out.join("check-stripes.json").is_file());
+    let _ = std::fs::remove_dir_all(&out);
+}

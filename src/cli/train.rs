@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use aifnav::bank_check::{BankCheckSpec, WorldCheck, check_bank, check_path};
-use aifnav::bank_training::{TrainRequest, train_bank, world_classes};
+use aifnav::bank_training::{TrainRequest, train_bank};
 use aifnav_train::profile::{ClassifierRecipe, Profile, ProfileSpecs};
 use anyhow::Context;
 use clap::Args;
@@ -217,15 +217,14 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
     if a.check_runs == 0 || a.no_decoders {
         return Ok(());
     }
-    // The decoders this run trained, at their classes.
+    // The decoders this run trained, at their bank slots.
     let checked: Vec<_> = worlds
         .iter()
-        .cloned()
-        .zip(world_classes(&worlds))
-        .filter(|(w, _)| {
-            trained
-                .iter()
-                .any(|t| t.name == format!("decoder {}", w.name()))
+        .filter_map(|w| {
+            trained.iter().find_map(|t| match &t.decoder {
+                Some((name, class)) if name == w.name() => Some((w.clone(), *class)),
+                _ => None,
+            })
         })
         .collect();
     let spec = BankCheckSpec {

@@ -318,6 +318,7 @@ pub(super) fn trained_lines(bank: &ModelBank, trained: &[TrainedModel]) -> Vec<T
             ds.iter()
                 .map(|d| TrainedModel {
                     name: format!("decoder {}", d.meta.worlds[0].name),
+                    decoder: Some((d.meta.worlds[0].name.clone(), d.meta.worlds[0].class)),
                     summary: d.meta.training.clone(),
                 })
                 .collect()
@@ -326,6 +327,7 @@ pub(super) fn trained_lines(bank: &ModelBank, trained: &[TrainedModel]) -> Vec<T
     if let Some(c) = bank.classifier() {
         out.push(TrainedModel {
             name: "classifier".into(),
+            decoder: None,
             summary: c.meta.training.clone(),
         });
     }

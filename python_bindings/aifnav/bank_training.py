@@ -66,13 +66,11 @@ def _plan(worlds: Sequence[str]) -> list[int]:
     if len(dims) > 1:
         raise ValueError("the worlds have poses of different dimensions; a bank holds one (train them into two banks)")
     if all(c is not None for c in declared) and len(set(declared)) == len(declared):
-        classes = [int(c) for c in declared]
-        if sorted(classes) != list(range(len(classes))):
-            raise ValueError(
-                f"the worlds declare classes {dict(zip(names, classes))}; a bank needs every class from 0 to "
-                f"{len(classes) - 1}: add the missing worlds, or use worlds without class_index (the order counts)"
-            )
-        return classes
+        # A new bank numbers the declared classes densely from 0 in their
+        # order, as `aifnav train` does: a world of class_index 2 trained
+        # alone is class 0 of its bank.
+        order = sorted(int(c) for c in declared)
+        return [order.index(int(c)) for c in declared]
     return list(range(len(worlds)))
 
 

@@ -23,7 +23,6 @@ from aifnav import bank_training
         ({"worlds": []}, ValueError, "non-empty list"),
         ({"worlds": "squares"}, ValueError, "non-empty list"),
         ({"worlds": ["squares", "squares"]}, ValueError, "worlds lists squares more than once"),
-        ({"worlds": ["circles"]}, ValueError, r"declare classes \{'circles': 1\}; a bank needs every class from 0"),
         ({"worlds": ["squares", "busy_room"]}, ValueError, "poses of different dimensions"),
     ],
 )
@@ -59,3 +58,11 @@ def test_the_core_training_functions_refuse_bad_input(bank: Path, tmp_path: Path
     with pytest.raises(ValueError, match="no decoder for class 0"):
         aifnav._core.assemble_bank(tmp_path / "b", [bank / "decoder-circles"])
     assert not (tmp_path / "b").exists()
+
+
+def test_a_world_alone_is_class_0_of_its_new_bank(tmp_path: Path) -> None:
+    # circles' file says class 1; alone in a new bank it is class 0, as with `aifnav train`.
+    summaries = bank_training.train_bank(["circles"], tmp_path / "out", profile="tiny", backend="local")
+    assert [(s["world"], s["class"]) for s in summaries] == [("circles", 0)]
+    agent = aifnav.Agent.load(tmp_path / "out")
+    assert agent.area == (-8.0, 8.0, -8.0, 8.0)

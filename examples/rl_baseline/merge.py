@@ -98,7 +98,7 @@ def merge_runs(runs: list[Path], out: Path) -> None:
 
 def _plot(path: Path, rows: list[dict[str, Any]], curves: dict[str, list[CurvePoint]]) -> None:
     """Left: the PPO runs' success against env steps. Middle: against training
-    wall time. Right: every method's final success against its training
+    time (CPU seconds where recorded, else wall). Right: every method's final success against its training
     wall time (methods without training at 1 s)."""
     import matplotlib
 
@@ -111,19 +111,23 @@ def _plot(path: Path, rows: list[dict[str, Any]], curves: dict[str, list[CurvePo
         steps_ax.plot(xs, [100 * p.success_025 for p in points], "o-", color=f"C{k}", label=f"{name}, <= 0.25 m")
         steps_ax.plot(xs, [100 * p.success_1m for p in points], "s--", color=f"C{k}", alpha=0.6,
                       label=f"{name}, final <= {NEAR_M:g} m")
-        timed = [p for p in points if not math.isnan(p.train_s)]
+        # CPU seconds where the run recorded them (a run stopped for other
+        # measurements keeps its wall clock running), else wall seconds.
+        cpu = all(not math.isnan(p.train_cpu_s) for p in points)
+        timed = [(p.train_cpu_s if cpu else p.train_s, p) for p in points]
+        timed = [(t, p) for t, p in timed if not math.isnan(t)]
         if timed:
-            wall_ax.plot([p.train_s for p in timed], [100 * p.success_025 for p in timed], "o-", color=f"C{k}",
-                         label=f"{name}, <= 0.25 m")
+            wall_ax.plot([t for t, _ in timed], [100 * p.success_025 for _, p in timed], "o-", color=f"C{k}",
+                         label=f"{name}, <= 0.25 m ({'CPU' if cpu else 'wall'} s)")
     steps_ax.set_xlabel("training env steps")
-    wall_ax.set_xlabel("training wall time (s; evaluations excluded)")
+    wall_ax.set_xlabel("training time (s: CPU where recorded, else wall; evaluations excluded)")
     for ax in (steps_ax, wall_ax):
         ax.set_ylabel("success on the pairs (%)")
         ax.set_ylim(-3, 103)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     steps_ax.set_title("PPO learning curves")
-    wall_ax.set_title("PPO learning curves against wall time")
+    wall_ax.set_title("PPO learning curves against training time")
     for k, r in enumerate(rows):
         x = max(float(r["train_seconds"]), 1.0)
         cost_ax.scatter([x], [100 * r["success_025"]], color=f"C{k}", marker="o", label=r["policy"])

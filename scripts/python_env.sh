@@ -2,7 +2,7 @@
 # in .venv with what the bindings and their tests need, activates it, and
 # gives cargo and maturin the same pyo3 build settings (otherwise pyo3,
 # numpy and the bindings rebuild on every switch between them).
-# Optional extras: AIFNAV_PY_EXTRAS="rl" also installs stable-baselines3/torch.
+# Optional extras: AIFNAV_PY_EXTRAS="rl" also installs stable-baselines3, torch, RLlib and safetensors.
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # shellcheck source=system_deps.sh

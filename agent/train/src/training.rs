@@ -286,7 +286,6 @@ pub fn train_decoder(
     Ok((decoder, summary))
 }
 
-/// Samples of several datasets addressed as `(dataset, sample)` pairs.
 /// A training that has diverged (a non-finite training loss, or validation
 /// loss where there is a validation set) is an error naming the epoch and
 /// the rate, instead of a model of non-finite weights.
@@ -302,6 +301,7 @@ fn diverged(what: &str, epoch: usize, train: f64, val: Option<f64>, lr: f64) -> 
     )))
 }
 
+/// Samples of several datasets addressed as `(dataset, sample)` pairs.
 fn gather(sets: &[Dataset], idx: &[(usize, usize)]) -> Result<(Tensor, Tensor)> {
     let mut images = Vec::with_capacity(idx.len());
     for &(d, i) in idx {

@@ -466,7 +466,7 @@ impl<const D: usize> Agent<D> {
     }
 
     /// The weights of the percept's hypotheses under decoder `context`'s
-    /// noise model ([`ContextNoise::for_hypotheses`]: the evidence filter's
+    /// noise model ([`ContextNoise::for_fits`]: the evidence filter's
     /// likelihood), tempered by `hypothesis_temperature`; `None` when no
     /// hypothesis fits finitely.
     fn hypothesis_weights(
@@ -476,15 +476,10 @@ impl<const D: usize> Agent<D> {
     ) -> Option<HypothesisWeights> {
         let mse: Vec<f64> = percept.hypotheses.iter().map(|h| h.mse).collect();
         let discarded: Vec<bool> = percept.hypotheses.iter().map(|h| h.discarded).collect();
-        let best = mse
-            .iter()
-            .zip(&discarded)
-            .filter(|(m, d)| !**d && m.is_finite())
-            .map(|(m, _)| *m)
-            .fold(f64::INFINITY, f64::min);
         let n = self.shape.iter().product();
         let mut noise =
-            ContextNoise::for_hypotheses(&self.config.calibration_for(context), n, best).ok()?;
+            ContextNoise::for_fits(&self.config.calibration_for(context), n, &mse, &discarded)
+                .ok()?;
         noise.pixel_variance *= self.config.hypothesis_temperature;
         HypothesisWeights::new(noise, &mse, &discarded).ok()
     }

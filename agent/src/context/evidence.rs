@@ -162,6 +162,24 @@ impl ContextNoise {
         })
     }
 
+    /// [`ContextNoise::for_hypotheses`] at the best MSE among the fits not
+    /// `discarded` and finite: how the global mode, its reports and its
+    /// decision costs all weigh one step's hypotheses.
+    pub fn for_fits(
+        cal: &Calibration,
+        pixels: usize,
+        mse: &[f64],
+        discarded: &[bool],
+    ) -> Result<Self> {
+        let best = mse
+            .iter()
+            .zip(discarded)
+            .filter(|(m, d)| !**d && m.is_finite())
+            .map(|(m, _)| *m)
+            .fold(f64::INFINITY, f64::min);
+        Self::for_hypotheses(cal, pixels, best)
+    }
+
     /// `ln p(o | c)` of a fit with image MSE `mse` (the module docs'
     /// `-F_c`); `-inf` for a non-finite MSE.
     pub fn log_likelihood(&self, mse: f64) -> f64 {

@@ -91,16 +91,10 @@ pub fn decision_cost(
             nonfinite: Vec::new(),
             diverged: Vec::new(),
         };
-        let best = r
-            .hypotheses
-            .iter()
-            .filter(|h| h.finite)
-            .map(|h| h.mse)
-            .fold(f64::INFINITY, f64::min);
-        let mut noise = ContextNoise::for_hypotheses(calibration, c * h * w, best)?;
-        noise.pixel_variance *= temperature;
         let mse: Vec<f64> = r.hypotheses.iter().map(|h| h.mse).collect();
         let discarded: Vec<bool> = r.hypotheses.iter().map(|h| !h.finite).collect();
+        let mut noise = ContextNoise::for_fits(calibration, c * h * w, &mse, &discarded)?;
+        noise.pixel_variance *= temperature;
         let weights = HypothesisWeights::new(noise, &mse, &discarded)?;
         let (d, t) = timed(|| {
             Ok(policy.act(PolicyInput {

@@ -54,13 +54,9 @@ pub fn fit_temperature(
                 last = Some(agent.step_with_truth(f, None, *t)?);
             }
             let r = last.expect("at least one step");
-            let best = r
-                .hypotheses
-                .iter()
-                .filter(|h| h.finite)
-                .map(|h| h.mse)
-                .fold(f64::INFINITY, f64::min);
-            let noise = ContextNoise::for_hypotheses(calibration, n, best)?;
+            let mse: Vec<f64> = r.hypotheses.iter().map(|h| h.mse).collect();
+            let discarded: Vec<bool> = r.hypotheses.iter().map(|h| !h.finite).collect();
+            let noise = ContextNoise::for_fits(calibration, n, &mse, &discarded)?;
             let l: Vec<f64> = r
                 .hypotheses
                 .iter()

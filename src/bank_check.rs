@@ -149,8 +149,12 @@ pub fn check_bank(
             seconds: t0.elapsed().as_secs_f64(),
         };
         let path = check_path(dir, world.name());
-        std::fs::write(&path, serde_json::to_string_pretty(&check)?)
-            .with_context(|| format!("writing the bank check {}", path.display()))?;
+        // Staged, so a full disk never leaves half a check beside the bank.
+        aifnav_nn::staged_file::write_bytes(
+            &path,
+            serde_json::to_string_pretty(&check)?.as_bytes(),
+        )
+        .with_context(|| format!("writing the bank check {}", path.display()))?;
         out.push(check);
     }
     Ok(out)

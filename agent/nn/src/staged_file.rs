@@ -38,27 +38,20 @@ fn write_error(path: &Path, tmp: &Path, e: impl std::fmt::Display) -> AgentError
 }
 
 impl StagedFile {
-    /// Writes `tmp` with `write` (given the path to create; it must flush
-    /// and close the file before returning), which names its own errors.
-    pub fn with(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<Self> {
+    /// Writes `bytes` to `<path>.tmp` and syncs it to the disk, so that a
+    /// full disk is an error here and not after the rename.
+    pub fn bytes(path: &Path, bytes: &[u8]) -> Result<Self> {
         let staged = Self {
             tmp: staging_path(path),
             path: path.to_path_buf(),
             committed: false,
         };
-        write(&staged.tmp)?;
+        let tmp = &staged.tmp;
+        let mut f = std::fs::File::create(tmp).map_err(|e| write_error(path, tmp, e))?;
+        f.write_all(bytes)
+            .and_then(|()| f.sync_all())
+            .map_err(|e| write_error(path, tmp, e))?;
         Ok(staged)
-    }
-
-    /// Writes `bytes` to `<path>.tmp` and syncs it to the disk, so that a
-    /// full disk is an error here and not after the rename.
-    pub fn bytes(path: &Path, bytes: &[u8]) -> Result<Self> {
-        Self::with(path, |tmp| {
-            let mut f = std::fs::File::create(tmp).map_err(|e| write_error(path, tmp, e))?;
-            f.write_all(bytes)
-                .and_then(|()| f.sync_all())
-                .map_err(|e| write_error(path, tmp, e))
-        })
     }
 
     /// Renames the temporary file to the final path.

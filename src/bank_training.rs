@@ -11,6 +11,7 @@ use aifnav_nn::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
 use aifnav_train::dataset::{Dataset, EnvSource, FrameSource, sample};
 use aifnav_train::profile::{Profile, ProfileSpec, ProfileSpecs};
 use aifnav_train::training::{TrainConfig, train_classifier, train_decoder};
+use aifnav_train::view_check;
 use anyhow::{Context, Result};
 
 /// What to train.
@@ -105,7 +106,7 @@ fn bank_slots(req: &TrainRequest, existing: &ModelBank) -> Vec<usize> {
         sorted.dedup();
         let dense: Vec<usize> = declared
             .iter()
-            .map(|c| sorted.binary_search(c).unwrap_or(0))
+            .map(|c| sorted.partition_point(|x| x < c))
             .collect();
         for ((w, &d), &c) in req.worlds.iter().zip(&dense).zip(&declared) {
             if d != c {
@@ -145,36 +146,11 @@ fn sources(req: &TrainRequest, existing: &ModelBank) -> Result<Vec<EnvSource>> {
     Ok(srcs)
 }
 
-/// Frames of a dataset checked for views that show nothing of the world.
-pub const VIEWS_CHECKED: usize = 400;
-
-/// Above this share of empty views a world is refused: most of its poses
-/// look alike, so its decoder could not localize there.
-pub const MAX_EMPTY_VIEW_SHARE: f64 = 0.5;
-
-/// Above this share of empty views training goes on with a warning.
-pub const WARN_EMPTY_VIEW_SHARE: f64 = 0.1;
-
-/// Refuses a world whose views are degenerate (more than
-/// [`MAX_EMPTY_VIEW_SHARE`] of its sampled frames show nothing of it) and
-/// warns above [`WARN_EMPTY_VIEW_SHARE`], before any training.
+/// Refuses a world whose views are degenerate and warns of a few empty
+/// views ([`view_check::check_views`]), before any training.
 fn check_views(src: &EnvSource, ds: &Dataset) -> Result<()> {
-    let views = src.empty_view_share(ds, VIEWS_CHECKED)?;
-    let what = format!(
-        "world `{}`: {} of {} sampled views ({:.0}%) show nothing of the world (floor and sky only)",
-        src.name(),
-        views.empty,
-        views.checked,
-        100.0 * views.share()
-    );
-    if views.share() > MAX_EMPTY_VIEW_SHARE {
-        anyhow::bail!(
-            "{what}: a decoder cannot tell those poses apart; put objects in view of the area \
-             (the camera faces the world's start_yaw) or shrink the area"
-        );
-    }
-    if views.share() > WARN_EMPTY_VIEW_SHARE {
-        eprintln!("warning: {what}; the bank will be uncertain at those poses");
+    if let Some(warning) = view_check::check_views(src, ds)? {
+        eprintln!("warning: {warning}");
     }
     Ok(())
 }
@@ -205,7 +181,7 @@ fn check_plan(req: &TrainRequest, srcs: &[EnvSource], existing: &ModelBank) -> R
             let stem = dir.join(ModelBank::decoder_stem(src.name()));
             let meta = read_meta(&stem, ModelKind::Decoder)
                 .with_context(|| format!("--init-from: the decoder of `{}`", src.name()))?;
-            let info = world_info(src);
+            let info = src.world_info();
             let ok = meta.worlds.iter().any(|w| {
                 w.name == info.name && w.fingerprint == info.fingerprint && w.area == info.area
             });
@@ -281,15 +257,6 @@ fn check_plan(req: &TrainRequest, srcs: &[EnvSource], existing: &ModelBank) -> R
     Ok(())
 }
 
-fn world_info(src: &EnvSource) -> WorldInfo {
-    WorldInfo {
-        name: src.name().to_string(),
-        class: src.class(),
-        area: src.area(),
-        fingerprint: src.fingerprint(),
-    }
-}
-
 /// Which parts of the bank in `dir` were trained exactly as `req` asks
 /// (same worlds and renderer fingerprints, profile, seed and sizes; the
 /// classifier also by the same recipe), so that `aifnav reproduce` can
@@ -334,14 +301,14 @@ pub fn bank_match(dir: &Path, req: &TrainRequest) -> BankMatch {
     let decoders = bank.decoders().is_ok_and(|ds| {
         ds.len() == srcs.len()
             && ds.iter().zip(&srcs).all(|(d, s)| {
-                same(&d.meta, vec![world_info(s)])
+                same(&d.meta, vec![s.world_info()])
                     && d.meta.training.epochs == req.spec.decoder_epochs
                     && d.meta.training.anneal_epochs == req.spec.decoder_anneal_epochs
             })
     });
     let classifier = !req.classifier
         || bank.classifier().is_some_and(|c| {
-            same(&c.meta, srcs.iter().map(world_info).collect())
+            same(&c.meta, srcs.iter().map(FrameSource::world_info).collect())
                 && c.meta.training.classifier_recipe.unwrap_or_default()
                     == req.spec.classifier_recipe
         });
@@ -455,7 +422,7 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
             let pose_dim = decoder.pose_dim();
             bank.insert_decoder(DecoderEntry {
                 model: Arc::new(decoder),
-                meta: new_meta(ModelKind::Decoder, vec![world_info(src)], params, summary)
+                meta: new_meta(ModelKind::Decoder, vec![src.world_info()], params, summary)
                     .with_pose_dim(pose_dim),
             });
             drop_stale_classifier(&mut bank, req);
@@ -487,7 +454,7 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
             model: Arc::new(classifier),
             meta: new_meta(
                 ModelKind::Classifier,
-                srcs.iter().map(world_info).collect(),
+                srcs.iter().map(FrameSource::world_info).collect(),
                 params,
                 summary,
             ),

@@ -2,11 +2,12 @@
 //! poses) is refused before any training, naming the cause; the built-in
 //! worlds have no such views.
 
-use aifnav::bank_training::{MAX_EMPTY_VIEW_SHARE, TrainRequest, train_bank};
+use aifnav::bank_training::{TrainRequest, train_bank};
 use aifnav_env::world::BUILTIN_WORLDS;
 use aifnav_env::{RenderQuality, World};
 use aifnav_train::dataset::{EnvSource, sample};
 use aifnav_train::profile::Profile;
+use aifnav_train::view_check::MAX_EMPTY_VIEW_SHARE;
 
 #[test]
 fn a_world_seen_from_nowhere_is_refused_before_training() {

@@ -293,9 +293,13 @@ def train_decoder(
     directory ``out``. Its class (bank slot) is ``class_index``, else the
     world file's, else 0. Returns the summary: ``world``, ``class``,
     ``stem``, ``epochs``, ``train_samples``, ``val_samples``,
-    ``final_train_loss``, ``final_val_loss``, ``seconds``. Raises
-    ``ValueError`` (unknown profile, ``epochs`` 0, bad quality) or
-    ``FileNotFoundError`` (no such world file)."""
+    ``final_train_loss``, ``final_val_loss``, ``seconds`` and
+    ``views_warning`` (the warning, also issued as a ``UserWarning``, of a
+    world some of whose sampled views show nothing of it; else ``None``).
+    Raises ``ValueError`` (unknown profile, ``epochs`` 0, bad quality, a
+    world most of whose sampled views show nothing of it: refused before
+    training, as by ``aifnav train``) or ``FileNotFoundError`` (no such
+    world file)."""
 
 def assemble_bank(out: str | os.PathLike[str], decoders: Sequence[str | os.PathLike[str]]) -> None:
     """Writes the model bank ``out`` (``bank.json`` and the decoders) from

@@ -17,13 +17,17 @@ count, and differs within float rounding between thread counts
 ``RAYON_NUM_THREADS=1``, bit for bit.
 
 Every world is checked (it loads, classes are distinct and fill
-``0..N-1``, one pose dimension) before any task starts. On a cluster,
+``0..N-1``, one pose dimension) before any task starts, and each task
+checks its world's sampled views before training, as ``aifnav train`` does:
+a world most of whose views show nothing of it is refused (``ValueError``),
+one with a few such views trains with a ``UserWarning``. On a cluster,
 ``out`` must be on a filesystem every node shares (the tasks write there).
 """
 
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Union
@@ -132,5 +136,10 @@ def _train_on_ray(
 
     with ray_session(address, workers) as one_thread:
         task = one_cpu_task(_train_one, retries, one_thread)
-        return list(ray.get([task.remote(*job) for job in jobs]))
+        summaries = list(ray.get([task.remote(*job) for job in jobs]))
+    # A worker's UserWarning stays in its log: the driver repeats it.
+    for s in summaries:
+        if s.get("views_warning"):
+            warnings.warn(s["views_warning"], UserWarning, stacklevel=3)
+    return summaries
 

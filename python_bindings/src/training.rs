@@ -8,12 +8,13 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use aifnav_agent::AgentError;
-use aifnav_nn::checkpoint::{self, ModelKind, WorldInfo, new_meta};
+use aifnav_nn::checkpoint::{self, ModelKind, new_meta};
 use aifnav_nn::model_bank::{DecoderEntry, ModelBank};
 use aifnav_train::dataset::{EnvSource, FrameSource, sample};
 use aifnav_train::profile::{Profile, ProfileSpecs};
 use aifnav_train::training::{TrainConfig, train_decoder as train_decoder_loop};
-use pyo3::exceptions::PyValueError;
+use aifnav_train::view_check::check_views;
+use pyo3::exceptions::{PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -28,7 +29,12 @@ use crate::errors::catch_panic;
 /// throughout. The world's class (its bank slot) is `class_index`, else the
 /// world file's own, else 0. Returns the training summary as a dict
 /// (`world`, `class`, `stem`, `epochs`, `train_samples`, `val_samples`,
-/// `final_train_loss`, `final_val_loss`, `seconds`).
+/// `final_train_loss`, `final_val_loss`, `seconds`, and `views_warning`:
+/// the warning of a world some of whose sampled views show nothing of it,
+/// also issued as a `UserWarning`, else `None`).
+///
+/// A world most of whose sampled views show nothing of it is refused with a
+/// `ValueError` before training (the check of `aifnav train`).
 ///
 /// Raises `ValueError` (an unknown profile, `epochs` 0, a bad quality),
 /// `FileNotFoundError` (no such world file) or `OSError`-like `ValueError`s
@@ -57,13 +63,14 @@ pub fn train_decoder<'py>(
         }
         let quality = parse_quality(quality)?;
         let class = class_index.or(world.class_index()).unwrap_or(0);
-        let (summary, info, stem) = py
+        let (summary, info, stem, views_warning) = py
             .detach(|| -> Result<_, AgentError> {
                 aifnav_nn::ops::heap_retention::retain_freed_memory();
                 let src = EnvSource::new(world, Some(class), quality)?;
                 std::fs::create_dir_all(&out)
                     .map_err(|e| AgentError::file(&out, format!("cannot create: {e}")))?;
                 let ds = sample(&src, spec.samples_per_world, seed, None)?;
+                let views_warning = check_views(&src, &ds)?;
                 let (train, val) = (
                     ds.slice(0, spec.train_per_world),
                     ds.slice(spec.train_per_world, ds.len()),
@@ -82,12 +89,7 @@ pub fn train_decoder<'py>(
                     init: None,
                 };
                 let (decoder, summary) = train_decoder_loop(&train, &val, &cfg)?;
-                let info = WorldInfo {
-                    name: src.name().to_string(),
-                    class: src.class(),
-                    area: src.area(),
-                    fingerprint: src.fingerprint(),
-                };
+                let info = src.world_info();
                 let params = decoder.params().num_elements();
                 let meta = new_meta(
                     ModelKind::Decoder,
@@ -97,7 +99,7 @@ pub fn train_decoder<'py>(
                 )
                 .with_pose_dim(decoder.pose_dim());
                 checkpoint::save_decoder(&stem, &decoder, &meta)?;
-                Ok((summary, info, stem_name))
+                Ok((summary, info, stem_name, views_warning))
             })
             .map_err(agent_err)?;
         let d = PyDict::new(py);
@@ -110,6 +112,15 @@ pub fn train_decoder<'py>(
         d.set_item("final_train_loss", summary.final_train_loss)?;
         d.set_item("final_val_loss", summary.final_val_loss)?;
         d.set_item("seconds", summary.seconds)?;
+        if let Some(w) = &views_warning {
+            PyErr::warn(
+                py,
+                &py.get_type::<PyUserWarning>(),
+                &std::ffi::CString::new(w.as_str())?,
+                1,
+            )?;
+        }
+        d.set_item("views_warning", views_warning)?;
         Ok(d)
     })
 }

@@ -4,12 +4,15 @@ before any training; the Ray-trained bank itself is tested in test_ray.py."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
 
 import aifnav
 from aifnav import bank_training
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize(
@@ -66,3 +69,19 @@ def test_a_world_alone_is_class_0_of_its_new_bank(tmp_path: Path) -> None:
     assert [(s["world"], s["class"]) for s in summaries] == [("circles", 0)]
     agent = aifnav.Agent.load(tmp_path / "out")
     assert agent.area == (-8.0, 8.0, -8.0, 8.0)
+
+
+def test_a_world_seen_from_nowhere_is_refused_before_its_decoder_trains(tmp_path: Path) -> None:
+    # The squares wall moved behind the robot (the camera faces +y): every
+    # pose sees floor and sky only, the check `aifnav train` runs refuses it.
+    text = (REPO / "env" / "worlds" / "squares.toml").read_text()
+    behind = re.sub(r"center = \[([-\d.]+), ([\d.]+),", r"center = [\1, -\2,", text)
+    assert behind.count(", -17.") == text.count(", 17.") > 0
+    world = tmp_path / "behind.toml"
+    world.write_text(behind.replace('name = "squares"', 'name = "behind"', 1))
+    with pytest.raises(ValueError, match=r"world `behind`: .* \(100%\) show nothing of the world"):
+        aifnav._core.train_decoder(str(world), tmp_path / "part", profile="tiny")
+    assert not list((tmp_path / "part").glob("decoder-*"))
+    with pytest.raises(ValueError, match="show nothing of the world"):
+        bank_training.train_bank([str(world)], tmp_path / "out", profile="tiny", backend="local")
+    assert not (tmp_path / "out" / "bank.json").exists()

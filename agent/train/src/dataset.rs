@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 
 use aifnav_env::world::Shape;
 use aifnav_env::{Area, Env, EnvBuilder, Frame, HeadingSampling, Pose, RenderQuality, World};
+use aifnav_nn::checkpoint::WorldInfo;
 use aifnav_nn::pose_input::{self, POSITION_ONLY, WITH_HEADING};
 use aifnav_nn::safetensors_io::{Entry, read_file, write_file};
 use candle_core::{Device, Tensor};
@@ -123,6 +124,16 @@ pub trait FrameSource: Sync {
     fn area(&self) -> Area;
     /// A fingerprint of everything that determines the images (cache key).
     fn fingerprint(&self) -> String;
+    /// The world as a checkpoint records it (name, class, area,
+    /// fingerprint).
+    fn world_info(&self) -> WorldInfo {
+        WorldInfo {
+            name: self.name().to_string(),
+            class: self.class(),
+            area: self.area(),
+            fingerprint: self.fingerprint(),
+        }
+    }
     /// Coordinates of a sample's pose: 2 `(x, y)` (the default), or 3 when
     /// [`Self::sample_poses`] draws the heading too.
     fn pose_dim(&self) -> usize {

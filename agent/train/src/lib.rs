@@ -4,8 +4,9 @@
 //! `aifnav-env`: seeded datasets with a safetensors cache ([`dataset`]),
 //! optimizers with PyTorch's update rules and learning-rate schedules
 //! ([`optim`]), the training profiles' numbers ([`profile`]), the training
-//! loops with progress bars and CSV logs ([`training`]) and a decoder run's
-//! resumable state ([`resume`]).
+//! loops with progress bars and CSV logs ([`training`]), a decoder run's
+//! resumable state ([`resume`]) and the check of a world's views before its
+//! decoder trains ([`view_check`]).
 
 pub mod dataset;
 pub mod error;
@@ -13,5 +14,6 @@ pub mod optim;
 pub mod profile;
 pub mod resume;
 pub mod training;
+pub mod view_check;
 
 pub use error::{AgentError, Result};

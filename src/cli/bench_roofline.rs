@@ -1,10 +1,12 @@
 //! `aifnav bench roofline`: every model row as a fraction of what this
 //! machine's own limits allow for its FLOPs and bytes.
 //!
-//! The limits are measured first, in the same run and on the same thread:
-//! the f32 GEMM rate of the `gemm` crate the networks use (best over large
-//! square-ish shapes) and the streaming memory bandwidth over buffers many
-//! times the last-level cache. Each row's FLOPs and bytes come from the
+//! The limits are measured in the same run and on the same thread, just
+//! before and just after every row ([`LimitProbe::around`]): the f32 GEMM
+//! rate of the `gemm` crate the networks use (best over large square-ish
+//! shapes) and the streaming memory bandwidth over buffers many times the
+//! last-level cache; a row is read against the higher of the two. Each
+//! row's FLOPs and bytes come from the
 //! layer shapes ([`aifnav_nn::layer_cost`]); its bound is
 //! `max(flops / gemm rate, bytes / bandwidth)`, a lower bound on its time,
 //! and the fraction printed is `bound / measured time` (1 = at the limit).
@@ -32,7 +34,8 @@ use serde::Serialize;
 use super::args::parse_count;
 use super::bench_models::uniform;
 use super::bench_timing::time_ms;
-use super::roofline_row::{Limits, Row};
+use super::roofline_probe::{GEMM_SHAPES, LimitProbe, LimitSample};
+use super::roofline_row::Row;
 use super::roofline_stages::stage_rows;
 
 /// Time the model rows against this machine's measured GEMM rate and memory
@@ -70,9 +73,6 @@ pub struct RooflineArgs {
     out: Option<PathBuf>,
 }
 
-/// The large square-ish GEMM shapes (`m, n, k`) the rate is the best of.
-const GEMM_SHAPES: [[usize; 3]; 3] = [[1024, 1024, 1024], [512, 2048, 1024], [2048, 512, 512]];
-
 /// The smallest bandwidth buffer, bytes (larger than any LLC a 2-core VM has
 /// shown; made 8x the LLC where that is larger).
 const MIN_STREAM_BYTES: usize = 256 << 20;
@@ -83,9 +83,13 @@ struct Roofline {
     command: String,
     cpu: CpuDescription,
     cpu_class: &'static str,
+    /// The best GEMM rate and bandwidth of every measurement.
     gemm_gflops: f64,
     gemm_shapes: Vec<[usize; 3]>,
     bandwidth: Bandwidth,
+    /// Every measurement of the limits, in order (one before the rows,
+    /// then one after each row).
+    limit_samples: Vec<LimitSample>,
     load_average: String,
     rows: Vec<Row>,
     /// The `--stages` rows (empty without it).
@@ -109,15 +113,10 @@ pub fn run(a: RooflineArgs) -> anyhow::Result<()> {
 fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
     aifnav_nn::ops::heap_retention::retain_freed_memory();
     let cpu = machine_limits::describe_cpu();
-    let gemm = machine_limits::gemm_flops_per_second(&GEMM_SHAPES, a.limit_repeats);
     let stream_bytes = cpu
         .llc_bytes
         .map_or(MIN_STREAM_BYTES, |l| (8 * l as usize).max(MIN_STREAM_BYTES));
-    let bandwidth = machine_limits::memory_bandwidth(stream_bytes, a.limit_repeats);
-    let limits = Limits {
-        flops_per_s: gemm,
-        bytes_per_s: bandwidth.best(),
-    };
+    let mut probe = LimitProbe::new(stream_bytes, a.limit_repeats);
 
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let decoder = match &a.decoder {
@@ -137,7 +136,8 @@ fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
 
     let mu1 = uniform(&mut rng, &[1, width])?;
     let e1 = uniform(&mut rng, &[1, 3, 80, 80])?;
-    let t = time_ms(a.iters, || Ok(decoder.predict(&mu1).map(drop)?))?;
+    let (limits, t) =
+        probe.around(|| time_ms(a.iters, || Ok(decoder.predict(&mu1).map(drop)?)))?;
     rows.push(limits.row(
         "decoder forward, batch 1",
         layer_cost::forward(layers, 1),
@@ -145,7 +145,8 @@ fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
         t.wall,
         t.cpu,
     ));
-    let t = time_ms(a.iters, || Ok(decoder.vjp(&mu1, &e1).map(drop)?))?;
+    let (limits, t) =
+        probe.around(|| time_ms(a.iters, || Ok(decoder.vjp(&mu1, &e1).map(drop)?)))?;
     rows.push(limits.row(
         "decoder VJP J^T e, batch 1",
         layer_cost::vjp(layers, 1),
@@ -155,8 +156,10 @@ fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
     ));
     let k = a.hypotheses.max(1);
     let mu_k = uniform(&mut rng, &[k, width])?;
-    let t = time_ms(a.iters.div_ceil(10), || {
-        Ok(decoder_f32.jacobian(&mu_k).map(drop)?)
+    let (limits, t) = probe.around(|| {
+        time_ms(a.iters.div_ceil(10), || {
+            Ok(decoder_f32.jacobian(&mu_k).map(drop)?)
+        })
     })?;
     rows.push(limits.row(
         &format!("decoder Jacobian f32, batch {k}"),
@@ -184,7 +187,15 @@ fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
         jacobian: JacobianPrecision::F32,
         ..GlobalConfig::default()
     };
-    let c = step_cost::<2>(&decoder_f32, &obs, &config, &[k], a.global_steps)?;
+    let (limits, c) = probe.around(|| {
+        Ok(step_cost::<2>(
+            &decoder_f32,
+            &obs,
+            &config,
+            &[k],
+            a.global_steps,
+        )?)
+    })?;
     let c = c.first().context("no global step timed")?;
     let rows_per_step = c.rows_per_step.round().max(1.0) as u64;
     rows.push(limits.row(
@@ -199,9 +210,11 @@ fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
     let mut drop_rng = ChaCha8Rng::seed_from_u64(1);
     let mu200 = uniform(&mut rng, &[200, width])?;
     let img200 = uniform(&mut rng, &[200, 3, 80, 80])?;
-    let t = time_ms(a.train_iters, || {
-        decoder_step(&decoder, &mut adam, &mu200, &img200, &mut drop_rng)?;
-        Ok(())
+    let (limits, t) = probe.around(|| {
+        time_ms(a.train_iters, || {
+            decoder_step(&decoder, &mut adam, &mu200, &img200, &mut drop_rng)?;
+            Ok(())
+        })
     })?;
     rows.push(limits.row(
         "decoder Adam step, batch 200",
@@ -214,9 +227,11 @@ fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
     let mut sgd = Sgd::new(classifier.params().vars(), 1e-3, 0.9);
     let labels: Vec<u32> = (0..200).map(|i| (i % 2) as u32).collect();
     let labels = Tensor::from_vec(labels, 200, &Device::Cpu)?;
-    let t = time_ms(a.train_iters, || {
-        classifier_step(&classifier, &mut sgd, &img200, &labels)?;
-        Ok(())
+    let (limits, t) = probe.around(|| {
+        time_ms(a.train_iters, || {
+            classifier_step(&classifier, &mut sgd, &img200, &labels)?;
+            Ok(())
+        })
     })?;
     rows.push(limits.row(
         "classifier SGD step, batch 200",
@@ -229,11 +244,13 @@ fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
     // The renderer: no FLOP model (its work is the scene's geometry); its
     // compulsory traffic is the frame it writes.
     let frames = a.frames.max(1);
-    let t = time_ms(1, || {
-        for _ in 0..frames {
-            renderer.render(&scene, &pose, &mut frame);
-        }
-        Ok(())
+    let (limits, t) = probe.around(|| {
+        time_ms(1, || {
+            for _ in 0..frames {
+                renderer.render(&scene, &pose, &mut frame);
+            }
+            Ok(())
+        })
     })?;
     rows.push(limits.row(
         "renderer frame (Default quality)",
@@ -247,6 +264,7 @@ fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
     ));
 
     let stages = if a.stages {
+        let limits = probe.best();
         let mut s = stage_rows(
             "decoder",
             layers,
@@ -271,9 +289,10 @@ fn bench(a: &RooflineArgs) -> anyhow::Result<()> {
         command: std::env::args().collect::<Vec<_>>().join(" "),
         cpu_class: cpu.class(),
         cpu,
-        gemm_gflops: gemm / 1e9,
+        gemm_gflops: probe.best().flops_per_s / 1e9,
         gemm_shapes: GEMM_SHAPES.to_vec(),
-        bandwidth,
+        bandwidth: probe.best_bandwidth(),
+        limit_samples: probe.samples.clone(),
         load_average: super::bench_env::load_average(),
         rows,
         stages,
@@ -295,12 +314,18 @@ fn print_table(r: &Roofline) {
             .llc_bytes
             .map_or("unknown".to_string(), |b| format!("{} MiB", b >> 20))
     );
+    let range = |f: fn(&LimitSample) -> f64| {
+        let v = r.limit_samples.iter().map(f);
+        let lo = v.clone().fold(f64::INFINITY, f64::min);
+        (lo, v.fold(0.0, f64::max))
+    };
+    let (g0, g1) = range(|s| s.gemm_gflops);
+    let (b0, b1) = range(|s| s.bandwidth.best() / 1e9);
     println!(
-        "limits: f32 GEMM {:.1} GFLOP/s (gemm crate, best of {:?}); memory {:.1} GB/s read, {:.1} GB/s triad ({} MiB buffers)",
-        r.gemm_gflops,
+        "limits, measured before the first row and after each ({} times; each row is read against the higher of the two around it): \
+         f32 GEMM {g0:.1}-{g1:.1} GFLOP/s (gemm crate, best of {:?}); memory {b0:.1}-{b1:.1} GB/s (the better of read and triad, {} MiB buffers)",
+        r.limit_samples.len(),
         r.gemm_shapes,
-        r.bandwidth.read / 1e9,
-        r.bandwidth.triad / 1e9,
         r.bandwidth.buffer_bytes >> 20
     );
     println!("load average at the end: {}", r.load_average);

@@ -13,6 +13,7 @@ mod navigate;
 mod render;
 mod reproduce;
 mod rerun_recording;
+mod roofline_probe;
 mod roofline_row;
 mod roofline_stages;
 mod run_digest;

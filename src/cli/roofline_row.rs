@@ -28,15 +28,28 @@ pub(super) struct Row {
     pub(super) gflops: Option<f64>,
     /// What the row's byte count moves at, GB/s.
     pub(super) gbytes_per_s: f64,
+    /// The GEMM rate the bound used, GFLOP/s.
+    pub(super) limit_gflops: f64,
+    /// The bandwidth the bound used, GB/s.
+    pub(super) limit_gbytes_per_s: f64,
 }
 
 /// The machine's limits the rows are measured against.
+#[derive(Debug, Clone, Copy)]
 pub(super) struct Limits {
     pub(super) flops_per_s: f64,
     pub(super) bytes_per_s: f64,
 }
 
 impl Limits {
+    /// The higher of each limit of `self` and `other` (the stricter bound).
+    pub(super) fn max(self, other: Limits) -> Limits {
+        Limits {
+            flops_per_s: self.flops_per_s.max(other.flops_per_s),
+            bytes_per_s: self.bytes_per_s.max(other.bytes_per_s),
+        }
+    }
+
     /// The row of a unit of `cost` that took `ms` (wall) and `cpu` (ms on
     /// the thread's CPU); FLOPs enter the bound only if `flops_counted`.
     pub(super) fn row(
@@ -69,6 +82,8 @@ impl Limits {
             fraction_of_bound_cpu: cpu.map(|c| compute.max(memory) / c),
             gflops: flops_counted.then(|| cost.flops as f64 / ms / 1e6),
             gbytes_per_s: cost.bytes as f64 / ms / 1e6,
+            limit_gflops: self.flops_per_s / 1e9,
+            limit_gbytes_per_s: self.bytes_per_s / 1e9,
         }
     }
 }

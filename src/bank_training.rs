@@ -8,10 +8,10 @@ use std::sync::Arc;
 use aifnav_env::{RenderQuality, World};
 use aifnav_nn::checkpoint::{ModelKind, WorldInfo, new_meta, read_meta};
 use aifnav_nn::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
-use aifnav_train::dataset::{Dataset, EnvSource, FrameSource, sample};
+use aifnav_train::dataset::{Dataset, EnvSource, FrameSource};
 use aifnav_train::profile::{Profile, ProfileSpec, ProfileSpecs};
 use aifnav_train::training::{TrainConfig, train_classifier, train_decoder};
-use aifnav_train::view_check;
+use aifnav_train::world_data::WorldData;
 use anyhow::{Context, Result};
 
 /// What to train.
@@ -144,15 +144,6 @@ fn sources(req: &TrainRequest, existing: &ModelBank) -> Result<Vec<EnvSource>> {
         .collect::<Result<Vec<_>>>()?;
     srcs.sort_by_key(|s| s.class());
     Ok(srcs)
-}
-
-/// Refuses a world whose views are degenerate and warns of a few empty
-/// views ([`view_check::check_views`]), before any training.
-fn check_views(src: &EnvSource, ds: &Dataset) -> Result<()> {
-    if let Some(warning) = view_check::check_views(src, ds)? {
-        eprintln!("warning: {warning}");
-    }
-    Ok(())
 }
 
 /// Refuses, before hours of training, a request whose result could not be
@@ -368,12 +359,11 @@ pub fn train_bank(req: &TrainRequest) -> Result<(ModelBank, Vec<TrainedModel>)> 
     let mut splits: Vec<(Dataset, Dataset)> = Vec::new();
     for src in &srcs {
         let t = std::time::Instant::now();
-        let ds = sample(src, spec.samples_per_world, req.seed, req.cache.as_deref())?;
-        check_views(src, &ds)?;
-        let (tr, va) = (
-            ds.slice(0, spec.train_per_world),
-            ds.slice(spec.train_per_world, ds.len()),
-        );
+        let data = WorldData::sample(src, &spec, req.seed, req.cache.as_deref())?;
+        if let Some(warning) = &data.views_warning {
+            eprintln!("warning: {warning}");
+        }
+        let (tr, va) = (data.train, data.val);
         eprintln!(
             "{}: {} train / {} validation samples ({:.1} s)",
             src.name(),

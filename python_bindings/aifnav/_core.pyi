@@ -301,9 +301,35 @@ def train_decoder(
     training, as by ``aifnav train``) or ``FileNotFoundError`` (no such
     world file)."""
 
-def assemble_bank(out: str | os.PathLike[str], decoders: Sequence[str | os.PathLike[str]]) -> None:
-    """Writes the model bank ``out`` (``bank.json`` and the decoders) from
-    decoder checkpoints trained apart (their stems), each in its world's
-    class slot, without a classifier. Raises ``FileNotFoundError`` (missing
-    checkpoint) or ``ValueError`` (corrupt checkpoint, two decoders of one
-    class, an empty slot below the highest, mixed pose dimensions)."""
+def train_classifier(
+    worlds: Sequence[str],
+    classes: Sequence[int],
+    out: str | os.PathLike[str],
+    profile: str = "accurate",
+    seed: int = 0,
+    quality: str = "default",
+) -> dict[str, Any]:
+    """Trains the context classifier of ``worlds`` (world ``i`` as class
+    ``classes[i]``: together ``0..N-1``, the bank slots of their decoders)
+    with a profile's classifier recipe on the frames its decoders train on
+    (each world's dataset by ``seed``), the loop of ``aifnav train
+    --classifier yes``, GIL released; writes ``classifier.safetensors`` /
+    ``.json`` and ``classifier.csv`` into ``out``. Returns the summary of
+    :func:`train_decoder` with ``worlds`` (class order), ``stem`` and
+    ``val_accuracy``. Raises ``ValueError`` (fewer than 2 worlds, classes not
+    one of ``0..N-1`` per world, unknown profile, bad quality, a world most of
+    whose views show nothing of it) or ``FileNotFoundError``."""
+
+def assemble_bank(
+    out: str | os.PathLike[str],
+    decoders: Sequence[str | os.PathLike[str]],
+    classifier: str | os.PathLike[str] | None = None,
+) -> None:
+    """Writes the model bank ``out`` (``bank.json`` and the models) from
+    checkpoints trained apart: the decoders (their stems), each in its
+    world's class slot, and optionally the classifier of
+    :func:`train_classifier` (its stem), whose classes must be the decoders'
+    worlds in class order. Raises ``FileNotFoundError`` (missing checkpoint)
+    or ``ValueError`` (corrupt checkpoint, two decoders of one class, an
+    empty slot below the highest, mixed pose dimensions, a classifier of
+    other worlds)."""

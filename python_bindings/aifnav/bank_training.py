@@ -8,9 +8,12 @@ decoders into one bank (:func:`aifnav._core.assemble_bank`)::
     train_bank(["squares", "circles"], "models/", address="auto")             # the running cluster
     train_bank(["squares", "circles"], "models/", backend="local")            # this process, one after another
 
-The bank has no context classifier (it trains on every world's frames at
-once: ``aifnav train --world ... --classifier yes`` trains one); the agent
-then keeps the context it is given (``initial_context``). Each task uses one
+With ``classifier=True`` one more task, beside the decoders' ones, trains
+the context classifier on every world's frames (the same frames the
+decoders train on; :func:`aifnav._core.train_classifier`, the loop of
+``aifnav train --classifier yes``); without it the agent keeps the context
+it is given (``initial_context``) unless calibrations let it weigh the
+decoders' evidence. Each task uses one
 CPU and one rayon thread; training is bit-identical at a fixed thread
 count, and differs within float rounding between thread counts
 (docs/determinism.md), so a Ray-trained bank equals one trained with
@@ -45,6 +48,11 @@ PathArg = Union[str, "os.PathLike[str]"]
 def _train_one(world: str, part: str, profile: str, seed: int, class_index: int, epochs: int | None) -> dict[str, Any]:
     """One world's decoder into ``part`` (what a task runs)."""
     return _core.train_decoder(world, part, profile=profile, seed=seed, class_index=class_index, epochs=epochs)
+
+
+def _train_classifier(worlds: list[str], classes: list[int], part: str, profile: str, seed: int) -> dict[str, Any]:
+    """The context classifier of ``worlds`` into ``part`` (what its task runs)."""
+    return _core.train_classifier(worlds, classes, part, profile=profile, seed=seed)
 
 
 def _plan(worlds: Sequence[str]) -> list[int]:
@@ -89,20 +97,23 @@ def train_bank(
     address: str | None = None,
     workers: int | None = None,
     retries: int = 3,
+    classifier: bool = False,
 ) -> list[dict[str, Any]]:
     """Trains one decoder per world (``profile``, ``seed``; ``epochs``
-    overrides the profile's decoder epochs), one Ray task each
+    overrides the profile's decoder epochs) and, with ``classifier``, the
+    context classifier of all of them, one Ray task each
     (``backend="ray"``: the Ray instance already initialised here, else the
     cluster at ``address``, else a new local one of ``workers`` CPUs) or one
     after another in this process (``backend="local"``), and writes the bank
-    into ``out`` (the decoders' training logs stay in ``out/parts/<world>/``).
-    A task whose worker dies is retried (``retries``). Returns the training
-    summaries in class order.
+    into ``out`` (the training logs stay in ``out/parts/<class>/`` and
+    ``out/parts/classifier/``). A task whose worker dies is retried
+    (``retries``). Returns the decoders' training summaries in class order,
+    then the classifier's (its ``worlds`` and ``val_accuracy``).
 
     Raises ``ValueError`` / ``TypeError`` / ``FileNotFoundError`` before any
     task for an unknown profile or world, repeated worlds, classes that do
-    not fill ``0..N-1`` or mixed pose dimensions, and ``ValueError`` when
-    ``out`` already holds a bank.
+    not fill ``0..N-1``, mixed pose dimensions or a classifier of one world,
+    and ``ValueError`` when ``out`` already holds a bank.
     """
     if profile not in PROFILES:
         raise ValueError(f"profile = {profile!r}: expected one of {', '.join(PROFILES)}")
@@ -112,19 +123,31 @@ def train_bank(
         raise ValueError(f"epochs = {epochs!r} must be an int >= 1")
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 1 << 64:
         raise ValueError(f"seed = {seed!r} must be an int within 0..2^64")
+    if not isinstance(classifier, bool):
+        raise TypeError(f"classifier = {classifier!r} must be a bool")
     classes = _plan(worlds)
+    if classifier and len(classes) < 2:
+        raise ValueError("classifier=True needs at least 2 worlds (a classifier tells worlds apart)")
     out = Path(out)
     if (out / "bank.json").exists():
         raise ValueError(f"{out} already holds a model bank; use another folder")
     parts = out / "parts"
-    jobs = [(os.fspath(w), str(parts / f"{c}"), profile, seed, c, epochs) for w, c in zip(worlds, classes)]
+    jobs: list[tuple[Any, ...]] = [
+        (_train_one, (os.fspath(w), str(parts / f"{c}"), profile, seed, c, epochs)) for w, c in zip(worlds, classes)
+    ]
+    if classifier:
+        names = [os.fspath(w) for w in worlds]
+        jobs.append((_train_classifier, (names, classes, str(parts / "classifier"), profile, seed)))
     if backend == "local":
-        summaries = [_train_one(*job) for job in jobs]
+        summaries = [fn(*args) for fn, args in jobs]
     else:
         summaries = _train_on_ray(jobs, address, workers, retries)
-    summaries.sort(key=lambda s: s["class"])
-    _core.assemble_bank(str(out), [str(parts / str(s["class"]) / s["stem"]) for s in summaries])
-    return summaries
+    decoders = sorted(summaries[: len(classes)], key=lambda s: s["class"])
+    classifier_stem = str(parts / "classifier" / summaries[-1]["stem"]) if classifier else None
+    _core.assemble_bank(
+        str(out), [str(parts / str(s["class"]) / s["stem"]) for s in decoders], classifier=classifier_stem
+    )
+    return decoders + summaries[len(classes) :]
 
 
 def _train_on_ray(
@@ -135,8 +158,8 @@ def _train_on_ray(
     from aifnav.ray_session import one_cpu_task, ray_session
 
     with ray_session(address, workers) as one_thread:
-        task = one_cpu_task(_train_one, retries, one_thread)
-        summaries = list(ray.get([task.remote(*job) for job in jobs]))
+        tasks = {fn: one_cpu_task(fn, retries, one_thread) for fn in {fn for fn, _ in jobs}}
+        summaries = list(ray.get([tasks[fn].remote(*args) for fn, args in jobs]))
     # A worker's UserWarning stays in its log: the driver repeats it.
     for s in summaries:
         if s.get("views_warning"):

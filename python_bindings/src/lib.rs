@@ -48,6 +48,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(agent::write_untrained_bank, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::rollout, m)?)?;
     m.add_function(wrap_pyfunction!(training::train_decoder, m)?)?;
+    m.add_function(wrap_pyfunction!(training::train_classifier, m)?)?;
     m.add_function(wrap_pyfunction!(training::assemble_bank, m)?)?;
     m.add_class::<CoreVectorEnv>()?;
     m.add_function(wrap_pyfunction!(bench::bench_rust_steps, m)?)?;

@@ -1,19 +1,22 @@
 //! Decoder training from Python, one world at a time (`aifnav._core.train_decoder`),
-//! and a model bank assembled from decoders trained apart
+//! the context classifier over several (`aifnav._core.train_classifier`), and
+//! a model bank assembled from models trained apart
 //! (`aifnav._core.assemble_bank`): what `aifnav.bank_training` runs as one
-//! Ray task per world. The loops are `aifnav-train`'s, the ones `aifnav
-//! train` runs.
+//! Ray task per world, and one for the classifier. The loops are
+//! `aifnav-train`'s, the ones `aifnav train` runs.
 
 use std::path::PathBuf;
 use std::sync::Arc;
 
 use aifnav_agent::AgentError;
-use aifnav_nn::checkpoint::{self, ModelKind, new_meta};
-use aifnav_nn::model_bank::{DecoderEntry, ModelBank};
-use aifnav_train::dataset::{EnvSource, FrameSource, sample};
+use aifnav_nn::checkpoint::{self, ModelKind, TrainingSummary, WorldInfo, new_meta};
+use aifnav_nn::model_bank::{ClassifierEntry, DecoderEntry, ModelBank};
+use aifnav_train::dataset::{EnvSource, FrameSource};
 use aifnav_train::profile::{Profile, ProfileSpecs};
-use aifnav_train::training::{TrainConfig, train_decoder as train_decoder_loop};
-use aifnav_train::view_check::check_views;
+use aifnav_train::training::{
+    TrainConfig, train_classifier as train_classifier_loop, train_decoder as train_decoder_loop,
+};
+use aifnav_train::world_data::WorldData;
 use pyo3::exceptions::{PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -69,12 +72,7 @@ pub fn train_decoder<'py>(
                 let src = EnvSource::new(world, Some(class), quality)?;
                 std::fs::create_dir_all(&out)
                     .map_err(|e| AgentError::file(&out, format!("cannot create: {e}")))?;
-                let ds = sample(&src, spec.samples_per_world, seed, None)?;
-                let views_warning = check_views(&src, &ds)?;
-                let (train, val) = (
-                    ds.slice(0, spec.train_per_world),
-                    ds.slice(spec.train_per_world, ds.len()),
-                );
+                let data = WorldData::sample(&src, &spec, seed, None)?;
                 let stem_name = ModelBank::decoder_stem(src.name());
                 let stem = out.join(&stem_name);
                 let cfg = TrainConfig {
@@ -88,7 +86,7 @@ pub fn train_decoder<'py>(
                     resume: false,
                     init: None,
                 };
-                let (decoder, summary) = train_decoder_loop(&train, &val, &cfg)?;
+                let (decoder, summary) = train_decoder_loop(&data.train, &data.val, &cfg)?;
                 let info = src.world_info();
                 let params = decoder.params().num_elements();
                 let meta = new_meta(
@@ -99,43 +97,165 @@ pub fn train_decoder<'py>(
                 )
                 .with_pose_dim(decoder.pose_dim());
                 checkpoint::save_decoder(&stem, &decoder, &meta)?;
-                Ok((summary, info, stem_name, views_warning))
+                Ok((summary, info, stem_name, data.views_warning))
             })
             .map_err(agent_err)?;
-        let d = PyDict::new(py);
+        let d = summary_dict(py, &summary, &views_warning.into_iter().collect::<Vec<_>>())?;
         d.set_item("world", info.name)?;
         d.set_item("class", info.class)?;
         d.set_item("stem", stem)?;
-        d.set_item("epochs", summary.epochs)?;
-        d.set_item("train_samples", summary.train_samples)?;
-        d.set_item("val_samples", summary.val_samples)?;
-        d.set_item("final_train_loss", summary.final_train_loss)?;
-        d.set_item("final_val_loss", summary.final_val_loss)?;
-        d.set_item("seconds", summary.seconds)?;
-        if let Some(w) = &views_warning {
-            PyErr::warn(
-                py,
-                &py.get_type::<PyUserWarning>(),
-                &std::ffi::CString::new(w.as_str())?,
-                1,
-            )?;
-        }
-        d.set_item("views_warning", views_warning)?;
         Ok(d)
     })
 }
 
-/// Writes the model bank `out` (`bank.json` and a copy of every decoder)
-/// from decoder checkpoints trained apart (`decoders`: their stems, e.g.
-/// `parts/squares/decoder-squares`), each in the slot of its world's class;
-/// no classifier (a classifier trains on every world's frames at once). The
-/// GIL is released.
+/// The training summary as a dict (`epochs`, `train_samples`,
+/// `val_samples`, `final_train_loss`, `final_val_loss`, `val_accuracy`,
+/// `seconds`, `views_warning`), each of `views_warnings` issued as a
+/// `UserWarning` (joined into `views_warning`; `None` without any).
+fn summary_dict<'py>(
+    py: Python<'py>,
+    summary: &TrainingSummary,
+    views_warnings: &[String],
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("epochs", summary.epochs)?;
+    d.set_item("train_samples", summary.train_samples)?;
+    d.set_item("val_samples", summary.val_samples)?;
+    d.set_item("final_train_loss", summary.final_train_loss)?;
+    d.set_item("final_val_loss", summary.final_val_loss)?;
+    d.set_item("val_accuracy", summary.val_accuracy)?;
+    d.set_item("seconds", summary.seconds)?;
+    for w in views_warnings {
+        PyErr::warn(
+            py,
+            &py.get_type::<PyUserWarning>(),
+            &std::ffi::CString::new(w.as_str())?,
+            1,
+        )?;
+    }
+    let joined = (!views_warnings.is_empty()).then(|| views_warnings.join("; "));
+    d.set_item("views_warning", joined)?;
+    Ok(d)
+}
+
+/// Trains the context classifier of the worlds `worlds`, world `i` as class
+/// `classes[i]` (the bank slots of their decoders: together `0..N-1`), with
+/// a training profile's classifier recipe and the same frames its decoders
+/// train on (each world's dataset by `seed`), the loop `aifnav train
+/// --classifier yes` runs, the GIL released; writes `classifier.safetensors`
+/// / `.json` and the per-epoch log `classifier.csv` into `out`. Returns the
+/// summary dict of [`train_decoder`] with `worlds` (in class order), `stem`
+/// and `val_accuracy`.
+///
+/// Raises `ValueError` (fewer than 2 worlds, `classes` not a permutation of
+/// `0..N-1` or not one per world, an unknown profile, a bad quality, a world
+/// most of whose views show nothing of it) or `FileNotFoundError`.
+#[pyfunction]
+#[pyo3(signature = (worlds, classes, out, profile = "accurate", seed = 0, quality = "default"))]
+pub fn train_classifier<'py>(
+    py: Python<'py>,
+    worlds: Vec<String>,
+    classes: Vec<usize>,
+    out: PathBuf,
+    profile: &str,
+    seed: u64,
+    quality: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    catch_panic("train_classifier", || {
+        if worlds.len() < 2 {
+            return Err(PyValueError::new_err(format!(
+                "a classifier needs at least 2 worlds, got {}",
+                worlds.len()
+            )));
+        }
+        let mut sorted = classes.clone();
+        sorted.sort_unstable();
+        if classes.len() != worlds.len() || sorted != (0..worlds.len()).collect::<Vec<_>>() {
+            return Err(PyValueError::new_err(format!(
+                "classes {classes:?} must give each of the {} worlds one of 0..{}",
+                worlds.len(),
+                worlds.len()
+            )));
+        }
+        let loaded = worlds
+            .iter()
+            .map(|w| load_world(w))
+            .collect::<PyResult<Vec<_>>>()?;
+        let profile = Profile::parse(profile).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let spec = profile.spec();
+        let quality = parse_quality(quality)?;
+        let (summary, infos, warnings) = py
+            .detach(|| -> Result<_, AgentError> {
+                aifnav_nn::ops::heap_retention::retain_freed_memory();
+                let mut srcs = loaded
+                    .into_iter()
+                    .zip(&classes)
+                    .map(|(w, &c)| EnvSource::new(w, Some(c), quality))
+                    .collect::<Result<Vec<_>, _>>()?;
+                srcs.sort_by_key(|s| s.class());
+                std::fs::create_dir_all(&out)
+                    .map_err(|e| AgentError::file(&out, format!("cannot create: {e}")))?;
+                let (mut train, mut val, mut warnings) = (Vec::new(), Vec::new(), Vec::new());
+                for src in &srcs {
+                    let data = WorldData::sample(src, &spec, seed, None)?;
+                    train.push(data.train);
+                    val.push(data.val);
+                    warnings.extend(data.views_warning);
+                }
+                let cfg = TrainConfig {
+                    profile,
+                    spec,
+                    seed,
+                    progress: false,
+                    csv: Some(out.join("classifier.csv")),
+                    label: "classifier".into(),
+                    resume_stem: None,
+                    resume: false,
+                    init: None,
+                };
+                let (classifier, summary) = train_classifier_loop(&train, &val, &cfg)?;
+                let infos: Vec<WorldInfo> = srcs.iter().map(FrameSource::world_info).collect();
+                let params = classifier.params().num_elements();
+                let meta = new_meta(
+                    ModelKind::Classifier,
+                    infos.clone(),
+                    params,
+                    summary.clone(),
+                );
+                checkpoint::save_classifier(&out.join(CLASSIFIER_STEM), &classifier, &meta)?;
+                Ok((summary, infos, warnings))
+            })
+            .map_err(agent_err)?;
+        let d = summary_dict(py, &summary, &warnings)?;
+        let names: Vec<String> = infos.into_iter().map(|w| w.name).collect();
+        d.set_item("worlds", names)?;
+        d.set_item("stem", CLASSIFIER_STEM)?;
+        Ok(d)
+    })
+}
+
+/// The classifier's checkpoint stem in `train_classifier`'s `out`.
+const CLASSIFIER_STEM: &str = "classifier";
+
+/// Writes the model bank `out` (`bank.json` and a copy of every model)
+/// from checkpoints trained apart: `decoders` (their stems, e.g.
+/// `parts/0/decoder-squares`), each in the slot of its world's class, and
+/// optionally the `classifier` of [`train_classifier`] (its stem), whose
+/// classes must be the decoders' worlds in class order. The GIL is
+/// released.
 ///
 /// Raises `FileNotFoundError` for a missing checkpoint, `ValueError` for a
 /// corrupt one, two decoders of one class, a class slot left empty below the
-/// highest, or decoders of different pose dimensions.
+/// highest, decoders of different pose dimensions, or a classifier of other
+/// worlds.
 #[pyfunction]
-pub fn assemble_bank(py: Python<'_>, out: PathBuf, decoders: Vec<PathBuf>) -> PyResult<()> {
+#[pyo3(signature = (out, decoders, classifier = None))]
+pub fn assemble_bank(
+    py: Python<'_>,
+    out: PathBuf,
+    decoders: Vec<PathBuf>,
+    classifier: Option<PathBuf>,
+) -> PyResult<()> {
     if decoders.is_empty() {
         return Err(PyValueError::new_err("at least one decoder is needed"));
     }
@@ -160,6 +280,16 @@ pub fn assemble_bank(py: Python<'_>, out: PathBuf, decoders: Vec<PathBuf>) -> Py
             }
             bank.decoders()?;
             bank.pose_dim()?;
+            if let Some(stem) = &classifier {
+                let (model, meta) = checkpoint::load_classifier(stem)?;
+                if let Some(why) = bank.classifier_mismatch(&meta)? {
+                    return Err(AgentError::Invalid(format!("{}: {why}", stem.display())));
+                }
+                bank.set_classifier(ClassifierEntry {
+                    model: Arc::new(model),
+                    meta,
+                });
+            }
             bank.save(&out)
         })
         .map_err(agent_err)

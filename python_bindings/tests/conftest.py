@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -24,6 +25,17 @@ MAKE_KWARGS: dict[str, dict[str, object]] = {
 def env_id(request: pytest.FixtureRequest) -> str:
     """Each registered id in turn."""
     return str(request.param)
+
+
+@pytest.fixture(scope="session")
+def cli() -> Path:
+    """The ``aifnav`` binary the README's test command builds (``cargo test
+    --release --workspace`` builds it before the Python tests run)."""
+    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
+    binary = target / "release" / "aifnav"
+    if not binary.exists():
+        pytest.skip(f"{binary} is not built (run `cargo build --release --bin aifnav`)")
+    return binary
 
 
 @pytest.fixture

@@ -27,6 +27,8 @@ REPO = Path(__file__).resolve().parents[2]
         ({"worlds": "squares"}, ValueError, "non-empty list"),
         ({"worlds": ["squares", "squares"]}, ValueError, "worlds lists squares more than once"),
         ({"worlds": ["squares", "busy_room"]}, ValueError, "poses of different dimensions"),
+        ({"worlds": ["squares"], "classifier": True}, ValueError, "classifier=True needs at least 2 worlds"),
+        ({"classifier": "yes"}, TypeError, "classifier = 'yes' must be a bool"),
     ],
 )
 def test_train_bank_refuses_bad_input_before_training(
@@ -51,8 +53,21 @@ def test_the_core_training_functions_refuse_bad_input(bank: Path, tmp_path: Path
         aifnav._core.train_decoder("squares", tmp_path / "a", profile="tiny", epochs=0)
     with pytest.raises(FileNotFoundError):
         aifnav._core.train_decoder("atlantis.toml", tmp_path / "a", profile="tiny")
+    with pytest.raises(ValueError, match="at least 2 worlds"):
+        aifnav._core.train_classifier(["squares"], [0], tmp_path / "c", profile="tiny")
+    with pytest.raises(ValueError, match=r"classes \[0, 0\] must give each"):
+        aifnav._core.train_classifier(["squares", "circles"], [0, 0], tmp_path / "c", profile="tiny")
+    with pytest.raises(ValueError, match=r"classes \[0\] must give each"):
+        aifnav._core.train_classifier(["squares", "circles"], [0], tmp_path / "c", profile="tiny")
+    with pytest.raises(FileNotFoundError):
+        aifnav._core.train_classifier(["squares", "atlantis.toml"], [0, 1], tmp_path / "c", profile="tiny")
     with pytest.raises(ValueError, match="at least one decoder"):
         aifnav._core.assemble_bank(tmp_path / "b", [])
+    # A classifier whose classes are not the decoders' worlds (here: the decoders of the other order).
+    with pytest.raises(ValueError, match="differ from the decoders' worlds"):
+        aifnav._core.assemble_bank(tmp_path / "b", [bank / "decoder-squares"], classifier=bank / "classifier")
+    with pytest.raises(FileNotFoundError):
+        aifnav._core.assemble_bank(tmp_path / "b", [bank / "decoder-squares"], classifier=tmp_path / "no-classifier")
     with pytest.raises(FileNotFoundError):
         aifnav._core.assemble_bank(tmp_path / "b", [tmp_path / "nowhere" / "decoder-squares"])
     stem = bank / "decoder-squares"
@@ -60,7 +75,7 @@ def test_the_core_training_functions_refuse_bad_input(bank: Path, tmp_path: Path
         aifnav._core.assemble_bank(tmp_path / "b", [stem, stem])
     with pytest.raises(ValueError, match="no decoder for class 0"):
         aifnav._core.assemble_bank(tmp_path / "b", [bank / "decoder-circles"])
-    assert not (tmp_path / "b").exists()
+    assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
 
 
 def test_a_world_alone_is_class_0_of_its_new_bank(tmp_path: Path) -> None:

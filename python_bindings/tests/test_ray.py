@@ -248,19 +248,22 @@ def test_a_failed_sweep_resumes_from_its_folder(
 TRAIN_LOCAL_CODE = """
 import sys
 from aifnav.bank_training import train_bank
-train_bank(["squares", "circles"], sys.argv[1], profile="tiny", seed=3, epochs=2, backend="local")
+train_bank(["squares", "circles"], sys.argv[1], profile="tiny", seed=3, epochs=2, backend="local", classifier=True)
 """
 
 
-def test_a_bank_trained_one_world_per_task_equals_the_single_thread_local_training(
-    ray_instance: None, tmp_path: Path
+def test_a_bank_trained_one_task_per_model_equals_local_and_cli_training(
+    ray_instance: None, cli: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / "ray-bank"
-    summaries = bank_training.train_bank(["squares", "circles"], out, profile="tiny", seed=3, epochs=2)
-    assert [(s["world"], s["class"], s["epochs"]) for s in summaries] == [("squares", 0, 2), ("circles", 1, 2)]
-    assert all(np.isfinite(s["final_val_loss"]) and s["train_samples"] == 40 for s in summaries)
+    summaries = bank_training.train_bank(["squares", "circles"], out, profile="tiny", seed=3, epochs=2, classifier=True)
+    decoders, classifier = summaries[:2], summaries[2]
+    assert [(s["world"], s["class"], s["epochs"]) for s in decoders] == [("squares", 0, 2), ("circles", 1, 2)]
+    assert all(np.isfinite(s["final_val_loss"]) and s["train_samples"] == 40 for s in decoders)
+    assert classifier["worlds"] == ["squares", "circles"] and classifier["train_samples"] == 80
+    assert 0.0 <= classifier["val_accuracy"] <= 1.0 and classifier["views_warning"] is None
     agent = aifnav.Agent.load(out, mode="global", hypotheses=2)
-    assert agent.worlds == ["squares", "circles"] and not agent.has_classifier
+    assert agent.worlds == ["squares", "circles"] and agent.has_classifier
     env = aifnav.AifnavEnv(world="circles")
     env.reset(seed=0)
     agent.reset([0.0, 0.0])
@@ -269,9 +272,18 @@ def test_a_bank_trained_one_world_per_task_equals_the_single_thread_local_traini
     local = tmp_path / "local-bank"
     env_vars = {**os.environ, "RAYON_NUM_THREADS": "1"}
     subprocess.run([sys.executable, "-c", TRAIN_LOCAL_CODE, str(local)], check=True, env=env_vars)
-    for name in ("decoder-squares.safetensors", "decoder-circles.safetensors"):
+    models = ("decoder-squares.safetensors", "decoder-circles.safetensors", "classifier.safetensors")
+    for name in models:
         assert tensors(out / name) == tensors(local / name), name
     assert (out / "bank.json").read_bytes() == (local / "bank.json").read_bytes()
+    # And the same as `aifnav train`'s bank of the same worlds, profile and seed: the pieces are its loops.
+    cli_bank = tmp_path / "cli-bank"
+    cmd = [str(cli), "train", "--world", "squares", "--world", "circles", "--profile", "tiny", "--seed", "3"]
+    cmd += ["--epochs", "2", "--classifier", "yes", "--no-cache", "--quiet", "--check-runs", "0", "--out", str(cli_bank)]
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env_vars, check=False)
+    assert done.returncode == 0, done.stderr
+    for name in models:
+        assert tensors(out / name) == tensors(cli_bank / name), name
 
 
 def tensors(path: Path) -> tuple[Any, bytes]:

@@ -176,19 +176,9 @@ def test_an_unsupported_rerun_version_is_a_clear_error() -> None:
             check_version(bad)
 
 
-def _cli() -> Path:
-    """The ``aifnav`` binary the README's test command builds (``cargo test
-    --release --workspace`` builds it before the Python tests run)."""
-    target = Path(os.environ.get("CARGO_TARGET_DIR", Path(__file__).resolve().parents[2] / "target"))
-    binary = target / "release" / "aifnav"
-    if not binary.exists():
-        pytest.skip(f"{binary} is not built (run `cargo build --release --bin aifnav`)")
-    return binary
-
-
-def test_the_cli_writes_a_recording_of_its_run(bank: Path, tmp_path: Path) -> None:
+def test_the_cli_writes_a_recording_of_its_run(bank: Path, cli: Path, tmp_path: Path) -> None:
     out = tmp_path / "cli.rrd"
-    cmd = [str(_cli()), "localize", "--models", str(bank), "--world", "squares", "--truth", "0.5,0.5"]
+    cmd = [str(cli), "localize", "--models", str(bank), "--world", "squares", "--truth", "0.5,0.5"]
     cmd += ["--steps", "3", "--mode", "global", "--hypotheses", "4", "--rerun", str(out)]
     env = {**os.environ, "AIFNAV_PYTHON": sys.executable}
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
@@ -200,8 +190,8 @@ def test_the_cli_writes_a_recording_of_its_run(bank: Path, tmp_path: Path) -> No
     assert run["format"] == aifnav.recording.RUN_FORMAT and len(run["steps"]) == 3
 
 
-def test_the_cli_refuses_a_recording_it_cannot_make_before_the_run(bank: Path, tmp_path: Path) -> None:
-    base = [str(_cli()), "localize", "--models", str(bank), "--truth", "0.5,0.5", "--steps", "2"]
+def test_the_cli_refuses_a_recording_it_cannot_make_before_the_run(bank: Path, cli: Path, tmp_path: Path) -> None:
+    base = [str(cli), "localize", "--models", str(bank), "--truth", "0.5,0.5", "--steps", "2"]
     env = {**os.environ, "AIFNAV_PYTHON": sys.executable}
     missing = subprocess.run(
         [*base, "--rerun", str(tmp_path / "no" / "run.rrd")], capture_output=True, text=True, env=env, check=False

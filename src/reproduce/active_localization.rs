@@ -47,7 +47,7 @@ use crate::report::plots;
 
 use super::global::cover_agent;
 use super::report::Timing;
-use super::section_training::SectionTraining;
+use super::section_training::{SectionTraining, decoder_profile};
 use super::stats::{TOL_TIGHT_M, median, share};
 use super::stopwatch::Stopwatch;
 
@@ -633,21 +633,6 @@ pub struct ActiveReport {
     pub figure: Option<RunFigure>,
     /// Wall time per part.
     pub timings: Vec<Timing>,
-}
-
-/// The profile the section trains the aliased world's decoder by, at
-/// `profile`. The quick profile's 2,100 frames and 35 epochs leave this
-/// world's repeating tiles at validation MSE 0.033, and no run of any
-/// strategy then resolves to 0.10 m; beyond `tiny` the decoder is trained
-/// by the accurate profile (the thesis' 10,000 frames, 40 epochs, the last
-/// 15 annealed: validation MSE 0.0018-0.0021, 7-14 min on 2 cores;
-/// `docs/results/active-localization/`). The thesis and tiny profiles keep
-/// their own.
-pub fn decoder_profile(profile: Profile) -> Profile {
-    match profile {
-        Profile::Quick => Profile::Accurate,
-        other => other,
-    }
 }
 
 /// Trains (or reuses) the aliased world's bank, runs the experiments and

@@ -39,7 +39,7 @@ use crate::step_cost::{StepCost, step_cost};
 
 use super::ExperimentSizes;
 use super::report::{Timing, render_rooms};
-use super::section_training::SectionTraining;
+use super::section_training::{SectionTraining, decoder_profile};
 use super::stats::{TOL_TIGHT_M, median, share};
 use super::stopwatch::Stopwatch;
 
@@ -536,7 +536,7 @@ pub fn run(cfg: &RoomsConfig) -> Result<RoomsReport> {
     let run = &cfg.training;
     std::fs::create_dir_all(&run.out).with_context(|| run.out.display().to_string())?;
     let worlds = vec![World::builtin("busy_room")?, World::builtin("sparse_room")?];
-    let (bank, trained, timing) = run.bank(&worlds, true)?;
+    let (bank, trained, timing) = run.bank_with(&worlds, true, decoder_profile(run.profile))?;
     let models_dir = run.models_dir();
     let mut timings = vec![timing];
     let models = AgentModels::from_bank_for_poses::<3>(&bank)?;

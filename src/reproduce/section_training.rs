@@ -13,6 +13,21 @@ use super::report::Timing;
 use super::stopwatch::Stopwatch;
 use crate::bank_training::{TrainRequest, TrainedModel, train_or_reuse};
 
+/// The profile a section beyond the thesis trains its worlds' decoders by,
+/// at `profile`: beyond `tiny` the accurate profile (the thesis' 10,000
+/// frames, 40 epochs, the last 15 annealed). The quick profile's 2,100
+/// frames and 35 epochs leave the aliased world's repeating tiles at
+/// validation MSE 0.033, where no run of any strategy resolves to 0.10 m
+/// (the accurate decoder: 0.0018-0.0021, 7-14 min on 2 cores), and the
+/// rooms' views over position and heading at 0.033-0.050, where no room
+/// localizes. The thesis and tiny profiles keep their own.
+pub fn decoder_profile(profile: Profile) -> Profile {
+    match profile {
+        Profile::Quick => Profile::Accurate,
+        other => other,
+    }
+}
+
 /// The training settings and output directory a section shares with the
 /// others.
 #[derive(Debug, Clone)]

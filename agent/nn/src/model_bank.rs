@@ -269,19 +269,8 @@ impl ModelBank {
         if let Some(stem) = &index.classifier {
             let stem_path = dir.join(stem);
             let (model, meta) = checkpoint::load_classifier(&stem_path)?;
-            let names: Vec<&str> = meta.worlds.iter().map(|w| w.name.as_str()).collect();
-            let decoders: Vec<&str> = bank
-                .decoders()?
-                .into_iter()
-                .map(|d| d.meta.worlds[0].name.as_str())
-                .collect();
-            if !bank.decoders.is_empty() && names != decoders {
-                return Err(AgentError::file(
-                    &checkpoint::paths(&stem_path).1,
-                    format!(
-                        "classifier classes {names:?} differ from the decoders' worlds {decoders:?}"
-                    ),
-                ));
+            if let Some(why) = bank.classifier_mismatch(&meta)? {
+                return Err(AgentError::file(&checkpoint::paths(&stem_path).1, why));
             }
             bank.classifier = Some(ClassifierEntry {
                 model: Arc::new(model),
@@ -289,6 +278,24 @@ impl ModelBank {
             });
         }
         Ok(bank)
+    }
+
+    /// Why a classifier of metadata `meta` does not fit this bank's
+    /// decoders (its classes are not their worlds, in class order), or
+    /// `None` when it does (or the bank has no decoders yet).
+    pub fn classifier_mismatch(&self, meta: &CheckpointMeta) -> Result<Option<String>> {
+        if self.decoders.is_empty() {
+            return Ok(None);
+        }
+        let names: Vec<&str> = meta.worlds.iter().map(|w| w.name.as_str()).collect();
+        let decoders: Vec<&str> = self
+            .decoders()?
+            .into_iter()
+            .map(|d| d.meta.worlds[0].name.as_str())
+            .collect();
+        Ok((names != decoders).then(|| {
+            format!("classifier classes {names:?} differ from the decoders' worlds {decoders:?}")
+        }))
     }
 
     /// Path of the index file of a bank directory.

@@ -7,6 +7,7 @@ decoders into one bank (:func:`aifnav._core.assemble_bank`)::
     train_bank(["squares", "circles"], "models/", profile="quick")            # a local Ray instance
     train_bank(["squares", "circles"], "models/", address="auto")             # the running cluster
     train_bank(["squares", "circles"], "models/", backend="local")            # this process, one after another
+    train_bank(["squares", "circles"], "models/", classifier=True)            # and the context classifier
 
 With ``classifier=True`` one more task, beside the decoders' ones, trains
 the context classifier on every world's frames (the same frames the

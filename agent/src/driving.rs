@@ -32,7 +32,9 @@ pub struct DriveParams {
     /// Largest turn per step, radians (the env's `max_turn` by default).
     pub max_turn: f64,
     /// Within this distance of the goal's position the robot only turns to
-    /// the goal's heading, metres.
+    /// the goal's heading, metres. It must lie above the belief's own error:
+    /// below it the belief's jitter keeps the robot turning toward a bearing
+    /// that flips from step to step, and it never aligns.
     pub reached_m: f64,
     /// Within this of the goal's heading (and `reached_m` of its position)
     /// the robot stops, radians.
@@ -44,14 +46,20 @@ pub struct DriveParams {
 
 impl Default for DriveParams {
     /// Moves of at most 0.5 m and turns of at most pi/4 (the env's
-    /// defaults), the position reached
-    /// within 5 cm, the heading within 0.01 rad (0.57 degrees), forward
-    /// motion within pi/8 of the bearing.
+    /// defaults), the position reached within 15 cm, the heading within
+    /// 0.01 rad (0.57 degrees), forward motion within pi/8 of the bearing.
+    ///
+    /// 15 cm is three fifths of the env's 0.25 m success radius and about
+    /// twice the rooms' median localization error (0.083 m in sparse_room,
+    /// `docs/results/rooms-accurate/`). At 5 cm, 8 of the 20 sparse_room
+    /// drives that ended within 0.25 m of the goal's position ended 80-180
+    /// degrees off its heading: they circled the goal for the rest of
+    /// their 80 steps.
     fn default() -> Self {
         Self {
             max_forward_m: 0.5,
             max_turn: FRAC_PI_4,
-            reached_m: 0.05,
+            reached_m: 0.15,
             arrive_rad: 0.01,
             cone: FRAC_PI_8,
         }

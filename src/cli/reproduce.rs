@@ -53,14 +53,15 @@ pub struct ReproduceArgs {
     /// thesis mode's lim-8 comparison, on the models of `--models`, no
     /// training), `global-localization` (only its calibration and
     /// localization experiments), `rooms` (poses with a heading in the
-    /// rooms: trains or reuses their own bank in `<out>/models`), or
+    /// rooms: trains or reuses their own bank in `<out>/models`, its
+    /// decoders by the `accurate` profile beyond `tiny`), or
     /// `context` (context by model evidence on the bank of `--models`, of
     /// two or more built-in worlds with a classifier: the switching
     /// benchmark, unknown worlds, the fig. 14 replica under both rules), or
     /// `active` (active localization and navigation in `aliased_wall`:
     /// expected free energy against random moves, a sweep and standing
-    /// still; trains or reuses the world's bank in `<out>/models`, or uses
-    /// `--models`).
+    /// still; trains or reuses the world's bank in `<out>/models`, its
+    /// decoder by the `accurate` profile beyond `tiny`, or uses `--models`).
     #[arg(long, value_parser = ["global", "global-localization", "rooms", "context", "active"])]
     only: Option<String>,
     /// With `--only context`: sequences of the switching benchmark (default

@@ -123,3 +123,36 @@ fn the_cli_checks_a_world_trained_alone_at_its_bank_slot() {
     assert!(out.join("check-stripes.json").is_file());
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A world with a heading is trained but not checked, and the CLI says so
+/// (the check's global mode is the position-only one).
+#[test]
+fn the_cli_says_a_world_with_a_heading_is_not_checked() {
+    let out = std::env::temp_dir().join(format!("aifnav-check-heading-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_aifnav"))
+        .args([
+            "train",
+            "--world",
+            "sparse_room",
+            "--profile",
+            "tiny",
+            "--no-cache",
+            "--quiet",
+        ])
+        .args(["--check-runs", "2", "--out"])
+        .arg(&out)
+        .output()
+        .expect("the aifnav binary runs");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(
+            "world `sparse_room` has a heading; the bank check covers position-only worlds"
+        ),
+        "{stderr}"
+    );
+    assert!(out.join("bank.json").is_file());
+    assert!(!out.join("check-sparse_room.json").exists());
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -234,6 +234,12 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
     };
     let checks = check_bank(&a.out, &bank, &checked, &spec)?;
     print_checks(&a.out, &spec, &checks);
+    for (w, _) in checked.iter().filter(|(w, _)| w.pose_dim() != 2) {
+        eprintln!(
+            "note: world `{}` has a heading; the bank check covers position-only worlds              (the rooms' own measurement is `aifnav reproduce --only rooms`)",
+            w.name()
+        );
+    }
     Ok(())
 }
 

@@ -95,26 +95,25 @@ fn empty_sizes_and_missing_decoders_are_refused() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `aifnav train --world <world> --profile tiny --check-runs 2` into a
+/// fresh scratch folder `aifnav-<tag>-<pid>`: its output and the folder.
+fn train_tiny_with_check(world: &str, tag: &str) -> (std::process::Output, std::path::PathBuf) {
+    let out = std::env::temp_dir().join(format!("aifnav-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_aifnav"))
+        .args(["train", "--world", world, "--profile", "tiny"])
+        .args(["--no-cache", "--quiet", "--check-runs", "2", "--out"])
+        .arg(&out)
+        .output()
+        .expect("the aifnav binary runs");
+    (run, out)
+}
+
 /// `aifnav train` of one world whose file says class 2 into a new bank: the
 /// bank's own check runs on the slot the decoder went into (0).
 #[test]
 fn the_cli_checks_a_world_trained_alone_at_its_bank_slot() {
-    let out = std::env::temp_dir().join(format!("aifnav-check-cli-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_aifnav"))
-        .args([
-            "train",
-            "--world",
-            "stripes",
-            "--profile",
-            "tiny",
-            "--no-cache",
-            "--quiet",
-        ])
-        .args(["--check-runs", "2", "--out"])
-        .arg(&out)
-        .output()
-        .expect("the aifnav binary runs");
+    let (status, out) = train_tiny_with_check("stripes", "check-cli");
     assert!(
         status.status.success(),
         "{}",
@@ -128,22 +127,7 @@ fn the_cli_checks_a_world_trained_alone_at_its_bank_slot() {
 /// (the check's global mode is the position-only one).
 #[test]
 fn the_cli_says_a_world_with_a_heading_is_not_checked() {
-    let out = std::env::temp_dir().join(format!("aifnav-check-heading-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
-    let run = std::process::Command::new(env!("CARGO_BIN_EXE_aifnav"))
-        .args([
-            "train",
-            "--world",
-            "sparse_room",
-            "--profile",
-            "tiny",
-            "--no-cache",
-            "--quiet",
-        ])
-        .args(["--check-runs", "2", "--out"])
-        .arg(&out)
-        .output()
-        .expect("the aifnav binary runs");
+    let (run, out) = train_tiny_with_check("sparse_room", "check-heading");
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{stderr}");
     assert!(

@@ -156,6 +156,11 @@ def _load() -> str:
         return "n/a"
 
 
+def _command_line(argv: list[str] | None) -> str:
+    """The command this run was started with, as a shell line."""
+    return "python examples/rl_baseline " + " ".join(shlex.quote(x) for x in (argv if argv is not None else sys.argv[1:]))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Runs the comparison and writes the outputs; returns the exit code."""
     a = parse_args(argv)
@@ -202,8 +207,7 @@ def main(argv: list[str] | None = None) -> int:
             pool.shutdown()
         rows.extend(Row(ev, bank.seconds, bank.frames, bank_note) for ev in agents)
         total = time.perf_counter() - t_start
-        command = "python examples/rl_baseline " + " ".join(shlex.quote(x) for x in (argv or sys.argv[1:]))
-        write_json(a.out / "results.json", rows, {"command": command, "started": started.isoformat(),
+        write_json(a.out / "results.json", rows, {"command": _command_line(argv), "started": started.isoformat(),
                                                   "total_seconds": total, "load_start": load_start,
                                                   "load_end": _load()})
         print(table(rows))
@@ -238,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     total = time.perf_counter() - t_start
     load_end = _load()
     rate = (ppo.env_steps - prior_steps) / max(ppo.seconds, 1e-9)
-    command = "python examples/rl_baseline " + " ".join(shlex.quote(x) for x in (argv if argv is not None else sys.argv[1:]))
+    command = _command_line(argv)
     intro = (
         f"`{command}` on {started:%Y-%m-%d %H:%M} UTC, {platform.machine()} with {os.cpu_count()} cores "
         f"(shared: load average 1/5/15 min {load_start} at the start, {load_end} at the end), "

@@ -236,7 +236,8 @@ fn train(a: &TrainArgs) -> anyhow::Result<()> {
     print_checks(&a.out, &spec, &checks);
     for (w, _) in checked.iter().filter(|(w, _)| w.pose_dim() != 2) {
         eprintln!(
-            "note: world `{}` has a heading; the bank check covers position-only worlds              (the rooms' own measurement is `aifnav reproduce --only rooms`)",
+            "note: world `{}` has a heading; the bank check covers position-only worlds \
+             (the rooms' own measurement is `aifnav reproduce --only rooms`)",
             w.name()
         );
     }

@@ -6,9 +6,11 @@ through ``gymnasium.make`` in one process, side by side, best of the rounds.
 
 MiniWorld renders with OpenGL (pyglet): without a GPU, Mesa's llvmpipe under
 Xvfb, held to one thread by ``LP_NUM_THREADS=1`` so that both sides get one
-core. Random actions; an episode that ends is reset (the reset counts in the
-time, not as a step). Prints a markdown table and the ratio of each aifnav
-row to MiniWorld's.
+core. Random actions, drawn from each env's action space before the clock
+starts (a policy's work, not the env's: gymnasium's ``Box.sample`` alone
+costs about as much as an aifnav step); an episode that ends is reset (the
+reset counts in the time, not as a step). Prints a markdown table and the
+ratio of each aifnav row to MiniWorld's.
 """
 
 from __future__ import annotations
@@ -28,9 +30,10 @@ def rate(make: Callable[[], gym.Env[Any, Any]], steps: int, seed: int) -> float:
     env = make()
     env.reset(seed=seed)
     env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(steps)]
     t0 = time.perf_counter()
-    for _ in range(steps):
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+    for action in actions:
+        _, _, terminated, truncated, _ = env.step(action)
         if terminated or truncated:
             env.reset()
     elapsed = time.perf_counter() - t0

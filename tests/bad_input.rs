@@ -2131,6 +2131,40 @@ fn cases() -> Vec<Case> {
             |_| cli(&["reproduce", "--jacobian", "bf16"])
         ),
         case!(
+            "cli_active_two_worlds",
+            Cli,
+            "`reproduce --only active --worlds aliased_wall,marked_wall`",
+            "exit 1",
+            "--only active runs in one aliased world at a time",
+            |_| cli(&[
+                "reproduce",
+                "--only",
+                "active",
+                "--worlds",
+                "aliased_wall,marked_wall",
+                "--quiet"
+            ])
+        ),
+        case!(
+            "cli_active_heading_world",
+            Cli,
+            "`reproduce --only active --worlds sparse_room` (a world that samples the heading)",
+            "exit 1",
+            "sparse_room samples the heading at reset",
+            |_| cli(&[
+                "reproduce",
+                "--only",
+                "active",
+                "--worlds",
+                "sparse_room",
+                "--profile",
+                "tiny",
+                "--out",
+                "aifnav-bad-input-active",
+                "--quiet"
+            ])
+        ),
+        case!(
             "cli_global_runs_without_only",
             Cli,
             "`reproduce --global-runs 1000` without `--only global`",

@@ -4,7 +4,8 @@
 //! and the CSVs and the report hold them. Numbers are meaningless at this
 //! size.
 
-use aifnav::reproduce::active_localization::{ActiveConfig, Strategy, figure_run, run};
+use aifnav::env::World;
+use aifnav::reproduce::active_localization::{ActiveConfig, ActiveSpec, Strategy, figure_run, run};
 use aifnav::reproduce::section_training::SectionTraining;
 use aifnav::train::profile::Profile;
 
@@ -21,9 +22,11 @@ fn the_active_section_trains_its_bank_and_runs_every_strategy() {
             progress: false,
             decoder_epochs: Some(2),
         },
+        world: World::builtin("aliased_wall").unwrap(),
         models: None,
         runs: None,
         horizon: 2,
+        reach: None,
     };
     let r = run(&cfg).unwrap();
     assert_eq!(r.trained.len(), 1, "one decoder, no classifier");
@@ -56,6 +59,11 @@ fn the_active_section_trains_its_bank_and_runs_every_strategy() {
             );
         }
     }
+    // The bound on the frames to resolve: one per start, at least the
+    // first frame.
+    assert_eq!(res.reach_frames.len(), r.spec.localization_runs);
+    assert!(res.reach_frames.iter().all(|f| f.is_none_or(|f| f >= 1)));
+    assert!((0.0..=1.0).contains(&res.unique_share) && res.unique_share > 0.0);
     assert_eq!(res.navigation.len(), 2 * r.spec.navigation_runs);
     for n in &res.navigation {
         assert!(n.start[1] >= r.spec.start_min_y && n.goal[1] <= r.spec.goal_max_y);
@@ -83,6 +91,7 @@ fn the_active_section_trains_its_bank_and_runs_every_strategy() {
         "| random |",
         "| sweep |",
         "| still |",
+        "| bound: the first frame that can name the pose |",
         "![one run](one_run.png)",
     ] {
         assert!(md.contains(s), "report lacks {s}");
@@ -95,5 +104,45 @@ fn the_active_section_trains_its_bank_and_runs_every_strategy() {
         assert_eq!(a.first_weight.to_bits(), b.first_weight.to_bits());
         assert_eq!(a.final_error_m.to_bits(), b.final_error_m.to_bits());
     }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// The section's bands follow the world's area: `aliased_wall` keeps the
+/// bands it was first measured with, `marked_wall` (4 m deep) gets its own.
+#[test]
+fn the_bands_are_fractions_of_the_area_depth() {
+    let a = ActiveSpec::new(Profile::Quick, &World::builtin("aliased_wall").unwrap());
+    assert_eq!(
+        (a.start_min_y, a.goal_max_y, a.cost_pose),
+        (2.0, -6.0, [0.7, 4.0])
+    );
+    let m = ActiveSpec::new(Profile::Quick, &World::builtin("marked_wall").unwrap());
+    assert_eq!(
+        (m.start_min_y, m.goal_max_y, m.cost_pose),
+        (0.5, -1.5, [0.7, 1.0])
+    );
+}
+
+#[test]
+fn a_world_with_a_heading_is_refused_before_training() {
+    let root = std::env::temp_dir().join(format!("aifnav-active-room-{}", std::process::id()));
+    let cfg = ActiveConfig {
+        training: SectionTraining {
+            profile: Profile::Tiny,
+            out: root.clone(),
+            seed: 0,
+            cache: None,
+            progress: false,
+            decoder_epochs: Some(1),
+        },
+        world: World::builtin("sparse_room").unwrap(),
+        models: None,
+        runs: None,
+        horizon: 1,
+        reach: Some(12),
+    };
+    let err = format!("{:#}", run(&cfg).unwrap_err());
+    assert!(err.contains("sparse_room samples the heading"), "{err}");
+    assert!(!root.join("models").exists(), "nothing trained");
     let _ = std::fs::remove_dir_all(&root);
 }

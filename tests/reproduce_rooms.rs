@@ -25,6 +25,7 @@ fn the_rooms_section_trains_its_bank_and_runs_every_room() {
         jacobian: aifnav_nn::jacobian_pass::JacobianPrecision::Auto,
         hypotheses: None,
         runs: None,
+        models: None,
     };
     let r = run(&cfg).unwrap();
     assert_eq!(r.trained.len(), 3, "two 3-DoF decoders and the classifier");
@@ -77,5 +78,37 @@ fn the_rooms_section_trains_its_bank_and_runs_every_room() {
         );
         assert_eq!(a.coverage_95.to_bits(), b.coverage_95.to_bits());
     }
+    // The same bank given as `models` (another output directory): nothing
+    // trained, the same numbers.
+    let mut given = cfg.clone();
+    given.training.out = root.join("given");
+    given.models = Some(root.join("models"));
+    let g = run(&given).unwrap();
+    assert!(g.trained.is_empty());
+    assert_eq!(g.models_dir, root.join("models").display().to_string());
+    for (a, b) in r.rooms.iter().zip(&g.rooms) {
+        assert_eq!(
+            a.summary().median_position_m.to_bits(),
+            b.summary().median_position_m.to_bits()
+        );
+    }
+    // A given bank without both rooms, in their class order, is refused.
+    let swapped = root.join("swapped");
+    std::fs::create_dir_all(&swapped).unwrap();
+    for e in std::fs::read_dir(root.join("models")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), swapped.join(e.file_name())).unwrap();
+    }
+    std::fs::write(
+        swapped.join("bank.json"),
+        r#"{"format": "aifnav-model-bank-1", "decoders": ["decoder-sparse_room", "decoder-busy_room"], "classifier": "classifier"}"#,
+    )
+    .unwrap();
+    given.models = Some(swapped);
+    let err = format!("{:#}", run(&given).unwrap_err());
+    assert!(
+        err.contains("[\"sparse_room\", \"busy_room\"]") && err.contains("in this order"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&root);
 }

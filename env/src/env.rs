@@ -8,7 +8,11 @@
 //! moved by teleporting it (as in the thesis). In the rooms (`busy_room`,
 //! `sparse_room`: 8 x 8 m of area inside walls at +-5 m, each wall painted
 //! differently) every view is informative, a pose is `(x, y, heading)`,
-//! reset samples the heading, and the robot can drive. Every motion is
+//! reset samples the heading, and the robot can drive. The aliased worlds
+//! (`aliased_wall`, `marked_wall`) are walls of the thesis' kind painted
+//! with one tile repeated every 4 m, where one view fits several poses
+//! (`marked_wall`: but from the back of its 8 x 4 m area, where a mark of
+//! its own above each tile comes into view). Every motion is
 //! stopped at the area boundary and at the first contact with an object.
 //! Two tasks: **localization** (no goal: the observer has to infer the pose
 //! from the images) and **navigation** (reach the pose whose camera image is
@@ -71,7 +75,8 @@
 //!   episodes are unchanged). Added to v0 without changing the thesis
 //!   worlds' episodes: the rooms, drive actions, headings in absolute
 //!   actions, `heading_tolerance` (with turning actions a success also
-//!   needs the heading) and [`Info::heading_error`].
+//!   needs the heading) and [`Info::heading_error`]; the aliased worlds
+//!   `aliased_wall` and `marked_wall`.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

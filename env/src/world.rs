@@ -318,8 +318,10 @@ pub enum WorldFormat {
 /// rooms walled on every side (heading sampled), and `stripes`, a third wall
 /// world of the thesis' kind (class 2) for banks of three contexts, and
 /// `aliased_wall`, a wall of one repeated tile where one view fits several
-/// poses (class 0 of a bank of its own).
-pub const BUILTIN_WORLDS: [&str; 7] = [
+/// poses, and `marked_wall`, a repeated tile with a mark of its own above
+/// each copy that only the back of the area sees (each class 0 of a bank of
+/// its own).
+pub const BUILTIN_WORLDS: [&str; 8] = [
     "squares",
     "circles",
     "two_walls",
@@ -327,6 +329,7 @@ pub const BUILTIN_WORLDS: [&str; 7] = [
     "sparse_room",
     "stripes",
     "aliased_wall",
+    "marked_wall",
 ];
 
 const SQUARES: &str = include_str!("../worlds/squares.toml");
@@ -336,6 +339,7 @@ const BUSY_ROOM: &str = include_str!("../worlds/busy_room.toml");
 const SPARSE_ROOM: &str = include_str!("../worlds/sparse_room.toml");
 const STRIPES: &str = include_str!("../worlds/stripes.toml");
 const ALIASED_WALL: &str = include_str!("../worlds/aliased_wall.toml");
+const MARKED_WALL: &str = include_str!("../worlds/marked_wall.toml");
 
 impl World {
     /// A built-in world: `squares` (class 0), `circles` (class 1),
@@ -345,7 +349,10 @@ impl World {
     /// (a bank's decoders share one pose dimension), or `stripes` (class 2,
     /// a wall of vertical bars: the third context of a thesis-world bank),
     /// or `aliased_wall` (a wall of one tile repeated every 4 m: near it a
-    /// view fits several poses; class 0 of a bank of its own).
+    /// view fits several poses; class 0 of a bank of its own), or
+    /// `marked_wall` (a tile repeated every 4 m with a mark of its own above
+    /// each copy, in view only from the back of the area: elsewhere a view
+    /// fits two poses 4 m apart; class 0 of a bank of its own).
     pub fn builtin(name: &str) -> Result<World, WorldError> {
         let text = match name {
             "squares" => SQUARES,
@@ -355,6 +362,7 @@ impl World {
             "sparse_room" => SPARSE_ROOM,
             "stripes" => STRIPES,
             "aliased_wall" => ALIASED_WALL,
+            "marked_wall" => MARKED_WALL,
             other => return Err(WorldError::UnknownBuiltin(other.to_string())),
         };
         World::from_str(text, WorldFormat::Toml, &format!("builtin:{name}"))
@@ -665,6 +673,31 @@ mod tests {
         }
         let (a, b) = (view(-2.0, -7.5), view(2.0, -7.5));
         assert!(differing(&a, &b) > a.len() / 20);
+    }
+
+    /// The aliasing of the marked wall: poses 4 m apart see the same frame
+    /// in front of `y = -0.9`; behind `y = -1.1` the marks above the tiles
+    /// tell them apart, and moving back is what reveals them.
+    #[test]
+    fn the_marked_wall_aliases_but_at_the_back_of_the_area() {
+        let mut env = crate::EnvBuilder::new(World::builtin("marked_wall").unwrap())
+            .build()
+            .unwrap();
+        let yaw = std::f64::consts::FRAC_PI_2;
+        let mut view = |x: f64, y: f64| {
+            let mut f = crate::Frame::new(80, 80);
+            env.render_at(&crate::Pose::new(x, y, yaw), &mut f);
+            f.as_bytes().to_vec()
+        };
+        let differing = |a: &[u8], b: &[u8]| a.iter().zip(b).filter(|(p, q)| p != q).count();
+        for (x, y) in [(-3.0, 1.7), (-2.2, 0.0), (-0.5, -0.8)] {
+            let (a, b) = (view(x, y), view(x + 4.0, y));
+            assert!(differing(&a, &b) < a.len() / 200, "({x}, {y})");
+        }
+        for (x, y) in [(-3.0, -1.1), (-2.2, -1.7)] {
+            let (a, b) = (view(x, y), view(x + 4.0, y));
+            assert!(differing(&a, &b) > a.len() / 100, "({x}, {y})");
+        }
     }
 
     #[test]

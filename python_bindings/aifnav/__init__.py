@@ -83,6 +83,8 @@ ENV_IDS: dict[str, dict[str, object]] = {
     "aifnav/StripesNav-v0": {"world": "stripes", "task": "navigation"},
     "aifnav/AliasedWall-v0": {"world": "aliased_wall", "task": "localization"},
     "aifnav/AliasedWallNav-v0": {"world": "aliased_wall", "task": "navigation"},
+    "aifnav/MarkedWall-v0": {"world": "marked_wall", "task": "localization"},
+    "aifnav/MarkedWallNav-v0": {"world": "marked_wall", "task": "navigation"},
     "aifnav/World-v0": {"world": None, "task": "localization"},
 }
 

@@ -29,6 +29,8 @@ EXPECTED = {
     "aifnav/StripesNav-v0": ("stripes", True),
     "aifnav/AliasedWall-v0": ("aliased_wall", False),
     "aifnav/AliasedWallNav-v0": ("aliased_wall", True),
+    "aifnav/MarkedWall-v0": ("marked_wall", False),
+    "aifnav/MarkedWallNav-v0": ("marked_wall", True),
     "aifnav/World-v0": ("circles", False),
 }
 

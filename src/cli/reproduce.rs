@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use aifnav::env::World;
 use aifnav::reproduce::ExperimentSizes;
 use aifnav::reproduce::active_localization::{self, ActiveConfig};
 use aifnav::reproduce::context_evidence::{self, ContextEvidenceConfig};
@@ -31,7 +32,9 @@ pub struct ReproduceArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Worlds of the localization and navigation experiments (comma
-    /// separated; default: squares for quick/tiny, squares,circles for thesis).
+    /// separated; default: squares for quick/tiny, squares,circles for
+    /// thesis); with `--only active`: its one aliased world (default
+    /// `aliased_wall`; `marked_wall`, or a world file of the kind).
     #[arg(long, value_delimiter = ',')]
     worlds: Option<Vec<String>>,
     /// Dataset cache directory (safetensors).
@@ -58,7 +61,8 @@ pub struct ReproduceArgs {
     /// `context` (context by model evidence on the bank of `--models`, of
     /// two or more built-in worlds with a classifier: the switching
     /// benchmark, unknown worlds, the fig. 14 replica under both rules), or
-    /// `active` (active localization and navigation in `aliased_wall`:
+    /// `active` (active localization and navigation in an aliased world,
+    /// `aliased_wall` unless `--worlds` names another:
     /// expected free energy against random moves, a sweep and standing
     /// still; trains or reuses the world's bank in `<out>/models`, its
     /// decoder by the `accurate` profile beyond `tiny`, or uses `--models`).
@@ -107,6 +111,11 @@ pub struct ReproduceArgs {
     /// depth, 1 (one step, the default) to 3.
     #[arg(long, default_value_t = 1)]
     efe_horizon: usize,
+    /// With `--only active`: the longest straight line, in repeats of a
+    /// candidate move, the expected-free-energy policy looks along when
+    /// every candidate ties (default 8, i.e. 4 m; at most 64).
+    #[arg(long)]
+    efe_reach: Option<usize>,
 }
 
 fn parse_profile(s: &str) -> Result<Profile, String> {
@@ -147,17 +156,28 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
             jacobian: a.jacobian,
             hypotheses: a.hypotheses.as_ref().and_then(|k| k.first().copied()),
             runs: a.global_runs,
+            models: a.models.clone(),
         };
         pool.install(|| rooms::run(&cfg))?;
         println!("report: {}", a.out.join("report.md").display());
         return Ok(());
     }
     if a.only.as_deref() == Some("active") {
+        let world = match a.worlds.as_deref() {
+            None => World::builtin("aliased_wall")?,
+            Some([one]) => World::builtin_or_file(one)?,
+            Some(more) => anyhow::bail!(
+                "--only active runs in one aliased world at a time; --worlds names {}",
+                more.len()
+            ),
+        };
         let cfg = ActiveConfig {
             training: section_training(&a),
+            world,
             models: a.models.clone(),
             runs: a.global_runs,
             horizon: a.efe_horizon,
+            reach: a.efe_reach,
         };
         pool.install(|| active_localization::run(&cfg))?;
         println!("report: {}", a.out.join("report.md").display());

@@ -1,5 +1,6 @@
 //! Beyond the thesis: active localization and navigation in an aliased
-//! world (`aliased_wall`, where one frame fits several poses 4 m apart),
+//! world (`aliased_wall`, where one frame fits several poses 4 m apart, or
+//! `marked_wall`, where they differ only from the back of the area),
 //! `aifnav reproduce --only active`.
 //!
 //! With the world's own decoder and its calibrated noise model:
@@ -14,8 +15,9 @@
 //!    steps (frames seen) until then.
 //! 2. **Navigation from an ambiguous start**: starts uniform in the aliased
 //!    band near the wall, goals uniform in the band far from it (where an
-//!    end of the pattern is in view, so that the goal frame names one
-//!    pose); success: within 0.25 m of the goal (the env terminates). The
+//!    end of the pattern or the marks are in view, so that the goal frame
+//!    names one pose); success: within 0.25 m of the goal (the env
+//!    terminates). The
 //!    expected-free-energy policy against the global mode's
 //!    localize-then-move (goal seeking from its best hypothesis).
 //! 3. **The cost of one decision** on one core: an agent step under the
@@ -54,11 +56,13 @@ use super::stopwatch::Stopwatch;
 mod decision_cost;
 mod run_figure;
 mod temperature;
+mod view_reach;
 
 pub use decision_cost::{DecisionCost, decision_cost};
 use run_figure::draw_run_figure;
 pub use run_figure::{RunFigure, figure_run};
 pub use temperature::{TRUTH_MODE_M, TemperatureFit, fit_temperature};
+pub use view_reach::{DIFFERING_SHARE, ViewReach};
 
 /// The weight the hypotheses near the truth must hold to call a run
 /// resolved.
@@ -141,14 +145,19 @@ pub struct ActiveSpec {
     /// wall, where views repeat).
     pub start_min_y: f64,
     /// Goals of the navigation runs: `y` at most this, metres (far from the
-    /// wall, where an end is in view).
+    /// wall, where a view names one pose).
     pub goal_max_y: f64,
+    /// The pose of the aliased frame the decision cost is timed on, metres.
+    pub cost_pose: [f64; 2],
     /// Steps timed by the one-core decision cost (0: not measured).
     pub cost_steps: usize,
     /// Held-out frames the weights' temperature is fitted on.
     pub temperature_frames: usize,
     /// Steps of the global search on each of them before the fit.
     pub temperature_steps: usize,
+    /// The grid spacing of the bound on the frames to resolve
+    /// ([`ViewReach`]), metres.
+    pub reach_cell_m: f64,
 }
 
 impl ActiveSpec {
@@ -159,8 +168,17 @@ impl ActiveSpec {
     /// expected-free-energy policy prefers the goal image's pose (`sd` 0.25
     /// m): the divergence from the goal image alone led nowhere from 10 m
     /// away.
-    pub fn new(profile: Profile) -> Self {
+    ///
+    /// The bands are fractions of the depth of `world`'s area (a wall world
+    /// facing `+y`, the wall beyond `y`'s upper end): navigation starts in
+    /// the 3/8 nearest the wall, goals in the 1/8 farthest from it, the
+    /// decision cost on the frame at 3/4 of the depth, 0.7 m right of the
+    /// centre (in `aliased_wall`, 16 m deep: `y >= 2`, `y <= -6`, `(0.7,
+    /// 4)`).
+    pub fn new(profile: Profile, world: &World) -> Self {
         let tiny = profile == Profile::Tiny;
+        let a = world.area();
+        let depth = |f: f64| a.y[0] + f * (a.y[1] - a.y[0]);
         Self {
             hypotheses: if tiny { 8 } else { 32 },
             efe: EfeConfig::default(),
@@ -169,11 +187,13 @@ impl ActiveSpec {
             localization_steps: if tiny { 3 } else { 12 },
             navigation_runs: if tiny { 1 } else { 30 },
             navigation_steps: if tiny { 3 } else { 50 },
-            start_min_y: 2.0,
-            goal_max_y: -6.0,
+            start_min_y: depth(0.625),
+            goal_max_y: depth(0.125),
+            cost_pose: [0.5 * (a.x[0] + a.x[1]) + 0.7, depth(0.75)],
             cost_steps: if tiny { 2 } else { 20 },
             temperature_frames: if tiny { 2 } else { 30 },
             temperature_steps: if tiny { 2 } else { 6 },
+            reach_cell_m: if tiny { 1.0 } else { 0.1 },
         }
     }
 }
@@ -235,6 +255,12 @@ pub struct ActiveResult {
     pub navigation: Vec<NavigationRun>,
     /// The decision cost, one core.
     pub cost: Option<DecisionCost>,
+    /// Per localization run index, the fewest frames until one can name
+    /// the pose ([`ViewReach::frames_from`] with the longest candidate
+    /// move): a bound on every strategy.
+    pub reach_frames: Vec<Option<usize>>,
+    /// The share of the area's poses whose frame names the pose.
+    pub unique_share: f64,
 }
 
 /// Frames at `n` poses the env samples (uniform over the free area),
@@ -487,6 +513,13 @@ pub fn experiments(
         sampled_frames(world, spec.temperature_frames, base.wrapping_add(3 << 32))?;
     let temperature = fit_temperature(models, spec, &calibration, &t_frames, &t_truth)?;
     let tau = temperature.temperature;
+    let reach = ViewReach::new(world, spec.reach_cell_m)?;
+    let longest = spec
+        .efe
+        .moves::<2>()?
+        .iter()
+        .map(|m| m[0].abs().max(m[1].abs()))
+        .fold(0.0, f64::max);
     let jobs: Vec<(Strategy, usize)> = Strategy::ALL
         .iter()
         .flat_map(|&s| (0..spec.localization_runs).map(move |i| (s, i)))
@@ -507,6 +540,16 @@ pub fn experiments(
             )
         })
         .collect::<Result<Vec<_>>>()?;
+    let reach_frames = (0..spec.localization_runs)
+        .map(|i| {
+            let start = localization
+                .iter()
+                .find(|l| l.run == i)
+                .expect("every run index")
+                .start;
+            reach.frames_from(start, longest)
+        })
+        .collect();
     let nav_jobs: Vec<(bool, usize)> = [true, false]
         .iter()
         .flat_map(|&e| (0..spec.navigation_runs).map(move |i| (e, i)))
@@ -519,12 +562,16 @@ pub fn experiments(
         })
         .collect::<Result<Vec<_>>>()?;
     let cost = if spec.cost_steps > 0 {
-        // An aliased view: near the wall, mid-area.
+        // An aliased view: near the wall, near the middle.
         let mut env = EnvBuilder::new(world.clone()).build()?;
         env.reset_in_place(
             None,
             ResetOptions {
-                pose: Some(Pose::new(0.7, 4.0, world.spec().start_yaw)),
+                pose: Some(Pose::new(
+                    spec.cost_pose[0],
+                    spec.cost_pose[1],
+                    world.spec().start_yaw,
+                )),
                 ..ResetOptions::default()
             },
         )?;
@@ -542,6 +589,8 @@ pub fn experiments(
         localization,
         navigation,
         cost,
+        reach_frames,
+        unique_share: reach.unique_share(),
     })
 }
 
@@ -598,6 +647,43 @@ pub fn summarize(runs: &[LocalizationRun], strategy: Strategy) -> StrategySummar
     }
 }
 
+/// The bound [`ViewReach`] puts on every strategy, over the runs' starts.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReachSummary {
+    /// Share of starts from which a frame can name the pose within 10
+    /// frames.
+    pub within_10: f64,
+    /// Share within the runs' steps.
+    pub within_steps: f64,
+    /// Median of the fewest frames (`inf` when over half cannot).
+    pub median_frames: f64,
+    /// Share of the area's poses whose frame names the pose.
+    pub unique_share: f64,
+}
+
+/// The bound's summary over `r`'s starts, runs of `steps` steps.
+pub fn summarize_reach(r: &ActiveResult, steps: usize) -> ReachSummary {
+    let within = |n: usize| {
+        share(
+            &r.reach_frames
+                .iter()
+                .map(|f| f.is_some_and(|f| f <= n))
+                .collect::<Vec<_>>(),
+        )
+    };
+    ReachSummary {
+        within_10: within(10),
+        within_steps: within(steps),
+        median_frames: median(
+            &r.reach_frames
+                .iter()
+                .map(|f| f.map_or(f64::INFINITY, |f| f as f64))
+                .collect::<Vec<_>>(),
+        ),
+        unique_share: r.unique_share,
+    }
+}
+
 /// What `aifnav reproduce --only active` needs.
 #[derive(Debug, Clone)]
 pub struct ActiveConfig {
@@ -605,6 +691,9 @@ pub struct ActiveConfig {
     /// `models` is given), the profile of its training and of the
     /// experiment sizes, the seed, the output.
     pub training: SectionTraining,
+    /// The aliased world: `aliased_wall` or `marked_wall` (or a world file
+    /// of the kind: a wall facing `+y`, see [`ActiveSpec::new`]).
+    pub world: World,
     /// A bank of the aliased world's decoder to use instead of training
     /// (or reusing) one in `<out>/models`.
     pub models: Option<PathBuf>,
@@ -612,6 +701,9 @@ pub struct ActiveConfig {
     pub runs: Option<usize>,
     /// The expected-free-energy policy's search depth.
     pub horizon: usize,
+    /// The expected-free-energy policy's straight-line reach instead of
+    /// its default.
+    pub reach: Option<usize>,
 }
 
 /// Everything the experiments measured, with how.
@@ -640,29 +732,21 @@ pub struct ActiveReport {
 /// `one_run.png` and `report.md` under `<out>`.
 pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
     let run = &cfg.training;
+    let world = &cfg.world;
+    if !world.spec().reset_heading.is_fixed() {
+        bail!(
+            "the active section's worlds have a fixed heading (poses (x, y)); {} samples the \
+             heading at reset",
+            world.name()
+        );
+    }
     std::fs::create_dir_all(&run.out).with_context(|| run.out.display().to_string())?;
-    let world = World::builtin("aliased_wall")?;
-    let (bank, trained, models_dir, timing) = match &cfg.models {
-        Some(dir) => {
-            let t = Stopwatch::start();
-            let bank = aifnav_nn::model_bank::ModelBank::load(dir)
-                .with_context(|| format!("the aliased world's bank in {}", dir.display()))?;
-            (
-                bank,
-                Vec::new(),
-                dir.clone(),
-                Timing::new("models (reused)", &t),
-            )
-        }
-        None => {
-            let (bank, trained, timing) = run.bank_with(
-                std::slice::from_ref(&world),
-                false,
-                decoder_profile(run.profile),
-            )?;
-            (bank, trained, run.models_dir(), timing)
-        }
-    };
+    let (bank, trained, models_dir, timing) = run.bank_or_given(
+        cfg.models.as_deref(),
+        std::slice::from_ref(world),
+        false,
+        decoder_profile(run.profile),
+    )?;
     let decoders = bank.decoders()?;
     if decoders.len() != 1 || decoders[0].meta.worlds[0].name != world.name() {
         bail!(
@@ -675,18 +759,21 @@ pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
     }
     let mut timings = vec![timing];
     let models = AgentModels::from_bank(&bank)?;
-    let mut spec = ActiveSpec::new(run.profile);
+    let mut spec = ActiveSpec::new(run.profile, world);
     spec.efe.horizon = cfg.horizon;
+    if let Some(r) = cfg.reach {
+        spec.efe.reach = r;
+    }
     if let Some(n) = cfg.runs {
         spec.localization_runs = n;
         spec.navigation_runs = n.div_ceil(2);
     }
     spec.efe.validate()?;
     let t = Stopwatch::start();
-    let result = experiments(&world, &models, &spec, run.seed)?;
+    let result = experiments(world, &models, &spec, run.seed)?;
     timings.push(Timing::new("experiments", &t));
-    write_csv(&run.out, &result)?;
-    let figure = draw_run_figure(&world, &models, &spec, &result, run.seed, &run.out)?;
+    write_csv(&run.out, &result, &spec)?;
+    let figure = draw_run_figure(world, &models, &spec, &result, run.seed, &run.out)?;
     let report = ActiveReport {
         profile: run.profile,
         seed: run.seed,
@@ -705,7 +792,7 @@ pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
 
 /// Writes one row per run (`localization.csv`, `navigation.csv`) and the
 /// summaries and cost (`summary.json`).
-pub fn write_csv(dir: &Path, r: &ActiveResult) -> Result<()> {
+pub fn write_csv(dir: &Path, r: &ActiveResult, spec: &ActiveSpec) -> Result<()> {
     let path = dir.join("localization.csv");
     let mut w = csv::Writer::from_path(&path).with_context(|| path.display().to_string())?;
     w.write_record([
@@ -718,6 +805,7 @@ pub fn write_csv(dir: &Path, r: &ActiveResult) -> Result<()> {
         "first_entropy",
         "final_error_m",
         "blocked_steps",
+        "reach_frames",
     ])?;
     for l in &r.localization {
         w.write_record([
@@ -730,6 +818,11 @@ pub fn write_csv(dir: &Path, r: &ActiveResult) -> Result<()> {
             l.first_entropy.to_string(),
             l.final_error_m.to_string(),
             l.blocked_steps.to_string(),
+            r.reach_frames
+                .get(l.run)
+                .copied()
+                .flatten()
+                .map_or(String::new(), |f| f.to_string()),
         ])?;
     }
     w.flush()?;
@@ -769,6 +862,7 @@ pub fn write_csv(dir: &Path, r: &ActiveResult) -> Result<()> {
         &path,
         serde_json::to_string_pretty(&serde_json::json!({
             "localization": summaries,
+            "reach": summarize_reach(r, spec.localization_steps),
             "cost": r.cost,
             "inflation": r.calibration.inflation,
             "temperature": r.temperature,

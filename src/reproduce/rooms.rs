@@ -18,7 +18,7 @@
 //!    rapier at contact); success: the env terminated within 0.25 m and 10
 //!    degrees of the goal.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use aifnav_agent::uncertainty::{
     CalibrationConfig, Mat, calibrate, calibration_samples, chi2_quantile, coverage, mahalanobis2,
@@ -509,6 +509,9 @@ pub struct RoomsConfig {
     pub hypotheses: Option<usize>,
     /// Localization and navigation runs per room instead of the profile's.
     pub runs: Option<usize>,
+    /// A bank of the rooms' decoders (busy_room's class 0, sparse_room's 1)
+    /// to use instead of training (or reusing) one in `<out>/models`.
+    pub models: Option<PathBuf>,
 }
 
 /// Everything the rooms' experiments measured.
@@ -536,8 +539,25 @@ pub fn run(cfg: &RoomsConfig) -> Result<RoomsReport> {
     let run = &cfg.training;
     std::fs::create_dir_all(&run.out).with_context(|| run.out.display().to_string())?;
     let worlds = vec![World::builtin("busy_room")?, World::builtin("sparse_room")?];
-    let (bank, trained, timing) = run.bank_with(&worlds, true, decoder_profile(run.profile))?;
-    let models_dir = run.models_dir();
+    let (bank, trained, models_dir, timing) = run.bank_or_given(
+        cfg.models.as_deref(),
+        &worlds,
+        true,
+        decoder_profile(run.profile),
+    )?;
+    let decoders = bank.decoders()?;
+    let names: Vec<&str> = decoders
+        .iter()
+        .map(|d| d.meta.worlds[0].name.as_str())
+        .collect();
+    let rooms: Vec<&str> = worlds.iter().map(|w| w.name()).collect();
+    if names != rooms {
+        bail!(
+            "the bank in {} holds the decoders of {names:?}; the rooms' section needs those of {rooms:?}, \
+             in this order (their context classes)",
+            models_dir.display()
+        );
+    }
     let mut timings = vec![timing];
     let models = AgentModels::from_bank_for_poses::<3>(&bank)?;
     let mut spec = RoomSpec::new(run.profile, &cfg.sizes);

@@ -2,12 +2,12 @@
 //! active`) trains the bank of its own worlds in `<out>/models`, or reuses
 //! the one a run with the same settings left there.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use aifnav_env::{RenderQuality, World};
 use aifnav_nn::model_bank::ModelBank;
 use aifnav_train::profile::{Profile, ProfileSpecs};
-use anyhow::Result;
+use anyhow::{Context, Result};
 
 use super::report::Timing;
 use super::stopwatch::Stopwatch;
@@ -98,5 +98,34 @@ impl SectionTraining {
             "training"
         };
         Ok((bank, trained, Timing::new(part, &t)))
+    }
+
+    /// The bank in `models` when given (loaded, its training untouched:
+    /// the part is named `models (reused)`), else [`Self::bank_with`]'s;
+    /// with the directory it is in.
+    pub fn bank_or_given(
+        &self,
+        models: Option<&Path>,
+        worlds: &[World],
+        classifier: bool,
+        profile: Profile,
+    ) -> Result<(ModelBank, Vec<TrainedModel>, PathBuf, Timing)> {
+        match models {
+            Some(dir) => {
+                let t = Stopwatch::start();
+                let bank = ModelBank::load(dir)
+                    .with_context(|| format!("the section's bank in {}", dir.display()))?;
+                Ok((
+                    bank,
+                    Vec::new(),
+                    dir.to_path_buf(),
+                    Timing::new("models (reused)", &t),
+                ))
+            }
+            None => {
+                let (bank, trained, timing) = self.bank_with(worlds, classifier, profile)?;
+                Ok((bank, trained, self.models_dir(), timing))
+            }
+        }
     }
 }

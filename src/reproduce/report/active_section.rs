@@ -9,7 +9,8 @@ use serde::Serialize;
 use super::formatting::pct;
 use super::{TimingRow, template, timing_rows};
 use crate::reproduce::active_localization::{
-    ActiveReport, NAVIGATION_GOAL_SD_M, RESOLVED_WEIGHT, Strategy, StrategySummary, summarize,
+    ActiveReport, DIFFERING_SHARE, NAVIGATION_GOAL_SD_M, RESOLVED_WEIGHT, Strategy,
+    StrategySummary, summarize, summarize_reach,
 };
 use crate::reproduce::stats::{TOL_TIGHT_M, median, share};
 
@@ -49,6 +50,14 @@ impl StrategyRow {
             median_steps_ambiguous: steps(x.median_steps_ambiguous, max),
         }
     }
+}
+
+#[derive(Serialize)]
+struct ReachRow {
+    within_10: String,
+    within_steps: String,
+    median_frames: String,
+    unique_share: String,
 }
 
 #[derive(Serialize)]
@@ -97,6 +106,8 @@ struct ActiveReportContext {
     resolved_verdict: &'static str,
     median_verdict: &'static str,
     start_min_y: f64,
+    cost_x: f64,
+    cost_y: f64,
     goal_max_y: f64,
     goal_sd_m: f64,
     efe_navigation: String,
@@ -106,6 +117,10 @@ struct ActiveReportContext {
     navigation_runs: usize,
     navigation_steps: usize,
     strategies: Vec<StrategyRow>,
+    bound: ReachRow,
+    bound_cell_m: f64,
+    efe_reach: usize,
+    differing_share: String,
     figure: Option<String>,
     figure_run: Option<usize>,
     navigation: Vec<NavigationRow>,
@@ -129,7 +144,23 @@ pub fn render_active(r: &ActiveReport) -> Result<String> {
             .expect("every strategy")
     };
     let (efe, random) = (by(Strategy::ExpectedFreeEnergy), by(Strategy::Random));
-    let ratio = efe.median_steps / random.median_steps;
+    let reach = summarize_reach(res, max);
+    // When random moves leave over half their runs unresolved, their median
+    // is beyond the runs' steps: at least `max + 1` frames, which bounds
+    // the ratio from above.
+    let (ratio, median_ratio) = if random.median_steps.is_infinite() && efe.median_steps.is_finite()
+    {
+        let bound = efe.median_steps / (max + 1) as f64;
+        (bound, format!("<= {bound:.2}"))
+    } else {
+        let ratio = efe.median_steps / random.median_steps;
+        let text = if ratio.is_finite() {
+            format!("{ratio:.2}")
+        } else {
+            "n/a".into()
+        };
+        (ratio, text)
+    };
     let navigation: Vec<NavigationRow> = ["efe", "global"]
         .into_iter()
         .map(|name| {
@@ -196,14 +227,12 @@ pub fn render_active(r: &ActiveReport) -> Result<String> {
             resolved_weight: pct(RESOLVED_WEIGHT),
             efe: StrategyRow::new(efe, max),
             random_median_steps: steps(random.median_steps, max),
-            median_ratio: if ratio.is_finite() {
-                format!("{ratio:.2}")
-            } else {
-                "n/a".into()
-            },
+            median_ratio,
             resolved_verdict: verdict(efe.resolved_10 >= 0.95),
             median_verdict: verdict(ratio <= 1.0 / 3.0),
             start_min_y: spec.start_min_y,
+            cost_x: spec.cost_pose[0],
+            cost_y: spec.cost_pose[1],
             goal_max_y: spec.goal_max_y,
             goal_sd_m: NAVIGATION_GOAL_SD_M,
             efe_navigation: pct(efe_nav_share),
@@ -213,6 +242,15 @@ pub fn render_active(r: &ActiveReport) -> Result<String> {
             navigation_runs: spec.navigation_runs,
             navigation_steps: spec.navigation_steps,
             strategies: sums.iter().map(|x| StrategyRow::new(x, max)).collect(),
+            bound: ReachRow {
+                within_10: pct(reach.within_10),
+                within_steps: pct(reach.within_steps),
+                median_frames: steps(reach.median_frames, max),
+                unique_share: pct(reach.unique_share),
+            },
+            bound_cell_m: spec.reach_cell_m,
+            efe_reach: spec.efe.reach,
+            differing_share: pct(DIFFERING_SHARE),
             figure: r.figure.as_ref().map(|f| f.file.clone()),
             figure_run: r.figure.as_ref().map(|f| f.run),
             navigation,

@@ -37,7 +37,11 @@
 //!   `-I = sum_i w_i ln sum_j w_j exp(-B_ij)`. With a noise variance that
 //!   is the same for every pose, pymdp's ambiguity `E_q[H[p(o | k)]]` is the
 //!   same for every action; what varies is the outcome entropy, and `-I` is
-//!   their difference.
+//!   their difference. A move that the area's edge stops for any mode
+//!   gains no information: the perception re-fits every hypothesis to
+//!   each new frame from where the commanded move put it, so what the
+//!   stopped prediction tells apart (where the edge is) does not survive
+//!   the re-fit; only what the camera will see differently does.
 //!
 //! The move of least `G` is taken (ties to the earlier candidate: standing
 //! still comes first, so a resolved belief without a goal stays put). With
@@ -169,11 +173,19 @@ impl<const D: usize> ExpectedFreeEnergy<D> {
 
     /// `mu` after the normalised move `d`, its position kept in the area.
     fn moved(mu: [f64; D], d: [f64; D]) -> [f64; D] {
+        Self::moved_within(mu, d).0
+    }
+
+    /// [`Self::moved`], and whether the area's edge stopped it.
+    fn moved_within(mu: [f64; D], d: [f64; D]) -> ([f64; D], bool) {
         let mut p = PoseSpace::<D>::translate(mu, d);
+        let mut stopped = false;
         for v in &mut p[..POSITION] {
-            *v = v.clamp(0.0, 1.0);
+            let c = v.clamp(0.0, 1.0);
+            stopped |= c != *v;
+            *v = c;
         }
-        p
+        (p, stopped)
     }
 
     /// Risk and ambiguity of each child of `nodes` (node-major, then
@@ -186,15 +198,42 @@ impl<const D: usize> ExpectedFreeEnergy<D> {
         nodes: &[Node<D>],
         goal_pose: Option<[f64; D]>,
     ) -> Result<Vec<(f64, f64)>> {
-        let poses: Vec<[f64; D]> = nodes
+        let moved: Vec<([f64; D], bool)> = nodes
             .iter()
             .flat_map(|n| {
                 self.moves
                     .iter()
-                    .flat_map(move |d| n.poses.iter().map(move |p| Self::moved(*p, *d)))
+                    .flat_map(move |d| n.poses.iter().map(move |p| Self::moved_within(*p, *d)))
             })
             .collect();
-        self.score_poses(input, weights, w, poses, goal_pose)
+        self.score_moved(input, weights, w, moved, goal_pose)
+    }
+
+    /// [`Self::score_poses`] of children whose modes were moved to the
+    /// poses of `moved` (in `w`'s order), with the information of a child
+    /// whose move the area's edge stopped for any mode counted as none:
+    /// the perception re-fits every hypothesis to each new frame from where
+    /// the commanded move put it, and a stopped mode's prediction tells the
+    /// modes apart by where the edge is, not by what the camera will see
+    /// (that difference does not survive the re-fit).
+    fn score_moved(
+        &self,
+        input: &PolicyInput<'_, D>,
+        weights: &HypothesisWeights,
+        w: &[f64],
+        moved: Vec<([f64; D], bool)>,
+        goal_pose: Option<[f64; D]>,
+    ) -> Result<Vec<(f64, f64)>> {
+        let m = w.len().max(1);
+        let stopped: Vec<bool> = moved.chunks(m).map(|c| c.iter().any(|p| p.1)).collect();
+        let poses = moved.into_iter().map(|p| p.0).collect();
+        let mut scores = self.score_poses(input, weights, w, poses, goal_pose)?;
+        for (s, stopped) in scores.iter_mut().zip(stopped) {
+            if stopped {
+                s.1 = 0.0;
+            }
+        }
+        Ok(scores)
     }
 
     /// Risk and ambiguity of each child whose modes (in `w`'s order, `w.len()`
@@ -401,16 +440,19 @@ impl<const D: usize> Policy<D> for ExpectedFreeEnergy<D> {
         let mut chosen = chosen;
         if w.len() > 1 && g_max - g_min <= 1e-6 * (1.0 + g_min.abs()) {
             for k in 2..=self.config.reach {
-                let poses: Vec<[f64; D]> = self
+                let moved: Vec<([f64; D], bool)> = self
                     .moves
                     .iter()
                     .flat_map(|d| {
-                        modes
-                            .iter()
-                            .map(move |p| (0..k).fold(*p, |q, _| Self::moved(q, *d)))
+                        modes.iter().map(move |p| {
+                            (0..k).fold((*p, false), |(q, stopped), _| {
+                                let (q, s) = Self::moved_within(q, *d);
+                                (q, stopped || s)
+                            })
+                        })
                     })
                     .collect();
-                let scores = self.score_poses(&input, weights, &w, poses, goal_pose)?;
+                let scores = self.score_moved(&input, weights, &w, moved, goal_pose)?;
                 let g: Vec<f64> = scores.iter().map(|(r, a)| r + a).collect();
                 let lo = g.iter().copied().fold(f64::INFINITY, f64::min);
                 let hi = g.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -619,6 +661,31 @@ mod tests {
             a => panic!("expected a relative move, got {a:?}"),
         }
         assert_eq!(d.motion, [0.0, 0.5]);
+    }
+
+    /// Where only the area's edge would tell the modes apart (a move that
+    /// stops one of them there), no move gains information: the re-fit of
+    /// the next frame would put the stopped mode back on its copy.
+    #[test]
+    fn the_area_edge_tells_nothing_apart() {
+        // The end is never in view: the texture alone, period 0.25.
+        let model = Aliased { reveal_y: 2.0 };
+        let mut p = policy(EfeConfig::default());
+        let (d, r) = decide(&mut p, &model, &[[0.1, 0.5], [0.35, 0.5]], None);
+        for c in &r.candidates {
+            assert!(c.ambiguity.abs() < 1e-6, "{c:?}");
+        }
+        // Moving 0.125 left stops the first mode at the edge: its
+        // prediction (x = 0) differs from the second's (x = 0.225), but
+        // counts for nothing.
+        let left = r
+            .candidates
+            .iter()
+            .position(|c| c.move_m == vec![-0.125, 0.0])
+            .unwrap();
+        assert_eq!(r.candidates[left].ambiguity, 0.0);
+        assert_eq!((r.chosen, r.reach), (0, None), "{r:?}");
+        assert_eq!(d.motion, [0.0, 0.0]);
     }
 
     #[test]

@@ -684,6 +684,24 @@ pub fn summarize_reach(r: &ActiveResult, steps: usize) -> ReachSummary {
     }
 }
 
+/// The share of `strategy`'s runs resolved before their bound
+/// ([`ActiveResult::reach_frames`]) allows: the weights fell on the true copy
+/// before any frame could tell the copies apart (luck, not information).
+pub fn resolved_before_bound(r: &ActiveResult, strategy: Strategy) -> f64 {
+    share(
+        &r.localization
+            .iter()
+            .filter(|l| l.strategy == strategy)
+            .map(|l| {
+                matches!(
+                    (l.steps_to_resolve, r.reach_frames.get(l.run).copied().flatten()),
+                    (Some(s), Some(b)) if s < b
+                )
+            })
+            .collect::<Vec<_>>(),
+    )
+}
+
 /// What `aifnav reproduce --only active` needs.
 #[derive(Debug, Clone)]
 pub struct ActiveConfig {

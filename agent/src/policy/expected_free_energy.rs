@@ -34,14 +34,14 @@
 //!   Bhattacharyya distance `B_ij = (N / c) MSE(g_i^a, g_j^a) / 8 s^2`
 //!   (Kolchinsky and Tracey, 2017: a lower bound, exact when the
 //!   predictions coincide or are far apart, in `[0, H(w)]`):
-//!   `-I = sum_i w_i ln sum_j w_j exp(-B_ij)`. With a noise variance that
+//!   `-I = sum_i w_i ln sum_j w_j exp(-B_ij)`, the predictions taken
+//!   relative to the modes' predictions now (`g_k^a - g_k^0`): every mode
+//!   explains the frame just seen, so where the decoder's predictions for
+//!   them already disagree that is its own error, and only the change of
+//!   their disagreement is something a move can show. With a noise variance that
 //!   is the same for every pose, pymdp's ambiguity `E_q[H[p(o | k)]]` is the
 //!   same for every action; what varies is the outcome entropy, and `-I` is
-//!   their difference. A move that the area's edge stops for any mode
-//!   gains no information: the perception re-fits every hypothesis to
-//!   each new frame from where the commanded move put it, so what the
-//!   stopped prediction tells apart (where the edge is) does not survive
-//!   the re-fit; only what the camera will see differently does.
+//!   their difference.
 //!
 //! The move of least `G` is taken (ties to the earlier candidate: standing
 //! still comes first, so a resolved belief without a goal stays put). With
@@ -173,19 +173,11 @@ impl<const D: usize> ExpectedFreeEnergy<D> {
 
     /// `mu` after the normalised move `d`, its position kept in the area.
     fn moved(mu: [f64; D], d: [f64; D]) -> [f64; D] {
-        Self::moved_within(mu, d).0
-    }
-
-    /// [`Self::moved`], and whether the area's edge stopped it.
-    fn moved_within(mu: [f64; D], d: [f64; D]) -> ([f64; D], bool) {
         let mut p = PoseSpace::<D>::translate(mu, d);
-        let mut stopped = false;
         for v in &mut p[..POSITION] {
-            let c = v.clamp(0.0, 1.0);
-            stopped |= c != *v;
-            *v = c;
+            *v = v.clamp(0.0, 1.0);
         }
-        (p, stopped)
+        p
     }
 
     /// Risk and ambiguity of each child of `nodes` (node-major, then
@@ -195,45 +187,19 @@ impl<const D: usize> ExpectedFreeEnergy<D> {
         input: &PolicyInput<'_, D>,
         weights: &HypothesisWeights,
         w: &[f64],
+        modes: &[[f64; D]],
         nodes: &[Node<D>],
         goal_pose: Option<[f64; D]>,
     ) -> Result<Vec<(f64, f64)>> {
-        let moved: Vec<([f64; D], bool)> = nodes
+        let poses: Vec<[f64; D]> = nodes
             .iter()
             .flat_map(|n| {
                 self.moves
                     .iter()
-                    .flat_map(move |d| n.poses.iter().map(move |p| Self::moved_within(*p, *d)))
+                    .flat_map(move |d| n.poses.iter().map(move |p| Self::moved(*p, *d)))
             })
             .collect();
-        self.score_moved(input, weights, w, moved, goal_pose)
-    }
-
-    /// [`Self::score_poses`] of children whose modes were moved to the
-    /// poses of `moved` (in `w`'s order), with the information of a child
-    /// whose move the area's edge stopped for any mode counted as none:
-    /// the perception re-fits every hypothesis to each new frame from where
-    /// the commanded move put it, and a stopped mode's prediction tells the
-    /// modes apart by where the edge is, not by what the camera will see
-    /// (that difference does not survive the re-fit).
-    fn score_moved(
-        &self,
-        input: &PolicyInput<'_, D>,
-        weights: &HypothesisWeights,
-        w: &[f64],
-        moved: Vec<([f64; D], bool)>,
-        goal_pose: Option<[f64; D]>,
-    ) -> Result<Vec<(f64, f64)>> {
-        let m = w.len().max(1);
-        let stopped: Vec<bool> = moved.chunks(m).map(|c| c.iter().any(|p| p.1)).collect();
-        let poses = moved.into_iter().map(|p| p.0).collect();
-        let mut scores = self.score_poses(input, weights, w, poses, goal_pose)?;
-        for (s, stopped) in scores.iter_mut().zip(stopped) {
-            if stopped {
-                s.1 = 0.0;
-            }
-        }
-        Ok(scores)
+        self.score_poses(input, weights, w, modes, poses, goal_pose)
     }
 
     /// Risk and ambiguity of each child whose modes (in `w`'s order, `w.len()`
@@ -243,6 +209,7 @@ impl<const D: usize> ExpectedFreeEnergy<D> {
         input: &PolicyInput<'_, D>,
         weights: &HypothesisWeights,
         w: &[f64],
+        modes: &[[f64; D]],
         poses: Vec<[f64; D]>,
         goal_pose: Option<[f64; D]>,
     ) -> Result<Vec<(f64, f64)>> {
@@ -283,7 +250,16 @@ impl<const D: usize> ExpectedFreeEnergy<D> {
             }
         };
         let gram = if m > 1 {
-            let yc = y.reshape((children, m, y.dim(1)?))?;
+            // The modes' predictions now already disagree by the decoder's
+            // own error (they all explain the frame just seen: its
+            // information is in the weights): what a move can tell apart is
+            // the change of their disagreement, so each child's predictions
+            // are taken relative to the modes' predictions now.
+            let now = predict_images(input.model, modes)?
+                .to_dtype(DType::F64)?
+                .flatten_from(1)?
+                .unsqueeze(0)?;
+            let yc = y.reshape((children, m, y.dim(1)?))?.broadcast_sub(&now)?;
             Some(yc.matmul(&yc.transpose(1, 2)?)?.to_vec3::<f64>()?)
         } else {
             None
@@ -380,7 +356,7 @@ impl<const D: usize> Policy<D> for ExpectedFreeEnergy<D> {
         let mut first_step = Vec::new();
         let mut plan: Vec<Option<f64>> = vec![None; a];
         for depth in 1..=self.config.horizon {
-            let scores = self.score(&input, weights, &w, &nodes, goal_pose)?;
+            let scores = self.score(&input, weights, &w, &modes, &nodes, goal_pose)?;
             if depth == 1 {
                 first_step.clone_from(&scores);
             }
@@ -440,19 +416,16 @@ impl<const D: usize> Policy<D> for ExpectedFreeEnergy<D> {
         let mut chosen = chosen;
         if w.len() > 1 && g_max - g_min <= 1e-6 * (1.0 + g_min.abs()) {
             for k in 2..=self.config.reach {
-                let moved: Vec<([f64; D], bool)> = self
+                let poses: Vec<[f64; D]> = self
                     .moves
                     .iter()
                     .flat_map(|d| {
-                        modes.iter().map(move |p| {
-                            (0..k).fold((*p, false), |(q, stopped), _| {
-                                let (q, s) = Self::moved_within(q, *d);
-                                (q, stopped || s)
-                            })
-                        })
+                        modes
+                            .iter()
+                            .map(move |p| (0..k).fold(*p, |q, _| Self::moved(q, *d)))
                     })
                     .collect();
-                let scores = self.score_moved(&input, weights, &w, moved, goal_pose)?;
+                let scores = self.score_poses(&input, weights, &w, &modes, poses, goal_pose)?;
                 let g: Vec<f64> = scores.iter().map(|(r, a)| r + a).collect();
                 let lo = g.iter().copied().fold(f64::INFINITY, f64::min);
                 let hi = g.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -663,29 +636,60 @@ mod tests {
         assert_eq!(d.motion, [0.0, 0.5]);
     }
 
-    /// Where only the area's edge would tell the modes apart (a move that
-    /// stops one of them there), no move gains information: the re-fit of
-    /// the next frame would put the stopped mode back on its copy.
+    /// A decoder whose error differs between the copies (a constant offset
+    /// of one pixel, `bias` per period) predicts different frames for two
+    /// modes that see the same one: that disagreement is there already
+    /// and no move changes it, so standing still learns nothing and the
+    /// move that reveals the end is found as without the error.
     #[test]
-    fn the_area_edge_tells_nothing_apart() {
-        // The end is never in view: the texture alone, period 0.25.
-        let model = Aliased { reveal_y: 2.0 };
-        let mut p = policy(EfeConfig::default());
-        let (d, r) = decide(&mut p, &model, &[[0.1, 0.5], [0.35, 0.5]], None);
-        for c in &r.candidates {
-            assert!(c.ambiguity.abs() < 1e-6, "{c:?}");
+    fn a_disagreement_the_modes_already_have_tells_nothing() {
+        struct Biased(Aliased);
+        impl GenerativeModel for Biased {
+            fn image_shape(&self) -> [usize; 3] {
+                self.0.image_shape()
+            }
+            fn predict(&self, mu: &Tensor) -> aifnav_nn::error::Result<Tensor> {
+                let rows = mu.to_dtype(DType::F64)?.to_vec2::<f64>()?;
+                let data: Vec<f32> = rows
+                    .iter()
+                    .flat_map(|r| {
+                        let mut v = self.0.image([r[0], r[1]]);
+                        v[0] += 0.3 * (4.0 * r[0]).floor() as f32;
+                        v
+                    })
+                    .collect();
+                Ok(Tensor::from_vec(data, (rows.len(), 1, 1, 6), &Device::Cpu)?)
+            }
+            fn vjp(&self, a: &Tensor, b: &Tensor) -> aifnav_nn::error::Result<Tensor> {
+                self.0.vjp(a, b)
+            }
+            fn jacobian(&self, a: &Tensor) -> aifnav_nn::error::Result<(Tensor, Tensor)> {
+                self.0.jacobian(a)
+            }
         }
-        // Moving 0.125 left stops the first mode at the edge: its
-        // prediction (x = 0) differs from the second's (x = 0.225), but
-        // counts for nothing.
-        let left = r
-            .candidates
-            .iter()
-            .position(|c| c.move_m == vec![-0.125, 0.0])
+        let model = Biased(Aliased { reveal_y: 0.6 });
+        let modes = [[0.2, 0.3], [0.45, 0.3]];
+        let mut p = policy(EfeConfig::default());
+        let percept = percept(&modes);
+        let w = HypothesisWeights::new(noise(), &[0.01, 0.01], &[false, false]).unwrap();
+        let d = p
+            .act(PolicyInput {
+                model: &model,
+                context: 0,
+                goal: None,
+                percept: &percept,
+                steps: 0,
+                weights: Some(&w),
+            })
             .unwrap();
-        assert_eq!(r.candidates[left].ambiguity, 0.0);
-        assert_eq!((r.chosen, r.reach), (0, None), "{r:?}");
-        assert_eq!(d.motion, [0.0, 0.0]);
+        let r = d.record.efe.unwrap();
+        assert!(
+            r.candidates[0].ambiguity.abs() < 1e-6,
+            "{:?}",
+            r.candidates[0]
+        );
+        assert_eq!(r.candidates[r.chosen].move_m, vec![0.0, 0.5]);
+        assert!((r.candidates[r.chosen].ambiguity + 2f64.ln()).abs() < 1e-6);
     }
 
     #[test]

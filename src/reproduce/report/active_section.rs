@@ -9,8 +9,8 @@ use serde::Serialize;
 use super::formatting::pct;
 use super::{TimingRow, template, timing_rows};
 use crate::reproduce::active_localization::{
-    ActiveReport, DIFFERING_SHARE, NAVIGATION_GOAL_SD_M, RESOLVED_WEIGHT, Strategy,
-    StrategySummary, summarize, summarize_reach,
+    ActiveReport, ActiveResult, DIFFERING_SHARE, NAVIGATION_GOAL_SD_M, RESOLVED_WEIGHT, Strategy,
+    StrategySummary, resolved_before_bound, summarize, summarize_reach,
 };
 use crate::reproduce::stats::{TOL_TIGHT_M, median, share};
 
@@ -36,10 +36,11 @@ struct StrategyRow {
     median_steps: String,
     ambiguous_start: String,
     median_steps_ambiguous: String,
+    before_bound: String,
 }
 
 impl StrategyRow {
-    fn new(x: &StrategySummary, max: usize) -> Self {
+    fn new(x: &StrategySummary, max: usize, res: &ActiveResult) -> Self {
         Self {
             name: x.strategy.name(),
             runs: x.runs,
@@ -48,6 +49,7 @@ impl StrategyRow {
             median_steps: steps(x.median_steps, max),
             ambiguous_start: pct(x.ambiguous_start),
             median_steps_ambiguous: steps(x.median_steps_ambiguous, max),
+            before_bound: pct(resolved_before_bound(res, x.strategy)),
         }
     }
 }
@@ -225,7 +227,7 @@ pub fn render_active(r: &ActiveReport) -> Result<String> {
             },
             tol_m: TOL_TIGHT_M,
             resolved_weight: pct(RESOLVED_WEIGHT),
-            efe: StrategyRow::new(efe, max),
+            efe: StrategyRow::new(efe, max, res),
             random_median_steps: steps(random.median_steps, max),
             median_ratio,
             resolved_verdict: verdict(efe.resolved_10 >= 0.95),
@@ -241,7 +243,7 @@ pub fn render_active(r: &ActiveReport) -> Result<String> {
             localization_steps: max,
             navigation_runs: spec.navigation_runs,
             navigation_steps: spec.navigation_steps,
-            strategies: sums.iter().map(|x| StrategyRow::new(x, max)).collect(),
+            strategies: sums.iter().map(|x| StrategyRow::new(x, max, res)).collect(),
             bound: ReachRow {
                 within_10: pct(reach.within_10),
                 within_steps: pct(reach.within_steps),

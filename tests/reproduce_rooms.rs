@@ -92,22 +92,23 @@ fn the_rooms_section_trains_its_bank_and_runs_every_room() {
             b.summary().median_position_m.to_bits()
         );
     }
-    // A given bank without both rooms, in their class order, is refused.
-    let swapped = root.join("swapped");
-    std::fs::create_dir_all(&swapped).unwrap();
+    // A given bank without both rooms is refused, naming what it holds.
+    let one = root.join("one");
+    std::fs::create_dir_all(&one).unwrap();
     for e in std::fs::read_dir(root.join("models")).unwrap() {
         let e = e.unwrap();
-        std::fs::copy(e.path(), swapped.join(e.file_name())).unwrap();
+        std::fs::copy(e.path(), one.join(e.file_name())).unwrap();
     }
     std::fs::write(
-        swapped.join("bank.json"),
-        r#"{"format": "aifnav-model-bank-1", "decoders": ["decoder-sparse_room", "decoder-busy_room"], "classifier": "classifier"}"#,
+        one.join("bank.json"),
+        r#"{"format": "aifnav-model-bank-1", "decoders": ["decoder-busy_room"], "classifier": null}"#,
     )
     .unwrap();
-    given.models = Some(swapped);
+    given.models = Some(one);
     let err = format!("{:#}", run(&given).unwrap_err());
     assert!(
-        err.contains("[\"sparse_room\", \"busy_room\"]") && err.contains("in this order"),
+        err.contains("holds the decoders of [\"busy_room\"]")
+            && err.contains("[\"busy_room\", \"sparse_room\"]"),
         "{err}"
     );
     let _ = std::fs::remove_dir_all(&root);

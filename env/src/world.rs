@@ -656,23 +656,29 @@ mod tests {
     /// the same frame; far from it, the pattern's end tells them apart.
     #[test]
     fn the_aliased_wall_aliases_near_the_wall_only() {
-        let mut env = crate::EnvBuilder::new(World::builtin("aliased_wall").unwrap())
-            .build()
-            .unwrap();
-        let yaw = std::f64::consts::FRAC_PI_2;
-        let mut view = |x: f64, y: f64| {
-            let mut f = crate::Frame::new(80, 80);
-            env.render_at(&crate::Pose::new(x, y, yaw), &mut f);
-            f.as_bytes().to_vec()
-        };
-        let differing = |a: &[u8], b: &[u8]| a.iter().zip(b).filter(|(p, q)| p != q).count();
+        let mut share = copy_difference("aliased_wall");
         for (x, y) in [(-2.0, 7.0), (-6.0, 7.5), (-3.0, 0.5)] {
-            let (a, b) = (view(x, y), view(x + 4.0, y));
             // The same frame, up to the coverage rounding of a translated edge.
-            assert!(differing(&a, &b) < a.len() / 200, "({x}, {y})");
+            assert!(share(x, y) < 1.0 / 200.0, "({x}, {y})");
         }
-        let (a, b) = (view(-2.0, -7.5), view(2.0, -7.5));
-        assert!(differing(&a, &b) > a.len() / 20);
+        assert!(share(-2.0, -7.5) > 1.0 / 20.0);
+    }
+
+    /// The share of the bytes of `world`'s frame at `(x, y)` (the start
+    /// heading) that differ at `(x + 4, y)`, a copy of the 4 m repeat.
+    fn copy_difference(world: &str) -> impl FnMut(f64, f64) -> f64 {
+        let world = World::builtin(world).unwrap();
+        let yaw = world.spec().start_yaw;
+        let mut env = crate::EnvBuilder::new(world).build().unwrap();
+        move |x, y| {
+            let mut view = |x: f64| {
+                let mut f = crate::Frame::new(80, 80);
+                env.render_at(&crate::Pose::new(x, y, yaw), &mut f);
+                f.as_bytes().to_vec()
+            };
+            let (a, b) = (view(x), view(x + 4.0));
+            a.iter().zip(&b).filter(|(p, q)| p != q).count() as f64 / a.len() as f64
+        }
     }
 
     /// The aliasing of the marked wall: poses 4 m apart see the same frame
@@ -680,23 +686,12 @@ mod tests {
     /// tell them apart, and moving back is what reveals them.
     #[test]
     fn the_marked_wall_aliases_but_at_the_back_of_the_area() {
-        let mut env = crate::EnvBuilder::new(World::builtin("marked_wall").unwrap())
-            .build()
-            .unwrap();
-        let yaw = std::f64::consts::FRAC_PI_2;
-        let mut view = |x: f64, y: f64| {
-            let mut f = crate::Frame::new(80, 80);
-            env.render_at(&crate::Pose::new(x, y, yaw), &mut f);
-            f.as_bytes().to_vec()
-        };
-        let differing = |a: &[u8], b: &[u8]| a.iter().zip(b).filter(|(p, q)| p != q).count();
+        let mut share = copy_difference("marked_wall");
         for (x, y) in [(-3.0, 1.7), (-2.2, 0.0), (-0.5, -0.8)] {
-            let (a, b) = (view(x, y), view(x + 4.0, y));
-            assert!(differing(&a, &b) < a.len() / 200, "({x}, {y})");
+            assert!(share(x, y) < 1.0 / 200.0, "({x}, {y})");
         }
         for (x, y) in [(-3.0, -1.1), (-2.2, -1.7)] {
-            let (a, b) = (view(x, y), view(x + 4.0, y));
-            assert!(differing(&a, &b) > a.len() / 100, "({x}, {y})");
+            assert!(share(x, y) > 1.0 / 100.0, "({x}, {y})");
         }
     }
 

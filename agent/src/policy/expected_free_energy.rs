@@ -572,7 +572,7 @@ mod tests {
 
     fn decide(
         p: &mut ExpectedFreeEnergy<2>,
-        model: &Aliased,
+        model: &dyn GenerativeModel,
         beliefs: &[[f64; 2]],
         goal: Option<&Goal>,
     ) -> (Decision<2>, EfeRecord) {
@@ -670,19 +670,7 @@ mod tests {
         let model = Biased(Aliased { reveal_y: 0.6 });
         let modes = [[0.2, 0.3], [0.45, 0.3]];
         let mut p = policy(EfeConfig::default());
-        let percept = percept(&modes);
-        let w = HypothesisWeights::new(noise(), &[0.01, 0.01], &[false, false]).unwrap();
-        let d = p
-            .act(PolicyInput {
-                model: &model,
-                context: 0,
-                goal: None,
-                percept: &percept,
-                steps: 0,
-                weights: Some(&w),
-            })
-            .unwrap();
-        let r = d.record.efe.unwrap();
+        let (_, r) = decide(&mut p, &model, &modes, None);
         assert!(
             r.candidates[0].ambiguity.abs() < 1e-6,
             "{:?}",

@@ -68,6 +68,10 @@ pub use summary::{
 pub use temperature::{TRUTH_MODE_M, TemperatureFit, fit_temperature};
 pub use view_reach::{DIFFERING_SHARE, ViewReach};
 
+/// The most grid poses the bound ([`ViewReach`]) renders: its grid is
+/// 0.1 m up to a 2,500 m^2 area, coarser beyond.
+pub const MAX_REACH_POSES: f64 = 250_000.0;
+
 /// The weight the hypotheses near the truth must hold to call a run
 /// resolved.
 pub const RESOLVED_WEIGHT: f64 = 0.95;
@@ -197,7 +201,9 @@ impl ActiveSpec {
             cost_steps: if tiny { 2 } else { 20 },
             temperature_frames: if tiny { 2 } else { 30 },
             temperature_steps: if tiny { 2 } else { 6 },
-            reach_cell_m: if tiny { 1.0 } else { 0.1 },
+            // Coarser where the area is large: at most `MAX_REACH_POSES` poses.
+            reach_cell_m: (if tiny { 1.0_f64 } else { 0.1 })
+                .max(((a.x[1] - a.x[0]) * (a.y[1] - a.y[0]) / MAX_REACH_POSES).sqrt()),
         }
     }
 }

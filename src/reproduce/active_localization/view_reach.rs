@@ -22,6 +22,9 @@ use rayon::prelude::*;
 /// its edges, well under 0.5% in the aliased worlds (their tests).
 pub const DIFFERING_SHARE: f64 = 0.01;
 
+/// The most poses a grid may have (each renders up to one frame per copy).
+pub const MAX_GRID_POSES: f64 = 4.0e6;
+
 /// Which poses' frames name the pose, on a grid of the area.
 #[derive(Debug, Clone)]
 pub struct ViewReach {
@@ -43,8 +46,14 @@ impl ViewReach {
             "the grid spacing must be > 0, got {cell_m}"
         );
         let a = *world.area();
-        let nx = ((a.x[1] - a.x[0]) / cell_m).floor() as usize + 1;
-        let ny = ((a.y[1] - a.y[0]) / cell_m).floor() as usize + 1;
+        let (cols, rows) = ((a.x[1] - a.x[0]) / cell_m, (a.y[1] - a.y[0]) / cell_m);
+        anyhow::ensure!(
+            (cols + 1.0) * (rows + 1.0) <= MAX_GRID_POSES,
+            "a grid of {cell_m} m over the {} x {} m area has more than {MAX_GRID_POSES} poses",
+            a.x[1] - a.x[0],
+            a.y[1] - a.y[0]
+        );
+        let (nx, ny) = (cols.floor() as usize + 1, rows.floor() as usize + 1);
         let yaw = world.spec().start_yaw;
         let steps: Vec<[f64; 2]> = world
             .spec()
@@ -142,5 +151,8 @@ mod tests {
         let squares = ViewReach::new(&World::builtin("squares").unwrap(), 4.0).unwrap();
         assert_eq!(squares.unique_share(), 1.0);
         assert!(ViewReach::new(&world, 0.0).is_err());
+        // A grid too fine for the area is an error, not a hang.
+        let e = ViewReach::new(&world, 1e-3).unwrap_err().to_string();
+        assert!(e.contains("more than"), "{e}");
     }
 }

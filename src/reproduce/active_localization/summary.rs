@@ -60,7 +60,7 @@ pub fn summarize(runs: &[LocalizationRun], strategy: Strategy) -> StrategySummar
     }
 }
 
-/// The bound [`ViewReach`] puts on every strategy, over the runs' starts.
+/// The bound [`super::ViewReach`] puts on every strategy, over the runs' starts.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReachSummary {
     /// Share of starts from which a frame can name the pose within 10

@@ -4,6 +4,7 @@
 //! and the CSVs and the report hold them. Numbers are meaningless at this
 //! size.
 
+use aifnav::agent::hypothesis_weights::HypothesisFilter;
 use aifnav::env::World;
 use aifnav::reproduce::active_localization::{ActiveConfig, ActiveSpec, Strategy, figure_run, run};
 use aifnav::reproduce::section_training::SectionTraining;
@@ -27,9 +28,12 @@ fn the_active_section_trains_its_bank_and_runs_every_strategy() {
         runs: None,
         horizon: 2,
         reach: None,
+        lm_steps_per_frame: Some(2),
+        hypothesis_filter: Some(Some(HypothesisFilter::default())),
     };
     let r = run(&cfg).unwrap();
     assert_eq!(r.trained.len(), 1, "one decoder, no classifier");
+    assert_eq!(r.spec.lm_steps_per_frame, 2);
     let res = &r.result;
     assert_eq!(res.world, "aliased_wall");
     assert_eq!(
@@ -140,6 +144,8 @@ fn a_world_with_a_heading_is_refused_before_training() {
         runs: None,
         horizon: 1,
         reach: Some(12),
+        lm_steps_per_frame: None,
+        hypothesis_filter: None,
     };
     let err = format!("{:#}", run(&cfg).unwrap_err());
     assert!(err.contains("sparse_room samples the heading"), "{err}");

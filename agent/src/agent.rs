@@ -92,6 +92,9 @@ pub struct Agent<const D: usize = 2> {
     policy: Box<dyn Policy<D>>,
     steps: usize,
     prediction: Option<Tensor>,
+    /// The hypotheses' last weights and the context they were of (the
+    /// prior of [`crate::hypothesis_weights::HypothesisFilter`]).
+    last_weights: Option<(usize, Vec<f64>)>,
 }
 
 impl<const D: usize> std::fmt::Debug for Agent<D> {
@@ -220,6 +223,7 @@ impl<const D: usize> Agent<D> {
             policy,
             steps: 0,
             prediction: None,
+            last_weights: None,
         })
     }
 
@@ -290,6 +294,7 @@ impl<const D: usize> Agent<D> {
         self.parked.iter_mut().for_each(|p| *p = None);
         self.steps = 0;
         self.prediction = None;
+        self.last_weights = None;
     }
 
     /// One step without ground truth (see the module docs). `goal = None` is
@@ -435,6 +440,7 @@ impl<const D: usize> Agent<D> {
             self.policy = policy;
         }
         self.prediction = Some(percept.prediction);
+        self.last_weights = weights.as_ref().map(|w| (c.active, w.weights.clone()));
         self.steps += 1;
         let best = percept.best;
         let h = &hypotheses[best];
@@ -481,7 +487,35 @@ impl<const D: usize> Agent<D> {
             ContextNoise::for_fits(&self.config.calibration_for(context), n, &mse, &discarded)
                 .ok()?;
         noise.pixel_variance *= self.config.hypothesis_temperature;
-        HypothesisWeights::new(noise, &mse, &discarded).ok()
+        let log_prior = self.config.hypothesis_filter.and_then(|f| {
+            let (c, last) = self.last_weights.as_ref()?;
+            if *c != context || last.len() != percept.hypotheses.len() {
+                return None;
+            }
+            // The last poses moved by the commanded move (each
+            // hypothesis' `prior`, resampled or not), stopped at the area's
+            // edge as the env stops the robot (the LM's bounds), and the
+            // poses now after this frame's LM steps.
+            let [lo, hi] = self.config.global.lm.bounds;
+            let moved: Vec<[f64; D]> = percept
+                .hypotheses
+                .iter()
+                .map(|h| {
+                    let mut m = h.prior;
+                    for v in m.iter_mut().take(2) {
+                        *v = v.clamp(lo, hi);
+                    }
+                    self.space.denormalize(m)
+                })
+                .collect();
+            let now: Vec<[f64; D]> = percept
+                .hypotheses
+                .iter()
+                .map(|h| self.space.denormalize(h.belief))
+                .collect();
+            Some(f.log_prior(last, &moved, &now))
+        });
+        HypothesisWeights::with_prior(noise, &mse, &discarded, log_prior.as_deref()).ok()
     }
 
     /// The calibrated Laplace covariance (metres^2) of a fit by decoder

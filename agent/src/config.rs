@@ -15,6 +15,7 @@ use crate::error::{AgentError, Result};
 use crate::free_energy::FreeEnergyParams;
 use crate::gauss_newton::LmParams;
 use crate::hypotheses::ResampleParams;
+use crate::hypothesis_weights::HypothesisFilter;
 pub use crate::policy_rule::PolicyRule;
 use crate::uncertainty::Calibration;
 use aifnav_nn::jacobian_pass::JacobianPrecision;
@@ -93,6 +94,10 @@ pub struct AgentConfig {
     /// held-out frames by held-out NLL (`aifnav reproduce --only active`);
     /// 1 = the calibrated noise model as it is.
     pub hypothesis_temperature: f64,
+    /// Global mode: the hypotheses' weights as a filter over steps
+    /// ([`HypothesisFilter`]: the last weights and a motion model as the
+    /// prior); `None` (the default) = the weights of each frame alone.
+    pub hypothesis_filter: Option<HypothesisFilter>,
     /// How actions are chosen ([`PolicyRule`]).
     pub policy: PolicyRule,
 }
@@ -134,6 +139,7 @@ impl Default for AgentConfig {
             context: ContextRule::Auto,
             classifier_temperature: 1.0,
             hypothesis_temperature: 1.0,
+            hypothesis_filter: None,
             policy: PolicyRule::Auto,
         }
     }
@@ -324,6 +330,9 @@ impl AgentConfig {
                 self.hypothesis_temperature
             )));
         }
+        if let Some(f) = &self.hypothesis_filter {
+            f.validate()?;
+        }
         if !(self.classifier_temperature.is_finite() && self.classifier_temperature > 0.0) {
             return Err(AgentError::Invalid(format!(
                 "classifier_temperature must be finite and > 0, got {}",
@@ -337,6 +346,13 @@ impl AgentConfig {
     #[must_use]
     pub fn with_context(mut self, rule: ContextRule) -> Self {
         self.context = rule;
+        self
+    }
+
+    /// Sets the filter of the hypotheses' weights.
+    #[must_use]
+    pub fn with_hypothesis_filter(mut self, filter: Option<HypothesisFilter>) -> Self {
+        self.hypothesis_filter = filter;
         self
     }
 
@@ -366,6 +382,10 @@ pub enum InferenceMode {
     Global,
 }
 
+/// The most LM steps per frame [`GlobalConfig::validate`] accepts (each is
+/// one decoder call on the `K` hypotheses).
+pub const MAX_LM_STEPS_PER_FRAME: usize = 100;
+
 /// Parameters of the global mode.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -378,6 +398,14 @@ pub struct GlobalConfig {
     pub lm: LmParams,
     /// Pruning and resampling.
     pub resample: ResampleParams,
+    /// LM steps of the hypotheses on each frame (>= 1; 1 = one step per
+    /// frame, the reproduction's setting). The weights are a posterior over
+    /// modes only where each mode's fit has converged: after one step from
+    /// the cover the best-converged hypothesis takes all the weight even
+    /// where the frame fits two poses equally (in `marked_wall` the weights'
+    /// entropy at the first frame was below 0.1 nats in 95 of 100 runs), so
+    /// the active-localization section takes 4.
+    pub lm_steps_per_frame: usize,
     /// Steps of the goal image's own localization (navigation).
     pub goal_steps: usize,
     /// Navigation: largest move per step, metres.
@@ -409,6 +437,7 @@ impl Default for GlobalConfig {
             seed: 0,
             lm: LmParams::default(),
             resample: ResampleParams::default(),
+            lm_steps_per_frame: 1,
             goal_steps: 20,
             max_move_m: 2.0,
             settle_steps: 10,
@@ -425,6 +454,12 @@ impl GlobalConfig {
     pub fn validate(&self) -> Result<()> {
         if self.hypotheses == 0 {
             return Err(AgentError::Invalid("global.hypotheses must be >= 1".into()));
+        }
+        if !(1..=MAX_LM_STEPS_PER_FRAME).contains(&self.lm_steps_per_frame) {
+            return Err(AgentError::Invalid(format!(
+                "global.lm_steps_per_frame must be in 1..={MAX_LM_STEPS_PER_FRAME}, got {}",
+                self.lm_steps_per_frame
+            )));
         }
         self.lm.validate()?;
         self.resample.validate()?;

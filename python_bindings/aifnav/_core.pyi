@@ -185,9 +185,12 @@ class Agent:
         ``uncertainty``, ``mode`` = ``"thesis"`` | ``"global"``, and the
         global mode's settings as keywords too (``hypotheses``, ``seed``,
         ``goal_steps``, ``max_move_m``, ``settle_steps``, ``arrive_m``,
-        ``jacobian`` = ``"auto"`` | ``"f32"``, ``lm``, ``resample``) or as a
-        ``global`` dict: ``Agent.load("runs/quick/models", mode="global",
-        hypotheses=16)``; ``context`` = ``"auto"`` (the vote in the thesis
+        ``lm_steps_per_frame``, ``jacobian`` = ``"auto"`` | ``"f32"``,
+        ``lm``, ``resample``) or as a ``global`` dict:
+        ``Agent.load("runs/quick/models", mode="global", hypotheses=16)``;
+        ``hypothesis_temperature`` and ``hypothesis_filter`` (a dict
+        ``{"memory": 0.5, "motion_sd_m": 0.15, "motion_sd_rad": 0.1,
+        "uniform_share": 0.01}``: the weights as a filter over steps); ``context`` = ``"auto"`` (the vote in the thesis
         mode, the evidence filter in the global mode when the bank's
         calibrations have their fit statistics) | ``"vote"`` |
         ``"evidence"`` or a dict (``{"rule": "evidence", "hazard": 0.01,

@@ -321,9 +321,13 @@ impl PyAgent {
     /// alias, the env's old name) | `"delta"`, `action_bounds`, `max_delta`,
     /// `initial_context`, `uncertainty`, `mode` = `"thesis"` | `"global"`,
     /// and the global mode's settings as keywords too: `hypotheses`, `seed`,
-    /// `goal_steps`, `max_move_m`, `settle_steps`, `arrive_m`, `jacobian` =
-    /// `"auto"` (AMX tiles where the CPU has them) | `"f32"`, `lm` and
-    /// `resample` (dicts); `global={...}` (a dict of the same) also works.
+    /// `goal_steps`, `max_move_m`, `settle_steps`, `arrive_m`,
+    /// `lm_steps_per_frame`, `jacobian` = `"auto"` (AMX tiles where the CPU
+    /// has them) | `"f32"`, `lm` and `resample` (dicts); `global={...}` (a
+    /// dict of the same) also works. `hypothesis_temperature` and
+    /// `hypothesis_filter` (a dict `{"memory": 0.5, "motion_sd_m": 0.15,
+    /// "motion_sd_rad": 0.1, "uniform_share": 0.01}`: the weights as a
+    /// filter over steps) shape the global mode's weights.
     /// `context` = `"auto"` (the vote in the thesis mode, the evidence
     /// filter in the global mode when the bank's calibrations have their fit
     /// statistics) | `"vote"` | `"evidence"`, or a dict `{"rule":

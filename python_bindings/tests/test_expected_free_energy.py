@@ -86,3 +86,18 @@ def test_bad_policies_are_value_errors(bank: Path, policy: dict[str, object], me
     # Absolute actions are not moves.
     with pytest.raises(ValueError, match="action_mode = delta"):
         aifnav.Agent.load(bank, mode="global", policy="expected_free_energy")
+
+
+def test_the_weights_filter_and_lm_steps_per_frame_are_keywords(bank: Path) -> None:
+    frame = np.zeros((80, 80, 3), np.uint8)
+    runs = {}
+    for name, extra in {"frame": {}, "filter": {"hypothesis_filter": {"memory": 0.5}}}.items():
+        agent = aifnav.Agent.load(bank, mode="global", hypotheses=6, action_mode="delta", lm_steps_per_frame=2, **extra)
+        agent.reset([0.0, 0.0])
+        recs = [agent.step(frame) for _ in range(3)]
+        runs[name] = [[h["weight"] for h in r["hypotheses"]] for r in recs]
+        for w in runs[name]:
+            assert math.isclose(sum(w), 1.0, rel_tol=1e-9)
+    # The first frame has no prior to carry; later frames differ by the filter.
+    assert runs["frame"][0] == pytest.approx(runs["filter"][0], abs=1e-12)
+    assert runs["frame"][2] != pytest.approx(runs["filter"][2], abs=1e-12)

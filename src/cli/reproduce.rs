@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use aifnav::agent::hypothesis_weights::HypothesisFilter;
 use aifnav::env::World;
 use aifnav::reproduce::ExperimentSizes;
 use aifnav::reproduce::active_localization::{self, ActiveConfig};
@@ -116,6 +117,22 @@ pub struct ReproduceArgs {
     /// every candidate ties (default 8, i.e. 4 m; at most 64).
     #[arg(long)]
     efe_reach: Option<usize>,
+    /// With `--only active`: LM steps of the hypotheses on each frame
+    /// (1 to 100; default the section's own).
+    #[arg(long)]
+    lm_steps_per_frame: Option<usize>,
+    /// With `--only active`: the hypotheses' weights as a filter over
+    /// steps (`on`: the last weights and a motion model as the prior) or of
+    /// each frame alone (`off`); default the section's own.
+    #[arg(long)]
+    hypothesis_filter: Option<OnOff>,
+}
+
+/// A switch given as `on` or `off`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum OnOff {
+    On,
+    Off,
 }
 
 fn parse_profile(s: &str) -> Result<Profile, String> {
@@ -178,6 +195,10 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
             runs: a.global_runs,
             horizon: a.efe_horizon,
             reach: a.efe_reach,
+            lm_steps_per_frame: a.lm_steps_per_frame,
+            hypothesis_filter: a
+                .hypothesis_filter
+                .map(|s| (s == OnOff::On).then(HypothesisFilter::default)),
         };
         pool.install(|| active_localization::run(&cfg))?;
         println!("report: {}", a.out.join("report.md").display());

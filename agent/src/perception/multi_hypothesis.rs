@@ -230,9 +230,12 @@ impl<const D: usize> Perception<D> for MultiHypothesisSearch<D> {
         self.pending_shift = [0.0; D];
         let prior = mh.state().beliefs().to_vec();
 
-        // One batched LM step on eq. 3's free energy (no goal attractor: the
-        // goal acts through the policy only).
-        let multi = mh.step(model, obs)?;
+        // Batched LM steps on eq. 3's free energy (no goal attractor: the
+        // goal acts through the policy only), `lm_steps_per_frame` of them.
+        let mut resampled = Vec::new();
+        for _ in 0..self.config.lm_steps_per_frame.max(1) {
+            resampled.extend(mh.step(model, obs)?.resampled);
+        }
         let best = mh.best();
         let st = mh.state();
         let mu = st.beliefs().to_vec();
@@ -265,7 +268,7 @@ impl<const D: usize> Perception<D> for MultiHypothesisSearch<D> {
                 ),
                 mse: lins[i].sq_error / n as f64,
                 discarded: nonfinite.contains(&i),
-                resampled: multi.resampled.contains(&i),
+                resampled: resampled.contains(&i),
             })
             .collect();
         let percept = Percept {
@@ -298,5 +301,57 @@ impl<const D: usize> Perception<D> for MultiHypothesisSearch<D> {
 
     fn clone_box(&self) -> Box<dyn Perception<D>> {
         Box::new(self.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pose::test_model::LinearInputModel;
+
+    /// `n` LM steps on one frame are `n` one-step frames of the same image,
+    /// resampling included (it counts steps, not frames).
+    #[test]
+    fn several_lm_steps_per_frame_are_that_many_one_step_frames() {
+        let m = LinearInputModel::random([3, 8, 8], 5);
+        let obs = m.image_tensor([0.3, 0.7, 1.0]);
+        let run = |lm_steps_per_frame: usize, frames: usize| {
+            let config = GlobalConfig {
+                hypotheses: 8,
+                lm_steps_per_frame,
+                ..GlobalConfig::default()
+            };
+            let mut p = MultiHypothesisSearch::<3>::new(config, FreeEnergyParams::default());
+            p.reset(BeliefStart::From([0.5; 3]));
+            let mut last = None;
+            for steps in 0..frames {
+                let input = PerceptionInput {
+                    model: &m,
+                    context: 0,
+                    obs: &obs,
+                    goal: None,
+                    steps,
+                };
+                last = Some(p.perceive(input).unwrap());
+            }
+            let percept = last.unwrap();
+            let resampled = percept.hypotheses.iter().filter(|h| h.resampled).count();
+            (p.beliefs().to_vec(), resampled)
+        };
+        let (one_step_frames, _) = run(1, 5);
+        let (one_frame, resampled) = run(5, 1);
+        assert_eq!(one_frame, one_step_frames);
+        assert!(resampled > 0, "the fourth step resampled");
+        assert_ne!(run(1, 1).0, one_frame, "the steps moved the beliefs");
+        let zero = GlobalConfig {
+            lm_steps_per_frame: 0,
+            ..GlobalConfig::default()
+        };
+        assert!(
+            zero.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("lm_steps_per_frame")
+        );
     }
 }

@@ -89,6 +89,8 @@ struct ActiveReportContext {
     seed: u64,
     models_dir: String,
     hypotheses: usize,
+    lm_steps_per_frame: usize,
+    filter: Option<aifnav_agent::hypothesis_weights::HypothesisFilter>,
     inflation: String,
     fit_mse: String,
     temperature: String,
@@ -207,6 +209,8 @@ pub fn render_active(r: &ActiveReport) -> Result<String> {
             seed: r.seed,
             models_dir: r.models_dir.clone(),
             hypotheses: spec.hypotheses,
+            lm_steps_per_frame: spec.lm_steps_per_frame,
+            filter: spec.hypothesis_filter,
             inflation: format!("{:.2}", res.calibration.inflation),
             fit_mse: res
                 .calibration

@@ -2165,6 +2165,25 @@ fn cases() -> Vec<Case> {
             ])
         ),
         case!(
+            "cli_active_lm_steps_zero",
+            Cli,
+            "`reproduce --only active --lm-steps-per-frame 0` (refused before the decoder is trained)",
+            "exit 1",
+            "global.lm_steps_per_frame must be in 1..=100, got 0",
+            |_| cli(&[
+                "reproduce",
+                "--only",
+                "active",
+                "--lm-steps-per-frame",
+                "0",
+                "--profile",
+                "tiny",
+                "--out",
+                "aifnav-bad-input-active-lm",
+                "--quiet"
+            ])
+        ),
+        case!(
             "cli_global_runs_without_only",
             Cli,
             "`reproduce --global-runs 1000` without `--only global`",

@@ -496,16 +496,13 @@ impl<const D: usize> Agent<D> {
             // hypothesis' `prior`, resampled or not), stopped at the area's
             // edge as the env stops the robot (the LM's bounds), and the
             // poses now after this frame's LM steps.
-            let [lo, hi] = self.config.global.lm.bounds;
+            let bounds = self.config.global.lm.bounds;
             let moved: Vec<[f64; D]> = percept
                 .hypotheses
                 .iter()
                 .map(|h| {
-                    let mut m = h.prior;
-                    for v in m.iter_mut().take(2) {
-                        *v = v.clamp(lo, hi);
-                    }
-                    self.space.denormalize(m)
+                    self.space
+                        .denormalize(PoseSpace::<D>::clamp_position(h.prior, bounds))
                 })
                 .collect();
             let now: Vec<[f64; D]> = percept

@@ -68,6 +68,13 @@ impl HypothesisWeights {
         discarded: &[bool],
         log_prior: Option<&[f64]>,
     ) -> Result<Self> {
+        if let Some(p) = log_prior.filter(|p| p.len() != mse.len()) {
+            return Err(AgentError::Invalid(format!(
+                "a prior of {} values for {} hypotheses",
+                p.len(),
+                mse.len()
+            )));
+        }
         let log_l: Vec<f64> = mse
             .iter()
             .zip(discarded)
@@ -103,13 +110,13 @@ pub struct HypothesisFilter {
     /// the last frame is forgotten, only the motion model carries over; 1:
     /// a Bayes filter).
     pub memory: f64,
-    /// `s_m`, metres: the sd of a hypothesis' re-fit in position the motion
-    /// model expects (> 0).
+    /// `s_m`, metres: the sd of the motion model's Gaussian in position about
+    /// each moved pose (> 0).
     pub motion_sd_m: f64,
     /// The same for the heading, radians (> 0; 3-DoF poses only).
     pub motion_sd_rad: f64,
-    /// `epsilon` in `(0, 1)`: the uniform share of the prior; a resampled
-    /// hypothesis has only it.
+    /// `epsilon` in `(0, 1)`: the uniform share of the prior; a hypothesis
+    /// far from every moved pose (a fresh cover point, say) has only it.
     pub uniform_share: f64,
 }
 
@@ -253,6 +260,13 @@ mod tests {
         assert_eq!(w.weights, vec![1.0, 0.0]);
         assert_eq!(w.entropy, 0.0);
         assert!(HypothesisWeights::new(noise(), &[f64::NAN], &[false]).is_err());
+        // A prior of the wrong length is an error, not a panic.
+        let e = HypothesisWeights::with_prior(noise(), &[0.01; 2], &[false; 2], Some(&[0.0]));
+        assert!(
+            e.unwrap_err()
+                .to_string()
+                .contains("a prior of 1 values for 2")
+        );
     }
 
     #[test]

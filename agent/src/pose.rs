@@ -142,6 +142,16 @@ impl<const D: usize> PoseSpace<D> {
         Self::wrap(std::array::from_fn(|i| mu[i] + delta[i]))
     }
 
+    /// `mu` with each position coordinate clamped into `[lo, hi]` (`[0, 1]`
+    /// = the area: where the env stops the robot), the heading as it is.
+    pub fn clamp_position(mut mu: [f64; D], [lo, hi]: [f64; 2]) -> [f64; D] {
+        let () = Self::SUPPORTED;
+        for v in &mut mu[..POSITION] {
+            *v = v.clamp(lo, hi);
+        }
+        mu
+    }
+
     /// The distance in metres between the positions of two metric poses
     /// (the heading is not part of it).
     pub fn position_distance(a: &[f64; D], b: &[f64; D]) -> f64 {

@@ -380,3 +380,14 @@ pub struct RunArgs {
     #[arg(long)]
     pub rerun: Option<std::path::PathBuf>,
 }
+
+/// On / off / automatic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Toggle {
+    /// Decide from the other options.
+    Auto,
+    /// Always.
+    Yes,
+    /// Never.
+    No,
+}

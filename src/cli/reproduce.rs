@@ -16,6 +16,8 @@ use aifnav_train::profile::Profile;
 use anyhow::Context;
 use clap::Args;
 
+use super::args::Toggle;
+
 /// Train (or reuse) the models, run every experiment of the thesis'
 /// Results section on rendered frames, and write CSVs, figures and
 /// `report.md`.
@@ -122,17 +124,10 @@ pub struct ReproduceArgs {
     #[arg(long)]
     lm_steps_per_frame: Option<usize>,
     /// With `--only active`: the hypotheses' weights as a filter over
-    /// steps (`on`: the last weights and a motion model as the prior) or of
-    /// each frame alone (`off`); default the section's own.
-    #[arg(long)]
-    hypothesis_filter: Option<OnOff>,
-}
-
-/// A switch given as `on` or `off`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum OnOff {
-    On,
-    Off,
+    /// steps (`yes`: the last weights and a motion model as the prior), of
+    /// each frame alone (`no`), or the section's default (`auto`: yes).
+    #[arg(long, value_enum, default_value_t = Toggle::Auto)]
+    hypothesis_filter: Toggle,
 }
 
 fn parse_profile(s: &str) -> Result<Profile, String> {
@@ -196,9 +191,11 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
             horizon: a.efe_horizon,
             reach: a.efe_reach,
             lm_steps_per_frame: a.lm_steps_per_frame,
-            hypothesis_filter: a
-                .hypothesis_filter
-                .map(|s| (s == OnOff::On).then(HypothesisFilter::default)),
+            hypothesis_filter: match a.hypothesis_filter {
+                Toggle::Auto => None,
+                Toggle::Yes => Some(Some(HypothesisFilter::default())),
+                Toggle::No => Some(None),
+            },
         };
         pool.install(|| active_localization::run(&cfg))?;
         println!("report: {}", a.out.join("report.md").display());

@@ -9,7 +9,7 @@ use aifnav_train::profile::{ClassifierRecipe, Profile, ProfileSpecs};
 use anyhow::Context;
 use clap::Args;
 
-use super::args::load_world;
+use super::args::{Toggle, load_world};
 use super::render::Quality;
 
 /// Train the decoders (one per world) and the context classifier.
@@ -119,17 +119,6 @@ fn parse_lr(s: &str) -> Result<f64, String> {
         Ok(v) => Err(format!("{v} is not a learning rate in (0, 1)")),
         Err(e) => Err(format!("`{s}`: {e}")),
     }
-}
-
-/// On / off / automatic.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Toggle {
-    /// Decide from the other options.
-    Auto,
-    /// Always.
-    Yes,
-    /// Never.
-    No,
 }
 
 fn parse_profile(s: &str) -> Result<Profile, String> {

@@ -248,11 +248,7 @@ pub fn strategy_config(
     AgentConfig::global()
         .with_hypothesis_temperature(temperature)
         .with_hypothesis_filter(spec.hypothesis_filter)
-        .with_global(GlobalConfig {
-            hypotheses: spec.hypotheses,
-            lm_steps_per_frame: spec.lm_steps_per_frame,
-            ..GlobalConfig::default()
-        })
+        .with_global(spec.global_config())
         .with_action_mode(ActionMode::Delta)
         .with_calibration(vec![calibration.clone()])
         .with_context(ContextRule::Vote)
@@ -593,6 +589,22 @@ pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
             world.name()
         );
     }
+    let mut spec = ActiveSpec::new(run.profile, world);
+    spec.efe.horizon = cfg.horizon;
+    if let Some(r) = cfg.reach {
+        spec.efe.reach = r;
+    }
+    if let Some(n) = cfg.lm_steps_per_frame {
+        spec.lm_steps_per_frame = n;
+    }
+    if let Some(f) = cfg.hypothesis_filter {
+        spec.hypothesis_filter = f;
+    }
+    if let Some(n) = cfg.runs {
+        spec.localization_runs = n;
+        spec.navigation_runs = n.div_ceil(2);
+    }
+    spec.validate()?;
     std::fs::create_dir_all(&run.out).with_context(|| run.out.display().to_string())?;
     let (bank, trained, models_dir, timing) = run.bank_or_given(
         cfg.models.as_deref(),
@@ -612,22 +624,6 @@ pub fn run(cfg: &ActiveConfig) -> Result<ActiveReport> {
     }
     let mut timings = vec![timing];
     let models = AgentModels::from_bank(&bank)?;
-    let mut spec = ActiveSpec::new(run.profile, world);
-    spec.efe.horizon = cfg.horizon;
-    if let Some(r) = cfg.reach {
-        spec.efe.reach = r;
-    }
-    if let Some(n) = cfg.lm_steps_per_frame {
-        spec.lm_steps_per_frame = n;
-    }
-    if let Some(f) = cfg.hypothesis_filter {
-        spec.hypothesis_filter = f;
-    }
-    if let Some(n) = cfg.runs {
-        spec.localization_runs = n;
-        spec.navigation_runs = n.div_ceil(2);
-    }
-    spec.efe.validate()?;
     let t = Stopwatch::start();
     let result = experiments(world, &models, &spec, run.seed)?;
     timings.push(Timing::new("experiments", &t));

@@ -3,7 +3,7 @@
 use aifnav_env::Area;
 
 use crate::config::{ActionMode, AgentConfig};
-use crate::pose::{POSITION, PoseSpace};
+use crate::pose::PoseSpace;
 use crate::record::AgentAction;
 
 /// The agent's action space over `D`-coordinate poses: absolute targets
@@ -42,11 +42,7 @@ impl<const D: usize> ActionSpace<D> {
     /// `a` with each position coordinate clamped into `[lo, hi]`, a heading
     /// wrapped.
     fn clamp_position(a: [f64; D], lo: f64, hi: f64) -> [f64; D] {
-        let mut a = PoseSpace::<D>::wrap(a);
-        for v in &mut a[..POSITION] {
-            *v = v.clamp(lo, hi);
-        }
-        a
+        PoseSpace::<D>::clamp_position(PoseSpace::<D>::wrap(a), [lo, hi])
     }
 
     /// The absolute action to `a` (clipped to the bounds) and the clipped `a`.

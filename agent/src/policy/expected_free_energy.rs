@@ -173,11 +173,7 @@ impl<const D: usize> ExpectedFreeEnergy<D> {
 
     /// `mu` after the normalised move `d`, its position kept in the area.
     fn moved(mu: [f64; D], d: [f64; D]) -> [f64; D] {
-        let mut p = PoseSpace::<D>::translate(mu, d);
-        for v in &mut p[..POSITION] {
-            *v = v.clamp(0.0, 1.0);
-        }
-        p
+        PoseSpace::<D>::clamp_position(PoseSpace::<D>::translate(mu, d), [0.0, 1.0])
     }
 
     /// Risk and ambiguity of each child of `nodes` (node-major, then

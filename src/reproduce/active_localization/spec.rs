@@ -86,4 +86,24 @@ impl ActiveSpec {
                 .max(((a.x[1] - a.x[0]) * (a.y[1] - a.y[0]) / MAX_REACH_POSES).sqrt()),
         }
     }
+
+    /// The global mode's settings of the strategies' agents.
+    pub fn global_config(&self) -> GlobalConfig {
+        GlobalConfig {
+            hypotheses: self.hypotheses,
+            lm_steps_per_frame: self.lm_steps_per_frame,
+            ..GlobalConfig::default()
+        }
+    }
+
+    /// Checks the policy's and the agents' settings (before anything is
+    /// trained).
+    pub fn validate(&self) -> Result<()> {
+        self.efe.validate()?;
+        self.global_config().validate()?;
+        if let Some(f) = &self.hypothesis_filter {
+            f.validate()?;
+        }
+        Ok(())
+    }
 }

@@ -281,51 +281,47 @@ fn a_deeper_search_finds_the_end_one_step_cannot_reach() {
 
 #[test]
 fn bad_settings_are_errors() {
-    let err = |c: EfeConfig| c.validate().unwrap_err().to_string();
-    assert!(
-        err(EfeConfig {
-            candidates: Some(vec![]),
-            ..EfeConfig::default()
-        })
-        .contains("candidate set is empty")
-    );
-    assert!(
-        err(EfeConfig {
-            candidates: Some(vec![vec![0.0, 0.0], vec![f64::NAN, 0.1]]),
-            ..EfeConfig::default()
-        })
-        .contains("candidate 1")
-    );
-    for horizon in [0, MAX_HORIZON + 1] {
-        assert!(
-            err(EfeConfig {
-                horizon,
-                ..EfeConfig::default()
-            })
-            .contains("outside the supported depths")
-        );
+    let d = EfeConfig::default;
+    let cases = [
+        (
+            EfeConfig {
+                candidates: Some(vec![]),
+                ..d()
+            },
+            "candidate set is empty",
+        ),
+        (
+            EfeConfig {
+                candidates: Some(vec![vec![0.0, 0.0], vec![f64::NAN, 0.1]]),
+                ..d()
+            },
+            "candidate 1",
+        ),
+        (
+            EfeConfig { horizon: 0, ..d() },
+            "outside the supported depths",
+        ),
+        (
+            EfeConfig {
+                horizon: MAX_HORIZON + 1,
+                ..d()
+            },
+            "outside the supported depths",
+        ),
+        (EfeConfig { beam: 0, ..d() }, "beam"),
+        (EfeConfig { reach: 0, ..d() }, "reach must be in 1..=64"),
+        (
+            EfeConfig {
+                min_weight: 1.0,
+                ..d()
+            },
+            "min_weight",
+        ),
+    ];
+    for (config, message) in cases {
+        let e = config.validate().unwrap_err().to_string();
+        assert!(e.contains(message), "{e}");
     }
-    assert!(
-        err(EfeConfig {
-            beam: 0,
-            ..EfeConfig::default()
-        })
-        .contains("beam")
-    );
-    assert!(
-        err(EfeConfig {
-            reach: 0,
-            ..EfeConfig::default()
-        })
-        .contains("reach must be in 1..=64")
-    );
-    assert!(
-        err(EfeConfig {
-            min_weight: 1.0,
-            ..EfeConfig::default()
-        })
-        .contains("min_weight")
-    );
     // A candidate of another dimension than the pose's.
     let three = EfeConfig {
         candidates: Some(vec![vec![0.0, 0.0, 0.1]]),
